@@ -1,0 +1,167 @@
+"""The ``eomotion`` command line: thin sub-commands over the library.
+
+Bad input prints one line on stderr and exits with status 2; tracebacks are for bugs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+
+from eomotion import _checks
+from eomotion._io import check_writable
+from eomotion.axis import Axis
+from eomotion.energy import PowerModel
+from eomotion.generators import PTOS
+from eomotion.metrics import move_metrics
+from eomotion.sim import Loop, Plant, simulate
+
+GENERATORS: dict[str, Callable[[Axis], object]] = {
+    "ptos": lambda axis: PTOS(axis),
+}
+
+SETTLE_MARGIN_S = 0.5
+"""Default window past the deadline (or past the time-optimal time) [s]."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _finite(text: str) -> float:
+    """argparse type: a finite float."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return x
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="eomotion", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    m = sub.add_parser("move", help="simulate one point-to-point motion in closed loop")
+    m.add_argument("--generator", default="ptos", choices=sorted(GENERATORS),
+                   help="reference generator (default: ptos)")
+    m.add_argument("--from", dest="y0", type=_finite, default=0.0, metavar="Y0",
+                   help="start position [m] (default 0)")
+    m.add_argument("--to", dest="y1", type=_finite, required=True, metavar="Y1",
+                   help="target position [m]")
+    m.add_argument("--v0", type=_finite, default=0.0, help="start velocity [m/s] (default 0)")
+    m.add_argument("--time", type=_finite, default=None, metavar="T",
+                   help="interception time (deadline) [s]; default: as fast as possible")
+    m.add_argument("--window", type=_finite, default=None, metavar="S",
+                   help=f"simulated window [s] (default: deadline or time-optimal time "
+                        f"+ {SETTLE_MARGIN_S} s)")
+    m.add_argument("--amax", type=_finite, default=Axis.amax, help="acceleration limit [m/s²]")
+    m.add_argument("--vmax", type=_finite, default=Axis.vmax, help="velocity limit [m/s]")
+    m.add_argument("--ymax", type=_finite, default=Axis.ymax, help="stroke limit ±[m]")
+    m.add_argument("--power-model", default=None, metavar="FILE",
+                   help="power model JSON (default: the paper's Table 1, in kW)")
+    g = m.add_argument_group("plant (unmodelled effects; default: ideal)")
+    g.add_argument("--mass-ratio", type=_finite, default=1.0, help="true / nominal mass")
+    g.add_argument("--viscous", type=_finite, default=0.0, help="viscous friction [1/s]")
+    g.add_argument("--coulomb", type=_finite, default=0.0, help="Coulomb friction [m/s²]")
+    g.add_argument("--quantisation", type=_finite, default=0.0, help="encoder resolution [m]")
+    g.add_argument("--noise", type=_finite, default=0.0, help="encoder noise std [m]")
+    g.add_argument("--seed", type=int, default=None, help="seed of the encoder noise")
+    g.add_argument("--bandwidth", type=_finite, default=Loop.bandwidth_hz,
+                   help=f"tracking bandwidth [Hz] (default {Loop.bandwidth_hz:g})")
+    m.add_argument("--json", action="store_true", help="print one JSON object")
+    m.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="draw position, velocity, acceleration and power")
+    m.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
+    m.set_defaults(func=_cmd_move)
+
+    r = sub.add_parser("rally", help="the badminton rally of the paper (not built yet)")
+    r.set_defaults(func=_cmd_rally)
+    return p
+
+
+def _cmd_move(args: argparse.Namespace) -> int:
+    axis = Axis(amax=args.amax, vmax=args.vmax, ymax=args.ymax)
+    power = PowerModel.load(args.power_model) if args.power_model else PowerModel.table1()
+    plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
+                  quantisation=args.quantisation, noise=args.noise)
+    loop = Loop(bandwidth_hz=args.bandwidth)
+    y0 = _checks.within("--from", args.y0, -axis.ymax, axis.ymax, "m")
+    y1 = _checks.within("--to", args.y1, -axis.ymax, axis.ymax, "m")
+    v0 = _checks.within("--v0", args.v0, -axis.vmax, axis.vmax, "m/s")
+    deadline = None if args.time is None else _checks.nonnegative("--time", args.time)
+    if args.window is not None:
+        window = _checks.positive("--window", args.window)
+    else:
+        window = max(deadline or 0.0, axis.min_time(y0, v0, y1)) + SETTLE_MARGIN_S
+    if args.plot:
+        check_writable(args.plot, overwrite=args.force)
+    gen = GENERATORS[args.generator](axis)
+    trace = simulate(gen, y1, duration=window, y0=y0, v0=v0, deadline=deadline, loop=loop,
+                     plant=plant, power=power, rng=args.seed)
+    metrics = move_metrics(trace, axis, y1, deadline)
+    if args.plot:
+        from eomotion.plots import plot_move
+
+        plot_move(trace, args.plot, overwrite=args.force,
+                  title=f"{args.generator.upper()}: {y0:g} → {y1:g} m")
+    out = {"generator": args.generator, "from_m": y0, "to_m": y1, "v0": v0,
+           "deadline_s": deadline, **metrics.to_dict(),
+           "limits": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax}}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        _print_move(out)
+    return 0
+
+
+def _print_move(out: dict) -> None:
+    arr = out["arrival_s"]
+    rows = [
+        ("generator", out["generator"].upper()),
+        ("move", f"{out['from_m']:g} → {out['to_m']:g} m, v0 = {out['v0']:g} m/s"),
+        ("deadline", "as fast as possible" if out["deadline_s"] is None
+         else f"{out['deadline_s']:.3f} s"),
+        ("arrival (±1 mm)", "not within the window" if arr is None else f"{arr:.3f} s"),
+        ("error at deadline", f"{out['error_at_deadline_m'] * 1e3:.2f} mm"),
+        ("energy", f"{out['energy_kJ']:.4f} kJ over {out['window_s']:.3f} s"),
+        ("loss (no standby)", f"{out['loss_kJ']:.4f} kJ"),
+        ("peaks", f"{out['peak_velocity']:.3f} m/s, {out['peak_acceleration']:.2f} m/s²"),
+        ("limits", "respected" if out["limits_ok"] else "EXCEEDED"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+
+
+def _cmd_rally(args: argparse.Namespace) -> int:
+    print("eomotion rally: the badminton rally is not built yet.\n"
+          "Meanwhile, one move of the axis (eomotion move --from 0 --to 1):\n")
+    return main(["move", "--from", "0", "--to", "1"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``eomotion`` command."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        return _fail(str(exc))
+    except OSError as exc:
+        return _fail(f"{exc.filename or ''}: {exc.strerror or exc}")
+
+
+def _fail(message: str) -> int:
+    print(f"eomotion: error: {' '.join(message.split())}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

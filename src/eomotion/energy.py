@@ -1,0 +1,152 @@
+"""The identified power model of the axis (Eq. 4) and the exact energy of a motion.
+
+``P(v, a) = c0 + c1·v² + c2·a·v + c3·a²``
+
+Units: the paper's Table 1 lists c0..c3 as W, W s²/m², W s³/m², W s⁴/m², but its energies
+(Table 3, Fig. 2) are in kJ and its power peaks near 6 kW; the only consistent reading is
+**P in kW**, so every energy in eomotion is in **kJ**.
+
+Energies are integrated exactly for piecewise-constant acceleration: over a step of length
+``dt`` with acceleration ``u`` from velocity ``v0`` to ``v1 = v0 + u·dt``
+
+``∫ P dt = dt·[c0 + c1 (v0² + v0 v1 + v1²)/3 + c2 u (v0 + v1)/2 + c3 u²]``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from eomotion import _checks
+from eomotion._io import write_json
+
+_KIND = "eomotion.PowerModel"
+_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PowerModel:
+    """Electrical power of the axis as a function of velocity and acceleration (Eq. 4).
+
+    Parameters
+    ----------
+    c0 : float
+        Standby power [kW]. >= 0.
+    c1 : float
+        Velocity-squared coefficient [kW s²/m²] (viscous and iron losses). >= 0.
+    c2 : float
+        Mechanical-power coefficient [kW s³/m²] (the ``a·v`` term). Any sign.
+    c3 : float
+        Acceleration-squared coefficient [kW s⁴/m²] (copper loss). >= 0.
+    """
+
+    c0: float
+    c1: float
+    c2: float
+    c3: float
+
+    def __post_init__(self) -> None:
+        for name in ("c0", "c1", "c3"):
+            object.__setattr__(self, name, _checks.nonnegative(name, getattr(self, name)))
+        object.__setattr__(self, "c2", _checks.finite("c2", self.c2))
+
+    @classmethod
+    def table1(cls) -> PowerModel:
+        """The badminton robot's model of the paper's Table 1, read in kW."""
+        return cls(c0=0.120, c1=0.081, c2=0.062, c3=0.005)
+
+    # -- evaluation ----------------------------------------------------------------------------
+
+    def power(self, v: np.ndarray | float, a: np.ndarray | float) -> np.ndarray | float:
+        """Instantaneous power [kW] at velocity ``v`` [m/s] and acceleration ``a`` [m/s²]."""
+        return self.c0 + self.c1 * v * v + self.c2 * a * v + self.c3 * a * a
+
+    def step_losses(
+        self, v0: np.ndarray, a: np.ndarray, dt: np.ndarray | float
+    ) -> np.ndarray:
+        """Exact loss [kJ] (energy without c0) of each constant-acceleration step.
+
+        Parameters
+        ----------
+        v0 : ndarray, shape (n,)
+            Velocity at the start of each step [m/s].
+        a : ndarray, shape (n,)
+            Acceleration held over each step [m/s²].
+        dt : float or ndarray, shape (n,)
+            Step lengths [s].
+        """
+        v0 = np.asarray(v0, dtype=float)
+        a = np.asarray(a, dtype=float)
+        v1 = v0 + a * dt
+        return dt * (
+            self.c1 * (v0 * v0 + v0 * v1 + v1 * v1) / 3.0
+            + self.c2 * a * (v0 + v1) / 2.0
+            + self.c3 * a * a
+        )
+
+    def loss(self, a: np.ndarray, dt: np.ndarray | float, v0: float = 0.0) -> float:
+        """Exact loss [kJ] of a piecewise-constant-acceleration motion starting at ``v0``.
+
+        Parameters
+        ----------
+        a : ndarray, shape (n,)
+            Acceleration of each step [m/s²].
+        dt : float or ndarray, shape (n,)
+            Step lengths [s]; a scalar means uniform steps.
+        v0 : float
+            Initial velocity [m/s].
+        """
+        a = np.asarray(a, dtype=float)
+        dts = np.broadcast_to(np.asarray(dt, dtype=float), a.shape)
+        v_start = v0 + np.concatenate(([0.0], np.cumsum(a * dts)[:-1]))
+        return float(np.sum(self.step_losses(v_start, a, dts)))
+
+    def energy(self, a: np.ndarray, dt: np.ndarray | float, v0: float = 0.0) -> float:
+        """Exact energy [kJ] (standby included) of the motion of :meth:`loss`."""
+        a = np.asarray(a, dtype=float)
+        duration = float(np.sum(np.broadcast_to(np.asarray(dt, dtype=float), a.shape)))
+        return self.loss(a, dt, v0) + self.c0 * duration
+
+    # -- persistence ---------------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """A JSON-ready description with its units."""
+        return {
+            "kind": _KIND,
+            "version": _VERSION,
+            "units": {"c0": "kW", "c1": "kW s^2/m^2", "c2": "kW s^3/m^2", "c3": "kW s^4/m^2"},
+            **asdict(self),
+        }
+
+    def save(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
+        """Write the model as JSON; never overwrites unless asked, never leaves half a file."""
+        return write_json(path, self.to_dict(), overwrite=overwrite)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> PowerModel:
+        """Read a model written by :meth:`save`; any problem raises ``ValueError`` naming the file."""
+        p = Path(path)
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ValueError(f"power model file {str(p)!r} does not exist") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"power model file {str(p)!r} is not readable JSON: {exc}") from None
+        if not isinstance(data, dict) or data.get("kind") != _KIND:
+            raise ValueError(f"power model file {str(p)!r} is not an eomotion power model")
+        if data.get("version") != _VERSION:
+            raise ValueError(
+                f"power model file {str(p)!r} has version {data.get('version')!r}, "
+                f"this eomotion reads version {_VERSION}"
+            )
+        try:
+            return cls(**{k: data[k] for k in ("c0", "c1", "c2", "c3")})
+        except KeyError as exc:
+            raise ValueError(f"power model file {str(p)!r} lacks coefficient {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"power model file {str(p)!r}: {exc}") from None
+

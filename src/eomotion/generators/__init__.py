@@ -1,0 +1,6 @@
+"""Reference/feed-forward generators behind one protocol (see :mod:`eomotion.generators.base`)."""
+
+from eomotion.generators.base import Generator, Setpoint, Status
+from eomotion.generators.ptos import PTOS, PTOSLaw
+
+__all__ = ["PTOS", "PTOSLaw", "Generator", "Setpoint", "Status"]

@@ -1,0 +1,165 @@
+"""Proximate time-optimal servo (PTOS), Eq. 5-6 of the paper, as a reference generator.
+
+``u = â·sat₁(k2·(sat_v̂(f(e)) − v))`` with ``e = y_des − y`` and
+
+``f(e) = sgn(e)·(√(2âα|e|) − J)`` for ``|e| > y_l``, ``f(e) = (k1/k2)·e`` otherwise,
+
+``k1 = 2αξ²/y_l``, ``k2 = 2ξ²·√(2α/(â·y_l))``, ``J = √(âα·y_l/2)``.
+
+With these constants ``f`` and its slope are continuous at ``|e| = y_l`` and, in the linear
+zone, the loop is a second-order system with damping ξ and ``ω² = 2αξ²â/y_l``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from eomotion import _checks
+from eomotion.axis import Axis
+from eomotion.generators.base import Setpoint, Status, check_command, check_state
+
+
+@dataclass(frozen=True)
+class PTOSLaw:
+    """The PTOS feedback law for one set of limits (precomputed constants).
+
+    Parameters
+    ----------
+    amax : float
+        Acceleration limit â of the law [m/s²].
+    vmax : float
+        Velocity limit v̂ of the law [m/s].
+    y_l : float
+        Width of the linear zone around the target [m].
+    xi : float
+        Damping ξ of the linear zone [-].
+    alpha : float
+        Deceleration discount α in (0, 1] [-].
+    """
+
+    amax: float
+    vmax: float
+    y_l: float
+    xi: float
+    alpha: float
+    k1: float = field(init=False, repr=False)
+    k2: float = field(init=False, repr=False)
+    J: float = field(init=False, repr=False)
+    _slope: float = field(init=False, repr=False)
+    _root: float = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        _checks.positive("amax", self.amax)
+        _checks.positive("vmax", self.vmax)
+        _checks.positive("y_l", self.y_l)
+        _checks.positive("xi", self.xi)
+        if not 0.0 < _checks.finite("alpha", self.alpha) <= 1.0:
+            raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
+        a, al, yl, xi = self.amax, self.alpha, self.y_l, self.xi
+        k1 = 2.0 * al * xi * xi / yl
+        k2 = 2.0 * xi * xi * math.sqrt(2.0 * al / (a * yl))
+        object.__setattr__(self, "k1", k1)
+        object.__setattr__(self, "k2", k2)
+        object.__setattr__(self, "J", math.sqrt(a * al * yl / 2.0))
+        object.__setattr__(self, "_slope", k1 / k2)
+        object.__setattr__(self, "_root", 2.0 * a * al)
+
+    def f(self, e: float) -> float:
+        """Velocity demand [m/s] for the position error ``e`` [m] (Eq. 6a)."""
+        if e > self.y_l:
+            return math.sqrt(self._root * e) - self.J
+        if e < -self.y_l:
+            return self.J - math.sqrt(-self._root * e)
+        return self._slope * e
+
+    def accel(self, e: float, v: float) -> float:
+        """Acceleration [m/s²] for position error ``e`` [m] and velocity ``v`` [m/s] (Eq. 5a)."""
+        vd = self.f(e)
+        vm = self.vmax
+        vd = vm if vd > vm else (-vm if vd < -vm else vd)
+        s = self.k2 * (vd - v)
+        s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+        return self.amax * s
+
+
+class PTOS:
+    """PTOS reference generator: time-optimal-like motion, ignores the interception time.
+
+    Parameters
+    ----------
+    axis : Axis
+        Limits; â and v̂ of the law are the axis limits.
+    dt : float
+        Update period [s]. Default 1 ms, the rate of the tracking loop.
+    y_l : float
+        Linear zone [m]. Default 0.002. PTOS is used here as an open-loop reference model (the
+        tracking loop handles noise and disturbances), so the classic reason for a wide zone,
+        robustness to measurement noise, does not apply; a narrow zone keeps the motion close
+        to time-optimal (1 m at 30 m/s², 3 m/s: within 1 mm after 0.439 s against the
+        analytic 0.433 s, where 0.01 m would take 0.463 s). At â = 30 it gives
+        ``ω ≈ 170 rad/s`` and ``â·k2·dt ≈ 0.34`` at 1 ms, still well damped when sampled.
+    xi : float
+        Linear-zone damping. Default 1.0 (critically damped): entering the linear zone on the
+        switching curve (velocity ``ω·e/(2ξ)``) a critically damped loop cannot cross the
+        target, so the reference never overshoots.
+    alpha : float
+        Deceleration discount. Default 0.95: braking uses 95 % of â, which leaves margin for
+        the sampled law; the motion time grows by under 1 % against α = 0.999.
+    settle_tol : float
+        Position tolerance [m] under which (with ``|v| <= settle_tol`` m/s) a step reports
+        ``Status.SETTLED``. Default 1e-5.
+    """
+
+    def __init__(
+        self,
+        axis: Axis | None = None,
+        *,
+        dt: float = 1e-3,
+        y_l: float = 0.002,
+        xi: float = 1.0,
+        alpha: float = 0.95,
+        settle_tol: float = 1e-5,
+    ) -> None:
+        self._axis = axis if axis is not None else Axis()
+        self._dt = _checks.positive("dt", dt)
+        self.settle_tol = _checks.positive("settle_tol", settle_tol)
+        self.law = PTOSLaw(self._axis.amax, self._axis.vmax, y_l, xi, alpha)
+        self._y = 0.0
+        self._v = 0.0
+
+    @property
+    def dt(self) -> float:
+        """Update period [s]."""
+        return self._dt
+
+    @property
+    def axis(self) -> Axis:
+        """The axis limits."""
+        return self._axis
+
+    def reset(self, y: float, v: float = 0.0) -> None:
+        """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
+        self._y, self._v = check_state(self._axis, y, v)
+
+    def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
+        """Advance the reference by ``dt`` toward ``target`` [m]; ``time_to_go`` is ignored."""
+        check_command(self._axis, target, time_to_go)
+        return self._advance(self.law, target)
+
+    def _advance(self, law: PTOSLaw, target: float) -> Setpoint:
+        """One ZOH step of the internal double integrator under ``law``."""
+        y, v, dt = self._y, self._v, self._dt
+        u = law.accel(target - y, v)
+        # Keep |v| <= v̂ in sampled time as well (binds only if â·k2·dt > 1).
+        vm = law.vmax
+        if v + u * dt > vm:
+            u = (vm - v) / dt
+        elif v + u * dt < -vm:
+            u = (-vm - v) / dt
+        y = y + v * dt + 0.5 * u * dt * dt
+        v = v + u * dt
+        self._y, self._v = y, v
+        tol = self.settle_tol
+        settled = abs(target - y) <= tol and abs(v) <= tol
+        return Setpoint(y, v, u, Status.SETTLED if settled else Status.MOVING)

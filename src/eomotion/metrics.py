@@ -1,0 +1,87 @@
+"""Summary figures of one simulated point-to-point motion."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from eomotion.axis import Axis
+from eomotion.sim import Trace
+
+ARRIVAL_TOL = 1e-3
+"""Arrival tolerance [m]: arrived once the plant is within 1 mm of the target for good."""
+
+_REL = 1e-9  # relative slack on the limit checks (floating point only)
+
+
+@dataclass(frozen=True)
+class MoveMetrics:
+    """What a user reads off a move.
+
+    Attributes
+    ----------
+    energy_kJ : ∫P dt over the window [kJ], standby included
+    loss_kJ : ∫(P − c0) dt [kJ]
+    window_s : simulated window [s]
+    arrival_s : first time the plant is within 1 mm of the target and stays there [s];
+        None if it is not there at the end of the window
+    error_at_deadline_m : |y − target| at the deadline, or at arrival without one (or at the
+        window's end if it never arrives) [m]
+    peak_velocity : max |v| of the plant [m/s]
+    peak_acceleration : max |a| of the plant [m/s²]
+    limits_ok : plant position, velocity and acceleration within the axis limits
+    """
+
+    energy_kJ: float
+    loss_kJ: float
+    window_s: float
+    arrival_s: float | None
+    error_at_deadline_m: float
+    peak_velocity: float
+    peak_acceleration: float
+    limits_ok: bool
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return asdict(self)
+
+
+def arrival_time(trace: Trace, target: float, tol: float = ARRIVAL_TOL) -> float | None:
+    """First time [s] after which ``|y − target| <= tol`` holds to the end; None if never."""
+    outside = np.flatnonzero(np.abs(trace.y - target) > tol)
+    if outside.size == 0:
+        return float(trace.t[0])
+    last = outside[-1]
+    if last == trace.t.size - 1:
+        return None
+    return float(trace.t[last + 1])
+
+
+def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None) -> MoveMetrics:
+    """Summarise a fixed-target move."""
+    arrival = arrival_time(trace, target)
+    if deadline is not None:
+        when = deadline
+    elif arrival is not None:
+        when = arrival
+    else:
+        when = float(trace.t[-1])
+    k = min(int(round(when / trace.dt)), trace.t.size - 1)
+    peak_v = float(np.max(np.abs(trace.v)))
+    peak_a = float(np.max(np.abs(trace.a)))
+    ok = (
+        peak_v <= axis.vmax * (1 + _REL)
+        and peak_a <= axis.amax * (1 + _REL)
+        and float(np.max(np.abs(trace.y))) <= axis.ymax * (1 + _REL)
+    )
+    return MoveMetrics(
+        energy_kJ=trace.energy_kJ,
+        loss_kJ=trace.loss_kJ,
+        window_s=float(trace.t[-1] - trace.t[0]),
+        arrival_s=arrival,
+        error_at_deadline_m=float(abs(trace.y[k] - target)),
+        peak_velocity=peak_v,
+        peak_acceleration=peak_a,
+        limits_ok=bool(ok),
+    )

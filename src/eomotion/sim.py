@@ -1,0 +1,335 @@
+"""The closed loop of Fig. 3 and Fig. 7: generator → ZOH → tracking controller → plant → Trace.
+
+The loop runs at ``Loop.dt`` (1 kHz by default). A generator with a longer period (the MPCs'
+10 ms) is sub-sampled: its command is read at its own instants and its acceleration is held in
+between, *between the two integrators* of the reference, so that ``y_ref`` is the exact
+integral of the held acceleration and stays smooth at the loop rate. The tracking controller
+adds position feedback (PID) to the acceleration feed-forward; the plant is the double
+integrator, optionally with unmodelled friction, a mass error and an imperfect encoder.
+Energy is integrated from the *plant's* motion, as a meter would see it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from eomotion import _checks
+from eomotion.energy import PowerModel
+from eomotion.generators.base import Generator
+
+Command = Callable[[float], tuple[float, float | None]]
+"""A schedule of targets: ``command(t) -> (target [m], time_to_go [s] or None)``."""
+
+
+@dataclass(frozen=True)
+class Loop:
+    """The tracking loop: a PID on position error plus the acceleration feed-forward.
+
+    Gains place the three closed-loop poles of PID + double integrator at ``-ω`` with
+    ``ω = 2π·bandwidth_hz``: ``Kp = 3ω²``, ``Kd = 3ω``, ``Ki = ω³``. The derivative is the
+    backward difference of the sampled position error, so a plant that follows the reference
+    exactly gets no feedback at all.
+
+    Parameters
+    ----------
+    dt : float
+        Loop period [s]. Default 1 ms (the paper's 1 kHz).
+    bandwidth_hz : float
+        Feedback bandwidth [Hz]. Default 15: ``ω·dt ≈ 0.09``, so the half-sample lag of the
+        sampled derivative costs only a few degrees of phase, while the feedback still
+        rejects friction and mass errors within tens of milliseconds. The feed-forward does
+        the motion; the feedback only corrects.
+    integral : bool
+        Include the integral term (removes the steady-state error Coulomb friction causes).
+    """
+
+    dt: float = 1e-3
+    bandwidth_hz: float = 15.0
+    integral: bool = True
+
+    def __post_init__(self) -> None:
+        _checks.positive("dt", self.dt)
+        _checks.positive("bandwidth_hz", self.bandwidth_hz)
+        if self.bandwidth_hz * self.dt > 0.1:
+            raise ValueError(
+                f"bandwidth_hz must be <= {0.1 / self.dt:g} Hz at dt = {self.dt:g} s "
+                f"(a tenth of the loop rate), got {self.bandwidth_hz!r}"
+            )
+
+    def gains(self) -> tuple[float, float, float]:
+        """``(Kp [1/s²], Kd [1/s], Ki [1/s³])``."""
+        w = 2.0 * math.pi * self.bandwidth_hz
+        if self.integral:
+            return 3.0 * w * w, 3.0 * w, w**3
+        return w * w, 2.0 * w, 0.0
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The physical axis the loop drives, in acceleration units of the nominal mass.
+
+    ``a = (u − viscous·v − coulomb·sgn(v)) / mass_ratio``; the encoder reports
+    ``round(y / quantisation)·quantisation`` plus Gaussian noise.
+
+    Parameters
+    ----------
+    mass_ratio : float
+        True mass over the nominal one [-]. Default 1.
+    viscous : float
+        Unmodelled viscous friction [1/s] (force per nominal mass and velocity). Default 0.
+    coulomb : float
+        Unmodelled Coulomb friction [m/s²]. Default 0. At rest it holds the axis while
+        ``|u| <= coulomb`` (stiction equal to sliding friction).
+    quantisation : float
+        Encoder resolution [m]; 0 = ideal. Default 0.
+    noise : float
+        Encoder noise, standard deviation [m]. Default 0.
+    """
+
+    mass_ratio: float = 1.0
+    viscous: float = 0.0
+    coulomb: float = 0.0
+    quantisation: float = 0.0
+    noise: float = 0.0
+
+    def __post_init__(self) -> None:
+        _checks.positive("mass_ratio", self.mass_ratio)
+        for name in ("viscous", "coulomb", "quantisation", "noise"):
+            _checks.nonnegative(name, getattr(self, name))
+
+    @property
+    def nominal(self) -> bool:
+        """True when the plant is the ideal double integrator with a perfect encoder."""
+        return self == Plant()
+
+
+def _array(x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x)
+    x.setflags(write=False)
+    return x
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A simulated motion, sampled at the loop rate.
+
+    All arrays have shape ``(n,)`` with ``n = steps + 1``. States are at ``t[k]``; held
+    quantities (``a``, ``u``, ``u_ff``) act over ``[t[k], t[k+1])`` and their last entry
+    repeats the one before.
+
+    Attributes
+    ----------
+    t : time [s]
+    y, v : plant position [m] and velocity [m/s]
+    a : plant acceleration [m/s²], the mean over each loop step
+    y_ref, v_ref : reference position [m] and velocity [m/s] from the generator
+    u_ff : acceleration feed-forward [m/s²]
+    u : controller output, feed-forward plus feedback [m/s²]
+    target : the target commanded at that instant [m]
+    status : generator status of the step being held (``Status.value`` strings)
+    power : plant power ``P(v, a)`` [kW]
+    energy : cumulative plant energy, integrated exactly per step [kJ]
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    y_ref: np.ndarray
+    v_ref: np.ndarray
+    u_ff: np.ndarray
+    u: np.ndarray
+    target: np.ndarray
+    status: np.ndarray
+    power: np.ndarray
+    energy: np.ndarray
+    power_model: PowerModel = field(repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("t", "y", "v", "a", "y_ref", "v_ref", "u_ff", "u", "target", "status",
+                     "power", "energy"):
+            object.__setattr__(self, name, _array(getattr(self, name)))
+
+    @property
+    def dt(self) -> float:
+        """Loop period [s]."""
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def energy_kJ(self) -> float:
+        """Total energy over the window [kJ], standby included."""
+        return float(self.energy[-1])
+
+    @property
+    def loss_kJ(self) -> float:
+        """Energy without the standby term ``c0`` [kJ]."""
+        return float(self.energy[-1] - self.power_model.c0 * (self.t[-1] - self.t[0]))
+
+
+def fixed_target(target: float, deadline: float | None = None) -> Command:
+    """A constant target, with the time to go counting down to ``deadline`` [s] (or None)."""
+    if deadline is None:
+        return lambda t: (target, None)
+    return lambda t: (target, max(deadline - t, 0.0))
+
+
+def simulate(
+    generator: Generator,
+    target: float | Command,
+    *,
+    duration: float,
+    y0: float = 0.0,
+    v0: float = 0.0,
+    deadline: float | None = None,
+    loop: Loop | None = None,
+    plant: Plant | None = None,
+    power: PowerModel | None = None,
+    rng: np.random.Generator | int | None = None,
+) -> Trace:
+    """Simulate the closed loop from ``(y0, v0)`` for ``duration`` seconds.
+
+    Parameters
+    ----------
+    generator : Generator
+        Reference/feed-forward generator; its ``dt`` must be a whole multiple of ``loop.dt``.
+    target : float or Command
+        A fixed target [m], or a schedule ``command(t) -> (target, time_to_go)`` read at the
+        generator's instants.
+    duration : float
+        Simulated window [s].
+    y0, v0 : float
+        Initial state of plant and reference [m], [m/s].
+    deadline : float or None
+        With a fixed target: the interception time [s]; the generator is told
+        ``time_to_go = max(deadline − t, 0)``. Not allowed with a schedule.
+    loop, plant, power : Loop, Plant, PowerModel
+        Defaults: ``Loop()``, ``Plant()``, ``PowerModel.table1()``.
+    rng : numpy Generator, int or None
+        Source of the encoder noise.
+    """
+    loop = loop if loop is not None else Loop()
+    plant = plant if plant is not None else Plant()
+    power = power if power is not None else PowerModel.table1()
+    duration = _checks.positive("duration", duration)
+    dt = loop.dt
+    ratio = generator.dt / dt
+    n_sub = round(ratio)
+    if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * ratio:
+        raise ValueError(
+            f"generator.dt must be a whole multiple of the loop period {dt:g} s, "
+            f"got {generator.dt!r}"
+        )
+    if callable(target):
+        if deadline is not None:
+            raise ValueError("deadline must be None when target is a schedule (it has its own)")
+        command = target
+    else:
+        if deadline is not None:
+            deadline = _checks.nonnegative("deadline", deadline)
+        command = fixed_target(_checks.finite("target", target), deadline)
+    generator.reset(y0, v0)  # validates y0, v0 against the generator's axis
+    steps = max(1, round(duration / dt))
+    noise = _encoder_noise(plant, steps, rng)
+    return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power, noise)
+
+
+def _encoder_noise(plant: Plant, steps: int, rng) -> np.ndarray | None:
+    if plant.noise == 0.0:
+        return None
+    return np.random.default_rng(rng).normal(0.0, plant.noise, steps + 1)
+
+
+def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace:
+    dt = loop.dt
+    kp, kd, ki = loop.gains()
+    n = steps + 1
+    t = np.arange(n) * dt
+    ys, vs, acc = np.empty(n), np.empty(n), np.empty(n)
+    yr, vr, uff, uu = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    tg = np.empty(n)
+    status = np.empty(n, dtype="<U8")
+
+    q, m, visc, coul = plant.quantisation, plant.mass_ratio, plant.viscous, plant.coulomb
+    ideal = plant.nominal
+    lam = visc / m
+    decay = math.exp(-lam * dt)
+
+    y, v = y0, v0  # plant
+    yb, vb = y0, v0  # reference at the start of the generator's current step
+    sp = None
+    err_prev, integ = 0.0, 0.0
+    for k in range(steps):
+        j = k % n_sub
+        if j == 0:
+            if sp is not None:
+                yb, vb = sp.y, sp.v
+            tgt, ttg = command(k * dt)
+            sp = gen.step(tgt, ttg)
+            a_ff = sp.a
+            stat = sp.status.value
+        tau = j * dt
+        y_ref = yb + (vb + 0.5 * a_ff * tau) * tau
+        v_ref = vb + a_ff * tau
+        ys[k], vs[k], yr[k], vr[k], uff[k], tg[k], status[k] = y, v, y_ref, v_ref, a_ff, tgt, stat
+        # tracking controller: PID on the measured position error plus the feed-forward
+        y_m = y if q == 0.0 else round(y / q) * q
+        if noise is not None:
+            y_m += noise[k]
+        err = y_ref - y_m
+        u = a_ff + kp * err + kd * (err - err_prev) / dt + ki * integ
+        err_prev = err
+        integ += err * dt
+        if ideal:
+            y, v = y + (v + 0.5 * u * dt) * dt, v + u * dt
+            a = u
+        else:
+            y_new, v_new = _plant_step(y, v, u, dt, m, lam, decay, coul)
+            a = (v_new - v) / dt
+            y, v = y_new, v_new
+        uu[k], acc[k] = u, a
+    tau = (j + 1) * dt
+    if j + 1 == n_sub:
+        y_ref, v_ref = sp.y, sp.v
+    else:
+        y_ref, v_ref = yb + (vb + 0.5 * a_ff * tau) * tau, vb + a_ff * tau
+    ys[steps], vs[steps], yr[steps], vr[steps] = y, v, y_ref, v_ref
+    uff[steps], tg[steps], status[steps] = a_ff, tgt, stat
+    uu[-1], acc[-1] = uu[-2], acc[-2]
+    step_e = power.step_losses(vs[:-1], acc[:-1], dt) + power.c0 * dt
+    energy = np.concatenate(([0.0], np.cumsum(step_e)))
+    return Trace(t=t, y=ys, v=vs, a=acc, y_ref=yr, v_ref=vr, u_ff=uff, u=uu, target=tg,
+                 status=status, power=power.power(vs, acc), energy=energy, power_model=power)
+
+
+def _plant_step(y, v, u, dt, m, lam, decay, coul):
+    """One step of the non-ideal plant with ``u`` held: exact in the viscous term.
+
+    Coulomb friction takes the sign of the velocity at the start of the step; a step in which
+    friction alone would reverse the motion ends at rest (stick).
+    """
+    if coul > 0.0:
+        if v > 0.0:
+            fc = coul
+        elif v < 0.0:
+            fc = -coul
+        else:
+            fc = max(-coul, min(coul, u))  # stiction holds up to coul
+    else:
+        fc = 0.0
+    f = (u - fc) / m  # acceleration at zero velocity
+    if lam > 0.0:
+        v_inf = f / lam
+        v_new = v_inf + (v - v_inf) * decay
+        y_new = y + v_inf * dt + (v - v_inf) * (1.0 - decay) / lam
+    else:
+        v_new = v + f * dt
+        y_new = y + v * dt + 0.5 * f * dt * dt
+    if fc != 0.0 and v != 0.0 and (v_new > 0.0) != (v > 0.0) and abs(u) <= coul:
+        # friction, not the drive, reversed the motion: it stops within the step
+        t_stop = dt * abs(v) / max(abs(v - v_new), 1e-300)
+        y_new, v_new = y + 0.5 * v * t_stop, 0.0
+    return y_new, v_new
