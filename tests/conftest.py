@@ -1,6 +1,14 @@
+import os
+
 from hypothesis import HealthCheck, settings
 
+# Local runs explore new random cases each time; CI replays a fixed, derandomised set so a
+# landing cannot fail on a case nobody can reproduce (failures print their seed either way).
 settings.register_profile(
-    "default", deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow]
+    "dev", deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow]
 )
-settings.load_profile("default")
+settings.register_profile(
+    "ci", deadline=None, max_examples=100, derandomize=True, print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile("ci" if os.environ.get("CI") else "dev")

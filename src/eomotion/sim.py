@@ -255,8 +255,7 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
 
     q, m, visc, coul = plant.quantisation, plant.mass_ratio, plant.viscous, plant.coulomb
     ideal = plant.nominal
-    lam = visc / m
-    decay = math.exp(-lam * dt)
+    coeffs = _viscous_coefficients(visc / m, dt)
 
     y, v = y0, v0  # plant
     yb, vb = y0, v0  # reference at the start of the generator's current step
@@ -287,7 +286,7 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
             y, v = y + (v + 0.5 * u * dt) * dt, v + u * dt
             a = u
         else:
-            y_new, v_new = _plant_step(y, v, u, dt, m, lam, decay, coul)
+            y_new, v_new = _plant_step(y, v, u, m, coeffs, coul)
             a = (v_new - v) / dt
             y, v = y_new, v_new
         uu[k], acc[k] = u, a
@@ -305,7 +304,16 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
                  status=status, power=power.power(vs, acc), energy=energy, power_model=power)
 
 
-def _plant_step(y, v, u, dt, m, lam, decay, coul):
+def _viscous_coefficients(lam: float, dt: float) -> tuple[float, float, float]:
+    """Exact step of ``v' = f − λ v``: ``v1 = e·v0 + p1·f``, ``y1 = y0 + p1·v0 + p2·f``."""
+    x = lam * dt
+    if x < 1e-4:  # series, free of cancellation (λ = 0 included)
+        return 1.0 - x + x * x / 2, dt * (1 - x / 2 + x * x / 6), dt * dt * (0.5 - x / 6 + x * x / 24)
+    p1 = -math.expm1(-x) / lam
+    return math.exp(-x), p1, (dt - p1) / lam
+
+
+def _plant_step(y, v, u, m, coeffs, coul):
     """One step of the non-ideal plant with ``u`` held: exact in the viscous term.
 
     Coulomb friction takes the sign of the velocity at the start of the step; a step in which
@@ -321,15 +329,11 @@ def _plant_step(y, v, u, dt, m, lam, decay, coul):
     else:
         fc = 0.0
     f = (u - fc) / m  # acceleration at zero velocity
-    if lam > 0.0:
-        v_inf = f / lam
-        v_new = v_inf + (v - v_inf) * decay
-        y_new = y + v_inf * dt + (v - v_inf) * (1.0 - decay) / lam
-    else:
-        v_new = v + f * dt
-        y_new = y + v * dt + 0.5 * f * dt * dt
+    decay, p1, p2 = coeffs
+    v_new = decay * v + p1 * f
+    y_new = y + p1 * v + p2 * f
     if fc != 0.0 and v != 0.0 and (v_new > 0.0) != (v > 0.0) and abs(u) <= coul:
         # friction, not the drive, reversed the motion: it stops within the step
-        t_stop = dt * abs(v) / max(abs(v - v_new), 1e-300)
+        t_stop = p1 * abs(v) / max(abs(v - v_new), 1e-300)
         y_new, v_new = y + 0.5 * v * t_stop, 0.0
     return y_new, v_new

@@ -1,0 +1,87 @@
+"""The command line: JSON keys, readable output, one-line errors with exit status 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from eomotion import Axis
+from eomotion.cli import main
+
+KEYS = {"generator", "energy_kJ", "loss_kJ", "window_s", "arrival_s", "error_at_deadline_m",
+        "peak_velocity", "peak_acceleration", "limits_ok"}
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_move_json_has_the_promised_keys(capsys):
+    code, out, err = run(capsys, "move", "--to", "1", "--time", "0.8", "--json")
+    assert code == 0 and err == ""
+    data = json.loads(out)
+    assert KEYS <= data.keys()
+    assert data["generator"] == "ptos" and data["limits_ok"] is True
+    assert data["window_s"] == pytest.approx(0.8 + 0.5)
+    assert data["error_at_deadline_m"] < 1e-3
+    assert Axis().min_time(0, 0, 1) - 0.01 < data["arrival_s"] < 0.45
+
+
+def test_move_without_deadline_measures_at_arrival(capsys):
+    code, out, _ = run(capsys, "move", "--from", "0.5", "--to", "-0.5", "--v0", "1", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["deadline_s"] is None and data["error_at_deadline_m"] <= 1e-3
+
+
+def test_move_readable_summary(capsys):
+    code, out, _ = run(capsys, "move", "--to", "0.7")
+    assert code == 0 and "arrival" in out and "kJ" in out and "respected" in out
+
+
+def test_move_plot_is_written_and_never_overwritten(capsys, tmp_path):
+    path = tmp_path / "m.png"
+    assert run(capsys, "move", "--to", "1", "--plot", str(path))[0] == 0
+    assert path.read_bytes()[:4] == b"\x89PNG"
+    before = path.stat().st_mtime_ns
+    code, _, err = run(capsys, "move", "--to", "1", "--plot", str(path))
+    assert code == 2 and "exists" in err and path.stat().st_mtime_ns == before
+    assert run(capsys, "move", "--to", "1", "--plot", str(path), "--force")[0] == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.png"]
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["move", "--generator", "nope", "--to", "1"], "--generator"),
+    (["move", "--to", "2.5"], "--to"),
+    (["move", "--to", "nan"], "--to"),
+    (["move", "--to", "1", "--from", "inf"], "--from"),
+    (["move", "--to", "1", "--time", "-0.5"], "--time"),
+    (["move", "--to", "1", "--v0", "4"], "--v0"),
+    (["move", "--to", "1", "--amax", "0"], "amax"),
+    (["move", "--to", "1", "--plot", "/nonexistent-dir/x.png"], "nonexistent-dir"),
+    (["move", "--to", "1", "--power-model", "/nonexistent.json"], "nonexistent.json"),
+    (["move", "--to", "1", "--bandwidth", "1000"], "bandwidth"),
+    (["move"], "--to"),
+    (["dance"], "dance"),
+])
+def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err
+
+
+def test_rally_says_it_is_not_built_and_shows_a_move(capsys):
+    code, out, _ = run(capsys, "rally")
+    assert code == 0 and "not built yet" in out and "eomotion move" in out and "kJ" in out
+
+
+def test_console_script_entry_point():
+    proc = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "0.3", "--json"],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0 and json.loads(proc.stdout)["generator"] == "ptos"
+    bad = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "9"],
+                         capture_output=True, text=True, check=False)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
