@@ -1,6 +1,7 @@
 """Reference/feed-forward generators behind one protocol (see :mod:`eomotion.generators.base`)."""
 
 from eomotion.generators.base import Generator, Setpoint, Status
+from eomotion.generators.mpc import EOMPC, TOMPC, Blocking, Plan
 from eomotion.generators.ptos import PTOS, PTOSLaw
 
-__all__ = ["PTOS", "PTOSLaw", "Generator", "Setpoint", "Status"]
+__all__ = ["PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]

@@ -27,6 +27,8 @@ class Status(enum.Enum):
     """Travelling toward the target under the generator's own law."""
     SETTLED = "settled"
     """At the target and at rest (within the generator's settling tolerance)."""
+    LATE = "late"
+    """The deadline cannot be met: moving to arrive as soon as possible instead."""
     FALLBACK = "fallback"
     """The generator's primary law could not be used (e.g. an infeasible deadline or a solver
     failure) and a documented safe law produced the step."""

@@ -1,0 +1,123 @@
+"""The fine-grid reference optimum: the least-loss motion under the axis limits.
+
+One convex QP on a uniform grid of ``dt`` (default 2 ms), written independently of the MPC's
+condensing (:mod:`eomotion.generators.qp`) so that it can serve as their oracle. The decision
+is the velocity at the grid points, ``w = (v_1 … v_{n-1})`` (``v_0`` given, ``v_n = 0``); the
+acceleration of step ``k`` is ``(v_{k+1} − v_k)/dt`` and the position the trapezoid sum of the
+velocities. The loss ``Σ dt [c1 (v_k² + v_k v_{k+1} + v_{k+1}²)/3 + c3 a_k²]`` is then
+quadratic in ``w``; the ``c2`` term integrates to ``−c2 v_0²/2`` and is added as a constant.
+Limits: ``|a_k| <= â``, ``|v_k| <= v̂``, ``|y_k| <= ŷ`` at every grid point, ``y_n = target``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from eomotion import _checks
+from eomotion.axis import Axis
+from eomotion.energy import PowerModel
+
+
+@dataclass(frozen=True)
+class ReferenceOptimum:
+    """The least-loss motion on the fine grid.
+
+    Attributes
+    ----------
+    feasible : bool
+        Whether the move can be made in ``duration`` under the limits.
+    loss_kJ : float
+        Its loss (energy without c0) [kJ]; ``inf`` if infeasible.
+    duration : float
+        Motion time [s] (the grid's length: ``round(T/dt)·dt``).
+    t, y, v : ndarray, shape (n+1,)
+        Grid times [s], positions [m] and velocities [m/s]; empty if infeasible.
+    a : ndarray, shape (n,)
+        Accelerations of the steps [m/s²]; empty if infeasible.
+    """
+
+    feasible: bool
+    loss_kJ: float
+    duration: float
+    t: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+def reference_optimum(axis: Axis, power: PowerModel, y0: float, v0: float, target: float,
+                      duration: float, *, dt: float = 2e-3) -> ReferenceOptimum:
+    """Least-loss rest-at-target motion from ``(y0, v0)`` in ``duration`` seconds.
+
+    Parameters
+    ----------
+    axis : Axis
+        Limits.
+    power : PowerModel
+        Loss model.
+    y0, v0 : float
+        Start position [m] and velocity [m/s], inside the limits.
+    target : float
+        Final position [m], reached at rest at ``duration``.
+    duration : float
+        Motion time [s]; rounded to the grid.
+    dt : float
+        Grid step [s]. Default 2 ms.
+    """
+    y0 = _checks.within("y0", y0, -axis.ymax, axis.ymax, "m")
+    v0 = _checks.within("v0", v0, -axis.vmax, axis.vmax, "m/s")
+    target = _checks.within("target", target, -axis.ymax, axis.ymax, "m")
+    dt = _checks.positive("dt", dt)
+    n = max(2, round(_checks.positive("duration", duration) / dt))
+    m = n - 1  # unknowns v_1 … v_{n-1}
+    c1, c3 = power.c1, power.c3
+
+    # velocity at all grid points: V = e0 v0 + E w, with V_n = 0
+    e = np.zeros((n + 1, m))
+    e[1:n, :] = np.eye(m)
+    e0 = np.zeros(n + 1)
+    e0[0] = 1.0
+    d = (e[1:] - e[:-1]) / dt  # accelerations: D w + d0 v0
+    d0 = (e0[1:] - e0[:-1]) / dt
+    # loss = dt Σ c1 (V_k² + V_k V_{k+1} + V_{k+1}²)/3 + c3 a_k²  =  Vᵀ S V + dt c3 |a|²
+    s = np.zeros((n + 1, n + 1))
+    k = np.arange(n)
+    s[k, k] += c1 * dt / 3
+    s[k + 1, k + 1] += c1 * dt / 3
+    s[k, k + 1] += c1 * dt / 6
+    s[k + 1, k] += c1 * dt / 6
+    h = 2.0 * (e.T @ s @ e + c3 * dt * d.T @ d)
+    f = 2.0 * (e.T @ s @ e0 + c3 * dt * d.T @ d0) * v0
+    const = v0 * v0 * (e0 @ s @ e0 + c3 * dt * d0 @ d0) - power.c2 * v0 * v0 / 2.0
+
+    # positions y_j = y0 + dt Σ_{k<j} (V_k + V_{k+1})/2, j = 1 … n
+    trap = np.cumsum((e[:-1] + e[1:]) * dt / 2.0, axis=0)
+    trap0 = np.cumsum((e0[:-1] + e0[1:]) * dt / 2.0) * v0 + y0
+    a_rows = np.vstack([d, trap])
+    bu = np.concatenate([np.full(m, axis.vmax),
+                         axis.amax - d0 * v0,
+                         axis.ymax - trap0])
+    bl = np.concatenate([np.full(m, -axis.vmax),
+                         -axis.amax - d0 * v0,
+                         -axis.ymax - trap0])
+    bu[-1] = bl[-1] = target - trap0[-1]
+    sense = np.zeros(bu.size, dtype=np.intc)
+    sense[-1] = 5
+
+    import daqp
+
+    w, fval, exitflag, _ = daqp.solve(h, f, a_rows, bu, bl, sense, primal_tol=1e-9,
+                                      iter_limit=20000)
+    t = np.arange(n + 1) * dt
+    if exitflag != 1:
+        if exitflag == -1:
+            empty = np.zeros(0)
+            return ReferenceOptimum(False, math.inf, n * dt, empty, empty, empty, empty)
+        raise RuntimeError(f"reference QP failed (DAQP exit flag {exitflag})")
+    v = e0 * v0 + e @ w
+    a = d @ w + d0 * v0
+    y = np.concatenate(([y0], trap @ w + trap0))
+    return ReferenceOptimum(True, float(fval + const), n * dt, t, y, v, a)
