@@ -65,12 +65,35 @@ def test_move_plot_is_written_and_never_overwritten(capsys, tmp_path):
     (["move", "--to", "1", "--bandwidth", "1000"], "bandwidth"),
     (["move"], "--to"),
     (["dance"], "dance"),
+    (["move", "--to", "1", "--generator", "eompc", "--backend", "gurobi"], "--backend"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle):
     code, out, err = run(capsys, *argv)
     assert code == 2
     assert out == ""
     assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("gen", ["tompc", "eompc"])
+def test_move_with_the_mpc_generators(capsys, gen):
+    code, out, _ = run(capsys, "move", "--generator", gen, "--to", "1", "--time", "0.8", "--json")
+    data = json.loads(out)
+    assert code == 0 and KEYS <= data.keys() and data["generator"] == gen and data["limits_ok"]
+    assert data["error_at_deadline_m"] < 1e-3
+    if gen == "eompc":  # just in time, not early
+        assert 0.75 < data["arrival_s"] <= 0.8
+    else:
+        assert data["arrival_s"] < 0.45
+
+
+def test_bench_quick_json(capsys):
+    code, out, _ = run(capsys, "bench", "--quick", "--json")
+    data = json.loads(out)
+    assert code == 0
+    rows = {(r["generator"], r["backend"]) for r in data["rows"]}
+    assert {("EOMPC", "daqp"), ("TOMPC", "daqp")} <= rows
+    for r in data["rows"]:
+        assert 0 < r["median_us"] <= r["p99_us"] <= r["max_us"] and r["qps_mean"] >= 1.0
 
 
 def test_rally_says_it_is_not_built_and_shows_a_move(capsys):

@@ -15,12 +15,14 @@ from eomotion import _checks
 from eomotion._io import check_writable
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-from eomotion.generators import PTOS
+from eomotion.generators import EOMPC, PTOS, TOMPC
 from eomotion.metrics import move_metrics
 from eomotion.sim import Loop, Plant, simulate
 
-GENERATORS: dict[str, Callable[[Axis], object]] = {
-    "ptos": lambda axis: PTOS(axis),
+GENERATORS: dict[str, Callable[[Axis, PowerModel, str], object]] = {
+    "ptos": lambda axis, power, backend: PTOS(axis),
+    "tompc": lambda axis, power, backend: TOMPC(axis, backend=backend),
+    "eompc": lambda axis, power, backend: EOMPC(axis, power=power, backend=backend),
 }
 
 SETTLE_MARGIN_S = 0.5
@@ -65,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--amax", type=_finite, default=Axis.amax, help="acceleration limit [m/s²]")
     m.add_argument("--vmax", type=_finite, default=Axis.vmax, help="velocity limit [m/s]")
     m.add_argument("--ymax", type=_finite, default=Axis.ymax, help="stroke limit ±[m]")
+    m.add_argument("--backend", default="daqp", choices=("daqp", "qpoases"),
+                   help="QP solver of tompc/eompc (qpoases needs CasADi; default daqp)")
     m.add_argument("--power-model", default=None, metavar="FILE",
                    help="power model JSON (default: the paper's Table 1, in kW)")
     g = m.add_argument_group("plant (unmodelled effects; default: ideal)")
@@ -81,6 +85,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="draw position, velocity, acceleration and power")
     m.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     m.set_defaults(func=_cmd_move)
+
+    b = sub.add_parser("bench", help="per-step latency of EOMPC and TOMPC, DAQP vs qpOASES")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.add_argument("--quick", action="store_true", help="Nmax 35 only, no 1 kHz row")
+    b.set_defaults(func=_cmd_bench)
 
     r = sub.add_parser("rally", help="the badminton rally of the paper (not built yet)")
     r.set_defaults(func=_cmd_rally)
@@ -103,7 +112,7 @@ def _cmd_move(args: argparse.Namespace) -> int:
         window = max(deadline or 0.0, axis.min_time(y0, v0, y1)) + SETTLE_MARGIN_S
     if args.plot:
         check_writable(args.plot, overwrite=args.force)
-    gen = GENERATORS[args.generator](axis)
+    gen = GENERATORS[args.generator](axis, power, args.backend)
     trace = simulate(gen, y1, duration=window, y0=y0, v0=v0, deadline=deadline, loop=loop,
                      plant=plant, power=power, rng=args.seed)
     metrics = move_metrics(trace, axis, y1, deadline)
@@ -139,6 +148,18 @@ def _print_move(out: dict) -> None:
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from eomotion import benchmark
+
+    rows = benchmark.run(n_max_list=(35,) if args.quick else (35, 70, 140),
+                         with_1khz=not args.quick)
+    if args.json:
+        print(json.dumps(benchmark.to_dict(rows)))
+    else:
+        print(benchmark.format_table(rows))
+    return 0
 
 
 def _cmd_rally(args: argparse.Namespace) -> int:

@@ -17,13 +17,19 @@ ends exactly at its settling time:
   met to the sample, however far away, with the same ``Nmax`` decision variables. All the
   QPs are condensed once, at construction.
 
-Problem B: ``K_lb``, the analytic time-optimal time in samples, bounds the search from below
-(no horizon shorter than it can be feasible). EOMPC starts from the longest horizon that ends
-no later than the interception time (``K*``, Eq. 15) and goes up while infeasible — arriving
-late, as early as it can (``Status.LATE``). TOMPC starts from last step's settling time minus
-one sample, goes down while feasible and up while infeasible. If no horizon in the family is
-feasible, or the solver fails, a PTOS law with the axis limits brakes toward the target
-(``Status.FALLBACK``): within all limits by construction, never NaN, never an exception.
+Problem B: ``K_lb``, the analytic time-optimal time in samples, bounds every search from
+below (no horizon shorter than it can be feasible).
+
+- The time-optimal search (TOMPC, and EOMPC without a deadline or when the deadline cannot be
+  met) uses the time-optimal objective. It starts from last step's settling time minus one
+  sample, goes down while feasible and up while infeasible (Table 2).
+- EOMPC with a deadline solves the energy QP of the longest horizon that ends no later than
+  the interception time (``K*``, Eq. 15); the paper's "down while feasible" stops at ``K*``
+  at once. If that QP is infeasible the deadline cannot be met, and EOMPC does exactly what
+  TOMPC does (the paper's own description of this case), reporting ``Status.LATE``.
+- If no horizon in the family is feasible, or the solver fails, a PTOS law with the axis
+  limits drives toward the target (``Status.FALLBACK``): within all limits by construction,
+  never NaN, never an exception.
 """
 
 from __future__ import annotations
@@ -51,8 +57,9 @@ class Blocking:
     n_max : int
         Most blocks (decision variables) in a horizon, ``Nmax``. Default 35 (the paper's).
     fine : int
-        Aligned blocking: leading one-sample blocks. Default chosen by the sweep in
-        ``docs/blocking.md``.
+        Aligned blocking: leading one-sample blocks. Default 5, with ``growth`` 1.05: the
+        best first-plan gap of the sweep in ``docs/blocking.md`` (closed-loop gaps of all
+        aligned candidates tie).
     growth : float
         Aligned blocking: ratio of successive block lengths after the fine ones (1 = equal).
     k_max : int
@@ -65,8 +72,8 @@ class Blocking:
     """
 
     n_max: int = 35
-    fine: int = 10
-    growth: float = 1.0
+    fine: int = 5
+    growth: float = 1.05
     k_max: int = 200
     fixed: tuple[int, ...] | None = None
     n_min: int = 2
@@ -141,21 +148,35 @@ _EMPTY = np.zeros(0)
 _EMPTY_INT = np.zeros(0, dtype=int)
 
 
-class _TwoLayerMPC:
-    """Problem B over a family of condensed Problem-A QPs; the shared machinery."""
+class _Family:
+    """Condensed Problem-A QPs for every horizon of a blocking, by settling time."""
 
-    _uses_deadline = True
+    def __init__(self, axis, ts, blocking, objective, backend):
+        self.qps = [CondensedQP(axis, ts, b, objective, backend) for b in blocking.horizons()]
+        self.samples = [qp.samples for qp in self.qps]  # ascending; bisect on a list is cheap
+
+    def first_at_least(self, k: int) -> int:
+        """Index of the shortest horizon settling after >= k samples (len if none)."""
+        return bisect.bisect_left(self.samples, k)
+
+    def last_at_most(self, k: int) -> int:
+        """Index of the longest horizon settling after <= k samples (-1 if none)."""
+        return bisect.bisect_right(self.samples, k) - 1
+
+
+class _TwoLayerMPC:
+    """Problem B over families of condensed Problem-A QPs; the machinery TOMPC and EOMPC share."""
 
     def __init__(self, axis: Axis | None, *, ts: float, blocking: Blocking | None,
-                 objective: PowerModel | None, backend: str, settle_tol: float) -> None:
+                 power: PowerModel | None, backend: str, settle_tol: float) -> None:
         self._axis = axis if axis is not None else Axis()
         self._ts = _checks.positive("ts", ts)
         self.blocking = blocking if blocking is not None else Blocking()
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
         self.backend = backend
-        self._family = [CondensedQP(self._axis, self._ts, b, objective, backend)
-                        for b in self.blocking.horizons()]
-        self._settle = [qp.samples for qp in self._family]  # ascending; bisect is cheap
+        self._fast = _Family(self._axis, self._ts, self.blocking, "fast", backend)
+        self._energy = (None if power is None else
+                        _Family(self._axis, self._ts, self.blocking, power, backend))
         self._fallback = PTOSLaw(self._axis.amax, self._axis.vmax, y_l=0.002, xi=1.0,
                                  alpha=0.95)
         self._y = self._v = 0.0
@@ -175,7 +196,16 @@ class _TwoLayerMPC:
     @property
     def horizon_s(self) -> float:
         """Longest settling time the family can plan [s]."""
-        return float(self._settle[-1] * self._ts)
+        return float(self._fast.samples[-1] * self._ts)
+
+    def qp_for(self, samples: int, *, energy: bool = True) -> CondensedQP:
+        """The condensed Problem A (energy or time-optimal) settling after ``samples``."""
+        family = self._energy if energy and self._energy is not None else self._fast
+        j = family.first_at_least(samples)
+        if j == len(family.samples) or family.samples[j] != samples:
+            raise ValueError(f"samples must be a settling time of the family "
+                             f"({family.samples[0]} … {family.samples[-1]}), got {samples!r}")
+        return family.qps[j]
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
@@ -186,7 +216,7 @@ class _TwoLayerMPC:
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""
         ttg = check_command(self._axis, target, time_to_go)
         y, v, ts = self._y, self._v, self._ts
-        plan = self.plan(y, v, target, ttg if self._uses_deadline else None)
+        plan = self.plan(y, v, target, ttg)
         self.last_plan = plan
         if plan.status is Status.SETTLED:
             self._v = 0.0  # at most settle_tol: snap to rest so the reference cannot drift
@@ -195,7 +225,7 @@ class _TwoLayerMPC:
             u = self._fallback.accel(target - y, v)
         else:
             u = float(plan.u[0])
-            self._prev_samples = plan.samples
+        self._prev_samples = plan.samples
         u = self._safe(u, y, v)
         y = y + (v + 0.5 * u * ts) * ts
         v = v + u * ts
@@ -226,48 +256,53 @@ class _TwoLayerMPC:
     # -- Problem B -------------------------------------------------------------------------
 
     def plan(self, y: float, v: float, target: float, time_to_go: float | None) -> Plan:
-        """Solve Problem B from ``(y, v)``; does not change the generator's state."""
+        """Solve Problem B from ``(y, v)``; reads but does not change the generator's state."""
         tol = self.settle_tol
         if abs(target - y) <= tol and abs(v) <= tol:
             return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
-        ts = self._ts
-        k_lb = math.ceil(self._axis.min_time(y, v, target) / ts - 1e-9)
-        j_lb = bisect.bisect_left(self._settle, k_lb)
-        last = len(self._family) - 1
+        k_lb = math.ceil(self._axis.min_time(y, v, target) / self._ts - 1e-9)
+        if self._energy is None or time_to_go is None:
+            return self._fastest(y, v, target, k_lb, Status.MOVING, 0)
+        k_star = math.floor(time_to_go / self._ts + 1e-9)  # settle no later than the deadline
+        if k_star >= k_lb:
+            fam = self._energy
+            j = min(fam.last_at_most(k_star), len(fam.qps) - 1)
+            if j >= fam.first_at_least(k_lb):
+                status, u = fam.qps[j].solve(y, v, target)
+                if status is QPStatus.OPTIMAL:
+                    return Plan(Status.MOVING, fam.samples[j], u, fam.qps[j].blocks, 1)
+                if status is QPStatus.FAILED:
+                    return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 1)
+                k_lb = max(k_lb, fam.samples[j] + 1)  # known infeasible up to there
+                return self._fastest(y, v, target, k_lb, Status.LATE, 1)
+        return self._fastest(y, v, target, k_lb, Status.LATE, 0)
+
+    def _fastest(self, y, v, target, k_lb, status, qps) -> Plan:
+        """Time-optimal search (Table 2): from last settling time − 1, down while feasible,
+        up while infeasible, never below ``k_lb``."""
+        fam = self._fast
+        last = len(fam.qps) - 1
+        j_lb = fam.first_at_least(k_lb)
         if j_lb > last:
-            return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 0)
-        j0, late = self._initial_guess(j_lb, last, time_to_go)
-        return self._search(j0, j_lb, y, v, target, late, time_to_go is not None)
-
-    def _initial_guess(self, j_lb: int, last: int, time_to_go: float | None) -> tuple[int, bool]:
-        """First horizon to try, and whether the deadline is already known to be missed."""
-        raise NotImplementedError
-
-    def _search(self, j0, j_lb, y, v, target, late, has_deadline) -> Plan:
-        """Table 2: from ``j0`` down while feasible, or up while infeasible."""
-        family = self._family
-        status, u = family[j0].solve(y, v, target)
-        j, qps = j0, 1
-        if status is QPStatus.OPTIMAL:
-            while j > self._down_limit(j0, j_lb):
-                s2, u2 = family[j - 1].solve(y, v, target)
+            return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
+        j = max(j_lb, fam.last_at_most(self._prev_samples - 1))
+        result, u = fam.qps[j].solve(y, v, target)
+        qps += 1
+        if result is QPStatus.OPTIMAL:
+            while j > j_lb:
+                r2, u2 = fam.qps[j - 1].solve(y, v, target)
                 qps += 1
-                if s2 is not QPStatus.OPTIMAL:
+                if r2 is not QPStatus.OPTIMAL:
                     break
                 j, u = j - 1, u2
         else:
-            late = late or has_deadline
-            while status is QPStatus.INFEASIBLE and j < len(family) - 1:
+            while result is QPStatus.INFEASIBLE and j < last:
                 j += 1
-                status, u = family[j].solve(y, v, target)
+                result, u = fam.qps[j].solve(y, v, target)
                 qps += 1
-            if status is not QPStatus.OPTIMAL:
+            if result is not QPStatus.OPTIMAL:
                 return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
-        qp = family[j]
-        return Plan(Status.LATE if late else Status.MOVING, qp.samples, u, qp.blocks, qps)
-
-    def _down_limit(self, j0: int, j_lb: int) -> int:
-        return j0
+        return Plan(status, fam.samples[j], u, fam.qps[j].blocks, qps)
 
 
 class EOMPC(_TwoLayerMPC):
@@ -288,48 +323,28 @@ class EOMPC(_TwoLayerMPC):
     settle_tol : float
         Position [m] and velocity [m/s] tolerance of ``Status.SETTLED``. Default 1e-6.
 
-    With ``time_to_go=None`` EOMPC moves as fast as possible, with the energy objective
-    picking among the motions that settle at the least time.
+    With ``time_to_go=None``, or a deadline that cannot be met, EOMPC moves exactly as TOMPC.
     """
 
     def __init__(self, axis: Axis | None = None, *, ts: float = 0.01,
                  blocking: Blocking | None = None, power: PowerModel | None = None,
                  backend: str = "daqp", settle_tol: float = 1e-6) -> None:
         self.power = power if power is not None else PowerModel.table1()
-        super().__init__(axis, ts=ts, blocking=blocking, objective=self.power,
-                         backend=backend, settle_tol=settle_tol)
-
-    def _initial_guess(self, j_lb, last, time_to_go):
-        if time_to_go is None:
-            return j_lb, False
-        k_star = math.floor(time_to_go / self._ts + 1e-9)  # settle no later than the deadline
-        j_star = bisect.bisect_right(self._settle, k_star) - 1
-        if j_star < j_lb:
-            return j_lb, True
-        return min(j_star, last), False
+        super().__init__(axis, ts=ts, blocking=blocking, power=self.power, backend=backend,
+                         settle_tol=settle_tol)
 
 
 class TOMPC(_TwoLayerMPC):
     """Time-optimal MPC: at rest at the target as soon as possible; ignores the deadline.
 
-    Same parameters as :class:`EOMPC` but ``power``: at the least settling time the feasible
-    set is nearly one bang-bang profile, and the least-effort objective ``Σ τ_k u_k²`` picks a
-    unique solution from it (the TOMPC paper's own objective is not available to us).
+    Same parameters as :class:`EOMPC` but ``power``. The TOMPC paper's own Problem-A objective
+    is not available to us; at the least settling time the time-optimal objective of
+    :mod:`eomotion.generators.qp` picks, among the few feasible motions, the one that closes
+    the distance earliest.
     """
-
-    _uses_deadline = False
 
     def __init__(self, axis: Axis | None = None, *, ts: float = 0.01,
                  blocking: Blocking | None = None, backend: str = "daqp",
                  settle_tol: float = 1e-6) -> None:
-        super().__init__(axis, ts=ts, blocking=blocking, objective=None, backend=backend,
+        super().__init__(axis, ts=ts, blocking=blocking, power=None, backend=backend,
                          settle_tol=settle_tol)
-
-    def _initial_guess(self, j_lb, last, time_to_go):
-        if self._prev_samples <= 0:
-            return j_lb, False
-        j_prev = bisect.bisect_right(self._settle, self._prev_samples - 1) - 1
-        return min(max(j_prev, j_lb), last), False
-
-    def _down_limit(self, j0, j_lb):
-        return j_lb

@@ -18,8 +18,14 @@ The energy objective is the *exact* loss of the blocked motion,
 ``Σ_k τ_k [c1 (v_k² + v_k v_{k+1} + v_{k+1}²)/3 + c3 u_k²]`` (the paper's Eq. 16 uses a
 rectangle rule on ``v``). The ``c2·a·v`` term integrates to ``c2 (v_n² − v0²)/2``, a constant
 once ``v_n = 0`` is imposed, so it does not change the optimum and is added back only when the
-planned loss is reported. The time-optimal generator uses ``Σ τ_k u_k²`` (least effort) to
-pick one solution among the few feasible at the least settling time.
+planned loss is reported.
+
+The time-optimal objective (``"fast"``) is ``Σ_k τ_k (y_k − y_des)² + ε Σ_k τ_k u_k²``: at the
+least settling time few motions are feasible, and among them it takes the one that closes
+the distance earliest, so that the next re-plan can settle one sample sooner. (A pure
+least-effort objective ``Σ τ_k u_k²`` picks the gentlest of them instead; the motion then
+lags the time-optimal one and loses a sample whenever the coarse blocks of a long horizon
+cannot resolve the bang-bang switch.) ``ε`` = ``FAST_EFFORT_WEIGHT`` only breaks ties.
 
 Everything that does not depend on the state is computed here once: the Hessian, the
 constraint matrix, the coefficients that map ``(y0, v0, y_des)`` onto the bounds, and the
@@ -30,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import io
 import os
 import sys
 
@@ -37,6 +44,10 @@ import numpy as np
 
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
+
+
+FAST_EFFORT_WEIGHT = 1e-6
+"""Weight ε [s⁴] of the input regularisation in the time-optimal objective."""
 
 
 class QPStatus(enum.Enum):
@@ -58,14 +69,15 @@ class CondensedQP:
         Base sample time [s].
     blocks : ndarray of int, shape (n,)
         Block lengths [samples]; the axis settles at the end of the last block.
-    power : PowerModel or None
-        Energy objective; None gives the least-effort objective ``Σ τ_k u_k²``.
+    objective : PowerModel or "fast"
+        A power model: the exact loss (EOMPC). ``"fast"``: the time-optimal objective of
+        TOMPC (see the module docstring).
     backend : str
         ``"daqp"`` (default) or ``"qpoases"`` (CasADi's qpOASES, for cross-checks).
     """
 
-    def __init__(self, axis: Axis, ts: float, blocks: np.ndarray, power: PowerModel | None,
-                 backend: str = "daqp") -> None:
+    def __init__(self, axis: Axis, ts: float, blocks: np.ndarray,
+                 objective: PowerModel | str, backend: str = "daqp") -> None:
         b = np.asarray(blocks, dtype=int)
         n = b.size
         tau = b * ts
@@ -83,28 +95,36 @@ class CondensedQP:
         self.lv, self.ly = lv, ly
         self.a_mat = np.vstack([lv, ly])
 
-        # Velocities at all block boundaries W = (v_0 … v_n) = e0·v0 + M u.
-        m = np.vstack([np.zeros((1, n)), lv])
-        if power is None:
-            h = 2.0 * np.diag(tau)
-            f1 = np.zeros(n)
-        else:
+        # The objective is ½uᵀHu + (F·p)ᵀu + const with p = (y_des, y0, v0).
+        f = np.zeros((n, 3))
+        if isinstance(objective, PowerModel):
+            # velocities at all block boundaries: W = (v_0 … v_n) = e0·v0 + M u
+            m = np.vstack([np.zeros((1, n)), lv])
             s = np.zeros((n + 1, n + 1))
             idx = np.arange(n)
-            w = power.c1 * tau / 3.0
+            w = objective.c1 * tau / 3.0
             s[idx, idx] += w
             s[idx + 1, idx + 1] += w
             s[idx, idx + 1] += w / 2.0
             s[idx + 1, idx] += w / 2.0
-            h = 2.0 * (m.T @ s @ m + power.c3 * np.diag(tau))
-            f1 = 2.0 * (m.T @ s[:, 0])  # linear term per unit v0
+            h = 2.0 * (m.T @ s @ m + objective.c3 * np.diag(tau))
+            f[:, 2] = 2.0 * (m.T @ s[:, 0])
+        elif objective == "fast":
+            # Σ τ_k (y_k − y_des)² + ε Σ τ_k u_k², y − y_des = (y0 − y_des) + t v0 + Ly u
+            wt = ly.T * tau[None, :]
+            h = 2.0 * (wt @ ly + FAST_EFFORT_WEIGHT * np.diag(tau))
+            f[:, 0] = -2.0 * wt.sum(axis=1)
+            f[:, 1] = 2.0 * wt.sum(axis=1)
+            f[:, 2] = 2.0 * wt @ t_end
+        else:
+            raise ValueError(f"objective must be a PowerModel or 'fast', got {objective!r}")
         self.h = 0.5 * (h + h.T)
-        self.power = power
+        self.power = objective if isinstance(objective, PowerModel) else None
 
-        # The linear term is f1·v0. Shifting the variable, u = ũ + uc·v0 with uc = −H⁻¹ f1,
-        # removes it (½ũᵀHũ + const), so a solve changes only the bounds; those become
-        # base + G·(y_des, y0, v0) over [ũ (n); v rows (n); y rows (n)].
-        uc = -np.linalg.solve(self.h, f1)
+        # Shifting the variable, u = ũ + Uc·p with Uc = −H⁻¹F, removes the linear term
+        # (½ũᵀHũ + const), so a solve changes only the bounds; those become base + G·p over
+        # [ũ (n); v rows (n); y rows (n)].
+        uc = -np.linalg.solve(self.h, f)
         amax, vmax, ymax = axis.amax, axis.vmax, axis.ymax
         self._bu0 = np.concatenate([np.full(n, amax), np.full(n, vmax), np.full(n, ymax)])
         self._bl0 = -self._bu0
@@ -114,7 +134,7 @@ class CondensedQP:
         g[2 * n:, 1] = -1.0  # y rows: − y0
         g[n:2 * n, 2] = -1.0  # v rows: − v0
         g[2 * n:, 2] = -t_end  # y rows: − t_k v0
-        g[:, 2] -= np.concatenate([uc, self.a_mat @ uc])  # the variable shift
+        g -= np.vstack([uc, self.a_mat @ uc])  # the variable shift
         self._g, self._uc = g, uc
         self._bl, self._bu = np.empty(3 * n), np.empty(3 * n)
         sense = np.zeros(3 * n, dtype=np.intc)
@@ -139,7 +159,7 @@ class CondensedQP:
         """
         bl, bu = self.bounds(y0, v0, target)
         status, x = self._solver.solve(bl, bu)
-        return status, x + self._uc * v0
+        return status, x + self._uc.dot((target, y0, v0))
 
     def planned_loss(self, u: np.ndarray, v0: float) -> float:
         """Exact loss [kJ] of the planned blocked motion (c2 term included), for the energy QP."""
@@ -196,7 +216,11 @@ class _DAQP:
 
 @contextlib.contextmanager
 def _quiet_c_output():
-    """Silence what C++ code prints on fds 1 and 2 (qpOASES prints a banner and its errors)."""
+    """Silence qpOASES's banner and error messages.
+
+    CasADi routes its plugins' printing through Python's ``sys.stdout``; anything written
+    by C++ directly goes to file descriptors 1 and 2. Both are muted.
+    """
     sys.stdout.flush()
     sys.stderr.flush()
     saved = [os.dup(1), os.dup(2)]
@@ -204,7 +228,8 @@ def _quiet_c_output():
     try:
         os.dup2(null, 1)
         os.dup2(null, 2)
-        yield
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
     finally:
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
