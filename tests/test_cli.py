@@ -96,6 +96,62 @@ def test_bench_quick_json(capsys):
         assert 0 < r["median_us"] <= r["p99_us"] <= r["max_us"] and r["qps_mean"] >= 1.0
 
 
+def test_tune_peos_small_budget_writes_tables_and_never_overwrites(capsys, tmp_path):
+    out = tmp_path / "t.json"
+    figs = tmp_path / "figs"
+    figs.mkdir()
+    code, stdout, _ = run(capsys, "tune-peos", "--generations", "2", "--population", "60",
+                          "--seed", "4", "--out", str(out), "--plot", str(figs))
+    assert code == 0 and "wrote" in stdout
+    data = json.loads(out.read_text())
+    assert data["kind"] == "eomotion.PEOSTables" and data["meta"]["seed"] == 4
+    assert sorted(p.name for p in figs.iterdir()) == ["peos_amax.png", "peos_pareto.png",
+                                                       "peos_vmax.png"]
+    before = out.read_bytes()
+    code, _, err = run(capsys, "tune-peos", "--generations", "2", "--out", str(out))
+    assert code == 2 and "exists" in err and out.read_bytes() == before
+    code, shown, _ = run(capsys, "tables", "show", str(out))
+    assert code == 0 and "â [m/s²]" in shown and "seed 4" in shown
+    code, moved, _ = run(capsys, "move", "--generator", "peos", "--tables", str(out), "--to",
+                         "0.5", "--time", "1.0", "--json")
+    assert code == 0 and json.loads(moved)["generator"] == "peos"
+
+
+def test_tune_peos_interrupted_says_how_to_resume(capsys, tmp_path, monkeypatch):
+    import eomotion.tuning
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(eomotion.tuning, "tune", interrupted)
+    out = tmp_path / "t.json"
+    code, _, err = run(capsys, "tune-peos", "--out", str(out))
+    assert code == 130 and "resume" in err and not out.exists()
+
+
+def test_tables_show_the_shipped_ones(capsys):
+    code, out, _ = run(capsys, "tables", "show")
+    assert code == 0 and "seed 0" in out and "50 x 200" in out
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["tune-peos", "--generations", "0", "--out", "OUT"], "generations"),
+    (["tune-peos", "--population", "x", "--out", "OUT"], "--population"),
+    (["tune-peos", "--out", "/nonexistent-dir/t.json"], "nonexistent-dir"),
+    (["tables", "show", "BAD"], "BAD"),
+    (["move", "--generator", "peos", "--tables", "BAD", "--to", "1", "--time", "1"], "BAD"),
+])
+def test_peos_bad_input_is_one_line_and_exit_2(capsys, tmp_path, argv, needle):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{broken")
+    argv = [str(tmp_path / "o.json") if a == "OUT" else str(bad) if a == "BAD" else a
+            for a in argv]
+    needle = "bad.json" if needle == "BAD" else needle
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and needle in err
+
+
 def test_rally_says_it_is_not_built_and_shows_a_move(capsys):
     code, out, _ = run(capsys, "rally")
     assert code == 0 and "not built yet" in out and "eomotion move" in out and "kJ" in out

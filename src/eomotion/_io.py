@@ -33,6 +33,9 @@ def write_atomic(
     os.close(fd)
     try:
         write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would make results private
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -40,8 +43,9 @@ def write_atomic(
     return p
 
 
-def write_json(path: str | os.PathLike, data: object, *, overwrite: bool = False) -> Path:
-    """Write ``data`` as indented JSON, atomically."""
-    text = json.dumps(data, indent=2) + "\n"
+def write_json(path: str | os.PathLike, data: object, *, overwrite: bool = False,
+               indent: int | None = 2) -> Path:
+    """Write ``data`` as JSON (indented unless ``indent=None``), atomically."""
+    text = json.dumps(data, indent=indent) + "\n"
     return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"),
                         overwrite=overwrite)

@@ -10,20 +10,28 @@ import json
 import math
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 from eomotion import _checks
 from eomotion._io import check_writable
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-from eomotion.generators import EOMPC, PTOS, TOMPC
+from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC
+from eomotion.tables import PEOSTables
 from eomotion.metrics import move_metrics
 from eomotion.sim import Loop, Plant, simulate
+from eomotion.tuning import TuneSettings
 
-GENERATORS: dict[str, Callable[[Axis, PowerModel, str], object]] = {
-    "ptos": lambda axis, power, backend: PTOS(axis),
-    "tompc": lambda axis, power, backend: TOMPC(axis, backend=backend),
-    "eompc": lambda axis, power, backend: EOMPC(axis, power=power, backend=backend),
+GENERATORS: dict[str, Callable[[Axis, PowerModel, argparse.Namespace], object]] = {
+    "ptos": lambda axis, power, args: PTOS(axis),
+    "peos": lambda axis, power, args: PEOS(axis, tables=_tables(args.tables)),
+    "tompc": lambda axis, power, args: TOMPC(axis, backend=args.backend),
+    "eompc": lambda axis, power, args: EOMPC(axis, power=power, backend=args.backend),
 }
+
+
+def _tables(path: str | None) -> PEOSTables:
+    return PEOSTables.load(path) if path else PEOSTables.default()
 
 SETTLE_MARGIN_S = 0.5
 """Default window past the deadline (or past the time-optimal time) [s]."""
@@ -69,6 +77,8 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--ymax", type=_finite, default=Axis.ymax, help="stroke limit ±[m]")
     m.add_argument("--backend", default="daqp", choices=("daqp", "qpoases"),
                    help="QP solver of tompc/eompc (qpoases needs CasADi; default daqp)")
+    m.add_argument("--tables", default=None, metavar="FILE",
+                   help="PEOS lookup tables (default: the shipped ones)")
     m.add_argument("--power-model", default=None, metavar="FILE",
                    help="power model JSON (default: the paper's Table 1, in kW)")
     g = m.add_argument_group("plant (unmodelled effects; default: ideal)")
@@ -85,6 +95,30 @@ def _parser() -> argparse.ArgumentParser:
                    help="draw position, velocity, acceleration and power")
     m.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     m.set_defaults(func=_cmd_move)
+
+    t = sub.add_parser("tune-peos", help="NSGA-II tuning of PTOS limits → PEOS lookup tables")
+    t.add_argument("--generations", type=int, default=TuneSettings.generations,
+                   help=f"NSGA-II generations (default {TuneSettings.generations})")
+    t.add_argument("--population", type=int, default=TuneSettings.population,
+                   help=f"individuals per generation (default {TuneSettings.population})")
+    t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    t.add_argument("--out", required=True, metavar="FILE.json", help="tables to write")
+    t.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+    t.add_argument("--plot", default=None, metavar="DIR",
+                   help="also draw the â and v̂ maps and the Pareto front into DIR")
+    t.add_argument("--power-model", default=None, metavar="FILE",
+                   help="power model JSON (default: Table 1)")
+    t.set_defaults(func=_cmd_tune)
+
+    tb = sub.add_parser("tables", help="inspect PEOS lookup tables")
+    tsub = tb.add_subparsers(dest="tables_command", required=True, parser_class=_Parser)
+    show = tsub.add_parser("show", help="print a table file readably")
+    show.add_argument("file", nargs="?", default=None,
+                      help="table file (default: the shipped tables)")
+    show.add_argument("--plot", default=None, metavar="DIR",
+                      help="draw the maps and the Pareto front into DIR")
+    show.add_argument("--force", action="store_true", help="overwrite existing figures")
+    show.set_defaults(func=_cmd_tables_show)
 
     b = sub.add_parser("bench", help="per-step latency of EOMPC and TOMPC, DAQP vs qpOASES")
     b.add_argument("--json", action="store_true", help="print one JSON object")
@@ -112,7 +146,7 @@ def _cmd_move(args: argparse.Namespace) -> int:
         window = max(deadline or 0.0, axis.min_time(y0, v0, y1)) + SETTLE_MARGIN_S
     if args.plot:
         check_writable(args.plot, overwrite=args.force)
-    gen = GENERATORS[args.generator](axis, power, args.backend)
+    gen = GENERATORS[args.generator](axis, power, args)
     trace = simulate(gen, y1, duration=window, y0=y0, v0=v0, deadline=deadline, loop=loop,
                      plant=plant, power=power, rng=args.seed)
     metrics = move_metrics(trace, axis, y1, deadline)
@@ -148,6 +182,81 @@ def _print_move(out: dict) -> None:
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from eomotion.tuning import tune
+
+    settings = TuneSettings(generations=args.generations, population=args.population)
+    out = check_writable(args.out, overwrite=args.force)
+    if args.plot:
+        _check_folder(args.plot)
+    power = PowerModel.load(args.power_model) if args.power_model else PowerModel.table1()
+    checkpoint = out.with_name(out.name + ".checkpoint")
+    resumed = checkpoint.exists()
+    bar = tqdm(total=settings.generations, desc="NSGA-II", unit="gen", file=sys.stderr,
+               disable=None)
+    if resumed:
+        print(f"eomotion: resuming from {checkpoint}", file=sys.stderr)
+
+    def progress(gen: int, total: int) -> None:
+        bar.n = gen
+        bar.refresh()
+
+    try:
+        tables = tune(settings, power=power, rng=args.seed, checkpoint=checkpoint,
+                      progress=progress)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"eomotion: interrupted; progress kept in {checkpoint} — run the same command "
+              f"again to resume", file=sys.stderr)
+        return 130
+    bar.close()
+    tables.save(out, overwrite=args.force)
+    print(f"wrote {out} ({len(tables.pareto)} Pareto points)")
+    if args.plot:
+        from eomotion.plots import plot_tables
+
+        for path in plot_tables(tables, args.plot, overwrite=args.force):
+            print(f"wrote {path}")
+    return 0
+
+
+def _check_folder(path: str) -> None:
+    p = Path(path)
+    if not p.is_dir():
+        raise ValueError(f"--plot folder {path!r} does not exist")
+
+
+def _cmd_tables_show(args: argparse.Namespace) -> int:
+    tables = _tables(args.file)
+    if args.plot:
+        _check_folder(args.plot)
+    print(format_tables(tables, args.file or "shipped tables"))
+    if args.plot:
+        from eomotion.plots import plot_tables
+
+        for path in plot_tables(tables, args.plot, overwrite=args.force):
+            print(f"wrote {path}")
+    return 0
+
+
+def format_tables(tables: PEOSTables, name: str) -> str:
+    """The two maps as text, rows = interception time, columns = distance."""
+    meta = tables.meta
+    lines = [f"PEOS tables: {name}",
+             f"  seed {meta.get('seed')}, {meta.get('pareto_points')} Pareto points, "
+             f"eomotion {meta.get('eomotion')}, budget "
+             f"{meta.get('settings', {}).get('generations')} x "
+             f"{meta.get('settings', {}).get('population')}"]
+    head = "  T [s] \\ d [m] " + "".join(f"{d:>7g}" for d in tables.y_grid)
+    for title, data in (("â [m/s²]", tables.amax), ("v̂ [m/s]", tables.vmax)):
+        lines += ["", f"  {title}", head]
+        for t, row in zip(tables.t_grid, data):
+            lines.append(f"  {t:>13g} " + "".join(f"{x:7.2f}" for x in row))
+    return "\n".join(lines)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

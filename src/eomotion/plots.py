@@ -40,3 +40,44 @@ def plot_move(
     fmt = Path(path).suffix.lstrip(".") or "png"
     return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
                         overwrite=overwrite)
+
+
+def plot_tables(tables, folder: str | os.PathLike, *, overwrite: bool = False) -> list[Path]:
+    """Fig. 5 and Fig. 6 (the â and v̂ maps as surfaces) and the Pareto front, as PNGs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    out = Path(folder)
+    if not out.is_dir():
+        raise ValueError(f"plot folder {str(out)!r} does not exist")
+    tt, yy = np.meshgrid(tables.t_grid, tables.y_grid, indexing="ij")
+    paths = []
+    for name, data, label in (("peos_amax.png", tables.amax, "â [m/s²]"),
+                              ("peos_vmax.png", tables.vmax, "v̂ [m/s]")):
+        fig = Figure(figsize=(6, 5), layout="constrained")
+        ax = fig.add_subplot(projection="3d")
+        ax.plot_surface(yy, tt, data, cmap="viridis", edgecolor="k", linewidth=0.3)
+        ax.set_xlabel("distance y_des [m]")
+        ax.set_ylabel("interception time T [s]")
+        ax.set_zlabel(label)
+        ax.set_title(f"PEOS lookup table (T, y_des) ↦ {label.split()[0]}")
+        paths.append(write_atomic(out / name, lambda tmp, f=fig: f.savefig(tmp, format="png",
+                                                                          dpi=110),
+                                  overwrite=overwrite))
+    if tables.pareto.size:
+        p = tables.pareto
+        fig = Figure(figsize=(6, 5), layout="constrained")
+        ax = fig.add_subplot(projection="3d")
+        sc = ax.scatter(p[:, 2], p[:, 4], p[:, 3], c=p[:, 0], s=4, cmap="plasma")
+        ax.set_xlabel("distance y_des [m]")
+        ax.set_ylabel("motion time T [s]")
+        ax.set_zlabel("loss E [kJ]")
+        ax.set_title(f"Pareto front ({len(p)} points), colour: â")
+        fig.colorbar(sc, ax=ax, shrink=0.6, label="â [m/s²]")
+        paths.append(write_atomic(out / "peos_pareto.png",
+                                  lambda tmp: fig.savefig(tmp, format="png", dpi=110),
+                                  overwrite=overwrite))
+    return paths

@@ -2,6 +2,7 @@
 
 from eomotion.generators.base import Generator, Setpoint, Status
 from eomotion.generators.mpc import EOMPC, TOMPC, Blocking, Plan
+from eomotion.generators.peos import PEOS
 from eomotion.generators.ptos import PTOS, PTOSLaw
 
-__all__ = ["PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]
+__all__ = ["PEOS", "PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]

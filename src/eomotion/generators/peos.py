@@ -1,0 +1,84 @@
+"""PEOS: PTOS whose limits come, at every step, from the lookup tables (Fig. 4, Sect. 3.1).
+
+Whenever the command changes — a new target, or a deadline that moved (not merely the time
+to go counting down) — the generator maps ``(time_to_go, |target − y|)``, from its own
+reference state, through the tables to ``(â, v̂)``, and PTOS runs with those limits until the
+command changes again. Without a deadline (``time_to_go=None``) it is plain PTOS with the
+axis limits.
+
+Why not look up at every step: mid-motion the pair (time left, distance left) describes a
+move *from rest*, which the axis is not making; with every-step lookups a 2 m move in 1 s
+ended 151 mm short at the deadline (PTOS with tables from default tuning), because late in
+the move the time left drops under the grid's 0.75 s and the edge values are too gentle.
+Looked up once per command, the same move ends within a few mm.
+
+Caveat (the paper's): the tables were tuned on rest-to-rest moves. A command that changes
+while the reference moves (an interception estimate that is revised) is looked up from a
+moving state, and the arrival drifts from the deadline. Outside the grid the tables hold
+their edge values (a deadline shorter than 0.75 s gets the limits of a 0.75 s move).
+"""
+
+from __future__ import annotations
+
+from eomotion import _checks
+from eomotion.axis import Axis
+from eomotion.generators.base import Setpoint, check_command
+from eomotion.generators.ptos import PTOS, PTOSLaw
+from eomotion.tables import PEOSTables
+
+
+class PEOS(PTOS):
+    """PTOS with per-step limits from lookup tables.
+
+    Parameters
+    ----------
+    axis : Axis
+        Limits; the tables may not ask for more.
+    tables : PEOSTables
+        Default: the tables shipped with eomotion (``PEOSTables.default()``).
+    dt, y_l, xi, alpha, settle_tol
+        As for :class:`PTOS` (and as the tables were tuned with).
+    """
+
+    def __init__(self, axis: Axis | None = None, *, tables: PEOSTables | None = None,
+                 dt: float = 1e-3, y_l: float = 0.002, xi: float = 1.0, alpha: float = 0.95,
+                 settle_tol: float = 1e-5) -> None:
+        super().__init__(axis, dt=dt, y_l=y_l, xi=xi, alpha=alpha, settle_tol=settle_tol)
+        self.tables = tables if tables is not None else PEOSTables.default()
+        ax = self.axis
+        if self.tables.amax.max() > ax.amax * (1 + 1e-9) or \
+                self.tables.vmax.max() > ax.vmax * (1 + 1e-9):
+            raise ValueError(
+                f"tables ask for up to {self.tables.amax.max():g} m/s² and "
+                f"{self.tables.vmax.max():g} m/s, beyond this axis ({ax.amax:g} m/s², "
+                f"{ax.vmax:g} m/s): tune tables for it (eomotion tune-peos)")
+        self._y_l = _checks.positive("y_l", y_l)
+        self._xi, self._alpha = xi, alpha
+        self._clock = 0.0
+        self._command: tuple[float, float | None] | None = None
+        self._active = self.law
+        self.limits = (ax.amax, ax.vmax)
+        """The ``(â, v̂)`` in use."""
+
+    def reset(self, y: float, v: float = 0.0) -> None:
+        """Set the reference state; the next step looks the limits up afresh."""
+        super().reset(y, v)
+        self._clock, self._command = 0.0, None
+
+    def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
+        """Advance by ``dt`` toward ``target`` [m]; new limits when the command changed."""
+        ttg = check_command(self.axis, target, time_to_go)
+        deadline = None if ttg is None else self._clock + ttg  # on the generator's own clock
+        cmd = self._command
+        if cmd is None or cmd[0] != target or (
+                (cmd[1] is None) != (deadline is None)
+                or (deadline is not None and abs(deadline - cmd[1]) > 1e-9)):
+            if ttg is None:
+                self._active = self.law
+            else:
+                amax, vmax = self.tables.lookup(ttg, abs(target - self._y))
+                self._active = PTOSLaw(amax, vmax, self._y_l, self._xi, self._alpha)
+            self._command = (target, deadline)
+            self.limits = (self._active.amax, self._active.vmax)
+        self._clock += self.dt
+        return self._advance(self._active, target)

@@ -1,0 +1,375 @@
+"""Off-line tuning of PEOS (Sect. 3.1): NSGA-II over PTOS limits, then spatial averaging.
+
+1. **Multi-objective tuning** (Sect. 3.1.1). A chromosome is ``(â, v̂, y_des)``; its cost is
+   ``(E, T, 1/y_des)`` (Eq. 7) where ``E`` and ``T`` come from simulating a rest-to-rest PTOS
+   move of ``y_des`` with limits ``(â, v̂)`` in the closed loop on the nominal plant (Eq. 8).
+   ``T`` is the arrival time: the first time after which the axis stays within 1 mm of the
+   target (PTOS does not overshoot, so it is the first entry). ``E`` is the energy of Eq. 4
+   over ``[0, T]`` *without* the standby term ``c0·T``: the axis pays standby whether it moves
+   or waits for the shuttle, so standby does not tell profiles apart — and with it, every move
+   slower than the one of least total energy is dominated (more time and more energy), which
+   empties the slow half of the grid (T = 1.5 s, short distances) of Pareto points. A move
+   that has not arrived within ``t_max`` violates the one constraint. The whole population is simulated as one numpy batch
+   (:func:`simulate_ptos_batch`); pymoo's NSGA-II does the rest. The Pareto set is the
+   non-dominated set of *every* individual evaluated during the run (an archive), not just of
+   the last population: it holds many more points for the averaging.
+2. **Spatial averaging** (Sect. 3.1.2, :func:`spatial_average`). For each point of the grid
+   ``T × y_des`` the 50 nearest Pareto points, with ``T`` and ``y_des`` each scaled by its
+   grid range, get one least-squares plane per map; the planes are evaluated at the grid
+   point and clipped to the tuning bounds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from eomotion import _checks
+from eomotion._io import write_json
+from eomotion.axis import Axis
+from eomotion.energy import PowerModel
+from eomotion.metrics import ARRIVAL_TOL
+from eomotion.tables import PEOSTables
+
+T_GRID = (0.75, 1.0, 1.25, 1.5)
+Y_GRID = (0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25)
+
+
+@dataclass(frozen=True)
+class TuneSettings:
+    """Settings of a PEOS tuning run.
+
+    Parameters
+    ----------
+    generations, population : int
+        NSGA-II budget. Default 50 × 200 (the paper's).
+    amax_bounds : (float, float)
+        Range of â [m/s²]; the upper end may not exceed the axis limit. Default (1, 30).
+    vmax_bounds : (float, float)
+        Range of v̂ [m/s]; likewise. Default (0.3, 3).
+    ydes_bounds : (float, float)
+        Range of the distance [m]. Default (0.2, 2.5): a little beyond the grid, so the
+        averaging near its edges has points on both sides.
+    t_max : float
+        Longest simulated move [s]; slower ones are infeasible. Default 2.5.
+    neighbours : int
+        Pareto points per grid point in the averaging. Default 50 (the paper's).
+    t_grid, y_grid : tuple of float
+        The lookup grid [s], [m]. Defaults: the paper's.
+    y_l, xi, alpha : float
+        PTOS design parameters (as in :class:`eomotion.generators.PTOS`).
+    """
+
+    generations: int = 50
+    population: int = 200
+    amax_bounds: tuple[float, float] = (1.0, 30.0)
+    vmax_bounds: tuple[float, float] = (0.3, 3.0)
+    ydes_bounds: tuple[float, float] = (0.2, 2.5)
+    t_max: float = 2.5
+    neighbours: int = 50
+    t_grid: tuple[float, ...] = T_GRID
+    y_grid: tuple[float, ...] = Y_GRID
+    y_l: float = 0.002
+    xi: float = 1.0
+    alpha: float = 0.95
+
+    def __post_init__(self) -> None:
+        for name, lo in (("generations", 1), ("population", 4), ("neighbours", 3)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+                raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+        for name in ("amax_bounds", "vmax_bounds", "ydes_bounds"):
+            lo, hi = (_checks.positive(name, x) for x in getattr(self, name))
+            if lo >= hi:
+                raise ValueError(f"{name} must be (low, high) with 0 < low < high, "
+                                 f"got {getattr(self, name)!r}")
+        _checks.positive("t_max", self.t_max)
+        for name in ("t_grid", "y_grid"):
+            g = getattr(self, name)
+            if len(g) < 2 or any(b <= a for a, b in zip(g, g[1:])):
+                raise ValueError(f"{name} must be at least two increasing values, got {g!r}")
+
+    def check_axis(self, axis: Axis) -> None:
+        """Raise if the bounds exceed the axis limits."""
+        if self.amax_bounds[1] > axis.amax or self.vmax_bounds[1] > axis.vmax:
+            raise ValueError(
+                f"amax_bounds and vmax_bounds must stay within the axis limits "
+                f"({axis.amax:g} m/s², {axis.vmax:g} m/s), got {self.amax_bounds!r}, "
+                f"{self.vmax_bounds!r}")
+
+
+# -- the vectorised closed loop ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Rest-to-rest PTOS moves of a batch, on the nominal plant.
+
+    Attributes
+    ----------
+    arrival_s : ndarray
+        Arrival time T [s] (within 1 mm for good); ``inf`` if not within ``t_max``.
+    energy_kJ : ndarray
+        Energy over ``[0, T]`` [kJ], standby included; ``inf`` if not arrived.
+    loss_kJ : ndarray
+        Energy without standby over ``[0, T]`` [kJ].
+    """
+
+    arrival_s: np.ndarray
+    energy_kJ: np.ndarray
+    loss_kJ: np.ndarray
+
+
+def simulate_ptos_batch(amax, vmax, ydes, *, power: PowerModel, y_l: float = 0.002,
+                        xi: float = 1.0, alpha: float = 0.95, dt: float = 1e-3,
+                        t_max: float = 2.5) -> BatchResult:
+    """Simulate many PTOS moves ``0 → ydes`` with limits ``(amax, vmax)`` at once.
+
+    The same law, sampling and exact energy as ``simulate(PTOS(Axis(amax, vmax)), ...)``
+    with the nominal plant (which then follows the reference exactly), over arrays.
+    """
+    a = np.asarray(amax, dtype=float)
+    vm = np.asarray(vmax, dtype=float)
+    yd = np.asarray(ydes, dtype=float)
+    a, vm, yd = np.broadcast_arrays(a, vm, yd)
+    k1 = 2.0 * alpha * xi * xi / y_l
+    k2 = 2.0 * xi * xi * np.sqrt(2.0 * alpha / (a * y_l))
+    jj = np.sqrt(a * alpha * y_l / 2.0)
+    slope = k1 / k2
+    root = 2.0 * a * alpha
+    y = np.zeros(a.shape)
+    v = np.zeros(a.shape)
+    loss = np.zeros(a.shape)
+    loss_at_t = np.zeros(a.shape)
+    first_in = np.zeros(a.shape, dtype=int)  # sample after the last one outside the tolerance
+    was_out = np.abs(yd) > ARRIVAL_TOL
+    c1, c2, c3 = power.c1, power.c2, power.c3
+    steps = int(round(t_max / dt))
+    for k in range(steps):
+        e = yd - y
+        ae = np.abs(e)
+        f = np.where(ae > y_l, np.sign(e) * (np.sqrt(root * ae) - jj), slope * e)
+        vd = np.clip(f, -vm, vm)
+        u = a * np.clip(k2 * (vd - v), -1.0, 1.0)
+        u = np.clip(u, (-vm - v) / dt, (vm - v) / dt)
+        v1 = v + u * dt
+        loss += dt * (c1 * (v * v + v * v1 + v1 * v1) / 3.0 + c2 * u * (v + v1) / 2.0
+                      + c3 * u * u)
+        y = y + (v + 0.5 * u * dt) * dt
+        v = v1
+        # sample k was outside: arrival is sample k + 1 at the earliest, with this step's loss
+        first_in = np.where(was_out, k + 1, first_in)
+        loss_at_t = np.where(was_out, loss, loss_at_t)
+        was_out = np.abs(yd - y) > ARRIVAL_TOL
+        # everyone inside the tolerance and (nearly) at rest: what is left is settling only
+        if k % 50 == 49 and not was_out.any() and np.all(np.abs(v) < 1e-3):
+            break
+    arrived = ~was_out
+    t_arr = np.where(arrived, first_in * dt, np.inf)
+    energy = np.where(arrived, loss_at_t + power.c0 * t_arr, np.inf)
+    return BatchResult(arrival_s=t_arr, energy_kJ=energy,
+                       loss_kJ=np.where(arrived, loss_at_t, np.inf))
+
+
+# -- NSGA-II -------------------------------------------------------------------------------
+
+
+@dataclass
+class Archive:
+    """Every feasible individual evaluated: chromosome ``X`` (â, v̂, y_des), cost ``F``
+    (E = loss [kJ], T [s], 1/y_des [1/m])."""
+
+    X: list[np.ndarray] = field(default_factory=list)
+    F: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, x: np.ndarray, f: np.ndarray, feasible: np.ndarray) -> None:
+        self.X.append(x[feasible])
+        self.F.append(f[feasible])
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self.X:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.concatenate(self.X), np.concatenate(self.F)
+
+
+def _problem(settings: TuneSettings, power: PowerModel, archive: Archive):
+    from pymoo.core.problem import Problem
+
+    class PTOSTuning(Problem):
+        """(â, v̂, y_des) → (E, T, 1/y_des), constraint: arrived within t_max. Vectorised."""
+
+        def __init__(self):
+            lo = [settings.amax_bounds[0], settings.vmax_bounds[0], settings.ydes_bounds[0]]
+            hi = [settings.amax_bounds[1], settings.vmax_bounds[1], settings.ydes_bounds[1]]
+            super().__init__(n_var=3, n_obj=3, n_ieq_constr=1, xl=np.array(lo),
+                             xu=np.array(hi))
+
+        def _evaluate(self, x, out, *args, **kwargs):
+            r = simulate_ptos_batch(x[:, 0], x[:, 1], x[:, 2], power=power, y_l=settings.y_l,
+                                    xi=settings.xi, alpha=settings.alpha,
+                                    t_max=settings.t_max)
+            arrived = np.isfinite(r.arrival_s)
+            t = np.where(arrived, r.arrival_s, settings.t_max)
+            e = np.where(arrived, r.loss_kJ, 1e6)
+            f = np.column_stack([e, t, 1.0 / x[:, 2]])
+            out["F"] = f
+            out["G"] = np.where(arrived, -1.0, 1.0)[:, None]
+            archive.add(x, f, arrived)
+
+    return PTOSTuning()
+
+
+def pareto_set(x: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Non-dominated rows of ``f`` (all objectives minimised), with their chromosomes."""
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    if f.shape[0] == 0:
+        return x, f
+    front = NonDominatedSorting().do(f, only_non_dominated_front=True)
+    return x[front], f[front]
+
+
+def _seed(rng: np.random.Generator | int | None) -> int:
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        return int(rng)
+    return int(np.random.default_rng(rng).integers(0, 2**31 - 1))
+
+
+def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
+         power: PowerModel | None = None, rng: np.random.Generator | int | None = None,
+         checkpoint: str | os.PathLike | None = None,
+         progress: Callable[[int, int], None] | None = None) -> PEOSTables:
+    """Run NSGA-II and the spatial averaging; return the lookup tables.
+
+    Parameters
+    ----------
+    settings : TuneSettings
+        Budget, bounds, grid. Default ``TuneSettings()``.
+    axis, power : Axis, PowerModel
+        Defaults ``Axis()`` and ``PowerModel.table1()``.
+    rng : numpy Generator, int or None
+        Seed; an int is used as is (and recorded in the tables), so the same seed gives the
+        same tables.
+    checkpoint : path or None
+        If given, the archive and population are written there (atomically) after every
+        generation; a run started with an existing checkpoint of the same settings resumes
+        from it. Removed when the run completes.
+    progress : callable or None
+        Called as ``progress(generation, generations)`` after each generation.
+    """
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+
+    settings = settings if settings is not None else TuneSettings()
+    axis = axis if axis is not None else Axis()
+    power = power if power is not None else PowerModel.table1()
+    settings.check_axis(axis)
+    seed = _seed(rng)
+    archive = Archive()
+    start_gen, sampling = 0, None
+    ck = Path(checkpoint) if checkpoint is not None else None
+    if ck is not None and ck.exists():
+        start_gen, sampling = _load_checkpoint(ck, settings, seed, archive)
+    problem = _problem(settings, power, archive)
+    kwargs = {"sampling": sampling} if sampling is not None else {}
+    algo = NSGA2(pop_size=settings.population, **kwargs)
+    algo.setup(problem, termination=("n_gen", settings.generations - start_gen),
+               seed=seed + start_gen)
+    gen = start_gen
+    while algo.has_next():
+        algo.next()
+        gen += 1
+        if ck is not None:
+            _save_checkpoint(ck, settings, seed, gen, algo.pop.get("X"), archive)
+        if progress is not None:
+            progress(gen, settings.generations)
+    x, f = pareto_set(*archive.arrays())
+    tables = spatial_average(x, f, settings, axis=axis, seed=seed, power=power)
+    if ck is not None:
+        ck.unlink(missing_ok=True)
+    return tables
+
+
+def _save_checkpoint(path: Path, settings, seed, gen, pop_x, archive: Archive) -> None:
+    x, f = archive.arrays()
+    write_json(path, {"kind": "eomotion.tune-checkpoint", "settings": _settings_dict(settings),
+                      "seed": seed, "generation": gen, "population": pop_x.tolist(),
+                      "archive_X": x.tolist(), "archive_F": f.tolist()}, overwrite=True)
+
+
+def _load_checkpoint(path: Path, settings, seed, archive: Archive):
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"checkpoint {str(path)!r} is not readable: {exc}") from None
+    if (data.get("kind") != "eomotion.tune-checkpoint" or data.get("seed") != seed
+            or data.get("settings") != _settings_dict(settings)):
+        raise ValueError(f"checkpoint {str(path)!r} belongs to another run (settings or seed "
+                         f"differ); remove it or run with the same arguments")
+    x, f = np.array(data["archive_X"]).reshape(-1, 3), np.array(data["archive_F"]).reshape(-1, 3)
+    archive.add(x, f, np.ones(len(x), dtype=bool))
+    return int(data["generation"]), np.array(data["population"])
+
+
+def _settings_dict(settings: TuneSettings) -> dict:
+    return json.loads(json.dumps(asdict(settings)))
+
+
+# -- spatial averaging ---------------------------------------------------------------------
+
+
+def spatial_average(x: np.ndarray, f: np.ndarray, settings: TuneSettings, *,
+                    axis: Axis | None = None, seed: int | None = None,
+                    power: PowerModel | None = None) -> PEOSTables:
+    """Lookup tables from a Pareto set (Sect. 3.1.2).
+
+    Parameters
+    ----------
+    x : ndarray, shape (m, 3)
+        Chromosomes ``(â, v̂, y_des)`` of the Pareto points.
+    f : ndarray, shape (m, 3)
+        Their costs ``(E, T, 1/y_des)``.
+    settings : TuneSettings
+        Grid, neighbour count, bounds (the clip range of the tables).
+
+    For each grid point ``(T_g, y_g)`` the ``neighbours`` nearest points in
+    ``((T − T_0)/(T_1 − T_0), (y − y_0)/(y_1 − y_0))`` (each axis scaled by its grid range, so
+    that seconds and metres weigh alike) get a plane ``c0 + c1 T + c2 y`` per map by linear
+    least squares, evaluated at the grid point and clipped to the tuning bounds.
+    """
+    axis = axis if axis is not None else Axis()
+    x = np.asarray(x, dtype=float)
+    f = np.asarray(f, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3 or f.shape != x.shape:
+        raise ValueError(f"x and f must both have shape (m, 3), got {x.shape} and {f.shape}")
+    k = settings.neighbours
+    if x.shape[0] < k:
+        raise ValueError(f"the Pareto set must have at least neighbours = {k} points, "
+                         f"got {x.shape[0]}")
+    tg, yg = np.array(settings.t_grid), np.array(settings.y_grid)
+    t_pts, y_pts = f[:, 1], x[:, 2]
+    ts, ys = tg[-1] - tg[0], yg[-1] - yg[0]
+    design = np.column_stack([np.ones_like(t_pts), t_pts, y_pts])
+    amax = np.empty((tg.size, yg.size))
+    vmax = np.empty((tg.size, yg.size))
+    for i, t0 in enumerate(tg):
+        for j, y0 in enumerate(yg):
+            d2 = ((t_pts - t0) / ts) ** 2 + ((y_pts - y0) / ys) ** 2
+            near = np.argsort(d2, kind="stable")[:k]
+            coef, *_ = np.linalg.lstsq(design[near], x[near][:, :2], rcond=None)
+            a_hat, v_hat = np.array([1.0, t0, y0]) @ coef
+            amax[i, j] = min(max(a_hat, settings.amax_bounds[0]), settings.amax_bounds[1])
+            vmax[i, j] = min(max(v_hat, settings.vmax_bounds[0]), settings.vmax_bounds[1])
+    from eomotion import __version__
+
+    meta = {"settings": _settings_dict(settings), "seed": seed, "pareto_points": int(len(x)),
+            "eomotion": __version__,
+            "axis": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax},
+            "power_model": None if power is None else {
+                k2: getattr(power, k2) for k2 in ("c0", "c1", "c2", "c3")}}
+    return PEOSTables(t_grid=tg, y_grid=yg, amax=amax, vmax=vmax, meta=meta,
+                      pareto=np.column_stack([x, f]))

@@ -1,0 +1,77 @@
+"""PEOS on grid moves, against PTOS; its limits; the from-rest caveat."""
+
+import numpy as np
+import pytest
+
+from eomotion import Axis, PowerModel, move_metrics, simulate
+from eomotion.generators import EOMPC, PEOS, PTOS
+from eomotion.tables import PEOSTables
+
+AX = Axis()
+
+
+def run(gen, d, t, v0=0.0):
+    trace = simulate(gen, d / 2, y0=-d / 2, v0=v0, duration=t + 0.5, deadline=t)
+    return trace, move_metrics(trace, AX, d / 2, t)
+
+
+@pytest.mark.parametrize("t,d", [(1.0, 0.6), (1.0, 1.0), (1.0, 1.5), (1.25, 0.8), (1.25, 2.0),
+                                 (1.5, 1.25), (1.5, 2.25), (0.75, 1.0)])
+def test_grid_moves_meet_the_deadline_with_half_the_energy_of_ptos(t, d):
+    _, peos = run(PEOS(AX), d, t)
+    _, ptos = run(PTOS(AX), d, t)
+    assert peos.error_at_deadline_m <= 0.03
+    assert peos.limits_ok
+    if t >= 1.0:
+        assert peos.loss_kJ <= 0.5 * ptos.loss_kJ
+
+
+def test_without_a_deadline_it_is_ptos():
+    a, _ = run(PEOS(AX), 1.0, 1.0)
+    b = simulate(PEOS(AX), 0.5, y0=-0.5, duration=1.5)
+    c = simulate(PTOS(AX), 0.5, y0=-0.5, duration=1.5)
+    np.testing.assert_array_equal(b.y_ref, c.y_ref)
+    assert not np.array_equal(a.y_ref, c.y_ref)
+
+
+def test_limits_follow_the_tables_and_change_only_with_the_command():
+    gen = PEOS(AX)
+    gen.reset(0.0)
+    gen.step(1.0, 1.0)
+    first = gen.limits
+    assert first == pytest.approx(gen.tables.lookup(1.0, 1.0))
+    for k in range(1, 50):  # the deadline only counts down: same command, same limits
+        sp = gen.step(1.0, 1.0 - k * gen.dt)
+        assert abs(sp.a) <= first[0] * (1 + 1e-12) and abs(sp.v) <= first[1] * (1 + 1e-12)
+    assert gen.limits == first
+    gen.step(1.2, 0.7)  # a revised estimate: looked up again, from where the axis is now
+    assert gen.limits != first
+
+
+def test_caveat_tables_assume_a_start_at_rest():
+    """Moving away from the target at the start, PEOS misses; EOMPC does not."""
+    _, rest = run(PEOS(AX), 1.0, 1.0)
+    _, moving = run(PEOS(AX), 1.0, 1.0, v0=-1.5)
+    _, mpc = run(EOMPC(AX), 1.0, 1.0, v0=-1.5)
+    assert rest.error_at_deadline_m < 1e-3
+    assert moving.error_at_deadline_m > 0.03
+    assert mpc.error_at_deadline_m < 1e-3
+
+
+def test_short_deadline_below_the_grid_gets_the_edge_limits():
+    gen = PEOS(AX)
+    gen.reset(0.0)
+    gen.step(0.5, 0.4)
+    assert gen.limits == pytest.approx(gen.tables.lookup(0.75, 0.5))
+
+
+def test_tables_beyond_the_axis_are_refused():
+    with pytest.raises(ValueError, match="beyond this axis"):
+        PEOS(Axis(amax=10.0), tables=PEOSTables.default())
+
+
+def test_energy_of_ptos_with_table_limits_is_lower_than_full_limits():
+    power = PowerModel.table1()
+    _, peos = run(PEOS(AX), 1.25, 1.25)
+    assert peos.loss_kJ < 0.3 * run(PTOS(AX), 1.25, 1.25)[1].loss_kJ
+    assert peos.energy_kJ == pytest.approx(peos.loss_kJ + power.c0 * peos.window_s)

@@ -1,0 +1,82 @@
+"""PEOS tables: bilinear lookup (against SciPy), clamping outside the grid, files."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.interpolate import RegularGridInterpolator
+
+from eomotion.tables import PEOSTables
+
+RNG = np.random.default_rng(2)
+TABLES = PEOSTables(t_grid=[0.75, 1.0, 1.25, 1.5], y_grid=[0.4, 0.6, 0.8, 1.0, 1.25],
+                    amax=RNG.uniform(1, 30, (4, 5)), vmax=RNG.uniform(0.3, 3, (4, 5)))
+
+
+@given(st.floats(0.75, 1.5), st.floats(0.4, 1.25))
+def test_lookup_is_bilinear_inside_the_grid(t, d):
+    for name, k in (("amax", 0), ("vmax", 1)):
+        ref = RegularGridInterpolator((TABLES.t_grid, TABLES.y_grid), getattr(TABLES, name))
+        assert TABLES.lookup(t, d)[k] == pytest.approx(float(ref([[t, d]])[0]), rel=1e-12)
+
+
+@given(st.floats(0.0, 5.0), st.floats(0.0, 5.0))
+def test_lookup_clamps_outside_the_grid(t, d):
+    tc, dc = min(max(t, 0.75), 1.5), min(max(d, 0.4), 1.25)
+    assert TABLES.lookup(t, d) == pytest.approx(TABLES.lookup(tc, dc), rel=1e-12)
+
+
+def test_lookup_hits_the_nodes():
+    assert TABLES.lookup(1.0, 0.8) == pytest.approx((TABLES.amax[1, 2], TABLES.vmax[1, 2]))
+    assert TABLES.lookup(0.1, 9.0) == pytest.approx((TABLES.amax[0, -1], TABLES.vmax[0, -1]))
+
+
+def test_round_trip(tmp_path):
+    path = TABLES.save(tmp_path / "t.json")
+    back = PEOSTables.load(path)
+    np.testing.assert_array_equal(back.amax, TABLES.amax)
+    np.testing.assert_array_equal(back.t_grid, TABLES.t_grid)
+    with pytest.raises(ValueError, match="exists"):
+        TABLES.save(path)
+
+
+def test_shipped_tables():
+    t = PEOSTables.default()
+    assert t.t_grid.tolist() == [0.75, 1.0, 1.25, 1.5]
+    assert t.y_grid.tolist() == [0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25]
+    assert t.meta["seed"] == 0 and t.meta["settings"]["generations"] == 50
+    assert t.meta["settings"]["population"] == 200 and t.pareto.shape[1] == 6
+    assert t.amax.max() <= 30.0 and t.vmax.max() <= 3.0
+
+
+def _valid():
+    return TABLES.to_dict()
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda d: d.update(kind="x"), "not an eomotion PEOS table"),
+    (lambda d: d.update(version=7), "version"),
+    (lambda d: d.pop("amax"), "amax"),
+    (lambda d: d.update(amax=[[1.0]]), "shape"),
+    (lambda d: d.update(vmax=(-np.ones((4, 5))).tolist()), "positive"),
+    (lambda d: d.update(t_grid=[1.0, 0.5, 2.0, 3.0]), "increasing"),
+])
+def test_bad_files_name_the_file_and_the_problem(tmp_path, mutate, match):
+    data = _valid()
+    mutate(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match=match) as err:
+        PEOSTables.load(path)
+    assert "bad.json" in str(err.value)
+
+
+def test_corrupt_and_missing_files(tmp_path):
+    bad = tmp_path / "c.json"
+    bad.write_text("{not json")
+    with pytest.raises(ValueError, match="not readable JSON"):
+        PEOSTables.load(bad)
+    with pytest.raises(ValueError, match="does not exist"):
+        PEOSTables.load(tmp_path / "none.json")

@@ -1,0 +1,124 @@
+"""PEOS tuning: the vectorised simulator, determinism, spatial averaging, interruption."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from eomotion import Axis, PowerModel, simulate
+from eomotion.generators import PTOS
+from eomotion.metrics import arrival_time
+from eomotion.tuning import TuneSettings, pareto_set, simulate_ptos_batch, spatial_average, tune
+
+P = PowerModel.table1()
+SMALL = TuneSettings(generations=3, population=24, neighbours=10)
+
+
+@given(st.lists(st.tuples(st.floats(1.0, 30.0), st.floats(0.3, 3.0), st.floats(0.2, 2.5)),
+                min_size=1, max_size=6))
+def test_batch_equals_the_scalar_closed_loop(cases):
+    a, v, y = (np.array(c) for c in zip(*cases))
+    batch = simulate_ptos_batch(a, v, y, power=P, t_max=2.5)
+    for i in range(len(cases)):
+        trace = simulate(PTOS(Axis(amax=a[i], vmax=v[i])), y[i] / 2, y0=-y[i] / 2, duration=2.5)
+        t_arr = arrival_time(trace, y[i] / 2)
+        if t_arr is None:
+            assert batch.arrival_s[i] == np.inf
+            continue
+        assert batch.arrival_s[i] == pytest.approx(t_arr, abs=1e-9)
+        k = int(round(t_arr / trace.dt))
+        assert batch.loss_kJ[i] == pytest.approx(trace.energy[k] - P.c0 * t_arr, rel=1e-9)
+        assert batch.energy_kJ[i] == pytest.approx(trace.energy[k], rel=1e-9)
+
+
+def test_same_seed_same_tables_other_seed_other_tables():
+    a = tune(SMALL, rng=5)
+    b = tune(SMALL, rng=5)
+    c = tune(SMALL, rng=6)
+    np.testing.assert_array_equal(a.amax, b.amax)
+    np.testing.assert_array_equal(a.vmax, b.vmax)
+    assert not np.array_equal(a.amax, c.amax)
+    assert a.meta["seed"] == 5 and a.meta["settings"]["generations"] == 3
+
+
+def test_spatial_average_recovers_a_linear_map():
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0.5, 1.8, 400)
+    y = rng.uniform(0.2, 2.5, 400)
+    amax = 2.0 + 3.0 * t + 4.0 * y  # within (1, 30) over the grid
+    vmax = 0.4 + 0.2 * t + 1.2 * y
+    x = np.column_stack([amax, vmax, y])
+    f = np.column_stack([np.ones_like(t), t, 1 / y])
+    tables = spatial_average(x, f, TuneSettings())
+    tg, yg = np.meshgrid(tables.t_grid, tables.y_grid, indexing="ij")
+    np.testing.assert_allclose(tables.amax, 2.0 + 3.0 * tg + 4.0 * yg, rtol=1e-10)
+    np.testing.assert_allclose(tables.vmax, np.minimum(0.4 + 0.2 * tg + 1.2 * yg, 3.0),
+                               rtol=1e-10)
+    assert tables.vmax.max() == 3.0  # clipped to the upper bound
+
+
+def test_spatial_average_uses_the_nearest_points_only():
+    # two regimes far apart in T: each grid row must see only its own
+    t = np.concatenate([np.full(60, 0.75), np.full(60, 1.5)])
+    y = np.tile(np.linspace(0.3, 2.3, 60), 2)
+    amax = np.where(t < 1, 20.0, 2.0)
+    x = np.column_stack([amax, np.full(120, 1.0), y])
+    f = np.column_stack([np.ones(120), t, 1 / y])
+    tables = spatial_average(x, f, TuneSettings())
+    assert np.allclose(tables.amax[0], 20.0) and np.allclose(tables.amax[-1], 2.0)
+
+
+@pytest.mark.parametrize("x,f,match", [(np.zeros((5, 3)), np.zeros((5, 3)), "at least"),
+                                       (np.zeros((60, 2)), np.zeros((60, 3)), "shape")])
+def test_spatial_average_rejects_bad_input(x, f, match):
+    with pytest.raises(ValueError, match=match):
+        spatial_average(x, f, TuneSettings())
+
+
+def test_pareto_set_keeps_only_non_dominated_points():
+    f = np.array([[1, 1, 1], [2, 2, 2], [0.5, 3, 1], [1, 1, 1.5]])
+    x, front = pareto_set(np.arange(4)[:, None], f)
+    assert sorted(x.ravel().tolist()) == [0, 2]
+
+
+def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
+    ck = tmp_path / "t.json.checkpoint"
+
+    def stop_after_two(gen, total):
+        if gen == 2:
+            raise KeyboardInterrupt
+
+    settings = TuneSettings(generations=4, population=24, neighbours=10)
+    with pytest.raises(KeyboardInterrupt):
+        tune(settings, rng=3, checkpoint=ck, progress=stop_after_two)
+    data = json.loads(ck.read_text())
+    assert data["generation"] == 2 and len(data["population"]) == 24
+    seen = []
+    tables = tune(settings, rng=3, checkpoint=ck, progress=lambda g, n: seen.append(g))
+    assert seen == [3, 4]  # only the generations still to do
+    assert not ck.exists() and tables.pareto.shape[0] >= 10
+
+
+def test_checkpoint_of_another_run_is_refused(tmp_path):
+    ck = tmp_path / "c"
+    with pytest.raises(KeyboardInterrupt):
+        tune(SMALL, rng=1, checkpoint=ck, progress=lambda g, n: (_ for _ in ()).throw(
+            KeyboardInterrupt()))
+    with pytest.raises(ValueError, match="another run"):
+        tune(SMALL, rng=2, checkpoint=ck)
+
+
+@pytest.mark.parametrize("kw,match", [({"generations": 0}, "generations"),
+                                      ({"population": 2}, "population"),
+                                      ({"amax_bounds": (5.0, 1.0)}, "amax_bounds"),
+                                      ({"t_grid": (1.0, 0.5)}, "t_grid")])
+def test_settings_reject_bad_values(kw, match):
+    with pytest.raises(ValueError, match=match):
+        TuneSettings(**kw)
+
+
+def test_bounds_beyond_the_axis_are_refused():
+    with pytest.raises(ValueError, match="axis limits"):
+        tune(SMALL, axis=Axis(amax=10.0), rng=0)
