@@ -1,10 +1,15 @@
 """PEOS: PTOS whose limits come, at every step, from the lookup tables (Fig. 4, Sect. 3.1).
 
-Whenever the command changes — a new target, or a deadline that moved (not merely the time
-to go counting down) — the generator maps ``(time_to_go, |target − y|)``, from its own
-reference state, through the tables to ``(â, v̂)``, and PTOS runs with those limits until the
-command changes again. Without a deadline (``time_to_go=None``) it is plain PTOS with the
-axis limits.
+Whenever the command changes — a target that moved by more than ``retarget_tol`` or a
+deadline that moved by more than ``retime_tol`` (not merely the time to go counting down) —
+the generator maps ``(time_to_go, |target − y|)``, from its own reference state, through the
+tables to ``(â, v̂)``, and PTOS runs with those limits until the command changes again. A
+*guard* then checks the analytic time-optimal time under those limits from the current state:
+if they cannot make the deadline, the axis limits are used instead (arrive as early as
+possible). Without a deadline (``time_to_go=None``) it is plain PTOS with the axis limits.
+
+The tolerances and the guard are the "lookup table logic" of Fig. 4, which the paper does not
+detail; ``docs/peos.md`` has the rally measured with and without them.
 
 Why not look up at every step: mid-motion the pair (time left, distance left) describes a
 move *from rest*, which the axis is not making; with every-step lookups a 2 m move in 1 s
@@ -36,11 +41,21 @@ class PEOS(PTOS):
         Limits; the tables may not ask for more.
     tables : PEOSTables
         Default: the tables shipped with eomotion (``PEOSTables.default()``).
+    retarget_tol : float
+        A new target closer than this to the one the limits were looked up for keeps them
+        [m]. Default 0.02.
+    retime_tol : float
+        Likewise for a deadline that moved by less than this [s]. Default 0.02.
+    guard : bool
+        If the looked-up limits cannot reach the target by the deadline from the current
+        state (analytic time-optimal time under those limits), use the axis limits instead.
+        Default True.
     dt, y_l, xi, alpha, settle_tol
         As for :class:`PTOS` (and as the tables were tuned with).
     """
 
     def __init__(self, axis: Axis | None = None, *, tables: PEOSTables | None = None,
+                 retarget_tol: float = 0.02, retime_tol: float = 0.02, guard: bool = True,
                  dt: float = 1e-3, y_l: float = 0.002, xi: float = 1.0, alpha: float = 0.95,
                  settle_tol: float = 1e-5) -> None:
         super().__init__(axis, dt=dt, y_l=y_l, xi=xi, alpha=alpha, settle_tol=settle_tol)
@@ -53,6 +68,9 @@ class PEOS(PTOS):
                 f"{self.tables.vmax.max():g} m/s, beyond this axis ({ax.amax:g} m/s², "
                 f"{ax.vmax:g} m/s): tune tables for it (eomotion tune-peos)")
         self._y_l = _checks.positive("y_l", y_l)
+        self.retarget_tol = _checks.nonnegative("retarget_tol", retarget_tol)
+        self.retime_tol = _checks.nonnegative("retime_tol", retime_tol)
+        self.guard = bool(guard)
         self._xi, self._alpha = xi, alpha
         self._clock = 0.0
         self._command: tuple[float, float | None] | None = None
@@ -70,15 +88,22 @@ class PEOS(PTOS):
         ttg = check_command(self.axis, target, time_to_go)
         deadline = None if ttg is None else self._clock + ttg  # on the generator's own clock
         cmd = self._command
-        if cmd is None or cmd[0] != target or (
+        if cmd is None or abs(cmd[0] - target) > self.retarget_tol or (
                 (cmd[1] is None) != (deadline is None)
-                or (deadline is not None and abs(deadline - cmd[1]) > 1e-9)):
-            if ttg is None:
-                self._active = self.law
-            else:
-                amax, vmax = self.tables.lookup(ttg, abs(target - self._y))
-                self._active = PTOSLaw(amax, vmax, self._y_l, self._xi, self._alpha)
+                or (deadline is not None and abs(deadline - cmd[1]) > self.retime_tol)):
+            self._active = self._lookup(target, ttg)
             self._command = (target, deadline)
             self.limits = (self._active.amax, self._active.vmax)
         self._clock += self.dt
         return self._advance(self._active, target)
+
+    def _lookup(self, target: float, ttg: float | None) -> PTOSLaw:
+        """The lookup table logic: tables, then the guard."""
+        if ttg is None:
+            return self.law
+        amax, vmax = self.tables.lookup(ttg, abs(target - self._y))
+        if self.guard:
+            v = max(-vmax, min(vmax, self._v))
+            if Axis(amax=amax, vmax=vmax).min_time(self._y, v, target) > ttg:
+                return self.law  # the tables' limits would be late: as fast as the axis can
+        return PTOSLaw(amax, vmax, self._y_l, self._xi, self._alpha)

@@ -1,0 +1,1 @@
+"""The badminton scenario: shuttle flights, vision and interception estimates, the rally."""

@@ -1,0 +1,297 @@
+"""The rally (Sect. 4): the same shuttles, measurements and estimates for every generator.
+
+**Scenario** (:func:`make_scenario`). Hit ``k``: the opponent plays a shot (:mod:`.shots`)
+at ``t_launch``; the cameras see it and the filter publishes interception estimates every
+10 ms (:mod:`.vision`); the shuttle crosses the robot's plane at the true hit time. After a
+pause (the robot's return flies to the opponent, rallies restart) the next shot comes. Every
+hit has its own random stream (``SeedSequence(seed).spawn``), so the scenario does not depend
+on how it is computed (in parallel or not).
+
+**The robot's cycle**, per generator (:func:`run_generator`): waiting at home (the centre,
+y = 0) until the first estimate; then each step it is given the latest estimate, the target
+clipped to the stroke and the time to go ``t̂_hit − t``; at the hit time the position error is
+measured; then it returns home with the time to go counting down to ``t_hit + homing_time``
+(time-optimal generators ignore it and return as they always move). The closed loop of
+:func:`eomotion.sim.simulate` runs from the first estimate until the generator is at rest at
+home again; the idle stretches in between (axis at rest on the ideal plant, power = c0) are
+added analytically as ``c0·duration``.
+
+**Missed hit**: position error at the hit time, against the final interception reference
+(the last estimate before the hit: the paper's measure), above 3 cm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from eomotion import _checks
+from eomotion.axis import Axis
+from eomotion.badminton.shots import draw_shot
+from eomotion.badminton.vision import Estimates, estimate, measure
+from eomotion.energy import PowerModel
+from eomotion.sim import simulate
+
+MISS_TOL = 0.03
+"""A hit is missed when the error at the hit time exceeds this [m]."""
+PAPER_TABLE3 = {"EOMPC": (130.0, 2), "PEOS": (137.0, 7), "TOMPC": (238.0, 2),
+                "PTOS": (233.0, 2)}
+"""The paper's Table 3: energy [kJ], missed hits of 84."""
+
+
+@dataclass(frozen=True)
+class RallySettings:
+    """The scenario's free parameters.
+
+    Parameters
+    ----------
+    hits : int
+        Shuttles to intercept. Default 84 (the paper's series).
+    seed : int
+        Seed of shots, measurements and pauses.
+    homing_time : float
+        Time given to return home after a hit [s]. Default 1.0 (calibrated on PTOS, see
+        ``docs/rally.md``).
+    pause : (float, float)
+        Range of the uniform pause between the robot's hit and the next shot [s]. Default
+        (3.0, 8.8): 84 hits in about ten minutes, like the paper's series.
+    home : float
+        Home position [m]. Default 0 (the centre).
+    """
+
+    hits: int = 84
+    seed: int = 0
+    homing_time: float = 1.0
+    pause: tuple[float, float] = (3.0, 8.8)
+    home: float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.hits, bool) or not isinstance(self.hits, int) or self.hits < 1:
+            raise ValueError(f"hits must be an integer >= 1, got {self.hits!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        _checks.within("homing_time", self.homing_time, 0.2, 10.0, "s")
+        lo, hi = (_checks.positive("pause", p) for p in self.pause)
+        if not self.homing_time + 0.5 <= lo <= hi:
+            raise ValueError(f"pause must be (low, high) with homing_time + 0.5 <= low <= high,"
+                             f" got {self.pause!r}")
+        _checks.within("home", self.home, -1.0, 1.0, "m")
+
+
+@dataclass(frozen=True)
+class Hit:
+    """One shuttle, as every generator sees it. Times are absolute, from the rally's start [s].
+
+    Attributes
+    ----------
+    index, kind : int, str
+    t_launch, t_hit : float
+        The opponent's shot and the true crossing of the robot's plane.
+    y_true : float
+        True interception point [m].
+    est_t, est_y, est_t_hit : ndarray
+        Frame times of the estimates, estimated interception point and time.
+    t_next : float
+        When the next shot is played (end of this cycle).
+    """
+
+    index: int
+    kind: str
+    t_launch: float
+    t_hit: float
+    y_true: float
+    est_t: np.ndarray
+    est_y: np.ndarray
+    est_t_hit: np.ndarray
+    t_next: float
+
+    @property
+    def y_final(self) -> float:
+        """The final interception reference: the last estimate before the hit [m]."""
+        before = np.flatnonzero(self.est_t < self.t_hit)
+        return float(self.est_y[before[-1]]) if before.size else float(self.est_y[0])
+
+
+def _one_flight(seed_seq: np.random.SeedSequence) -> tuple[str, float, float, Estimates, float]:
+    rng = np.random.default_rng(seed_seq)
+    shot = draw_shot(rng)
+    frames, meas = measure(shot.state0, shot.cross.t, rng)
+    est = estimate(frames, meas)
+    return shot.kind, shot.cross.t, shot.cross.y, est, float(rng.uniform(0.0, 1.0))
+
+
+def make_scenario(settings: RallySettings, *, executor=None) -> list[Hit]:
+    """Draw the rally's shots, measurements, estimates and pauses."""
+    seqs = np.random.SeedSequence(settings.seed).spawn(settings.hits)
+    flights = list(executor.map(_one_flight, seqs) if executor is not None
+                   else map(_one_flight, seqs))
+    hits, t = [], 1.0  # the first shot one second into the rally
+    lo, hi = settings.pause
+    for k, (kind, t_cross, y_true, est, u) in enumerate(flights):
+        if est.t.size == 0:
+            raise RuntimeError(f"hit {k}: no estimate (the flight was not seen long enough)")
+        t_hit = t + t_cross
+        t_next = t_hit + lo + (hi - lo) * u
+        hits.append(Hit(k, kind, t, t_hit, y_true, t + est.t, est.y, t + est.t_hit, t_next))
+        t = t_next
+    return hits
+
+
+@dataclass(frozen=True)
+class HitResult:
+    """What one generator did with one hit."""
+
+    index: int
+    y_robot: float
+    error_ref: float
+    error_true: float
+    energy_kJ: float
+    loss_kJ: float
+    window_s: float
+    fallback_steps: int
+    late_steps: int
+    settled: bool
+    """At rest at home at the end of the window (else the next window starts from its state and
+    the idle stretch in between is counted as standby)."""
+
+
+@dataclass(frozen=True)
+class GeneratorRun:
+    """A generator over the whole rally.
+
+    Attributes
+    ----------
+    name : str
+    hits : tuple of HitResult
+    duration_s : float
+        Length of the rally [s].
+    energy_kJ, loss_kJ : float
+        Total energy (standby included) and loss over the rally [kJ].
+    curve_t, curve_e : ndarray
+        Cumulative energy [kJ] against time [s], sampled at 10 ms inside the simulated windows
+        (idle stretches are straight lines at slope c0).
+    zoom : dict of ndarray
+        The trace of one hit's window (``t, y, y_ref, v, a, power, target``), for figures.
+    """
+
+    name: str
+    hits: tuple[HitResult, ...]
+    duration_s: float
+    energy_kJ: float
+    loss_kJ: float
+    curve_t: np.ndarray
+    curve_e: np.ndarray
+    zoom: dict = field(default_factory=dict)
+
+
+def make_generator(name: str, axis: Axis, power: PowerModel, tables=None):
+    """A fresh generator by its rally name."""
+    from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC
+
+    factories = {"PTOS": lambda: PTOS(axis), "PEOS": lambda: PEOS(axis, tables=tables),
+                 "TOMPC": lambda: TOMPC(axis), "EOMPC": lambda: EOMPC(axis, power=power)}
+    if name not in factories:
+        raise ValueError(f"generator must be one of {', '.join(factories)}, got {name!r}")
+    return factories[name]()
+
+
+def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
+                  power: PowerModel | None = None, tables=None, zoom_hit: int | None = None,
+                  progress=None) -> GeneratorRun:
+    """Play the rally with one generator."""
+    axis = axis if axis is not None else Axis()
+    power = power if power is not None else PowerModel.table1()
+    gen = make_generator(name, axis, power, tables)
+    home, homing = settings.home, settings.homing_time
+    results, curve_t, curve_e = [], [0.0], [0.0]
+    energy, loss, t_now = 0.0, 0.0, 0.0
+    zoom = {}
+    y_state, v_state = home, 0.0
+    for hit in hits:
+        t0 = float(hit.est_t[0])
+        energy += power.c0 * (t0 - t_now)  # idle at rest since the last window
+        curve_t.append(t0)
+        curve_e.append(energy)
+        # until at rest at home again, well before the next shot
+        duration = min(hit.t_hit + homing + 0.6, hit.t_next - 0.05) - t0
+        trace = simulate(gen, _command(hit, axis, home, homing), duration=duration, y0=y_state,
+                         v0=v_state, power=power)
+        k_hit = min(int(round((hit.t_hit - t0) / trace.dt)), trace.t.size - 1)
+        y_robot = float(trace.y[k_hit])
+        n_sub = max(1, round(gen.dt / trace.dt))
+        statuses = trace.status[:-1]
+        rest = abs(float(trace.y[-1]) - home) < 1e-4 and abs(float(trace.v[-1])) < 1e-3
+        results.append(HitResult(
+            index=hit.index, y_robot=y_robot, error_ref=abs(y_robot - hit.y_final),
+            error_true=abs(y_robot - hit.y_true), energy_kJ=trace.energy_kJ,
+            loss_kJ=trace.loss_kJ, window_s=float(trace.t[-1]),
+            fallback_steps=int(np.sum(statuses == "fallback")) // n_sub,
+            late_steps=int(np.sum(statuses == "late")) // n_sub, settled=rest))
+        idx = np.arange(0, trace.t.size, 10)
+        curve_t.extend((t0 + trace.t[idx]).tolist())
+        curve_e.extend((energy + trace.energy[idx]).tolist())
+        energy += trace.energy_kJ
+        loss += trace.loss_kJ
+        if hit.index == zoom_hit:
+            zoom = {"t": t0 + trace.t, "y": trace.y, "y_ref": trace.y_ref, "v": trace.v,
+                    "a": trace.a, "power": trace.power, "target": trace.target}
+        t_now = t0 + float(trace.t[-1])
+        # the next window starts from here; the idle stretch in between counts as standby
+        y_state, v_state = (home, 0.0) if rest else (float(trace.y[-1]), float(trace.v[-1]))
+        if progress is not None:
+            progress()
+    duration = hits[-1].t_next if hits else 0.0
+    energy += power.c0 * (duration - t_now)
+    curve_t.append(duration)
+    curve_e.append(energy)
+    return GeneratorRun(name, tuple(results), duration, energy, loss, np.array(curve_t),
+                        np.array(curve_e), zoom)
+
+
+def _command(hit: Hit, axis: Axis, home: float, homing: float):
+    """The interception logic: latest estimate until the hit, then home."""
+    est_t, est_y, est_th = hit.est_t.tolist(), hit.est_y.tolist(), hit.est_t_hit.tolist()
+    t0, t_hit, ymax = est_t[0], hit.t_hit, axis.ymax
+    t_home = t_hit + homing
+    state = {"i": 0}
+    n = len(est_t)
+
+    def command(t_rel: float) -> tuple[float, float | None]:
+        t = t0 + t_rel
+        if t >= t_hit:
+            return home, max(t_home - t, 0.0)
+        i = state["i"]
+        while i + 1 < n and est_t[i + 1] <= t + 1e-9:
+            i += 1
+        state["i"] = i
+        y = min(max(est_y[i], -ymax), ymax)
+        return y, max(est_th[i] - t, 0.0)
+
+    return command
+
+
+def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
+    """The rally's JSON summary (deterministic for a seed: no timings)."""
+    ptos = runs.get("PTOS")
+    out = {"hits": settings.hits, "seed": settings.seed,
+           "duration_s": round(next(iter(runs.values())).duration_s, 6) if runs else 0.0,
+           "settings": {"homing_time_s": settings.homing_time, "pause_s": list(settings.pause),
+                        "home_m": settings.home, "miss_tolerance_m": MISS_TOL},
+           "generators": {}}
+    for name, run in runs.items():
+        err = np.array([h.error_ref for h in run.hits])
+        err_true = np.array([h.error_true for h in run.hits])
+        row = {"energy_kJ": run.energy_kJ, "loss_kJ": run.loss_kJ,
+               "missed_hits": int(np.sum(err > MISS_TOL)),
+               "mean_abs_error_m": float(err.mean()), "max_abs_error_m": float(err.max()),
+               "mean_abs_error_true_m": float(err_true.mean()),
+               "max_abs_error_true_m": float(err_true.max()),
+               "fallback_steps": int(sum(h.fallback_steps for h in run.hits)),
+               "late_steps": int(sum(h.late_steps for h in run.hits)),
+               "unsettled_windows": int(sum(not h.settled for h in run.hits)),
+               "saving_vs_ptos": None if ptos is None else 1.0 - run.energy_kJ / ptos.energy_kJ}
+        if name in PAPER_TABLE3:
+            row["paper_energy_kJ"], row["paper_missed_hits"] = PAPER_TABLE3[name]
+        out["generators"][name] = row
+    return out
