@@ -49,20 +49,44 @@ def test_limits_follow_the_tables_and_change_only_with_the_command():
 
 
 def test_caveat_tables_assume_a_start_at_rest():
-    """Moving away from the target at the start, PEOS misses; EOMPC does not."""
-    _, rest = run(PEOS(AX), 1.0, 1.0)
-    _, moving = run(PEOS(AX), 1.0, 1.0, v0=-1.5)
+    """Moving away from the target at the start, the tables' limits miss; EOMPC does not.
+
+    The guard sees that those limits cannot make it and takes the axis limits instead: on
+    time, at a price."""
+    _, rest = run(PEOS(AX, guard=False), 1.0, 1.0)
+    _, moving = run(PEOS(AX, guard=False), 1.0, 1.0, v0=-1.5)
+    _, guarded = run(PEOS(AX), 1.0, 1.0, v0=-1.5)
     _, mpc = run(EOMPC(AX), 1.0, 1.0, v0=-1.5)
     assert rest.error_at_deadline_m < 1e-3
     assert moving.error_at_deadline_m > 0.03
+    assert guarded.error_at_deadline_m < 1e-3 and guarded.loss_kJ > 2 * mpc.loss_kJ
     assert mpc.error_at_deadline_m < 1e-3
 
 
-def test_short_deadline_below_the_grid_gets_the_edge_limits():
-    gen = PEOS(AX)
+def test_short_deadline_below_the_grid_gets_the_edge_limits_unless_they_are_late():
+    gen = PEOS(AX, guard=False)
     gen.reset(0.0)
     gen.step(0.5, 0.4)
     assert gen.limits == pytest.approx(gen.tables.lookup(0.75, 0.5))
+    guarded = PEOS(AX)
+    guarded.reset(0.0)
+    guarded.step(0.5, 0.4)  # 0.5 m in 0.4 s: the edge limits need longer
+    assert guarded.limits == (AX.amax, AX.vmax)
+    easy = PEOS(AX)
+    easy.reset(0.0)
+    easy.step(0.2, 0.7)  # the edge limits of 0.75 s make 0.2 m in 0.7 s
+    assert easy.limits == pytest.approx(easy.tables.lookup(0.75, 0.4))
+
+
+def test_small_revisions_keep_the_limits():
+    gen = PEOS(AX)
+    gen.reset(0.0)
+    gen.step(1.0, 1.0)
+    first = gen.limits
+    gen.step(1.01, 0.99)  # within 2 cm: same limits
+    assert gen.limits == first
+    gen.step(1.05, 0.98)
+    assert gen.limits != first
 
 
 def test_tables_beyond_the_axis_are_refused():

@@ -21,6 +21,8 @@ from eomotion.tables import PEOSTables
 from eomotion.metrics import move_metrics
 from eomotion.sim import Loop, Plant, simulate
 from eomotion.tuning import TuneSettings
+from eomotion.badminton.play import GENERATOR_NAMES
+from eomotion.badminton.rally import RallySettings
 
 GENERATORS: dict[str, Callable[[Axis, PowerModel, argparse.Namespace], object]] = {
     "ptos": lambda axis, power, args: PTOS(axis),
@@ -125,7 +127,21 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="Nmax 35 only, no 1 kHz row")
     b.set_defaults(func=_cmd_bench)
 
-    r = sub.add_parser("rally", help="the badminton rally of the paper (not built yet)")
+    r = sub.add_parser("rally", help="the badminton rally of the paper: Table 3, figures, report")
+    r.add_argument("--seed", type=int, default=0, help="seed of shots and measurements (0)")
+    r.add_argument("--hits", type=int, default=84, help="shuttles to intercept (84)")
+    r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
+                   help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} "
+                        f"(default: all four)")
+    r.add_argument("--tables", default=None, metavar="FILE", help="PEOS lookup tables")
+    r.add_argument("--homing", type=_finite, default=RallySettings.homing_time, metavar="S",
+                   help=f"homing time after a hit [s] (default {RallySettings.homing_time:g})")
+    r.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default: a new eomotion-out/rally-<time>)")
+    r.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    r.add_argument("--json", action="store_true", help="print the JSON summary")
+    r.add_argument("--workers", type=int, default=None,
+                   help="parallel processes (default: one per core)")
     r.set_defaults(func=_cmd_rally)
     return p
 
@@ -272,9 +288,49 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_rally(args: argparse.Namespace) -> int:
-    print("eomotion rally: the badminton rally is not built yet.\n"
-          "Meanwhile, one move of the axis (eomotion move --from 0 --to 1):\n")
-    return main(["move", "--from", "0", "--to", "1"])
+    from tqdm import tqdm
+
+    from eomotion.badminton.play import (check_output_folder, format_table, new_output_folder,
+                                         play, write_results)
+
+    settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing)
+    names = [n.strip().upper() for n in args.generators.split(",") if n.strip()]
+    unknown = [n for n in names if n not in GENERATOR_NAMES]
+    if not names or unknown:
+        raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)}, "
+                         f"got {args.generators!r}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
+    if args.tables:
+        PEOSTables.load(args.tables)  # fail now, not in a worker
+    out = Path(args.out) if args.out else new_output_folder()
+    check_output_folder(out, force=args.force)
+    bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",
+               file=sys.stderr, disable=None)
+
+    def progress(done: int, total: int) -> None:
+        bar.n = done
+        bar.refresh()
+
+    try:
+        result = play(settings, names, tables_path=args.tables, workers=args.workers,
+                      progress=progress)
+    except KeyboardInterrupt:
+        bar.close()
+        print("eomotion: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    bar.close()
+    folder = write_results(result, out, force=args.force)
+    if args.json:
+        s = result.summary
+        print(json.dumps({"hits": s["hits"], "seed": s["seed"], "generators": {
+            name: {k: g[k] for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
+                                     "max_abs_error_m", "fallback_steps")}
+            for name, g in s["generators"].items()}}))
+    else:
+        print(format_table(result.summary, result.run_time_s))
+        print(f"\nresults and report: {folder / 'report.html'}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -169,7 +169,7 @@ class GeneratorRun:
     energy_kJ, loss_kJ : float
         Total energy (standby included) and loss over the rally [kJ].
     curve_t, curve_e : ndarray
-        Cumulative energy [kJ] against time [s], sampled at 10 ms inside the simulated windows
+        Cumulative energy [kJ] against time [s], sampled at 50 ms inside the simulated windows
         (idle stretches are straight lines at slope c0).
     zoom : dict of ndarray
         The trace of one hit's window (``t, y, y_ref, v, a, power, target``), for figures.
@@ -228,7 +228,7 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
             loss_kJ=trace.loss_kJ, window_s=float(trace.t[-1]),
             fallback_steps=int(np.sum(statuses == "fallback")) // n_sub,
             late_steps=int(np.sum(statuses == "late")) // n_sub, settled=rest))
-        idx = np.arange(0, trace.t.size, 10)
+        idx = np.arange(0, trace.t.size, 50)
         curve_t.extend((t0 + trace.t[idx]).tolist())
         curve_e.extend((energy + trace.energy[idx]).tolist())
         energy += trace.energy_kJ

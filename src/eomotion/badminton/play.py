@@ -1,0 +1,242 @@
+"""Run a rally for several generators in parallel processes and persist the results.
+
+Run → persist → report: :func:`play` computes, :func:`write_results` writes the per-hit CSV,
+the JSON summary and the curves into a new folder (atomically: a temporary folder renamed
+into place), and :mod:`eomotion.report` draws and writes the HTML from those files only.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+
+from eomotion.badminton.rally import (MISS_TOL, GeneratorRun, Hit, RallySettings, make_scenario,
+                                      run_generator, summary)
+
+GENERATOR_NAMES = ("EOMPC", "PEOS", "TOMPC", "PTOS")
+"""The paper's four, in its Table 3 order."""
+
+
+@dataclass(frozen=True)
+class RallyResult:
+    """A played rally: the scenario, every generator's run, the JSON summary."""
+
+    settings: RallySettings
+    hits: list[Hit]
+    runs: dict[str, GeneratorRun]
+    summary: dict
+    zoom_hit: int
+    run_time_s: float
+
+
+def choose_zoom_hit(hits: list[Hit]) -> int:
+    """A representative hit for the zoom figures: long enough to see, wide enough to matter."""
+    for h in hits:
+        if h.t_hit - h.est_t[0] >= 0.8 and abs(h.y_true) >= 0.8:
+            return h.index
+    return hits[0].index
+
+
+_QUEUE = None
+
+
+def _init_worker(queue) -> None:
+    global _QUEUE
+    _QUEUE = queue
+
+
+def _tick() -> None:
+    if _QUEUE is not None:
+        _QUEUE.put(1)
+
+
+def _run_one(name, hits, settings, tables_path, zoom_hit):
+    from eomotion.tables import PEOSTables
+
+    tables = PEOSTables.load(tables_path) if tables_path else None
+    return run_generator(name, hits, settings, tables=tables, zoom_hit=zoom_hit,
+                         progress=_tick)
+
+
+def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: str | None = None,
+         workers: int | None = None, progress=None) -> RallyResult:
+    """Draw the scenario and play it with each generator, in parallel processes.
+
+    ``progress(done, total)`` is called in this process as hits complete (scenario flights
+    count as one unit each, generator hits as one each).
+    """
+    import multiprocessing as mp
+
+    t_start = time.perf_counter()
+    generators = list(generators)
+    workers = workers or min(os.cpu_count() or 1, max(1, len(generators)))
+    total = settings.hits * (1 + len(generators))
+    done = 0
+    manager = mp.Manager()
+    queue = manager.Queue()
+    try:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                 initargs=(queue,)) as pool:
+            hits = make_scenario(settings, executor=pool)
+            done += settings.hits
+            if progress is not None:
+                progress(done, total)
+            zoom = choose_zoom_hit(hits)
+            futures = {pool.submit(_run_one, name, hits, settings, tables_path, zoom): name
+                       for name in generators}
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                while not queue.empty():
+                    queue.get_nowait()
+                    done += 1
+                if progress is not None:
+                    progress(done, total)
+                for f in finished:
+                    f.result()  # re-raise a worker's exception here
+            runs = {futures[f]: f.result() for f in futures}
+    finally:
+        manager.shutdown()
+    runs = {name: runs[name] for name in generators}
+    return RallyResult(settings, hits, runs, summary(runs, settings), zoom,
+                       time.perf_counter() - t_start)
+
+
+# -- persistence ---------------------------------------------------------------------------
+
+HITS_COLUMNS = ("generator", "hit", "kind", "t_launch_s", "t_first_estimate_s", "t_hit_s",
+                "time_to_go_first_s", "y_true_m", "y_final_ref_m", "y_robot_m", "error_ref_m",
+                "error_true_m", "missed", "window_energy_kJ", "window_loss_kJ", "window_s",
+                "fallback_steps", "late_steps", "settled")
+
+
+def new_output_folder(base: str | os.PathLike = "eomotion-out") -> Path:
+    """A folder name that does not exist yet: ``base/rally-YYYYmmdd-HHMMSS[-n]``."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    root = Path(base)
+    candidate = root / f"rally-{stamp}"
+    n = 1
+    while candidate.exists():
+        n += 1
+        candidate = root / f"rally-{stamp}-{n}"
+    return candidate
+
+
+def check_output_folder(out: str | os.PathLike, *, force: bool) -> Path:
+    """Raise unless ``out`` may be written: new, empty, or ``force``."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--out {str(p)!r} is a file, expected a folder")
+    if p.is_dir() and any(p.iterdir()) and not force:
+        raise ValueError(f"--out {str(p)!r} is not empty; refusing to overwrite earlier "
+                         f"results (use --force)")
+    parent = p.parent if str(p.parent) else Path(".")
+    if parent.exists() and not os.access(parent, os.W_OK):
+        raise ValueError(f"folder {str(parent)!r} of --out is not writable")
+    return p
+
+
+def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = False,
+                  report: bool = True) -> Path:
+    """Write CSV, JSON, curves (and the report) into ``out``, all or nothing."""
+    out = check_output_folder(out, force=force)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+    try:
+        _write_all(result, tmp)
+        if report:
+            from eomotion.report import write_report
+
+            write_report(tmp)
+        os.chmod(tmp, 0o755)
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            out.rename(old)
+            tmp.rename(out)
+            shutil.rmtree(old)
+        else:
+            tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def _write_all(result: RallyResult, folder: Path) -> None:
+    by_index = {h.index: h for h in result.hits}
+    with open(folder / "hits.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(HITS_COLUMNS)
+        for name, run in result.runs.items():
+            for r in run.hits:
+                h = by_index[r.index]
+                w.writerow([name, r.index, h.kind, f"{h.t_launch:.6f}", f"{h.est_t[0]:.6f}",
+                            f"{h.t_hit:.6f}", f"{h.t_hit - h.est_t[0]:.6f}", f"{h.y_true:.6f}",
+                            f"{h.y_final:.6f}", f"{r.y_robot:.6f}", f"{r.error_ref:.6f}",
+                            f"{r.error_true:.6f}", int(r.error_ref > MISS_TOL),
+                            f"{r.energy_kJ:.9f}", f"{r.loss_kJ:.9f}", f"{r.window_s:.6f}",
+                            r.fallback_steps, r.late_steps, int(r.settled)])
+    (folder / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n",
+                                         encoding="utf-8")
+    from eomotion import __version__
+
+    (folder / "run.json").write_text(json.dumps(
+        {"run_time_s": result.run_time_s, "eomotion": __version__,
+         "zoom_hit": result.zoom_hit}, indent=2) + "\n", encoding="utf-8")
+    with open(folder / "energy.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(("generator", "t_s", "energy_kJ"))
+        for name, run in result.runs.items():
+            for t, e in zip(run.curve_t, run.curve_e):
+                w.writerow([name, f"{t:.4f}", f"{e:.6f}"])
+    with open(folder / "zoom.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        keys = ("t", "y", "y_ref", "v", "a", "power", "target")
+        w.writerow(("generator",) + tuple(f"{k}" for k in keys))
+        for name, run in result.runs.items():
+            z = run.zoom
+            if not z:
+                continue
+            for i in range(0, len(z["t"]), 2):
+                w.writerow([name] + [f"{float(z[k][i]):.6f}" for k in keys])
+    hit = by_index[result.zoom_hit]
+    with open(folder / "zoom_estimates.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(("t_s", "y_estimate_m", "time_to_go_estimate_s", "y_true_m", "t_hit_s"))
+        for t, y, th in zip(hit.est_t, hit.est_y, hit.est_t_hit):
+            w.writerow([f"{t:.4f}", f"{y:.6f}", f"{th - t:.6f}", f"{hit.y_true:.6f}",
+                        f"{hit.t_hit:.6f}"])
+
+
+def read_summary(folder: str | os.PathLike) -> dict:
+    """The JSON summary of a written rally."""
+    return json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8"))
+
+
+def format_table(summary: dict, run_time_s: float | None = None) -> str:
+    """The rally's table beside the paper's Table 3."""
+    lines = [f"Rally: {summary['hits']} hits, seed {summary['seed']}, "
+             f"{summary['duration_s'] / 60:.1f} min",
+             "",
+             f"{'generator':<10} {'energy kJ':>10} {'paper':>7} {'missed':>7} {'paper':>6} "
+             f"{'mean err mm':>12} {'max err mm':>11} {'saving vs PTOS':>15}"]
+    for name, g in summary["generators"].items():
+        paper_e = g.get("paper_energy_kJ")
+        paper_m = g.get("paper_missed_hits")
+        saving = g.get("saving_vs_ptos")
+        lines.append(
+            f"{name:<10} {g['energy_kJ']:>10.1f} {'' if paper_e is None else f'{paper_e:.0f}':>7}"
+            f" {g['missed_hits']:>7d} {'' if paper_m is None else paper_m:>6}"
+            f" {g['mean_abs_error_m'] * 1e3:>12.1f} {g['max_abs_error_m'] * 1e3:>11.1f}"
+            f" {'' if saving is None else f'{saving * 100:.0f} %':>15}")
+    if run_time_s is not None:
+        lines += ["", f"run time {run_time_s:.1f} s"]
+    return "\n".join(lines)

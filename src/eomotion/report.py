@@ -1,0 +1,189 @@
+"""The rally's report: figures and a self-contained HTML page, from the written files only.
+
+Reads ``summary.json``, ``run.json``, ``hits.csv``, ``energy.csv``, ``zoom.csv`` and
+``zoom_estimates.csv`` of a rally folder (:mod:`eomotion.badminton.play`) and writes
+``energy.png`` (Fig. 2), ``zoom_mpc.png`` and ``zoom_peos.png`` (Fig. 8/10), ``errors.png``
+(Fig. 9) and ``report.html`` beside them. The page links nothing outside the folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import os
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+COLOURS = {"EOMPC": "tab:green", "PEOS": "tab:olive", "TOMPC": "tab:red", "PTOS": "tab:blue",
+           "RUCKIG": "tab:purple", "RUCKIG-JIT": "tab:pink", "BOUND": "k"}
+
+
+def _read_csv(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """Columns of a CSV grouped by its first column (the generator)."""
+    groups: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        key = reader.fieldnames[0]
+        for row in reader:
+            g = groups[row[key]]
+            for k, v in row.items():
+                if k != key:
+                    g[k].append(v)
+    out = {}
+    for name, cols in groups.items():
+        out[name] = {}
+        for k, v in cols.items():
+            try:
+                out[name][k] = np.array(v, dtype=float)
+            except ValueError:
+                out[name][k] = np.array(v)
+    return out
+
+
+def _figure(**kw):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    return Figure(layout="constrained", **kw)
+
+
+def _save(fig, path: Path) -> str:
+    fig.savefig(path, format="png", dpi=100)
+    return path.name
+
+
+def energy_figure(folder: Path) -> str:
+    """Fig. 2: cumulative energy against time, per generator."""
+    curves = _read_csv(folder / "energy.csv")
+    fig = _figure(figsize=(8, 4.5))
+    ax = fig.subplots()
+    for name, c in curves.items():
+        ax.plot(c["t_s"], c["energy_kJ"], label=name, color=COLOURS.get(name))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("energy [kJ]")
+    ax.set_title("Cumulative energy over the rally (plant, standby included)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, folder / "energy.png")
+
+
+def errors_figure(folder: Path, tol: float) -> str:
+    """Fig. 9: position error at the hit time, per hit, with the miss line."""
+    hits = _read_csv(folder / "hits.csv")
+    fig = _figure(figsize=(8, 4.5))
+    ax = fig.subplots()
+    floor = 1e-3  # [cm]: a log axis needs a floor; errors below it are drawn on it
+    for name, h in hits.items():
+        ax.plot(h["hit"], np.maximum(h["error_ref_m"] * 100, floor), ".", label=name,
+                color=COLOURS.get(name))
+    ax.axhline(tol * 100, color="k", ls="--", lw=1, label=f"{tol * 100:g} cm: missed")
+    ax.set_yscale("log")
+    ax.set_xlabel("hit")
+    ax.set_ylabel(f"|error| at the hit time [cm] (floor {floor:g})")
+    ax.set_title("Position error against the final interception reference")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return _save(fig, folder / "errors.png")
+
+
+def zoom_figure(folder: Path, names: tuple[str, str], filename: str) -> str | None:
+    """Fig. 8/10: one hit — time to go, positions, velocity, acceleration, power."""
+    zoom = _read_csv(folder / "zoom.csv")
+    if not all(n in zoom for n in names):
+        return None
+    est = {}
+    with open(folder / "zoom_estimates.csv", newline="", encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            for k, v in row.items():
+                est.setdefault(k, []).append(float(v))
+    fig = _figure(figsize=(8, 10))
+    axes = fig.subplots(5, 1, sharex=True)
+    axes[0].plot(est["t_s"], est["time_to_go_estimate_s"], color="0.3")
+    axes[0].set_ylabel("time to go [s]")
+    axes[1].plot(est["t_s"], est["y_estimate_m"], ":", color="0.4", label="estimate")
+    axes[1].axhline(est["y_true_m"][0], color="0.6", lw=0.8, label="true interception")
+    for name in names:
+        z = zoom[name]
+        c = COLOURS.get(name)
+        axes[1].plot(z["t"], z["y"], color=c, label=name)
+        axes[2].plot(z["t"], z["v"], color=c)
+        axes[3].plot(z["t"], z["a"], color=c)
+        axes[4].plot(z["t"], z["power"], color=c)
+    for ax in axes:
+        ax.axvline(est["t_hit_s"][0], color="k", lw=0.8, ls="--")
+        ax.grid(True, alpha=0.3)
+    axes[1].set_ylabel("position [m]")
+    axes[1].legend(fontsize="small")
+    axes[2].set_ylabel("velocity [m/s]")
+    axes[3].set_ylabel("acceleration [m/s²]")
+    axes[4].set_ylabel("power [kW]")
+    axes[4].set_xlabel("time [s] (dashed: the hit)")
+    fig.suptitle(f"{names[0]} against {names[1]}, one hit")
+    return _save(fig, folder / filename)
+
+
+def write_report(folder: str | os.PathLike) -> Path:
+    """Draw the figures and write ``report.html`` in a rally folder."""
+    folder = Path(folder)
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    run = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+    tol = summary["settings"]["miss_tolerance_m"]
+    figures = [("Cumulative energy (Fig. 2)", energy_figure(folder)),
+               ("Error per hit (Fig. 9)", errors_figure(folder, tol)),
+               ("EOMPC and TOMPC, one hit (Fig. 8/10)",
+                zoom_figure(folder, ("EOMPC", "TOMPC"), "zoom_mpc.png")),
+               ("PEOS and PTOS, one hit (Fig. 8/10)",
+                zoom_figure(folder, ("PEOS", "PTOS"), "zoom_peos.png"))]
+    rows = []
+    for name, g in summary["generators"].items():
+        pe = g.get("paper_energy_kJ")
+        pm = g.get("paper_missed_hits")
+        sv = g.get("saving_vs_ptos")
+        cells = [name, f"{g['energy_kJ']:.1f}", "" if pe is None else f"{pe:.0f}",
+                 str(g["missed_hits"]), "" if pm is None else str(pm),
+                 f"{g['loss_kJ']:.1f}", f"{g['mean_abs_error_m'] * 1e3:.1f}",
+                 f"{g['max_abs_error_m'] * 1e3:.1f}", "" if sv is None else f"{sv * 100:.0f} %",
+                 str(g["fallback_steps"])]
+        rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+    head = ["generator", "energy [kJ]", "paper [kJ]", "missed", "paper missed", "loss [kJ]",
+            "mean |error| [mm]", "max |error| [mm]", "saving vs PTOS", "fallback steps"]
+    figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n<img src="{html.escape(f)}" alt="{html.escape(t)}">'
+                     for t, f in figures if f)
+    page = f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>eomotion rally report</title>
+<style>
+body {{ font-family: sans-serif; margin: 2em; max-width: 60em; }}
+table {{ border-collapse: collapse; }}
+td, th {{ border: 1px solid #999; padding: 0.3em 0.6em; text-align: right; }}
+td:first-child {{ text-align: left; }}
+img {{ max-width: 100%; }}
+</style>
+</head>
+<body>
+<h1>Badminton rally: energy and missed hits</h1>
+<p>{summary['hits']} hits, seed {summary['seed']}, {summary['duration_s'] / 60:.1f} minutes
+of play, simulated in {run['run_time_s']:.1f} s (eomotion {html.escape(str(run['eomotion']))}).
+Energy is integrated from the plant over the whole rally, standby included (kJ; the paper's
+Table 1 read in kW). A hit is missed when the position error at the hit time, against the
+final interception reference, exceeds {tol * 100:g} cm.</p>
+<table>
+<tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr>
+{chr(10).join(rows)}
+</table>
+{figs}
+<p>Files: <a href="summary.json">summary.json</a>, <a href="hits.csv">hits.csv</a>,
+<a href="energy.csv">energy.csv</a>, <a href="zoom.csv">zoom.csv</a>.</p>
+</body>
+</html>
+"""
+    path = folder / "report.html"
+    path.write_text(page, encoding="utf-8")
+    return path
