@@ -152,11 +152,6 @@ def test_peos_bad_input_is_one_line_and_exit_2(capsys, tmp_path, argv, needle):
     assert len(err.strip().splitlines()) == 1 and needle in err
 
 
-def test_rally_says_it_is_not_built_and_shows_a_move(capsys):
-    code, out, _ = run(capsys, "rally")
-    assert code == 0 and "not built yet" in out and "eomotion move" in out and "kJ" in out
-
-
 def test_console_script_entry_point():
     proc = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "0.3", "--json"],
                           capture_output=True, text=True, check=False)

@@ -57,7 +57,7 @@ def fly(state0: np.ndarray, t_end: float, *, u_inf: float = TERMINAL_SPEED,
         t_eval: np.ndarray | None = None):
     """Integrate a flight from ``state0`` for ``t_end`` seconds (stops at the floor).
 
-    Returns SciPy's solution object (dense output on); ``rtol`` 1e-9.
+    Returns SciPy's solution object (DOP853, dense output on, ``rtol`` 1e-9).
     """
     def floor(t, s):
         return s[2]
@@ -69,7 +69,8 @@ def fly(state0: np.ndarray, t_end: float, *, u_inf: float = TERMINAL_SPEED,
 
     plane.terminal, plane.direction = False, -1
     return solve_ivp(lambda t, s: derivative(s, u_inf), (0.0, t_end), np.asarray(state0, float),
-                     rtol=1e-9, atol=1e-10, events=(floor, plane), dense_output=True,
+                     method="DOP853", rtol=1e-9, atol=1e-10, events=(floor, plane),
+                     dense_output=True,
                      t_eval=t_eval)
 
 

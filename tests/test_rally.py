@@ -1,0 +1,169 @@
+"""The rally: end to end through the CLI, determinism, calibration, faults, outputs."""
+
+import csv
+import json
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eomotion import PowerModel
+from eomotion.badminton.play import play, write_results
+from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+from eomotion.cli import main
+from eomotion.generators.qp import CondensedQP, QPStatus
+
+P = PowerModel.table1()
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+class _Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs, self.tags = [], []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        for k, v in attrs:
+            if k in ("src", "href"):
+                self.refs.append(v)
+
+
+@pytest.fixture(scope="module")
+def short_rally(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rally") / "out"
+    code = main(["rally", "--hits", "4", "--seed", "3", "--out", str(out), "--json"])
+    assert code == 0
+    return out
+
+
+def test_short_rally_end_to_end(short_rally, capsys):
+    names = {p.name for p in short_rally.iterdir()}
+    assert {"hits.csv", "summary.json", "energy.csv", "report.html", "energy.png",
+            "errors.png", "zoom_mpc.png", "zoom_peos.png"} <= names
+    s = json.loads((short_rally / "summary.json").read_text())
+    assert s["hits"] == 4 and s["seed"] == 3
+    assert list(s["generators"]) == ["EOMPC", "PEOS", "TOMPC", "PTOS"]
+    for g in s["generators"].values():
+        assert {"energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
+                "max_abs_error_m"} <= g.keys()
+    assert not [p for p in short_rally.parent.iterdir() if p.name.startswith(".")]
+
+
+def test_report_is_valid_html_and_references_only_existing_files(short_rally):
+    parser = _Links()
+    parser.feed((short_rally / "report.html").read_text())
+    assert parser.tags[0] == "html" and "table" in parser.tags and "img" in parser.tags
+    assert parser.refs
+    for ref in parser.refs:
+        assert "://" not in ref and (short_rally / ref).is_file(), ref
+
+
+def test_energy_recomputed_from_the_per_hit_csv(short_rally):
+    """Windows from the CSV plus standby for the rest equal the reported totals."""
+    s = json.loads((short_rally / "summary.json").read_text())
+    with open(short_rally / "hits.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for name, g in s["generators"].items():
+        mine = [r for r in rows if r["generator"] == name]
+        windows = sum(float(r["window_s"]) for r in mine)
+        energy = sum(float(r["window_energy_kJ"]) for r in mine)
+        assert energy + P.c0 * (s["duration_s"] - windows) == pytest.approx(g["energy_kJ"],
+                                                                            rel=1e-6)
+        missed = sum(int(r["missed"]) for r in mine)
+        assert missed == g["missed_hits"]
+
+
+def test_same_seed_same_json(tmp_path):
+    settings = RallySettings(hits=3, seed=5)
+    a = play(settings, ["PTOS", "EOMPC"], workers=2)
+    b = play(settings, ["PTOS", "EOMPC"], workers=1)
+    assert json.dumps(a.summary) == json.dumps(b.summary)
+    write_results(a, tmp_path / "a", report=False)
+    write_results(b, tmp_path / "b", report=False)
+    assert (tmp_path / "a" / "summary.json").read_bytes() == \
+        (tmp_path / "b" / "summary.json").read_bytes()
+
+
+def test_default_rally_ptos_is_calibrated_to_the_paper():
+    """Calibration kept honest: PTOS within 10 % of the paper's 233 kJ, 84 hits in ~10 min."""
+    settings = RallySettings()
+    hits = make_scenario(settings)
+    run = run_generator("PTOS", hits, settings)
+    assert 0.9 * 233 <= run.energy_kJ <= 1.1 * 233
+    assert 540 <= run.duration_s <= 660
+    ttg = np.array([h.t_hit - h.est_t[0] for h in hits])
+    assert np.mean((ttg >= 0.5) & (ttg <= 1.2)) >= 0.7
+    ys = np.array([h.y_true for h in hits])
+    assert ys.min() < -1.5 and ys.max() > 1.5
+
+
+def test_qp_failures_mid_rally_are_absorbed_and_counted(monkeypatch):
+    settings = RallySettings(hits=3, seed=1)
+    hits = make_scenario(settings)
+    real = CondensedQP.solve
+    calls = {"n": 0}
+
+    def flaky(self, y0, v0, target):
+        calls["n"] += 1
+        if calls["n"] % 5 == 0:
+            return QPStatus.FAILED, np.full(self.n, np.nan)
+        return real(self, y0, v0, target)
+
+    monkeypatch.setattr(CondensedQP, "solve", flaky)
+    run = run_generator("EOMPC", hits, settings)
+    assert sum(h.fallback_steps for h in run.hits) > 0
+    assert np.isfinite(run.energy_kJ)
+    assert all(h.error_ref < 0.03 for h in run.hits)
+
+
+def test_existing_results_are_never_overwritten(capsys, short_rally):
+    before = (short_rally / "summary.json").read_bytes()
+    code, out, err = run_cli(capsys, "rally", "--hits", "2", "--out", str(short_rally))
+    assert code == 2 and "not empty" in err and len(err.strip().splitlines()) == 1
+    assert (short_rally / "summary.json").read_bytes() == before
+
+
+def test_force_replaces_a_folder_whole(capsys, tmp_path):
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "old.txt").write_text("x")
+    code, _, _ = run_cli(capsys, "rally", "--hits", "2", "--generators", "ptos", "--out",
+                         str(out), "--force")
+    assert code == 0 and not (out / "old.txt").exists() and (out / "summary.json").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["rally", "--hits", "0"], "hits"),
+    (["rally", "--seed", "-1"], "seed"),
+    (["rally", "--generators", "ptos,foo"], "--generators"),
+    (["rally", "--workers", "0"], "--workers"),
+    (["rally", "--homing", "0"], "homing_time"),
+    (["rally", "--tables", "/nonexistent.json"], "nonexistent.json"),
+])
+def test_bad_rally_arguments(capsys, tmp_path, argv, needle):
+    code, out, err = run_cli(capsys, *argv, "--out", str(tmp_path / "x"))
+    assert code == 2 and out == "" and needle in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_rally_settings_validation():
+    with pytest.raises(ValueError, match="pause"):
+        RallySettings(pause=(0.5, 2.0))
+
+
+def test_default_output_folder_is_new_every_run(monkeypatch, tmp_path):
+    from eomotion.badminton.play import new_output_folder
+
+    monkeypatch.chdir(tmp_path)
+    a = new_output_folder()
+    a.mkdir(parents=True)
+    b = new_output_folder()
+    assert a != b and not b.exists() and Path(a).parent.name == "eomotion-out"
