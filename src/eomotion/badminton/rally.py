@@ -51,8 +51,8 @@ class RallySettings:
     seed : int
         Seed of shots, measurements and pauses.
     homing_time : float
-        Time given to return home after a hit [s]. Default 1.0 (calibrated on PTOS, see
-        ``docs/rally.md``).
+        Time given to return home after a hit [s]. Default 1.0: the time-optimal return from
+        the widest interception (0.6 s for 1.7 m) with margin (``docs/rally.md``).
     pause : (float, float)
         Range of the uniform pause between the robot's hit and the next shot [s]. Default
         (3.0, 8.8): 84 hits in about ten minutes, like the paper's series.

@@ -2,18 +2,20 @@
 
 **Measurements.** The cameras stand behind the robot, at ``(−1, 0, 2.5)`` m, and see the
 shuttle once it is within ``X_VIEW`` = 6.5 m of the robot's plane (about a metre past the
-net) and below ``Z_VIEW`` = 4.5 m (their vertical field of view: a high clear is seen only as it
-comes down), at 100 Hz. Each frame reports its position with independent Gaussian noise per axis of
-``0.005 m + 0.005·range``, stereo error growing with distance (4 cm at 7 m, under 1 cm near the
-robot).
+net) and below ``Z_VIEW`` = 5 m (their vertical field of view: a high clear is seen only as it
+comes down), at 100 Hz. Each frame reports its position with independent Gaussian noise per
+axis of ``0.002 m + 0.002·range``: stereo error growing with distance (1.6 cm at 7 m, a few mm
+near the robot).
 
 **Estimator.** An extended Kalman filter on the drag model: state ``(x, y, z, vx, vy, vz)``,
 propagated frame to frame by one RK4 step of the flight ODE with a first-order covariance
-transition, process noise of 0.5 m/s² on the acceleration (what the point-mass model misses),
-started from the first three frames (position and central-difference velocity). From the
-fifth frame on, every frame publishes an estimate: the filtered state flown forward (RK4, 10 ms
-steps) to the robot's plane gives the interception point ``y`` and time. Early estimates are
-off by decimetres; they converge as the shuttle approaches and the noise shrinks.
+transition, process noise of 0.05 m/s² on the acceleration (the filter's model is the flight
+model; a little noise keeps it from locking), started from the first three frames (position
+and central-difference velocity). From the fifth frame, once the predicted interception
+point's standard deviation (first order, ``y + v_y·T``) is below ``PUBLISH_SIGMA`` = 10 cm,
+every frame publishes an estimate: the filtered state flown forward (RK4, 10 ms steps) to the
+robot's plane gives the interception point ``y`` and time. Early estimates are off by
+centimetres to decimetres; they converge as the shuttle approaches and the noise shrinks.
 """
 
 from __future__ import annotations
