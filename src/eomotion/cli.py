@@ -122,6 +122,30 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("--force", action="store_true", help="overwrite existing figures")
     show.set_defaults(func=_cmd_tables_show)
 
+    sl = sub.add_parser("simulate-log", help="a synthetic power log of point-to-point moves")
+    sl.add_argument("--out", required=True, metavar="LOG.csv", help="log to write")
+    sl.add_argument("--duration", type=_finite, default=500.0, help="seconds of log (500)")
+    sl.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    sl.add_argument("--generators", default="ptos,peos", metavar="LIST",
+                    help="moves made by these, in turn (ptos, peos; default both)")
+    sl.add_argument("--with-va", action="store_true",
+                    help="write t, v, a, P (true velocity and acceleration) instead of t, y, P")
+    sl.add_argument("--force", action="store_true", help="overwrite an existing --out")
+    sl.set_defaults(func=_cmd_simulate_log)
+
+    idf = sub.add_parser("identify", help="fit a power model to a log (least squares, term "
+                                          "selection)")
+    idf.add_argument("log", help="CSV with t, y, P or t, v, a, P")
+    idf.add_argument("--json", action="store_true", help="print one JSON object")
+    idf.add_argument("--out", default=None, metavar="MODEL.json",
+                     help="write the PowerModel (for --power-model)")
+    idf.add_argument("--validate", nargs="+", default=(), metavar="LOG",
+                     help="logs to compare model-based with measured energy on")
+    idf.add_argument("--plot", default=None, metavar="FILE.png",
+                     help="draw model-based against measured cumulative energy")
+    idf.add_argument("--force", action="store_true", help="overwrite --out / --plot")
+    idf.set_defaults(func=_cmd_identify)
+
     b = sub.add_parser("bench", help="per-step latency of EOMPC and TOMPC, DAQP vs qpOASES")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--quick", action="store_true", help="Nmax 35 only, no 1 kHz row")
@@ -134,6 +158,8 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} "
                         f"(default: all four)")
     r.add_argument("--tables", default=None, metavar="FILE", help="PEOS lookup tables")
+    r.add_argument("--power-model", default=None, metavar="FILE",
+                   help="power model JSON for EOMPC and the energies (default: Table 1)")
     r.add_argument("--homing", type=_finite, default=RallySettings.homing_time, metavar="S",
                    help=f"homing time after a hit [s] (default {RallySettings.homing_time:g})")
     r.add_argument("--out", default=None, metavar="DIR",
@@ -275,6 +301,62 @@ def format_tables(tables: PEOSTables, name: str) -> str:
     return "\n".join(lines)
 
 
+def _cmd_simulate_log(args: argparse.Namespace) -> int:
+    from eomotion.simlog import make_log, write_log
+
+    gens = tuple(g.strip().lower() for g in args.generators.split(",") if g.strip())
+    check_writable(args.out, overwrite=args.force)
+    log = make_log(args.duration, seed=args.seed, generators=gens)
+    write_log(log, args.out, overwrite=args.force, with_va=args.with_va)
+    print(f"wrote {args.out} ({log.t.size} samples, {log.t[-1]:.1f} s)")
+    return 0
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from eomotion.identify import fit, model_energy, read_log
+
+    if args.out:
+        check_writable(args.out, overwrite=args.force)
+    if args.plot:
+        check_writable(args.plot, overwrite=args.force)
+    log = read_log(args.log)
+    validation = [read_log(p) for p in args.validate]
+    result = fit(log)
+    out = result.to_dict()
+    curves = []
+    if validation or args.plot or args.out:
+        model = result.power_model()
+        out["validation"] = []
+        for path, vlog in zip(args.validate, validation):
+            e_model, e_meas = model_energy(model, vlog)
+            curves.append((Path(path).name, vlog.t, e_model, e_meas))
+            out["validation"].append({"log": path, "model_kJ": float(e_model[-1]),
+                                      "measured_kJ": float(e_meas[-1]),
+                                      "error": float(e_model[-1] / e_meas[-1] - 1)})
+        if args.out:
+            model.save(args.out, overwrite=args.force)
+        if args.plot:
+            from eomotion.plots import plot_validation
+
+            if not curves:
+                e_model, e_meas = model_energy(model, log)
+                curves.append((Path(args.log).name, log.t, e_model, e_meas))
+            plot_validation(curves, args.plot, overwrite=args.force)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"identified from {args.log}: {out['samples']} samples, r² = {out['r2']:.4f}")
+        for name, c in out["coefficients"].items():
+            print(f"  {name:<6} {c:>10.5f}  ± {out['stderr'][name]:.2g}  "
+                  f"(t = {out['t_stat'][name]:.3g})")
+        for d in out["dropped"]:
+            print(f"  dropped {d['term']}: {d['reason']}")
+        for v in out.get("validation", []):
+            print(f"  {v['log']}: model {v['model_kJ']:.2f} kJ, measured {v['measured_kJ']:.2f}"
+                  f" kJ ({v['error'] * 100:+.2f} %)")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from eomotion import benchmark
 
@@ -303,6 +385,8 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
     if args.tables:
         PEOSTables.load(args.tables)  # fail now, not in a worker
+    if args.power_model:
+        PowerModel.load(args.power_model)
     out = Path(args.out) if args.out else new_output_folder()
     check_output_folder(out, force=args.force)
     bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",
@@ -313,8 +397,8 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         bar.refresh()
 
     try:
-        result = play(settings, names, tables_path=args.tables, workers=args.workers,
-                      progress=progress)
+        result = play(settings, names, tables_path=args.tables, power_path=args.power_model,
+                      workers=args.workers, progress=progress)
     except KeyboardInterrupt:
         bar.close()
         print("eomotion: interrupted; nothing was written", file=sys.stderr)

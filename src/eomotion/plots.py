@@ -81,3 +81,30 @@ def plot_tables(tables, folder: str | os.PathLike, *, overwrite: bool = False) -
                                   lambda tmp: fig.savefig(tmp, format="png", dpi=110),
                                   overwrite=overwrite))
     return paths
+
+
+def plot_validation(curves, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
+    """Fig. 2: model-based against measured cumulative energy, one pair of lines per log.
+
+    ``curves`` is a list of ``(label, t, e_model, e_measured)``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.subplots()
+    for label, t, e_model, e_meas in curves:
+        line, = ax.plot(t, e_meas, label=f"{label}: measured {e_meas[-1]:.1f} kJ")
+        ax.plot(t, e_model, "--", color=line.get_color(),
+                label=f"{label}: model {e_model[-1]:.1f} kJ "
+                      f"({(e_model[-1] / e_meas[-1] - 1) * 100:+.2f} %)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("energy [kJ]")
+    ax.set_title("Model-based against measured energy")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
+                        overwrite=overwrite)

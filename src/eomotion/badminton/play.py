@@ -58,16 +58,19 @@ def _tick() -> None:
         _QUEUE.put(1)
 
 
-def _run_one(name, hits, settings, tables_path, zoom_hit):
+def _run_one(name, hits, settings, tables_path, power_path, zoom_hit):
+    from eomotion.energy import PowerModel
     from eomotion.tables import PEOSTables
 
     tables = PEOSTables.load(tables_path) if tables_path else None
-    return run_generator(name, hits, settings, tables=tables, zoom_hit=zoom_hit,
+    power = PowerModel.load(power_path) if power_path else None
+    return run_generator(name, hits, settings, tables=tables, power=power, zoom_hit=zoom_hit,
                          progress=_tick)
 
 
 def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: str | None = None,
-         workers: int | None = None, progress=None) -> RallyResult:
+         power_path: str | None = None, workers: int | None = None,
+         progress=None) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
 
     ``progress(done, total)`` is called in this process as hits complete (scenario flights
@@ -90,7 +93,8 @@ def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: st
             if progress is not None:
                 progress(done, total)
             zoom = choose_zoom_hit(hits)
-            futures = {pool.submit(_run_one, name, hits, settings, tables_path, zoom): name
+            futures = {pool.submit(_run_one, name, hits, settings, tables_path, power_path,
+                                   zoom): name
                        for name in generators}
             pending = set(futures)
             while pending:

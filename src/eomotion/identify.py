@@ -1,0 +1,233 @@
+"""Identifying a power model from logs (Sect. 2.2): differentiate, regress, select terms.
+
+1. **Log.** CSV with columns ``t`` [s], ``y`` [m], ``P`` [kW], or ``t``, ``v`` [m/s],
+   ``a`` [m/s²], ``P``. Time must increase strictly and be (near) uniformly sampled.
+2. **Differentiator.** Savitzky–Golay (``scipy.signal.savgol_filter``, quadratic, 5
+   samples): a centred least-squares polynomial, so it has no lag, is exact for quadratics
+   (a constant-acceleration stretch), and at 1 kHz blurs a step of acceleration over ±2 ms
+   only. With a 1 µm encoder its acceleration noise is a few tenths of m/s², whose variance is
+   negligible against the squared accelerations of a motion (errors in a regressor bias its
+   coefficient by var(noise)/var(signal)). Longer windows blur the steps of PTOS moves more:
+   on a 200 s synthetic log (seed 1) 7 samples bias c1 by +4 %, 11 samples by +11 %; 5 by
+   −1.2 % (``docs/identify.md``).
+3. **Regression.** Ordinary least squares of ``P`` on the monomials of ``(v, a, |v|)`` up to
+   degree 2 — ``1, v, a, |v|, v^2, a^2, a*v, a*|v|, v*|v|`` — with standard errors,
+   t-statistics and two-sided p-values (``scipy.stats.t``).
+4. **Backward elimination.** Repeatedly drop the weakest term — the largest p-value, or else
+   the smallest contribution to the energy — while it is insignificant (p > 0.01) or
+   negligible: ``Σ |c_j x_j| / Σ |P| < 1 %`` (its share of the power the meter saw; absolute
+   values, because a term like ``a*v`` integrates to nearly nothing over rest-to-rest moves
+   yet carries the mechanical power). The standby term ``1`` is always kept. On logs like the paper's this keeps exactly ``{1, v^2, a*v, a^2}``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+from scipy.signal import savgol_filter
+
+from eomotion.energy import PowerModel
+
+TERMS = ("1", "v", "a", "|v|", "v^2", "a^2", "a*v", "a*|v|", "v*|v|")
+"""Candidate monomials, named as in the JSON output."""
+SG_WINDOW, SG_ORDER = 5, 2
+P_DROP = 0.01
+SHARE_DROP = 0.01
+MIN_SAMPLES = 50
+
+
+@dataclass(frozen=True)
+class Log:
+    """A power log: ``t`` [s], ``v`` [m/s], ``a`` [m/s²], ``P`` [kW], all of one length."""
+
+    t: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    P: np.ndarray
+    source: str = "log"
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The identified model.
+
+    Attributes
+    ----------
+    terms : tuple of str
+        The kept terms.
+    coefficients : dict
+        Kept term → coefficient [kW per unit of the term].
+    stderr, t_stat, p_value : dict
+        Per kept term.
+    r2 : float
+        Coefficient of determination of the final fit.
+    samples : int
+    dropped : tuple of (str, str)
+        Eliminated terms in order, with the reason.
+    """
+
+    terms: tuple[str, ...]
+    coefficients: dict
+    stderr: dict
+    t_stat: dict
+    p_value: dict
+    r2: float
+    samples: int
+    dropped: tuple[tuple[str, str], ...]
+
+    def power_model(self) -> PowerModel:
+        """The fit as a :class:`PowerModel` (c0, c1, c2, c3 from 1, v^2, a*v, a^2).
+
+        Raises ``ValueError`` when other terms were kept: the MPC's objective has only these.
+        """
+        extra = [t for t in self.terms if t not in ("1", "v^2", "a*v", "a^2")]
+        if extra:
+            raise ValueError(f"the identified model keeps {', '.join(extra)}, which a "
+                             f"PowerModel (c0 + c1 v² + c2 a v + c3 a²) cannot hold")
+        c = self.coefficients
+        return PowerModel(c0=c.get("1", 0.0), c1=c.get("v^2", 0.0), c2=c.get("a*v", 0.0),
+                          c3=c.get("a^2", 0.0))
+
+    def to_dict(self) -> dict:
+        """JSON-ready: terms, coefficients c0..c3 (as a PowerModel would hold them), all terms'
+        statistics, r², samples."""
+        names = {"1": "c0", "v^2": "c1", "a*v": "c2", "a^2": "c3"}
+        return {"terms": list(self.terms),
+                "coefficients": {names.get(t, t): self.coefficients[t] for t in self.terms},
+                "stderr": {names.get(t, t): self.stderr[t] for t in self.terms},
+                "t_stat": {names.get(t, t): self.t_stat[t] for t in self.terms},
+                "p_value": {names.get(t, t): self.p_value[t] for t in self.terms},
+                "r2": self.r2, "samples": self.samples,
+                "dropped": [{"term": t, "reason": r} for t, r in self.dropped]}
+
+
+def read_log(path: str | os.PathLike) -> Log:
+    """Read and check a CSV log; any problem raises ``ValueError`` naming the file."""
+    p = Path(path)
+    name = f"log {str(p)!r}"
+    try:
+        with open(p, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            header = [h.strip() for h in next(reader)]
+            rows = list(reader)
+    except FileNotFoundError:
+        raise ValueError(f"{name} does not exist") from None
+    except StopIteration:
+        raise ValueError(f"{name} is empty") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{name} is not a readable CSV file: {exc}") from None
+    has_y = {"t", "y", "P"} <= set(header)
+    has_va = {"t", "v", "a", "P"} <= set(header)
+    if not (has_y or has_va):
+        raise ValueError(f"{name} needs columns t, y, P or t, v, a, P; it has "
+                         f"{', '.join(header) or 'none'}")
+    try:
+        data = np.array([[float(x) for x in r] for r in rows if r], dtype=float)
+    except ValueError as exc:
+        raise ValueError(f"{name} has a value that is not a number: {exc}") from None
+    if data.ndim != 2 or data.shape[0] < MIN_SAMPLES or data.shape[1] != len(header):
+        raise ValueError(f"{name} has {data.shape[0] if data.ndim == 2 else 0} complete rows; "
+                         f"at least {MIN_SAMPLES} are needed")
+    col = {h: data[:, i] for i, h in enumerate(header)}
+    for h in ("t", "P") + (("v", "a") if has_va else ("y",)):
+        bad = np.flatnonzero(~np.isfinite(col[h]))
+        if bad.size:
+            raise ValueError(f"{name}: column {h} is not finite at row {bad[0] + 2}")
+    t = col["t"]
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        k = int(np.flatnonzero(dt <= 0)[0])
+        what = "duplicate" if dt[k] == 0 else "decreasing"
+        raise ValueError(f"{name}: time is {what} at row {k + 3} (t = {t[k + 1]!r})")
+    if has_va:
+        v, a = col["v"], col["a"]
+    else:
+        if np.max(np.abs(dt - np.median(dt))) > 0.01 * np.median(dt):
+            raise ValueError(f"{name}: differentiating y needs uniform sampling; steps range "
+                             f"from {dt.min():g} to {dt.max():g} s")
+        v, a = differentiate(col["y"], float(np.median(dt)))
+    return Log(t=t, v=v, a=a, P=col["P"], source=name)
+
+
+def differentiate(y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration of uniformly sampled positions (Savitzky–Golay, no lag)."""
+    v = savgol_filter(y, SG_WINDOW, SG_ORDER, deriv=1, delta=dt, mode="interp")
+    a = savgol_filter(y, SG_WINDOW, SG_ORDER, deriv=2, delta=dt, mode="interp")
+    return v, a
+
+
+def regressors(v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
+    """The candidate monomials evaluated on the samples."""
+    av = np.abs(v)
+    return {"1": np.ones_like(v), "v": v, "a": a, "|v|": av, "v^2": v * v, "a^2": a * a,
+            "a*v": a * v, "a*|v|": a * av, "v*|v|": v * av}
+
+
+def _ols(x: np.ndarray, p: np.ndarray):
+    n, k = x.shape
+    coef, _, rank, _ = np.linalg.lstsq(x, p, rcond=None)
+    if rank < k:
+        return None
+    resid = p - x @ coef
+    dof = max(n - k, 1)
+    sigma2 = float(resid @ resid) / dof
+    cov = sigma2 * np.linalg.inv(x.T @ x)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tstat = np.where(se > 0, coef / se, np.inf)
+    pval = 2.0 * stats.t.sf(np.abs(tstat), dof)
+    tss = float(((p - p.mean()) ** 2).sum())
+    r2 = 1.0 - float(resid @ resid) / tss if tss > 0 else 1.0
+    return coef, se, tstat, pval, r2
+
+
+def fit(log: Log, *, terms: tuple[str, ...] = TERMS, p_drop: float = P_DROP,
+        share_drop: float = SHARE_DROP) -> Fit:
+    """OLS with backward elimination (module docstring)."""
+    reg = regressors(log.v, log.a)
+    if float(np.ptp(log.P)) == 0.0 or float(np.ptp(log.v)) == 0.0:
+        raise ValueError(f"{log.source}: the signal is constant (no motion, or a constant "
+                         f"power reading): nothing to identify")
+    kept = list(terms)
+    dropped = []
+    total = float(np.sum(np.abs(log.P)))
+    while True:
+        x = np.column_stack([reg[t] for t in kept])
+        res = _ols(x, log.P)
+        if res is None:
+            raise ValueError(f"{log.source}: the regression is singular (terms "
+                             f"{', '.join(kept)} are not independent on this log)")
+        coef, se, tstat, pval, r2 = res
+        share = np.array([float(np.sum(np.abs(c * reg[t]))) / total for c, t in zip(coef, kept)])
+        candidates = [i for i, t in enumerate(kept) if t != "1"]
+        weak = [i for i in candidates if pval[i] > p_drop or share[i] < share_drop]
+        if not weak:
+            break
+        worst_p = max(weak, key=lambda i: pval[i])
+        if pval[worst_p] > p_drop:
+            i, why = worst_p, f"p = {pval[worst_p]:.3g} > {p_drop:g}"
+        else:
+            i = min(weak, key=lambda j: share[j])
+            why = f"{share[i] * 100:.2g} % of the energy < {share_drop * 100:g} %"
+        dropped.append((kept[i], why))
+        kept.pop(i)
+    return Fit(terms=tuple(kept),
+               coefficients={t: float(c) for t, c in zip(kept, coef)},
+               stderr={t: float(s) for t, s in zip(kept, se)},
+               t_stat={t: float(s) for t, s in zip(kept, tstat)},
+               p_value={t: float(s) for t, s in zip(kept, pval)},
+               r2=float(r2), samples=int(log.P.size), dropped=tuple(dropped))
+
+
+def model_energy(model: PowerModel, log: Log) -> tuple[np.ndarray, np.ndarray]:
+    """Cumulative energy [kJ] of a log, model-based and measured (trapezoid in time)."""
+    p_model = model.power(log.v, log.a)
+    dt = np.diff(log.t)
+    e_model = np.concatenate(([0.0], np.cumsum(0.5 * (p_model[1:] + p_model[:-1]) * dt)))
+    e_meas = np.concatenate(([0.0], np.cumsum(0.5 * (log.P[1:] + log.P[:-1]) * dt)))
+    return e_model, e_meas

@@ -1,0 +1,140 @@
+"""Synthetic power logs: the closed loop making point-to-point moves, a physical meter behind.
+
+The axis (a mass ``m`` on a linear motor) runs a sequence of random moves — random targets in
+±1.7 m, deadlines 0.6–1.5 s, PTOS and PEOS in turn (or as chosen), short pauses at rest — in
+the 1 kHz closed loop of :func:`eomotion.sim.simulate`. The motor force is
+``F = m·a + F_c·sgn(v)`` and the meter reads
+
+``P = P_0 + k_cu·F² + k_v·v² + F·v``  (+ Gaussian noise),
+
+standby, copper loss, viscous/iron loss and mechanical power, with a small Coulomb friction
+``F_c``. The encoder reports ``y`` rounded to its resolution. Expanded, ``P`` is the model of
+Eq. 4 plus small Coulomb terms: ``c0 = P_0 + k_cu F_c²``, ``c1 = k_v``, ``c2 = m``,
+``c3 = k_cu m²`` (``generating_model``) — what identification should recover. The defaults
+give the paper's Table 1.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from eomotion import _checks
+from eomotion._io import write_atomic
+from eomotion.axis import Axis
+from eomotion.energy import PowerModel
+from eomotion.sim import simulate
+
+
+@dataclass(frozen=True)
+class Meter:
+    """The physics behind the synthetic meter (SI units; the log is written in kW).
+
+    Parameters
+    ----------
+    mass : float
+        Moving mass m [kg]. Default 62 (c2 = 62 W s³/m² = 0.062 kW s³/m²).
+    copper : float
+        Copper-loss coefficient k_cu [W/N²]. Default 5/62² (c3 = 5 W s⁴/m²).
+    viscous : float
+        Viscous and iron losses k_v [W s²/m²]. Default 81.
+    standby : float
+        P_0 [W]. Default 120.
+    coulomb : float
+        Coulomb friction F_c [N]. Default 1.
+    noise : float
+        Meter noise, standard deviation [W]. Default 5.
+    resolution : float
+        Encoder resolution [m]. Default 1e-6.
+    """
+
+    mass: float = 62.0
+    copper: float = 5.0 / 62.0**2
+    viscous: float = 81.0
+    standby: float = 120.0
+    coulomb: float = 1.0
+    noise: float = 5.0
+    resolution: float = 1e-6
+
+    def __post_init__(self) -> None:
+        _checks.positive("mass", self.mass)
+        for name in ("copper", "viscous", "standby", "coulomb", "noise", "resolution"):
+            _checks.nonnegative(name, getattr(self, name))
+
+    def generating_model(self) -> PowerModel:
+        """The Eq. 4 coefficients [kW …] this meter amounts to (Coulomb terms aside)."""
+        return PowerModel(c0=(self.standby + self.copper * self.coulomb**2) / 1e3,
+                          c1=self.viscous / 1e3, c2=self.mass / 1e3,
+                          c3=self.copper * self.mass**2 / 1e3)
+
+    def power_kw(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Noise-free meter reading [kW] at velocity ``v`` and acceleration ``a``."""
+        force = self.mass * a + self.coulomb * np.sign(v)
+        return (self.standby + self.copper * force**2 + self.viscous * v * v
+                + force * v) / 1e3
+
+
+@dataclass(frozen=True)
+class SyntheticLog:
+    """A synthetic log: ``t`` [s], encoder ``y`` [m], true ``v``, ``a``, meter ``P`` [kW]."""
+
+    t: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    P: np.ndarray
+
+
+def make_log(duration: float = 500.0, *, seed: int = 0, generators: tuple[str, ...] = ("ptos",
+             "peos"), meter: Meter | None = None, axis: Axis | None = None) -> SyntheticLog:
+    """Simulate ``duration`` seconds of moves and read the meter."""
+    from eomotion.generators import PEOS, PTOS
+
+    meter = meter if meter is not None else Meter()
+    axis = axis if axis is not None else Axis()
+    duration = _checks.within("duration", duration, 1.0, 1e5, "s")
+    makers = {"ptos": lambda: PTOS(axis), "peos": lambda: PEOS(axis)}
+    unknown = [g for g in generators if g not in makers]
+    if not generators or unknown:
+        raise ValueError(f"generators must be some of ptos, peos, got {generators!r}")
+    gens = [makers[g]() for g in generators]
+    rng = np.random.default_rng(seed)
+    ys, vs, accs = [np.zeros(1)], [np.zeros(1)], []
+    y, t_total, k = 0.0, 0.0, 0
+    while t_total < duration:
+        target = float(rng.uniform(-1.7, 1.7))
+        if abs(target - y) < 0.2:
+            continue
+        deadline = float(rng.uniform(0.6, 1.5))
+        window = max(deadline, axis.min_time(y, 0.0, target)) + 0.3 + float(rng.uniform(0, 0.7))
+        tr = simulate(gens[k % len(gens)], target, duration=window, y0=y, deadline=deadline)
+        ys.append(tr.y[1:])
+        vs.append(tr.v[1:])
+        accs.append(tr.a[:-1])
+        y = float(tr.y[-1])
+        t_total += float(tr.t[-1])
+        k += 1
+    y_all = np.concatenate(ys)
+    v_all = np.concatenate(vs)
+    a_all = np.concatenate(accs + [np.zeros(1)])
+    n = y_all.size
+    t = np.arange(n) * 1e-3
+    y_meas = np.round(y_all / meter.resolution) * meter.resolution if meter.resolution else y_all
+    p = meter.power_kw(v_all, a_all) + rng.normal(0.0, meter.noise / 1e3, n)
+    return SyntheticLog(t=t, y=y_meas, v=v_all, a=a_all, P=p)
+
+
+def write_log(log: SyntheticLog, path: str | os.PathLike, *, overwrite: bool = False,
+              with_va: bool = False):
+    """Write ``t, y, P`` (or ``t, v, a, P``) as CSV, atomically."""
+    if with_va:
+        cols, header = np.column_stack([log.t, log.v, log.a, log.P]), "t,v,a,P"
+        fmt = ("%.3f", "%.9f", "%.9f", "%.9f")
+    else:
+        cols, header = np.column_stack([log.t, log.y, log.P]), "t,y,P"
+        fmt = ("%.3f", "%.7f", "%.9f")
+    return write_atomic(path, lambda tmp: np.savetxt(tmp, cols, delimiter=",", header=header,
+                                                     comments="", fmt=fmt),
+                        overwrite=overwrite)
