@@ -46,10 +46,11 @@ def short_rally(tmp_path_factory):
 def test_short_rally_end_to_end(short_rally, capsys):
     names = {p.name for p in short_rally.iterdir()}
     assert {"hits.csv", "summary.json", "energy.csv", "report.html", "energy.png",
-            "errors.png", "zoom_mpc.png", "zoom_peos.png"} <= names
+            "errors.png", "zoom_mpc.png", "zoom_peos.png", "zoom_ruckig.png"} <= names
     s = json.loads((short_rally / "summary.json").read_text())
     assert s["hits"] == 4 and s["seed"] == 3
-    assert list(s["generators"]) == ["EOMPC", "PEOS", "TOMPC", "PTOS"]
+    assert list(s["generators"]) == ["EOMPC", "PEOS", "TOMPC", "PTOS", "RUCKIG", "RUCKIG-JIT",
+                                     "BOUND"]
     for g in s["generators"].values():
         assert {"energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
                 "max_abs_error_m"} <= g.keys()

@@ -16,7 +16,7 @@ from eomotion import _checks
 from eomotion._io import check_writable
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC
+from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator
 from eomotion.tables import PEOSTables
 from eomotion.metrics import move_metrics
 from eomotion.sim import Loop, Plant, simulate
@@ -29,6 +29,9 @@ GENERATORS: dict[str, Callable[[Axis, PowerModel, argparse.Namespace], object]] 
     "peos": lambda axis, power, args: PEOS(axis, tables=_tables(args.tables)),
     "tompc": lambda axis, power, args: TOMPC(axis, backend=args.backend),
     "eompc": lambda axis, power, args: EOMPC(axis, power=power, backend=args.backend),
+    "ruckig": lambda axis, power, args: RuckigGenerator(axis, jmax=args.jmax),
+    "ruckig-jit": lambda axis, power, args: RuckigGenerator(axis, jmax=args.jmax,
+                                                            just_in_time=True),
 }
 
 
@@ -57,6 +60,17 @@ def _finite(text: str) -> float:
     return x
 
 
+def _finite_or_inf(text: str) -> float:
+    """argparse type: a positive float, ``inf`` allowed."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if math.isnan(x) or x <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 (or inf), got {text!r}")
+    return x
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="eomotion", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -81,6 +95,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="QP solver of tompc/eompc (qpoases needs CasADi; default daqp)")
     m.add_argument("--tables", default=None, metavar="FILE",
                    help="PEOS lookup tables (default: the shipped ones)")
+    m.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
+                   help="jerk limit of the Ruckig generators [m/s³] (default: none)")
     m.add_argument("--power-model", default=None, metavar="FILE",
                    help="power model JSON (default: the paper's Table 1, in kW)")
     g = m.add_argument_group("plant (unmodelled effects; default: ideal)")
@@ -156,10 +172,13 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--hits", type=int, default=84, help="shuttles to intercept (84)")
     r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
                    help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} "
-                        f"(default: all four)")
+                        f"(default: all)")
     r.add_argument("--tables", default=None, metavar="FILE", help="PEOS lookup tables")
     r.add_argument("--power-model", default=None, metavar="FILE",
                    help="power model JSON for EOMPC and the energies (default: Table 1)")
+    r.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
+                   help="jerk limit of the Ruckig generators [m/s³] (default: none)")
+    r.add_argument("--no-bound", action="store_true", help="leave out the BOUND row")
     r.add_argument("--homing", type=_finite, default=RallySettings.homing_time, metavar="S",
                    help=f"homing time after a hit [s] (default {RallySettings.homing_time:g})")
     r.add_argument("--out", default=None, metavar="DIR",
@@ -197,8 +216,14 @@ def _cmd_move(args: argparse.Namespace) -> int:
 
         plot_move(trace, args.plot, overwrite=args.force,
                   title=f"{args.generator.upper()}: {y0:g} → {y1:g} m")
+    from eomotion.bounds import move_bound
+
+    horizon = deadline if deadline is not None else metrics.arrival_s
+    bound = None if not horizon else move_bound(axis, power, y0, v0, y1, horizon)
     out = {"generator": args.generator, "from_m": y0, "to_m": y1, "v0": v0,
            "deadline_s": deadline, **metrics.to_dict(),
+           "bound_kJ": bound,
+           "gap": None if bound is None or bound <= 0 else metrics.loss_kJ / bound - 1,
            "limits": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax}}
     if args.json:
         print(json.dumps(out))
@@ -218,6 +243,9 @@ def _print_move(out: dict) -> None:
         ("error at deadline", f"{out['error_at_deadline_m'] * 1e3:.2f} mm"),
         ("energy", f"{out['energy_kJ']:.4f} kJ over {out['window_s']:.3f} s"),
         ("loss (no standby)", f"{out['loss_kJ']:.4f} kJ"),
+        ("least possible", "—" if out["bound_kJ"] is None else
+         f"{out['bound_kJ']:.4f} kJ" + ("" if out["gap"] is None else
+                                        f" (loss is {out['gap'] * 100:+.1f} % above)")),
         ("peaks", f"{out['peak_velocity']:.3f} m/s, {out['peak_acceleration']:.2f} m/s²"),
         ("limits", "respected" if out["limits_ok"] else "EXCEEDED"),
     ]
@@ -398,7 +426,8 @@ def _cmd_rally(args: argparse.Namespace) -> int:
 
     try:
         result = play(settings, names, tables_path=args.tables, power_path=args.power_model,
-                      workers=args.workers, progress=progress)
+                      workers=args.workers, jmax=args.jmax, with_bound=not args.no_bound,
+                      progress=progress)
     except KeyboardInterrupt:
         bar.close()
         print("eomotion: interrupted; nothing was written", file=sys.stderr)
@@ -409,7 +438,8 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         s = result.summary
         print(json.dumps({"hits": s["hits"], "seed": s["seed"], "generators": {
             name: {k: g[k] for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
-                                     "max_abs_error_m", "fallback_steps")}
+                                     "max_abs_error_m", "fallback_steps", "gap_to_bound",
+                                     "loss_gap_to_bound")}
             for name, g in s["generators"].items()}}))
     else:
         print(format_table(result.summary, result.run_time_s))

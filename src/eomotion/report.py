@@ -63,7 +63,8 @@ def energy_figure(folder: Path) -> str:
     fig = _figure(figsize=(8, 4.5))
     ax = fig.subplots()
     for name, c in curves.items():
-        ax.plot(c["t_s"], c["energy_kJ"], label=name, color=COLOURS.get(name))
+        ax.plot(c["t_s"], c["energy_kJ"], label=name, color=COLOURS.get(name),
+                ls="--" if name == "BOUND" else "-")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("energy [kJ]")
     ax.set_title("Cumulative energy over the rally (plant, standby included)")
@@ -79,6 +80,8 @@ def errors_figure(folder: Path, tol: float) -> str:
     ax = fig.subplots()
     floor = 1e-3  # [cm]: a log axis needs a floor; errors below it are drawn on it
     for name, h in hits.items():
+        if name == "BOUND":
+            continue  # at the true point by construction
         ax.plot(h["hit"], np.maximum(h["error_ref_m"] * 100, floor), ".", label=name,
                 color=COLOURS.get(name))
     ax.axhline(tol * 100, color="k", ls="--", lw=1, label=f"{tol * 100:g} cm: missed")
@@ -138,7 +141,9 @@ def write_report(folder: str | os.PathLike) -> Path:
                ("EOMPC and TOMPC, one hit (Fig. 8/10)",
                 zoom_figure(folder, ("EOMPC", "TOMPC"), "zoom_mpc.png")),
                ("PEOS and PTOS, one hit (Fig. 8/10)",
-                zoom_figure(folder, ("PEOS", "PTOS"), "zoom_peos.png"))]
+                zoom_figure(folder, ("PEOS", "PTOS"), "zoom_peos.png")),
+               ("EOMPC and Ruckig stretched to the deadline, one hit",
+                zoom_figure(folder, ("EOMPC", "RUCKIG-JIT"), "zoom_ruckig.png"))]
     rows = []
     for name, g in summary["generators"].items():
         pe = g.get("paper_energy_kJ")
@@ -148,10 +153,13 @@ def write_report(folder: str | os.PathLike) -> Path:
                  str(g["missed_hits"]), "" if pm is None else str(pm),
                  f"{g['loss_kJ']:.1f}", f"{g['mean_abs_error_m'] * 1e3:.1f}",
                  f"{g['max_abs_error_m'] * 1e3:.1f}", "" if sv is None else f"{sv * 100:.0f} %",
+                 "" if g.get("loss_gap_to_bound") is None
+                 else f"{g['loss_gap_to_bound'] + 1:.2f}",
                  str(g["fallback_steps"])]
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     head = ["generator", "energy [kJ]", "paper [kJ]", "missed", "paper missed", "loss [kJ]",
-            "mean |error| [mm]", "max |error| [mm]", "saving vs PTOS", "fallback steps"]
+            "mean |error| [mm]", "max |error| [mm]", "saving vs PTOS", "loss / bound",
+            "fallback steps"]
     figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n<img src="{html.escape(f)}" alt="{html.escape(t)}">'
                      for t, f in figures if f)
     page = f"""<!DOCTYPE html>
@@ -173,7 +181,9 @@ img {{ max-width: 100%; }}
 of play, simulated in {run['run_time_s']:.1f} s (eomotion {html.escape(str(run['eomotion']))}).
 Energy is integrated from the plant over the whole rally, standby included (kJ; the paper's
 Table 1 read in kW). A hit is missed when the position error at the hit time, against the
-final interception reference, exceeds {tol * 100:g} cm.</p>
+final interception reference, exceeds {tol * 100:g} cm. BOUND is the least loss any motion
+could have under the same limits, knowing each hit from its first estimate and homing on the
+same schedule, plus standby.</p>
 <table>
 <tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr>
 {chr(10).join(rows)}

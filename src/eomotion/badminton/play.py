@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -18,11 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
-from eomotion.badminton.rally import (MISS_TOL, GeneratorRun, Hit, RallySettings, make_scenario,
-                                      run_generator, summary)
+from eomotion.badminton.rally import (MISS_TOL, GeneratorRun, Hit, RallySettings, bound_run,
+                                      make_scenario, run_generator, summary)
 
-GENERATOR_NAMES = ("EOMPC", "PEOS", "TOMPC", "PTOS")
+PAPER_GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS")
 """The paper's four, in its Table 3 order."""
+GENERATOR_NAMES = PAPER_GENERATORS + ("RUCKIG", "RUCKIG-JIT")
+"""Every generator the rally can play: the paper's four and the Ruckig peers."""
 
 
 @dataclass(frozen=True)
@@ -58,20 +61,22 @@ def _tick() -> None:
         _QUEUE.put(1)
 
 
-def _run_one(name, hits, settings, tables_path, power_path, zoom_hit):
+def _run_one(name, hits, settings, tables_path, power_path, zoom_hit, jmax):
     from eomotion.energy import PowerModel
     from eomotion.tables import PEOSTables
 
     tables = PEOSTables.load(tables_path) if tables_path else None
     power = PowerModel.load(power_path) if power_path else None
     return run_generator(name, hits, settings, tables=tables, power=power, zoom_hit=zoom_hit,
-                         progress=_tick)
+                         jmax=jmax, progress=_tick)
 
 
 def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: str | None = None,
-         power_path: str | None = None, workers: int | None = None,
-         progress=None) -> RallyResult:
+         power_path: str | None = None, workers: int | None = None, jmax: float = math.inf,
+         with_bound: bool = True, progress=None) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
+
+    With ``with_bound`` the clairvoyant ``BOUND`` row is added (:func:`bound_run`).
 
     ``progress(done, total)`` is called in this process as hits complete (scenario flights
     count as one unit each, generator hits as one each).
@@ -94,8 +99,14 @@ def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: st
                 progress(done, total)
             zoom = choose_zoom_hit(hits)
             futures = {pool.submit(_run_one, name, hits, settings, tables_path, power_path,
-                                   zoom): name
+                                   zoom, jmax): name
                        for name in generators}
+            bound = None
+            if with_bound:
+                from eomotion.energy import PowerModel
+
+                bound = bound_run(hits, settings, power=PowerModel.load(power_path)
+                                  if power_path else None)
             pending = set(futures)
             while pending:
                 finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
@@ -110,6 +121,8 @@ def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: st
     finally:
         manager.shutdown()
     runs = {name: runs[name] for name in generators}
+    if bound is not None:
+        runs["BOUND"] = bound
     return RallyResult(settings, hits, runs, summary(runs, settings), zoom,
                        time.perf_counter() - t_start)
 
@@ -231,7 +244,8 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
              f"{summary['duration_s'] / 60:.1f} min",
              "",
              f"{'generator':<10} {'energy kJ':>10} {'paper':>7} {'missed':>7} {'paper':>6} "
-             f"{'mean err mm':>12} {'max err mm':>11} {'saving vs PTOS':>15}"]
+             f"{'mean err mm':>12} {'max err mm':>11} {'saving vs PTOS':>15} "
+             f"{'loss vs bound':>14}"]
     for name, g in summary["generators"].items():
         paper_e = g.get("paper_energy_kJ")
         paper_m = g.get("paper_missed_hits")
@@ -240,7 +254,15 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
             f"{name:<10} {g['energy_kJ']:>10.1f} {'' if paper_e is None else f'{paper_e:.0f}':>7}"
             f" {g['missed_hits']:>7d} {'' if paper_m is None else paper_m:>6}"
             f" {g['mean_abs_error_m'] * 1e3:>12.1f} {g['max_abs_error_m'] * 1e3:>11.1f}"
-            f" {'' if saving is None else f'{saving * 100:.0f} %':>15}")
+            f" {'' if saving is None else f'{saving * 100:.0f} %':>15}"
+            f" {_ratio(g.get('loss_gap_to_bound')):>14}")
     if run_time_s is not None:
         lines += ["", f"run time {run_time_s:.1f} s"]
+    if "BOUND" in summary["generators"]:
+        lines += ["BOUND: the least loss any motion could have, knowing each hit from its first "
+                  "estimate; loss vs bound = loss / bound loss."]
     return "\n".join(lines)
+
+
+def _ratio(gap) -> str:
+    return "" if gap is None else f"{gap + 1:.2f}x"

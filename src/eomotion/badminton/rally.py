@@ -22,6 +22,7 @@ added analytically as ``c0·duration``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -185,12 +186,14 @@ class GeneratorRun:
     zoom: dict = field(default_factory=dict)
 
 
-def make_generator(name: str, axis: Axis, power: PowerModel, tables=None):
+def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=math.inf):
     """A fresh generator by its rally name."""
-    from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC
+    from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator
 
     factories = {"PTOS": lambda: PTOS(axis), "PEOS": lambda: PEOS(axis, tables=tables),
-                 "TOMPC": lambda: TOMPC(axis), "EOMPC": lambda: EOMPC(axis, power=power)}
+                 "TOMPC": lambda: TOMPC(axis), "EOMPC": lambda: EOMPC(axis, power=power),
+                 "RUCKIG": lambda: RuckigGenerator(axis, jmax=jmax),
+                 "RUCKIG-JIT": lambda: RuckigGenerator(axis, jmax=jmax, just_in_time=True)}
     if name not in factories:
         raise ValueError(f"generator must be one of {', '.join(factories)}, got {name!r}")
     return factories[name]()
@@ -198,11 +201,11 @@ def make_generator(name: str, axis: Axis, power: PowerModel, tables=None):
 
 def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
                   power: PowerModel | None = None, tables=None, zoom_hit: int | None = None,
-                  progress=None) -> GeneratorRun:
+                  jmax: float = math.inf, progress=None) -> GeneratorRun:
     """Play the rally with one generator."""
     axis = axis if axis is not None else Axis()
     power = power if power is not None else PowerModel.table1()
-    gen = make_generator(name, axis, power, tables)
+    gen = make_generator(name, axis, power, tables, jmax)
     home, homing = settings.home, settings.homing_time
     results, curve_t, curve_e = [], [0.0], [0.0]
     energy, loss, t_now = 0.0, 0.0, 0.0
@@ -249,6 +252,36 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
                         np.array(curve_e), zoom)
 
 
+def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
+              power: PowerModel | None = None) -> GeneratorRun:
+    """The clairvoyant bound: per cycle, the least loss of going home → the true interception
+    point at rest by the true hit time, knowing it from the first estimate, and back home on the
+    same homing schedule, under the same limits (:func:`eomotion.bounds.cycle_bound`); plus
+    standby over the whole rally."""
+    from eomotion.bounds import cycle_bound
+
+    axis = axis if axis is not None else Axis()
+    power = power if power is not None else PowerModel.table1()
+    results, curve_t, curve_e = [], [0.0], [0.0]
+    loss = 0.0
+    for hit in hits:
+        t0 = float(hit.est_t[0])
+        window = hit.t_hit + settings.homing_time - t0
+        j = cycle_bound(axis, power, settings.home, hit.y_true, hit.t_hit - t0,
+                        settings.homing_time)
+        results.append(HitResult(hit.index, hit.y_true, 0.0, 0.0, j + power.c0 * window, j,
+                                 window, 0, 0, True))
+        curve_t += [t0, t0 + window]
+        curve_e += [power.c0 * t0 + loss, power.c0 * (t0 + window) + loss + j]
+        loss += j
+    duration = hits[-1].t_next if hits else 0.0
+    energy = loss + power.c0 * duration
+    curve_t.append(duration)
+    curve_e.append(energy)
+    return GeneratorRun("BOUND", tuple(results), duration, energy, loss, np.array(curve_t),
+                        np.array(curve_e), {})
+
+
 def _command(hit: Hit, axis: Axis, home: float, homing: float):
     """The interception logic: latest estimate until the hit, then home."""
     est_t, est_y, est_th = hit.est_t.tolist(), hit.est_y.tolist(), hit.est_t_hit.tolist()
@@ -274,6 +307,7 @@ def _command(hit: Hit, axis: Axis, home: float, homing: float):
 def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
     """The rally's JSON summary (deterministic for a seed: no timings)."""
     ptos = runs.get("PTOS")
+    bound = runs.get("BOUND")
     out = {"hits": settings.hits, "seed": settings.seed,
            "duration_s": round(next(iter(runs.values())).duration_s, 6) if runs else 0.0,
            "settings": {"homing_time_s": settings.homing_time, "pause_s": list(settings.pause),
@@ -290,7 +324,10 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
                "fallback_steps": int(sum(h.fallback_steps for h in run.hits)),
                "late_steps": int(sum(h.late_steps for h in run.hits)),
                "unsettled_windows": int(sum(not h.settled for h in run.hits)),
-               "saving_vs_ptos": None if ptos is None else 1.0 - run.energy_kJ / ptos.energy_kJ}
+               "saving_vs_ptos": None if ptos is None else 1.0 - run.energy_kJ / ptos.energy_kJ,
+               "gap_to_bound": None if bound is None else run.energy_kJ / bound.energy_kJ - 1,
+               "loss_gap_to_bound": None if bound is None or bound.loss_kJ <= 0 else
+               run.loss_kJ / bound.loss_kJ - 1}
         if name in PAPER_TABLE3:
             row["paper_energy_kJ"], row["paper_missed_hits"] = PAPER_TABLE3[name]
         out["generators"][name] = row

@@ -4,5 +4,6 @@ from eomotion.generators.base import Generator, Setpoint, Status
 from eomotion.generators.mpc import EOMPC, TOMPC, Blocking, Plan
 from eomotion.generators.peos import PEOS
 from eomotion.generators.ptos import PTOS, PTOSLaw
+from eomotion.generators.ruckig_gen import RuckigGenerator
 
-__all__ = ["PEOS", "PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]
+__all__ = ["RuckigGenerator", "PEOS", "PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]

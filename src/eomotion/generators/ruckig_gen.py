@@ -1,0 +1,127 @@
+"""Ruckig, the online trajectory generator a user would pick today, behind our protocol.
+
+Two variants, through the ``ruckig`` package (the community edition):
+
+- **time-optimal** (``just_in_time=False``): every step Ruckig plans the fastest motion from
+  the generator's state to the target at rest, under v̂, â and an optional jerk limit;
+- **just in time** (``just_in_time=True``): the same, with ``minimum_duration`` = the time to
+  go, so that the motion arrives at the deadline. Ruckig then keeps full acceleration and
+  lowers the cruise speed — the profile is stretched, not energy-optimised.
+
+The jerk limit is infinite by default, which makes Ruckig acceleration-limited like the
+double-integrator axis the other generators drive. Each step samples Ruckig's trajectory
+after ``dt`` and holds its mean acceleration ``(v(dt) − v)/dt`` over the step, so the
+velocity follows Ruckig's exactly at every sample and the position to ``O(Δa·dt²)`` where the
+profile switches inside a step. If Ruckig reports an error — or raises one, as it does on some
+edge states such as a velocity exactly at the braking limit toward the target — the step
+falls back to the PTOS law with the axis limits (``Status.FALLBACK``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from eomotion import _checks
+from eomotion.axis import Axis
+from eomotion.generators.base import Setpoint, Status, check_command, check_state
+from eomotion.generators.ptos import PTOSLaw
+
+
+class RuckigGenerator:
+    """Ruckig as a reference generator.
+
+    Parameters
+    ----------
+    axis : Axis
+        Limits (v̂, â; the stroke is not passed to Ruckig).
+    dt : float
+        Update period [s]. Default 1 ms (Ruckig runs at the loop rate).
+    jmax : float
+        Jerk limit [m/s³]. Default infinite (acceleration-limited).
+    just_in_time : bool
+        Stretch to the time to go with ``minimum_duration``. Default False.
+    settle_tol : float
+        Position and velocity tolerance of ``Status.SETTLED``. Default 1e-6.
+    """
+
+    def __init__(self, axis: Axis | None = None, *, dt: float = 1e-3, jmax: float = math.inf,
+                 just_in_time: bool = False, settle_tol: float = 1e-6) -> None:
+        try:
+            from ruckig import InputParameter, OutputParameter, Result, Ruckig, RuckigError
+        except ImportError:  # pragma: no cover - ruckig is a dependency
+            raise ValueError("the Ruckig generators need the ruckig package") from None
+        self._axis = axis if axis is not None else Axis()
+        self._dt = _checks.positive("dt", dt)
+        if not (isinstance(jmax, (int, float)) and jmax > 0 and not math.isnan(jmax)):
+            raise ValueError(f"jmax must be > 0 (math.inf for none), got {jmax!r}")
+        self.jmax = float(jmax)
+        self.just_in_time = bool(just_in_time)
+        self.settle_tol = _checks.positive("settle_tol", settle_tol)
+        self._otg = Ruckig(1, self._dt)
+        self._inp = InputParameter(1)
+        self._out = OutputParameter(1)
+        self._ok = (Result.Working, Result.Finished)
+        self._error = RuckigError
+        inp = self._inp
+        inp.max_velocity = [self._axis.vmax]
+        inp.max_acceleration = [self._axis.amax]
+        inp.max_jerk = [self.jmax]
+        inp.target_velocity = [0.0]
+        inp.target_acceleration = [0.0]
+        self._fallback = PTOSLaw(self._axis.amax, self._axis.vmax, y_l=0.002, xi=1.0,
+                                 alpha=0.95)
+        self._y = self._v = self._a = 0.0
+
+    @property
+    def dt(self) -> float:
+        """Update period [s]."""
+        return self._dt
+
+    @property
+    def axis(self) -> Axis:
+        """The axis limits."""
+        return self._axis
+
+    def reset(self, y: float, v: float = 0.0) -> None:
+        """Set the reference state to ``y`` [m], ``v`` [m/s], at zero acceleration."""
+        self._y, self._v = check_state(self._axis, y, v)
+        self._a = 0.0
+
+    def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
+        """Plan with Ruckig from the current state, advance by ``dt``."""
+        ttg = check_command(self._axis, target, time_to_go)
+        y, v, dt = self._y, self._v, self._dt
+        tol = self.settle_tol
+        if abs(target - y) <= tol and abs(v) <= tol:
+            self._v = self._a = 0.0
+            return Setpoint(y, 0.0, 0.0, Status.SETTLED)
+        inp, out = self._inp, self._out
+        inp.current_position = [y]
+        inp.current_velocity = [v]
+        inp.current_acceleration = [self._a if math.isfinite(self.jmax) else 0.0]
+        inp.target_position = [target]
+        inp.minimum_duration = ttg if (self.just_in_time and ttg) else None
+        try:
+            result = self._otg.update(inp, out)
+        except self._error:  # raised on some edge states (e.g. exactly at the braking limit)
+            result = None
+        status = Status.MOVING
+        if result in self._ok:
+            u = (out.new_velocity[0] - v) / dt
+            self._a = out.new_acceleration[0]
+        else:
+            u = self._fallback.accel(target - y, v)
+            self._a = 0.0
+            status = Status.FALLBACK
+        amax, vmax = self._axis.amax, self._axis.vmax
+        u = amax if u > amax else (-amax if u < -amax else u)  # rounding only
+        if v + u * dt > vmax:
+            u = (vmax - v) / dt
+        elif v + u * dt < -vmax:
+            u = (-vmax - v) / dt
+        y = y + (v + 0.5 * u * dt) * dt
+        v = v + u * dt
+        self._y, self._v = y, v
+        if abs(target - y) <= tol and abs(v) <= tol:
+            status = Status.SETTLED
+        return Setpoint(y, v, u, status)
