@@ -49,3 +49,14 @@ def write_json(path: str | os.PathLike, data: object, *, overwrite: bool = False
     text = json.dumps(data, indent=indent) + "\n"
     return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"),
                         overwrite=overwrite)
+
+
+def read_json(path: str | os.PathLike, what: str) -> object:
+    """Parse a JSON file; a missing or unreadable one raises ``ValueError`` naming it."""
+    p = Path(path)
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{what} {str(p)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{what} {str(p)!r} is not readable JSON: {exc}") from None

@@ -14,7 +14,6 @@ Energies are integrated exactly for piecewise-constant acceleration: over a step
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -22,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from eomotion import _checks
-from eomotion._io import write_json
+from eomotion._io import read_json, write_json
 
 _KIND = "eomotion.PowerModel"
 _VERSION = 1
@@ -130,12 +129,7 @@ class PowerModel:
     def load(cls, path: str | os.PathLike) -> PowerModel:
         """Read a model written by :meth:`save`; any problem raises ``ValueError`` naming the file."""
         p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ValueError(f"power model file {str(p)!r} does not exist") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"power model file {str(p)!r} is not readable JSON: {exc}") from None
+        data = read_json(p, "power model file")
         if not isinstance(data, dict) or data.get("kind") != _KIND:
             raise ValueError(f"power model file {str(p)!r} is not an eomotion power model")
         if data.get("version") != _VERSION:

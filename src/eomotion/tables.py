@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from eomotion._io import write_json
+from eomotion._io import read_json, write_json
 
 _KIND = "eomotion.PEOSTables"
 _VERSION = 1
@@ -126,13 +126,7 @@ class PEOSTables:
     def load(cls, path: str | os.PathLike) -> PEOSTables:
         """Read a table file; a missing, corrupt or incompatible file raises ``ValueError``."""
         p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ValueError(f"table file {str(p)!r} does not exist") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"table file {str(p)!r} is not readable JSON: {exc}") from None
-        return cls.from_dict(data, source=f"table file {str(p)!r}")
+        return cls.from_dict(read_json(p, "table file"), source=f"table file {str(p)!r}")
 
     @classmethod
     def default(cls) -> PEOSTables:

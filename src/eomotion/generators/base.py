@@ -99,3 +99,17 @@ def check_command(axis: Axis, target: float, time_to_go: float | None) -> float 
             raise ValueError(f"time_to_go must be >= 0 s or None, got {time_to_go!r}")
         return t
     return float(time_to_go)
+
+
+def limit_input(u: float, v: float, dt: float, amax: float, vmax: float) -> float:
+    """``u`` clipped so that ``|u| <= amax`` and the velocity after ``dt`` stays in ±vmax.
+
+    What every generator applies last: its own law meets the limits only up to rounding (or,
+    for a sampled feedback law, up to its sampling).
+    """
+    u = amax if u > amax else (-amax if u < -amax else u)
+    if v + u * dt > vmax:
+        return (vmax - v) / dt
+    if v + u * dt < -vmax:
+        return (-vmax - v) / dt
+    return u

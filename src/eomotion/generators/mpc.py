@@ -243,9 +243,8 @@ class _TwoLayerMPC:
         cannot be kept within â (a start too fast to stop), â wins.
         """
         ax, ts = self._axis, self._ts
-        lo, hi = -ax.amax, ax.amax
-        lo = max(lo, (-ax.vmax - v) / ts)
-        hi = min(hi, (ax.vmax - v) / ts)
+        lo = max(-ax.amax, (-ax.vmax - v) / ts)
+        hi = min(ax.amax, (ax.vmax - v) / ts)
         half = 0.5 * ts * ts
         lo_y = (-ax.ymax - y - v * ts) / half
         hi_y = (ax.ymax - y - v * ts) / half

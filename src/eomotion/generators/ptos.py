@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import Setpoint, Status, check_command, check_state
+from eomotion.generators.base import (Setpoint, Status, check_command, check_state,
+                                      limit_input)
 
 
 @dataclass(frozen=True)
@@ -150,13 +151,8 @@ class PTOS:
     def _advance(self, law: PTOSLaw, target: float) -> Setpoint:
         """One ZOH step of the internal double integrator under ``law``."""
         y, v, dt = self._y, self._v, self._dt
-        u = law.accel(target - y, v)
-        # Keep |v| <= v̂ in sampled time as well (binds only if â·k2·dt > 1).
-        vm = law.vmax
-        if v + u * dt > vm:
-            u = (vm - v) / dt
-        elif v + u * dt < -vm:
-            u = (-vm - v) / dt
+        # |v| <= v̂ in sampled time as well (binds only if â·k2·dt > 1)
+        u = limit_input(law.accel(target - y, v), v, dt, law.amax, law.vmax)
         y = y + v * dt + 0.5 * u * dt * dt
         v = v + u * dt
         self._y, self._v = y, v

@@ -23,7 +23,8 @@ import math
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import Setpoint, Status, check_command, check_state
+from eomotion.generators.base import (Setpoint, Status, check_command, check_state,
+                                      limit_input)
 from eomotion.generators.ptos import PTOSLaw
 
 
@@ -113,12 +114,7 @@ class RuckigGenerator:
             u = self._fallback.accel(target - y, v)
             self._a = 0.0
             status = Status.FALLBACK
-        amax, vmax = self._axis.amax, self._axis.vmax
-        u = amax if u > amax else (-amax if u < -amax else u)  # rounding only
-        if v + u * dt > vmax:
-            u = (vmax - v) / dt
-        elif v + u * dt < -vmax:
-            u = (-vmax - v) / dt
+        u = limit_input(u, v, dt, self._axis.amax, self._axis.vmax)  # rounding only
         y = y + (v + 0.5 * u * dt) * dt
         v = v + u * dt
         self._y, self._v = y, v
