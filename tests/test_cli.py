@@ -30,6 +30,24 @@ def test_move_json_has_the_promised_keys(capsys):
     assert Axis().min_time(0, 0, 1) - 0.01 < data["arrival_s"] < 0.45
 
 
+def test_move_without_deadline_has_a_bound_for_every_generator(capsys):
+    for gen in ("ptos", "tompc", "eompc", "ruckig"):
+        code, out, _ = run(capsys, "move", "--generator", gen, "--to", "1", "--json")
+        data = json.loads(out)
+        assert code == 0 and data["bound_kJ"] is not None and data["gap"] >= -1e-3, gen
+
+
+def test_interrupt_is_one_line_and_exit_130(capsys, monkeypatch):
+    import eomotion.cli as cli
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "simulate", interrupted)
+    code, out, err = run(capsys, "move", "--to", "1")
+    assert code == 130 and err.strip() == "eomotion: interrupted"
+
+
 def test_move_without_deadline_measures_at_arrival(capsys):
     code, out, _ = run(capsys, "move", "--from", "0.5", "--to", "-0.5", "--v0", "1", "--json")
     data = json.loads(out)
@@ -63,6 +81,8 @@ def test_move_plot_is_written_and_never_overwritten(capsys, tmp_path):
     (["move", "--to", "1", "--plot", "/nonexistent-dir/x.png"], "nonexistent-dir"),
     (["move", "--to", "1", "--power-model", "/nonexistent.json"], "nonexistent.json"),
     (["move", "--to", "1", "--bandwidth", "1000"], "bandwidth"),
+    (["move", "--to", "1", "--time", "1e6"], "--time"),
+    (["move", "--to", "1", "--time", "2", "--window", "0.3"], "--window"),
     (["move"], "--to"),
     (["dance"], "dance"),
     (["move", "--to", "1", "--generator", "eompc", "--backend", "gurobi"], "--backend"),
@@ -126,7 +146,7 @@ def test_tune_peos_interrupted_says_how_to_resume(capsys, tmp_path, monkeypatch)
     monkeypatch.setattr(eomotion.tuning, "tune", interrupted)
     out = tmp_path / "t.json"
     code, _, err = run(capsys, "tune-peos", "--out", str(out))
-    assert code == 130 and "resume" in err and not out.exists()
+    assert code == 130 and "nothing kept" in err and not out.exists()
 
 
 def test_tables_show_the_shipped_ones(capsys):

@@ -133,13 +133,16 @@ def test_solver_failure_falls_back_within_limits(monkeypatch):
     monkeypatch.setattr(CondensedQP, "solve", lambda self, y0, v0, t: (QPStatus.FAILED,
                                                                         np.full(self.n, np.nan)))
     gen.reset(-1.0, 1.0)
-    statuses = set()
-    for _ in range(150):
+    statuses, ys = set(), []
+    for _ in range(300):
         sp = gen.step(1.2, 0.6)
         _state_ok(sp)
         statuses.add(sp.status)
+        ys.append(sp.y)
     assert Status.FALLBACK in statuses
-    assert abs(sp.y - 1.2) < 1e-3  # the fallback law still brings it there
+    # the fallback law still brings it there, without chattering past the target
+    assert abs(sp.y - 1.2) < 1e-5 and abs(sp.v) < 1e-4
+    assert max(ys) <= 1.2 + 1e-4
 
 
 def test_target_beyond_the_horizon_falls_back_then_plans():

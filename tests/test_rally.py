@@ -148,11 +148,24 @@ def test_force_replaces_a_folder_whole(capsys, tmp_path):
     (["rally", "--workers", "0"], "--workers"),
     (["rally", "--homing", "0"], "homing_time"),
     (["rally", "--tables", "/nonexistent.json"], "nonexistent.json"),
+    (["rally", "--out", "."], "current folder"),
 ])
 def test_bad_rally_arguments(capsys, tmp_path, argv, needle):
-    code, out, err = run_cli(capsys, *argv, "--out", str(tmp_path / "x"))
+    extra = [] if "--out" in argv else ["--out", str(tmp_path / "x")]
+    code, out, err = run_cli(capsys, *argv, *extra)
     assert code == 2 and out == "" and needle in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_tables_beyond_the_axis_fail_before_the_rally(capsys, tmp_path):
+    from eomotion.tables import PEOSTables
+
+    t = PEOSTables.default()
+    big = PEOSTables(t.t_grid, t.y_grid, t.amax * 2, t.vmax, t.meta)
+    path = big.save(tmp_path / "big.json")
+    code, _, err = run_cli(capsys, "rally", "--hits", "2", "--tables", str(path), "--out",
+                           str(tmp_path / "x"))
+    assert code == 2 and "beyond this axis" in err and not (tmp_path / "x").exists()
 
 
 def test_rally_settings_validation():

@@ -140,14 +140,20 @@ def test_same_seed_same_trace():
     assert not np.array_equal(a.y, c.y)
 
 
-def test_energy_comes_from_the_plant_not_the_reference():
+def test_energy_comes_from_the_plant_and_the_drive_not_the_reference():
     nominal = simulate(PTOS(AX), 1.0, duration=0.8)
-    heavy = simulate(PTOS(AX), 1.0, duration=0.8, plant=Plant(mass_ratio=1.3))
-    # same reference, but the heavier plant lags: its measured motion (and energy) differs
+    heavy = simulate(PTOS(AX), 1.0, duration=0.8, plant=Plant(mass_ratio=1.5))
+    # same reference; the heavier plant needs 1.5x the force: about 2.25x the copper loss
     np.testing.assert_allclose(heavy.y_ref, nominal.y_ref)
-    assert heavy.energy_kJ != pytest.approx(nominal.energy_kJ, rel=1e-4)
-    expected = PowerModel.table1().energy(heavy.a[:-1], heavy.dt, 0.0)
-    assert heavy.energy_kJ == pytest.approx(expected, rel=1e-9)
+    p = PowerModel.table1()
+    copper = p.c3 * np.sum(heavy.u[:-1] ** 2) * heavy.dt
+    assert copper == pytest.approx(2.25 * p.c3 * np.sum(nominal.a[:-1] ** 2) * nominal.dt,
+                                   rel=0.05)
+    assert heavy.loss_kJ > 1.8 * nominal.loss_kJ
+    expected = np.sum(p.step_losses(heavy.v[:-1], heavy.a[:-1], heavy.dt, drive=heavy.u[:-1]))
+    assert heavy.loss_kJ == pytest.approx(expected, rel=1e-9)
+    # on the nominal plant the drive is the acceleration
+    np.testing.assert_allclose(nominal.u, nominal.a, atol=1e-9)
 
 
 def test_trace_is_frozen():

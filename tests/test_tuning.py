@@ -95,10 +95,17 @@ def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
         tune(settings, rng=3, checkpoint=ck, progress=stop_after_two)
     data = json.loads(ck.read_text())
     assert data["generation"] == 2 and len(data["population"]) == 24
+    archived = len(data["archive_X"])
     seen = []
     tables = tune(settings, rng=3, checkpoint=ck, progress=lambda g, n: seen.append(g))
     assert seen == [3, 4]  # only the generations still to do
-    assert not ck.exists() and tables.pareto.shape[0] >= 10
+    after = json.loads(ck.read_text())
+    # two more generations of offspring archived, the resumed population not a second time
+    assert after["generation"] == 4 and len(after["archive_X"]) <= archived + 2 * 24
+    assert tables.pareto.shape[0] >= 10
+    # a checkpoint of a finished evolution goes straight to the averaging
+    again = tune(settings, rng=3, checkpoint=ck, progress=lambda g, n: seen.append(g))
+    assert seen == [3, 4] and np.array_equal(again.amax, tables.amax)
 
 
 def test_checkpoint_of_another_run_is_refused(tmp_path):

@@ -40,6 +40,8 @@ def _tables(path: str | None) -> PEOSTables:
 
 SETTLE_MARGIN_S = 0.5
 """Default window past the deadline (or past the time-optimal time) [s]."""
+MAX_WINDOW_S = 600.0
+"""Longest single move simulated [s] (600 000 loop steps)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -200,9 +202,13 @@ def _cmd_move(args: argparse.Namespace) -> int:
     y0 = _checks.within("--from", args.y0, -axis.ymax, axis.ymax, "m")
     y1 = _checks.within("--to", args.y1, -axis.ymax, axis.ymax, "m")
     v0 = _checks.within("--v0", args.v0, -axis.vmax, axis.vmax, "m/s")
-    deadline = None if args.time is None else _checks.nonnegative("--time", args.time)
+    deadline = None if args.time is None else _checks.within("--time", args.time, 0.0,
+                                                               MAX_WINDOW_S, "s")
     if args.window is not None:
-        window = _checks.positive("--window", args.window)
+        window = _checks.within("--window", args.window, 1e-3, MAX_WINDOW_S, "s")
+        if deadline is not None and window < deadline:
+            raise ValueError(f"--window must be >= --time ({deadline:g} s) so that the error "
+                             f"at the deadline is measured, got {window:g}")
     else:
         window = max(deadline or 0.0, axis.min_time(y0, v0, y1)) + SETTLE_MARGIN_S
     if args.plot:
@@ -218,7 +224,11 @@ def _cmd_move(args: argparse.Namespace) -> int:
                   title=f"{args.generator.upper()}: {y0:g} → {y1:g} m")
     from eomotion.bounds import move_bound
 
-    horizon = deadline if deadline is not None else metrics.arrival_s
+    # the least loss at the deadline, or of arriving when this generator did (at rest: never
+    # before the time-optimal time; being within 1 mm comes a little earlier)
+    horizon = deadline if deadline is not None else (
+        None if metrics.arrival_s is None
+        else max(metrics.arrival_s, axis.min_time(y0, v0, y1) + 4e-3))
     bound = None if not horizon else move_bound(axis, power, y0, v0, y1, horizon)
     out = {"generator": args.generator, "from_m": y0, "to_m": y1, "v0": v0,
            "deadline_s": deadline, **metrics.to_dict(),
@@ -263,6 +273,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     out = check_writable(args.out, overwrite=args.force)
     if args.plot:
         _check_folder(args.plot)
+        for name in ("peos_amax.png", "peos_vmax.png", "peos_pareto.png"):
+            check_writable(Path(args.plot) / name, overwrite=args.force)
     power = PowerModel.load(args.power_model) if args.power_model else PowerModel.table1()
     checkpoint = out.with_name(out.name + ".checkpoint")
     resumed = checkpoint.exists()
@@ -280,11 +292,16 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                       progress=progress)
     except KeyboardInterrupt:
         bar.close()
-        print(f"eomotion: interrupted; progress kept in {checkpoint} — run the same command "
-              f"again to resume", file=sys.stderr)
+        if checkpoint.exists():
+            print(f"eomotion: interrupted; progress kept in {checkpoint} — run the same "
+                  f"command again to resume", file=sys.stderr)
+        else:
+            print("eomotion: interrupted before the first generation ended; nothing kept",
+                  file=sys.stderr)
         return 130
     bar.close()
     tables.save(out, overwrite=args.force)
+    checkpoint.unlink(missing_ok=True)  # only once the tables are safe
     print(f"wrote {out} ({len(tables.pareto)} Pareto points)")
     if args.plot:
         from eomotion.plots import plot_tables
@@ -404,15 +421,18 @@ def _cmd_rally(args: argparse.Namespace) -> int:
                                          play, write_results)
 
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing)
-    names = [n.strip().upper() for n in args.generators.split(",") if n.strip()]
+    names = list(dict.fromkeys(n.strip().upper() for n in args.generators.split(",")
+                               if n.strip()))
     unknown = [n for n in names if n not in GENERATOR_NAMES]
     if not names or unknown:
         raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)}, "
                          f"got {args.generators!r}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
-    if args.tables:
-        PEOSTables.load(args.tables)  # fail now, not in a worker
+    if "PEOS" in names:
+        PEOS(Axis(), tables=_tables(args.tables))  # fail now (file, axis), not in a worker
+    elif args.tables:
+        PEOSTables.load(args.tables)
     if args.power_model:
         PowerModel.load(args.power_model)
     out = Path(args.out) if args.out else new_output_folder()
@@ -458,7 +478,15 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         return _fail(str(exc))
     except OSError as exc:
-        return _fail(f"{exc.filename or ''}: {exc.strerror or exc}")
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(f"{where}{exc.strerror or exc}")
+    except MemoryError:
+        return _fail("out of memory (a shorter --time, --window or --duration?)")
+    except RuntimeError as exc:  # a solver or a worker process failed: say so, in one line
+        return _fail(f"{type(exc).__name__}: {exc}")
+    except KeyboardInterrupt:
+        print("eomotion: interrupted", file=sys.stderr)
+        return 130
 
 
 def _fail(message: str) -> int:

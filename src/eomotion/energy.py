@@ -65,7 +65,8 @@ class PowerModel:
         return self.c0 + self.c1 * v * v + self.c2 * a * v + self.c3 * a * a
 
     def step_losses(
-        self, v0: np.ndarray, a: np.ndarray, dt: np.ndarray | float
+        self, v0: np.ndarray, a: np.ndarray, dt: np.ndarray | float,
+        drive: np.ndarray | None = None,
     ) -> np.ndarray:
         """Exact loss [kJ] (energy without c0) of each constant-acceleration step.
 
@@ -74,17 +75,23 @@ class PowerModel:
         v0 : ndarray, shape (n,)
             Velocity at the start of each step [m/s].
         a : ndarray, shape (n,)
-            Acceleration held over each step [m/s²].
+            Acceleration held over each step [m/s²]: the velocity goes linearly to
+            ``v0 + a·dt``.
         dt : float or ndarray, shape (n,)
             Step lengths [s].
+        drive : ndarray, shape (n,), or None
+            The motor's force per nominal mass [m/s²], if it differs from ``a`` (a plant with
+            friction or a mass error): the ``c2`` (mechanical power) and ``c3`` (copper loss)
+            terms are the force's. Default: ``a``.
         """
         v0 = np.asarray(v0, dtype=float)
         a = np.asarray(a, dtype=float)
+        f = a if drive is None else np.asarray(drive, dtype=float)
         v1 = v0 + a * dt
         return dt * (
             self.c1 * (v0 * v0 + v0 * v1 + v1 * v1) / 3.0
-            + self.c2 * a * (v0 + v1) / 2.0
-            + self.c3 * a * a
+            + self.c2 * f * (v0 + v1) / 2.0
+            + self.c3 * f * f
         )
 
     def loss(self, a: np.ndarray, dt: np.ndarray | float, v0: float = 0.0) -> float:

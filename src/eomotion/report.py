@@ -2,8 +2,8 @@
 
 Reads ``summary.json``, ``run.json``, ``hits.csv``, ``energy.csv``, ``zoom.csv`` and
 ``zoom_estimates.csv`` of a rally folder (:mod:`eomotion.badminton.play`) and writes
-``energy.png`` (Fig. 2), ``zoom_mpc.png`` and ``zoom_peos.png`` (Fig. 8/10), ``errors.png``
-(Fig. 9) and ``report.html`` beside them. The page links nothing outside the folder.
+``energy.png`` (Fig. 2), ``zoom_mpc.png``, ``zoom_peos.png`` and ``zoom_ruckig.png``
+(Fig. 8/10), ``errors.png`` (Fig. 9) and ``report.html`` beside them. The page links nothing outside the folder.
 """
 
 from __future__ import annotations

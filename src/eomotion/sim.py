@@ -6,7 +6,10 @@ between, *between the two integrators* of the reference, so that ``y_ref`` is th
 integral of the held acceleration and stays smooth at the loop rate. The tracking controller
 adds position feedback (PID) to the acceleration feed-forward; the plant is the double
 integrator, optionally with unmodelled friction, a mass error and an imperfect encoder.
-Energy is integrated from the *plant's* motion, as a meter would see it.
+Energy is integrated from the *plant's* velocity and the *drive's* force, as a meter would see
+it: the ``c1`` term of the plant's velocity, the ``c2`` (mechanical power) and ``c3`` (copper
+loss) terms of the controller's output ``u`` (force per nominal mass), which equals the plant's
+acceleration on the nominal plant.
 """
 
 from __future__ import annotations
@@ -131,8 +134,8 @@ class Trace:
     u : controller output, feed-forward plus feedback [m/s²]
     target : the target commanded at that instant [m]
     status : generator status of the step being held (``Status.value`` strings)
-    power : plant power ``P(v, a)`` [kW]
-    energy : cumulative plant energy, integrated exactly per step [kJ]
+    power : power ``P(v, u)`` of the plant's velocity and the drive's force [kW]
+    energy : cumulative energy, integrated exactly per step [kJ]
     """
 
     t: np.ndarray
@@ -279,6 +282,8 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
         if noise is not None:
             y_m += noise[k]
         err = y_ref - y_m
+        if k == 0:
+            err_prev = err  # no derivative kick from the first measurement
         u = a_ff + kp * err + kd * (err - err_prev) / dt + ki * integ
         err_prev = err
         integ += err * dt
@@ -298,10 +303,10 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
     ys[steps], vs[steps], yr[steps], vr[steps] = y, v, y_ref, v_ref
     uff[steps], tg[steps], status[steps] = a_ff, tgt, stat
     uu[-1], acc[-1] = uu[-2], acc[-2]
-    step_e = power.step_losses(vs[:-1], acc[:-1], dt) + power.c0 * dt
+    step_e = power.step_losses(vs[:-1], acc[:-1], dt, drive=uu[:-1]) + power.c0 * dt
     energy = np.concatenate(([0.0], np.cumsum(step_e)))
     return Trace(t=t, y=ys, v=vs, a=acc, y_ref=yr, v_ref=vr, u_ff=uff, u=uu, target=tg,
-                 status=status, power=power.power(vs, acc), energy=energy, power_model=power)
+                 status=status, power=power.power(vs, uu), energy=energy, power_model=power)
 
 
 def _viscous_coefficients(lam: float, dt: float) -> tuple[float, float, float]:

@@ -197,7 +197,7 @@ class Archive:
         return np.concatenate(self.X), np.concatenate(self.F)
 
 
-def _problem(settings: TuneSettings, power: PowerModel, archive: Archive):
+def _problem(settings: TuneSettings, power: PowerModel, archive: Archive, skip: dict):
     from pymoo.core.problem import Problem
 
     class PTOSTuning(Problem):
@@ -219,7 +219,10 @@ def _problem(settings: TuneSettings, power: PowerModel, archive: Archive):
             f = np.column_stack([e, t, 1.0 / x[:, 2]])
             out["F"] = f
             out["G"] = np.where(arrived, -1.0, 1.0)[:, None]
-            archive.add(x, f, arrived)
+            if skip.pop("first", False):
+                skip["counted"] = True  # a resumed population, archived already
+            else:
+                archive.add(x, f, arrived)
 
     return PTOSTuning()
 
@@ -257,13 +260,12 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
         same tables.
     checkpoint : path or None
         If given, the archive and population are written there (atomically) after every
-        generation; a run started with an existing checkpoint of the same settings resumes
-        from it. Removed when the run completes.
+        generation; a run started with an existing checkpoint of the same settings and seed
+        resumes from it. It is left in place: delete it once the tables are safely saved
+        (``eomotion tune-peos`` does).
     progress : callable or None
         Called as ``progress(generation, generations)`` after each generation.
     """
-    from pymoo.algorithms.moo.nsga2 import NSGA2
-
     settings = settings if settings is not None else TuneSettings()
     axis = axis if axis is not None else Axis()
     power = power if power is not None else PowerModel.table1()
@@ -274,24 +276,37 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
     ck = Path(checkpoint) if checkpoint is not None else None
     if ck is not None and ck.exists():
         start_gen, sampling = _load_checkpoint(ck, settings, seed, archive)
-    problem = _problem(settings, power, archive)
-    kwargs = {"sampling": sampling} if sampling is not None else {}
+    if start_gen < settings.generations:
+        _evolve(settings, power, archive, seed, start_gen, sampling, ck, progress)
+    x, f = pareto_set(*archive.arrays())
+    return spatial_average(x, f, settings, axis=axis, seed=seed, power=power)
+
+
+def _evolve(settings, power, archive, seed, start_gen, sampling, ck, progress) -> None:
+    """NSGA-II from scratch or from a checkpoint's population.
+
+    A resumed run's first pymoo generation only evaluates the saved population again (its
+    cost is not stored): it is not archived twice and not counted.
+    """
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+
+    resumed = sampling is not None
+    skip = {"first": resumed}
+    problem = _problem(settings, power, archive, skip)
+    kwargs = {"sampling": sampling} if resumed else {}
     algo = NSGA2(pop_size=settings.population, **kwargs)
-    algo.setup(problem, termination=("n_gen", settings.generations - start_gen),
+    algo.setup(problem, termination=("n_gen", settings.generations - start_gen + int(resumed)),
                seed=seed + start_gen)
     gen = start_gen
     while algo.has_next():
         algo.next()
+        if skip.pop("counted", False):
+            continue
         gen += 1
         if ck is not None:
             _save_checkpoint(ck, settings, seed, gen, algo.pop.get("X"), archive)
         if progress is not None:
             progress(gen, settings.generations)
-    x, f = pareto_set(*archive.arrays())
-    tables = spatial_average(x, f, settings, axis=axis, seed=seed, power=power)
-    if ck is not None:
-        ck.unlink(missing_ok=True)
-    return tables
 
 
 def _save_checkpoint(path: Path, settings, seed, gen, pop_x, archive: Archive) -> None:

@@ -116,7 +116,11 @@ def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: st
                 if progress is not None:
                     progress(done, total)
                 for f in finished:
-                    f.result()  # re-raise a worker's exception here
+                    if f.exception() is not None:  # stop the others at once, then re-raise
+                        for other in pending:
+                            other.cancel()
+                        pool.shutdown(wait=False, cancel_futures=True)
+                        raise f.exception()
             runs = {futures[f]: f.result() for f in futures}
     finally:
         manager.shutdown()
@@ -148,16 +152,23 @@ def new_output_folder(base: str | os.PathLike = "eomotion-out") -> Path:
 
 
 def check_output_folder(out: str | os.PathLike, *, force: bool) -> Path:
-    """Raise unless ``out`` may be written: new, empty, or ``force``."""
-    p = Path(out)
+    """Raise unless ``out`` may be written: new, empty, or ``force``; checked before a run."""
+    p = Path(out).resolve()
     if p.exists() and not p.is_dir():
-        raise ValueError(f"--out {str(p)!r} is a file, expected a folder")
+        raise ValueError(f"--out {str(out)!r} is a file, expected a folder")
+    cwd = Path.cwd().resolve()
+    if p == cwd or p in cwd.parents:
+        raise ValueError(f"--out {str(out)!r} is the current folder or holds it; name a folder "
+                         f"for the results")
     if p.is_dir() and any(p.iterdir()) and not force:
-        raise ValueError(f"--out {str(p)!r} is not empty; refusing to overwrite earlier "
+        raise ValueError(f"--out {str(out)!r} is not empty; refusing to overwrite earlier "
                          f"results (use --force)")
-    parent = p.parent if str(p.parent) else Path(".")
-    if parent.exists() and not os.access(parent, os.W_OK):
-        raise ValueError(f"folder {str(parent)!r} of --out is not writable")
+    ancestor = p.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK):
+        raise ValueError(f"folder {str(ancestor)!r} is not writable: cannot create --out "
+                         f"{str(out)!r}")
     return p
 
 
@@ -173,11 +184,17 @@ def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = 
             from eomotion.report import write_report
 
             write_report(tmp)
-        os.chmod(tmp, 0o755)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 would make the results private
         if out.exists():
             old = out.with_name(f".{out.name}.old-{os.getpid()}")
             out.rename(old)
-            tmp.rename(out)
+            try:
+                tmp.rename(out)
+            except BaseException:
+                old.rename(out)  # put the earlier results back
+                raise
             shutil.rmtree(old)
         else:
             tmp.rename(out)

@@ -27,9 +27,11 @@ below (no horizon shorter than it can be feasible).
   the interception time (``K*``, Eq. 15); the paper's "down while feasible" stops at ``K*``
   at once. If that QP is infeasible the deadline cannot be met, and EOMPC does exactly what
   TOMPC does (the paper's own description of this case), reporting ``Status.LATE``.
-- If no horizon in the family is feasible, or the solver fails, a PTOS law with the axis
-  limits drives toward the target (``Status.FALLBACK``): within all limits by construction,
-  never NaN, never an exception.
+- If the energy QP fails, the time-optimal QPs are tried; if no horizon in the family is
+  feasible, or the solver fails there too, a PTOS law with the axis limits, its linear zone
+  widened for the 10 ms sampling (:func:`~eomotion.generators.ptos.sampled_ptos`), drives
+  toward the target (``Status.FALLBACK``): within all limits by construction, never NaN,
+  never an exception.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
 from eomotion.generators.base import Setpoint, Status, check_command, check_state
-from eomotion.generators.ptos import PTOSLaw
+from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
 
 
@@ -177,8 +179,7 @@ class _TwoLayerMPC:
         self._fast = _Family(self._axis, self._ts, self.blocking, "fast", backend)
         self._energy = (None if power is None else
                         _Family(self._axis, self._ts, self.blocking, power, backend))
-        self._fallback = PTOSLaw(self._axis.amax, self._axis.vmax, y_l=0.002, xi=1.0,
-                                 alpha=0.95)
+        self._fallback = sampled_ptos(self._axis, self._ts)
         self._y = self._v = 0.0
         self._prev_samples = 0
         self.last_plan = Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
@@ -221,7 +222,7 @@ class _TwoLayerMPC:
         if plan.status is Status.SETTLED:
             self._v = 0.0  # at most settle_tol: snap to rest so the reference cannot drift
             return Setpoint(y, 0.0, 0.0, Status.SETTLED)
-        if plan.status is Status.FALLBACK:
+        if plan.status is Status.FALLBACK and plan.u.size == 0:
             u = self._fallback.accel(target - y, v)
         else:
             u = float(plan.u[0])
@@ -240,7 +241,8 @@ class _TwoLayerMPC:
 
         The QP meets its limits to the solver's tolerance (1e-7); this makes them exact for
         what is applied. Acceleration first, then velocity, then stroke; where the stroke
-        cannot be kept within â (a start too fast to stop), â wins.
+        cannot be kept within â (a start too fast to stop), the input brakes as hard as the
+        other limits allow.
         """
         ax, ts = self._axis, self._ts
         lo = max(-ax.amax, (-ax.vmax - v) / ts)
@@ -248,8 +250,11 @@ class _TwoLayerMPC:
         half = 0.5 * ts * ts
         lo_y = (-ax.ymax - y - v * ts) / half
         hi_y = (ax.ymax - y - v * ts) / half
-        if max(lo, lo_y) <= min(hi, hi_y):
-            lo, hi = max(lo, lo_y), min(hi, hi_y)
+        if lo_y > hi:  # even the hardest push toward the inside leaves the stroke: brake all out
+            return hi
+        if hi_y < lo:
+            return lo
+        lo, hi = max(lo, lo_y), min(hi, hi_y)
         return lo if u < lo else (hi if u > hi else u)
 
     # -- Problem B -------------------------------------------------------------------------
@@ -270,8 +275,9 @@ class _TwoLayerMPC:
                 status, u = fam.qps[j].solve(y, v, target)
                 if status is QPStatus.OPTIMAL:
                     return Plan(Status.MOVING, fam.samples[j], u, fam.qps[j].blocks, 1)
-                if status is QPStatus.FAILED:
-                    return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 1)
+                if status is QPStatus.FAILED:  # the time-optimal QPs may still solve
+                    plan = self._fastest(y, v, target, k_lb, Status.FALLBACK, 1)
+                    return Plan(Status.FALLBACK, plan.samples, plan.u, plan.blocks, plan.qps)
                 k_lb = max(k_lb, fam.samples[j] + 1)  # known infeasible up to there
                 return self._fastest(y, v, target, k_lb, Status.LATE, 1)
         return self._fastest(y, v, target, k_lb, Status.LATE, 0)
@@ -329,6 +335,9 @@ class EOMPC(_TwoLayerMPC):
                  blocking: Blocking | None = None, power: PowerModel | None = None,
                  backend: str = "daqp", settle_tol: float = 1e-6) -> None:
         self.power = power if power is not None else PowerModel.table1()
+        if self.power.c1 <= 0.0 and self.power.c3 <= 0.0:
+            raise ValueError(f"power must have c1 > 0 or c3 > 0 for EOMPC's objective to pick a "
+                             f"motion, got c1 = {self.power.c1!r}, c3 = {self.power.c3!r}")
         super().__init__(axis, ts=ts, blocking=blocking, power=self.power, backend=backend,
                          settle_tol=settle_tol)
 

@@ -97,8 +97,9 @@ class PTOS:
         Linear zone [m]. Default 0.002. PTOS is used here as an open-loop reference model (the
         tracking loop handles noise and disturbances), so the classic reason for a wide zone,
         robustness to measurement noise, does not apply; a narrow zone keeps the motion close
-        to time-optimal (1 m at 30 m/s², 3 m/s: within 1 mm after 0.439 s against the
-        analytic 0.433 s, where 0.01 m would take 0.463 s). At â = 30 it gives
+        to time-optimal (1 m at 30 m/s², 3 m/s: within 1 mm after 0.439 s, where the analytic
+        time-optimal move is within 1 mm after 0.425 s and at rest at 0.433 s, and
+        y_l = 0.01 m would take 0.463 s). At â = 30 it gives
         ``ω ≈ 170 rad/s`` and ``â·k2·dt ≈ 0.34`` at 1 ms, still well damped when sampled.
     xi : float
         Linear-zone damping. Default 1.0 (critically damped): entering the linear zone on the
@@ -159,3 +160,14 @@ class PTOS:
         tol = self.settle_tol
         settled = abs(target - y) <= tol and abs(v) <= tol
         return Setpoint(y, v, u, Status.SETTLED if settled else Status.MOVING)
+
+
+def sampled_ptos(axis: Axis, dt: float, *, xi: float = 1.0, alpha: float = 0.95) -> PTOSLaw:
+    """A PTOS law with the axis limits that stays well damped when sampled every ``dt``.
+
+    The sampled velocity loop has gain ``â·k2·dt = 2ξ²·√(2αâ/y_l)·dt``; keeping it at or below
+    1 needs ``y_l >= 8αξ⁴·â·dt²`` (23 mm at 30 m/s² and 10 ms). The linear zone is therefore
+    ``max(2 mm, 10αξ⁴·â·dt²)``. Used as the safe fallback of the MPC and Ruckig generators.
+    """
+    y_l = max(0.002, 10.0 * alpha * xi**4 * axis.amax * dt * dt)
+    return PTOSLaw(axis.amax, axis.vmax, y_l=y_l, xi=xi, alpha=alpha)

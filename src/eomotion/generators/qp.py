@@ -28,8 +28,9 @@ lags the time-optimal one and loses a sample whenever the coarse blocks of a lon
 cannot resolve the bang-bang switch.) ``ε`` = ``FAST_EFFORT_WEIGHT`` only breaks ties.
 
 Everything that does not depend on the state is computed here once: the Hessian, the
-constraint matrix, the coefficients that map ``(y0, v0, y_des)`` onto the bounds, and the
-solver workspace. A solve only forms the bound vectors and the linear term.
+constraint matrix, the coefficients that map ``(y0, v0, y_des)`` onto the bounds (the linear
+term of the objective is folded into them by a change of variable), and the solver workspace.
+A solve only forms the two bound vectors.
 """
 
 from __future__ import annotations
@@ -185,7 +186,7 @@ def _make_backend(name, h, a, bu, bl, sense):
 
 
 class _DAQP:
-    """DAQP through its persistent workspace: set up once, then only bounds and f change.
+    """DAQP through its persistent workspace: set up once, then only the bounds change.
 
     The active set of the previous solve of the same QP is kept as the warm start (DAQP keeps
     it when ``sense`` is not passed again).
@@ -205,7 +206,8 @@ class _DAQP:
             raise RuntimeError(f"DAQP setup failed with exit flag {exitflag}")
 
     def solve(self, bl, bu):
-        self.model.update(bupper=bu, blower=bl)
+        if self.model.update(bupper=bu, blower=bl) < 0:
+            return QPStatus.FAILED, np.zeros(len(bl) // 3)
         x, _, exitflag, _ = self.model.solve()
         if exitflag == 1:
             return QPStatus.OPTIMAL, x

@@ -25,7 +25,7 @@ from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.generators.base import (Setpoint, Status, check_command, check_state,
                                       limit_input)
-from eomotion.generators.ptos import PTOSLaw
+from eomotion.generators.ptos import sampled_ptos
 
 
 class RuckigGenerator:
@@ -69,8 +69,7 @@ class RuckigGenerator:
         inp.max_jerk = [self.jmax]
         inp.target_velocity = [0.0]
         inp.target_acceleration = [0.0]
-        self._fallback = PTOSLaw(self._axis.amax, self._axis.vmax, y_l=0.002, xi=1.0,
-                                 alpha=0.95)
+        self._fallback = sampled_ptos(self._axis, self._dt)
         self._y = self._v = self._a = 0.0
 
     @property
