@@ -79,6 +79,32 @@ class Generator(Protocol):
         ...
 
 
+class ReferenceModel:
+    """What every generator here shares: its axis, its period and its reference state.
+
+    Subclasses implement ``step``; ``reset`` may be extended (call ``super().reset``).
+    """
+
+    def __init__(self, axis: Axis | None, dt: float) -> None:
+        self._axis = axis if axis is not None else Axis()
+        self._dt = _checks.positive("dt", dt)
+        self._y = self._v = 0.0
+
+    @property
+    def dt(self) -> float:
+        """Update period [s]."""
+        return self._dt
+
+    @property
+    def axis(self) -> Axis:
+        """The axis limits."""
+        return self._axis
+
+    def reset(self, y: float, v: float = 0.0) -> None:
+        """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
+        self._y, self._v = check_state(self._axis, y, v)
+
+
 def check_state(axis: Axis, y: float, v: float) -> tuple[float, float]:
     """Validate a reference state for ``reset``: inside the stroke and the velocity limit."""
     y = _checks.within("y", y, -axis.ymax, axis.ymax, "m")

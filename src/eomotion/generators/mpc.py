@@ -45,7 +45,7 @@ import numpy as np
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-from eomotion.generators.base import Setpoint, Status, check_command, check_state
+from eomotion.generators.base import ReferenceModel, Setpoint, Status, check_command
 from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
 
@@ -166,38 +166,26 @@ class _Family:
         return bisect.bisect_right(self.samples, k) - 1
 
 
-class _TwoLayerMPC:
+class _TwoLayerMPC(ReferenceModel):
     """Problem B over families of condensed Problem-A QPs; the machinery TOMPC and EOMPC share."""
 
     def __init__(self, axis: Axis | None, *, ts: float, blocking: Blocking | None,
                  power: PowerModel | None, backend: str, settle_tol: float) -> None:
-        self._axis = axis if axis is not None else Axis()
-        self._ts = _checks.positive("ts", ts)
+        super().__init__(axis, _checks.positive("ts", ts))
         self.blocking = blocking if blocking is not None else Blocking()
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
         self.backend = backend
-        self._fast = _Family(self._axis, self._ts, self.blocking, "fast", backend)
+        self._fast = _Family(self._axis, self._dt, self.blocking, "fast", backend)
         self._energy = (None if power is None else
-                        _Family(self._axis, self._ts, self.blocking, power, backend))
-        self._fallback = sampled_ptos(self._axis, self._ts)
-        self._y = self._v = 0.0
+                        _Family(self._axis, self._dt, self.blocking, power, backend))
+        self._fallback = sampled_ptos(self._axis, self._dt)
         self._prev_samples = 0
         self.last_plan = Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
 
     @property
-    def dt(self) -> float:
-        """Update period [s] (= Ts)."""
-        return self._ts
-
-    @property
-    def axis(self) -> Axis:
-        """The axis limits."""
-        return self._axis
-
-    @property
     def horizon_s(self) -> float:
         """Longest settling time the family can plan [s]."""
-        return float(self._fast.samples[-1] * self._ts)
+        return float(self._fast.samples[-1] * self._dt)
 
     def qp_for(self, samples: int, *, energy: bool = True) -> CondensedQP:
         """The condensed Problem A (energy or time-optimal) settling after ``samples``."""
@@ -210,13 +198,13 @@ class _TwoLayerMPC:
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
-        self._y, self._v = check_state(self._axis, y, v)
+        super().reset(y, v)
         self._prev_samples = 0
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""
         ttg = check_command(self._axis, target, time_to_go)
-        y, v, ts = self._y, self._v, self._ts
+        y, v, ts = self._y, self._v, self._dt
         plan = self.plan(y, v, target, ttg)
         self.last_plan = plan
         if plan.status is Status.SETTLED:
@@ -244,7 +232,7 @@ class _TwoLayerMPC:
         cannot be kept within â (a start too fast to stop), the input brakes as hard as the
         other limits allow.
         """
-        ax, ts = self._axis, self._ts
+        ax, ts = self._axis, self._dt
         lo = max(-ax.amax, (-ax.vmax - v) / ts)
         hi = min(ax.amax, (ax.vmax - v) / ts)
         half = 0.5 * ts * ts
@@ -264,10 +252,10 @@ class _TwoLayerMPC:
         tol = self.settle_tol
         if abs(target - y) <= tol and abs(v) <= tol:
             return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
-        k_lb = math.ceil(self._axis.min_time(y, v, target) / self._ts - 1e-9)
+        k_lb = math.ceil(self._axis.min_time(y, v, target) / self._dt - 1e-9)
         if self._energy is None or time_to_go is None:
             return self._fastest(y, v, target, k_lb, Status.MOVING, 0)
-        k_star = math.floor(time_to_go / self._ts + 1e-9)  # settle no later than the deadline
+        k_star = math.floor(time_to_go / self._dt + 1e-9)  # settle no later than the deadline
         if k_star >= k_lb:
             fam = self._energy
             j = min(fam.last_at_most(k_star), len(fam.qps) - 1)

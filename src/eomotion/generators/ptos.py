@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import (Setpoint, Status, check_command, check_state,
+from eomotion.generators.base import (ReferenceModel, Setpoint, Status, check_command,
                                       limit_input)
 
 
@@ -84,7 +84,7 @@ class PTOSLaw:
         return self.amax * s
 
 
-class PTOS:
+class PTOS(ReferenceModel):
     """PTOS reference generator: time-optimal-like motion, ignores the interception time.
 
     Parameters
@@ -123,26 +123,9 @@ class PTOS:
         alpha: float = 0.95,
         settle_tol: float = 1e-5,
     ) -> None:
-        self._axis = axis if axis is not None else Axis()
-        self._dt = _checks.positive("dt", dt)
+        super().__init__(axis, dt)
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
         self.law = PTOSLaw(self._axis.amax, self._axis.vmax, y_l, xi, alpha)
-        self._y = 0.0
-        self._v = 0.0
-
-    @property
-    def dt(self) -> float:
-        """Update period [s]."""
-        return self._dt
-
-    @property
-    def axis(self) -> Axis:
-        """The axis limits."""
-        return self._axis
-
-    def reset(self, y: float, v: float = 0.0) -> None:
-        """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
-        self._y, self._v = check_state(self._axis, y, v)
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Advance the reference by ``dt`` toward ``target`` [m]; ``time_to_go`` is ignored."""

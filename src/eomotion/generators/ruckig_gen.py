@@ -23,12 +23,12 @@ import math
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import (Setpoint, Status, check_command, check_state,
+from eomotion.generators.base import (ReferenceModel, Setpoint, Status, check_command,
                                       limit_input)
 from eomotion.generators.ptos import sampled_ptos
 
 
-class RuckigGenerator:
+class RuckigGenerator(ReferenceModel):
     """Ruckig as a reference generator.
 
     Parameters
@@ -51,8 +51,7 @@ class RuckigGenerator:
             from ruckig import InputParameter, OutputParameter, Result, Ruckig, RuckigError
         except ImportError:  # pragma: no cover - ruckig is a dependency
             raise ValueError("the Ruckig generators need the ruckig package") from None
-        self._axis = axis if axis is not None else Axis()
-        self._dt = _checks.positive("dt", dt)
+        super().__init__(axis, dt)
         if not (isinstance(jmax, (int, float)) and jmax > 0 and not math.isnan(jmax)):
             raise ValueError(f"jmax must be > 0 (math.inf for none), got {jmax!r}")
         self.jmax = float(jmax)
@@ -70,21 +69,11 @@ class RuckigGenerator:
         inp.target_velocity = [0.0]
         inp.target_acceleration = [0.0]
         self._fallback = sampled_ptos(self._axis, self._dt)
-        self._y = self._v = self._a = 0.0
-
-    @property
-    def dt(self) -> float:
-        """Update period [s]."""
-        return self._dt
-
-    @property
-    def axis(self) -> Axis:
-        """The axis limits."""
-        return self._axis
+        self._a = 0.0
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state to ``y`` [m], ``v`` [m/s], at zero acceleration."""
-        self._y, self._v = check_state(self._axis, y, v)
+        super().reset(y, v)
         self._a = 0.0
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
