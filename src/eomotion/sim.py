@@ -263,7 +263,10 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
     y, v = y0, v0  # plant
     yb, vb = y0, v0  # reference at the start of the generator's current step
     sp = None
-    err_prev, integ = 0.0, 0.0
+    # the first error as the previous one: no derivative kick from the first measurement
+    y_m0 = y0 if q == 0.0 else round(y0 / q) * q
+    err_prev = y0 - (y_m0 + (noise[0] if noise is not None else 0.0))
+    integ = 0.0
     for k in range(steps):
         j = k % n_sub
         if j == 0:
@@ -282,8 +285,6 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
         if noise is not None:
             y_m += noise[k]
         err = y_ref - y_m
-        if k == 0:
-            err_prev = err  # no derivative kick from the first measurement
         u = a_ff + kp * err + kd * (err - err_prev) / dt + ki * integ
         err_prev = err
         integ += err * dt
