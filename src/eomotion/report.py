@@ -144,6 +144,7 @@ def write_report(folder: str | os.PathLike) -> Path:
                 zoom_figure(folder, ("PEOS", "PTOS"), "zoom_peos.png")),
                ("EOMPC and Ruckig stretched to the deadline, one hit",
                 zoom_figure(folder, ("EOMPC", "RUCKIG-JIT"), "zoom_ruckig.png"))]
+    steps = run.get("step_time_us", {})
     rows = []
     for name, g in summary["generators"].items():
         pe = g.get("paper_energy_kJ")
@@ -155,11 +156,13 @@ def write_report(folder: str | os.PathLike) -> Path:
                  f"{g['max_abs_error_m'] * 1e3:.1f}", "" if sv is None else f"{sv * 100:.0f} %",
                  "" if g.get("loss_gap_to_bound") is None
                  else f"{g['loss_gap_to_bound'] + 1:.2f}",
-                 str(g["fallback_steps"])]
+                 str(g["fallback_steps"]),
+                 f"{steps[name]['median']:.1f} / {steps[name]['p99']:.0f}" if name in steps
+                 else ""]
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     head = ["generator", "energy [kJ]", "paper [kJ]", "missed", "paper missed", "loss [kJ]",
             "mean |error| [mm]", "max |error| [mm]", "saving vs PTOS", "loss / bound",
-            "fallback steps"]
+            "fallback steps", "step median / p99 [µs]"]
     figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n<img src="{html.escape(f)}" alt="{html.escape(t)}">'
                      for t, f in figures if f)
     page = f"""<!DOCTYPE html>

@@ -224,7 +224,10 @@ def _write_all(result: RallyResult, folder: Path) -> None:
 
     (folder / "run.json").write_text(json.dumps(
         {"run_time_s": result.run_time_s, "eomotion": __version__,
-         "zoom_hit": result.zoom_hit}, indent=2) + "\n", encoding="utf-8")
+         "zoom_hit": result.zoom_hit,
+         "step_time_us": {name: {"median": run.step_us[0], "p99": run.step_us[1]}
+                          for name, run in result.runs.items() if name != "BOUND"}},
+        indent=2) + "\n", encoding="utf-8")
     with open(folder / "energy.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(("generator", "t_s", "energy_kJ"))

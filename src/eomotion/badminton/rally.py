@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from time import perf_counter
 
 import numpy as np
 
@@ -184,6 +185,9 @@ class GeneratorRun:
     curve_t: np.ndarray
     curve_e: np.ndarray
     zoom: dict = field(default_factory=dict)
+    step_us: tuple[float, float] = (0.0, 0.0)
+    """Median and p99 wall time of the generator's ``step()`` over the rally [µs] (a timing:
+    not part of the deterministic summary)."""
 
 
 def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=math.inf):
@@ -205,7 +209,7 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
     """Play the rally with one generator."""
     axis = axis if axis is not None else Axis()
     power = power if power is not None else PowerModel.table1()
-    gen = make_generator(name, axis, power, tables, jmax)
+    gen = _Timed(make_generator(name, axis, power, tables, jmax))
     home, homing = settings.home, settings.homing_time
     results, curve_t, curve_e = [], [0.0], [0.0]
     energy, loss, t_now = 0.0, 0.0, 0.0
@@ -248,8 +252,25 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
     energy += power.c0 * (duration - t_now)
     curve_t.append(duration)
     curve_e.append(energy)
+    times = np.array(gen.times) * 1e6
     return GeneratorRun(name, tuple(results), duration, energy, loss, np.array(curve_t),
-                        np.array(curve_e), zoom)
+                        np.array(curve_e), zoom,
+                        (float(np.median(times)), float(np.percentile(times, 99)))
+                        if times.size else (0.0, 0.0))
+
+
+class _Timed:
+    """A generator whose every ``step`` is timed (``perf_counter`` around the call)."""
+
+    def __init__(self, gen):
+        self._gen, self.times = gen, []
+        self.dt, self.axis, self.reset = gen.dt, gen.axis, gen.reset
+
+    def step(self, target, time_to_go):
+        t0 = perf_counter()
+        sp = self._gen.step(target, time_to_go)
+        self.times.append(perf_counter() - t0)
+        return sp
 
 
 def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
