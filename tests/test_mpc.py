@@ -221,3 +221,15 @@ def test_qpoases_backend_agrees_with_daqp():
 def test_unknown_backend():
     with pytest.raises(ValueError, match="backend"):
         CondensedQP(AX, 0.01, np.ones(3, dtype=int), P, backend="nope")
+
+
+def test_eompc_refuses_a_power_model_that_cannot_pick_a_motion(tmp_path, capsys):
+    from eomotion.cli import main
+
+    with pytest.raises(ValueError, match="c1 > 0 or c3 > 0"):
+        EOMPC(AX, power=PowerModel(0.1, 0.0, 0.05, 0.0))
+    path = PowerModel(0.1, 0.0, 0.05, 0.0).save(tmp_path / "flat.json")
+    assert main(["move", "--generator", "eompc", "--to", "1", "--time", "1",
+                 "--power-model", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "c1 > 0 or c3 > 0" in err
