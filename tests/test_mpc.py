@@ -130,7 +130,7 @@ def test_random_moving_targets_keep_the_limits(request, kind, start, commands):
 
 def test_solver_failure_falls_back_within_limits(monkeypatch):
     gen = EOMPC(AX, blocking=Blocking(k_max=80))
-    monkeypatch.setattr(CondensedQP, "solve", lambda self, y0, v0, t: (QPStatus.FAILED,
+    monkeypatch.setattr(CondensedQP, "solve", lambda self, y0, v0, t, stroke=None: (QPStatus.FAILED,
                                                                         np.full(self.n, np.nan)))
     gen.reset(-1.0, 1.0)
     statuses, ys = set(), []
