@@ -10,7 +10,13 @@ import pytest
 
 from eomotion import PowerModel
 from eomotion.badminton.play import play, write_results
-from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+from eomotion.badminton.rally import (
+    Hit,
+    RallySettings,
+    make_scenario,
+    run_generator,
+    summary,
+)
 from eomotion.cli import main
 from eomotion.generators.qp import CondensedQP, QPStatus
 
@@ -126,7 +132,7 @@ def test_qp_failures_mid_rally_are_absorbed_and_counted(monkeypatch):
 
 def test_existing_results_are_never_overwritten(capsys, short_rally):
     before = (short_rally / "summary.json").read_bytes()
-    code, out, err = run_cli(capsys, "rally", "--hits", "2", "--out", str(short_rally))
+    code, _, err = run_cli(capsys, "rally", "--hits", "2", "--out", str(short_rally))
     assert code == 2 and "not empty" in err and len(err.strip().splitlines()) == 1
     assert (short_rally / "summary.json").read_bytes() == before
 
@@ -181,3 +187,38 @@ def test_default_output_folder_is_new_every_run(monkeypatch, tmp_path):
     a.mkdir(parents=True)
     b = new_output_folder()
     assert a != b and not b.exists() and Path(a).parent.name == "eomotion-out"
+
+
+def _still_hit(index, y_true, est_y, *, after=()):
+    """A hand-made hit whose estimates the robot cannot act on: all but the last say 0, and the
+    last arrives 0.5 ms before the hit, after the generator's last step (10 ms period) before
+    it; ``after`` are estimates (time after the hit [s], y [m]) that come too late to count.
+    The robot waits at rest at home (0), so its position at the hit is exactly 0."""
+    t0 = 10.0 * index + 0.5
+    t_hit = t0 + 0.3
+    est_t = list(t0 + 0.01 * np.arange(30)) + [t_hit - 5e-4] + [t_hit + dt for dt, _ in after]
+    ys = [0.0] * 30 + [est_y] + [y for _, y in after]
+    return Hit(index, "drive", t0 - 0.5, t_hit, y_true, np.array(est_t), np.array(ys),
+               np.full(len(est_t), t_hit), 10.0 * (index + 1))
+
+
+def test_a_miss_is_more_than_3_cm_from_the_last_estimate_before_the_hit():
+    """The paper's measure (rally.py docstring): error against y_final, not the true point,
+    and more than 3 cm. Hand-made hits with errors on either side of 3 cm, which scoring
+    against y_true (or another tolerance, or a later estimate) would count differently."""
+    hits = [_still_hit(0, 0.0, 0.0299, after=[(0.005, 0.5)]),  # hit: 2.99 cm; 0.5 m comes late
+            _still_hit(1, 0.0, 0.0301),  # missed: 3.01 cm from y_final, though at y_true
+            _still_hit(2, 0.05, 0.0),    # hit: at y_final, 5 cm from y_true
+            _still_hit(3, 0.0, -0.05)]   # missed
+    assert [h.y_final for h in hits] == [0.0299, 0.0301, 0.0, -0.05]
+    settings = RallySettings(hits=4)
+    run = run_generator("PTOS", hits, settings)
+    assert [r.y_robot for r in run.hits] == [0.0] * 4
+    np.testing.assert_allclose([r.error_ref for r in run.hits], [0.0299, 0.0301, 0.0, 0.05],
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose([r.error_true for r in run.hits], [0.0, 0.0, 0.05, 0.0],
+                               rtol=0, atol=1e-12)
+    row = summary({"PTOS": run}, settings)["generators"]["PTOS"]
+    assert row["missed_hits"] == 2
+    assert row["max_abs_error_m"] == pytest.approx(0.05, abs=1e-12)
+    assert row["max_abs_error_true_m"] == pytest.approx(0.05, abs=1e-12)
