@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import enum
 import math
+import numbers
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -113,29 +115,158 @@ def check_state(axis: Axis, y: float, v: float) -> tuple[float, float]:
 
 
 def check_command(axis: Axis, target: float, time_to_go: float | None) -> float | None:
-    """Validate the arguments of ``step``: a target in the stroke, a time to go >= 0 or None."""
+    """Validate the arguments of ``step``: a target in the stroke, a time to go >= 0 or None.
+
+    Numbers only (``bool`` and ``str`` are refused with a ``TypeError``); a value out of range
+    is a ``ValueError`` naming it.
+    """
     # The fast path avoids function calls: this runs at every step of every generator.
-    if not (isinstance(target, (int, float)) and -axis.ymax <= target <= axis.ymax):
+    if not (type(target) is float and -axis.ymax <= target <= axis.ymax):
+        _real("target", target)
         _checks.within("target", target, -axis.ymax, axis.ymax, "m")
     if time_to_go is None:
         return None
-    if not (isinstance(time_to_go, (int, float)) and 0.0 <= time_to_go < math.inf):
+    if not (type(time_to_go) is float and 0.0 <= time_to_go < math.inf):
+        _real("time_to_go", time_to_go)
         t = _checks.finite("time_to_go", time_to_go)
         if t < 0.0:
             raise ValueError(f"time_to_go must be >= 0 s or None, got {time_to_go!r}")
         return t
-    return float(time_to_go)
+    return time_to_go
 
 
-def limit_input(u: float, v: float, dt: float, amax: float, vmax: float) -> float:
-    """``u`` clipped so that ``|u| <= amax`` and the velocity after ``dt`` stays in ±vmax.
+def _real(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
 
-    What every generator applies last: its own law meets the limits only up to rounding (or,
-    for a sampled feedback law, up to its sampling).
+
+def stop_distance(v: float, amax: float, dt: float) -> float:
+    """Distance [m] the sampled reference needs to come to rest from speed ``|v|`` [m/s].
+
+    Braking at ``amax`` held over whole steps of ``dt``, the last step with just the input that
+    ends at rest (greedy braking, the shortest stop under ZOH inputs): with
+    ``|v| = (k + r)·amax·dt``, ``k`` whole and ``0 <= r < 1``, the distance is
+    ``v²/(2·amax) + amax·dt²·(r − r²)/2`` — the continuous stopping distance plus at most
+    ``amax·dt²/8``.
     """
-    u = amax if u > amax else (-amax if u < -amax else u)
-    if v + u * dt > vmax:
-        return (vmax - v) / dt
-    if v + u * dt < -vmax:
-        return (-vmax - v) / dt
+    s = abs(v)
+    q = s / (amax * dt)
+    k = math.floor(q)
+    r = q - k
+    return s * s / (2.0 * amax) + amax * dt * dt * (r - r * r) / 2.0
+
+
+def _reach(u: float, y: float, v: float, dt: float, amax: float) -> float:
+    """Farthest position toward +y [m] of the step with ``u`` held and of a stop after it."""
+    v1 = v + u * dt
+    y1 = y + (v + 0.5 * u * dt) * dt
+    top = y if y > y1 else y1
+    if v > 0.0 > v1:  # the motion reverses inside the step: its apex
+        apex = y + v * v / (-2.0 * u)
+        top = apex if apex > top else top
+    if v1 > 0.0:
+        y1 += stop_distance(v1, amax, dt)
+        top = y1 if y1 > top else top
+    return top
+
+
+def stoppable(axis: Axis, y: float, v: float, dt: float) -> bool:
+    """Whether a reference sampled every ``dt`` can still come to rest inside the stroke."""
+    d = stop_distance(v, axis.amax, dt)
+    return -axis.ymax <= y and y <= axis.ymax and (
+        y + d <= axis.ymax if v > 0.0 else y - d >= -axis.ymax)
+
+
+def admissible_input(axis: Axis, u: float, y: float, v: float, dt: float, *,
+                     amax: float | None = None, vmax: float | None = None) -> float:
+    """The input nearest ``u`` that keeps every limit, applied last by every generator.
+
+    In order:
+
+    1. ``|u| <= amax`` (the law's own â, default the axis'), never more than the axis' â;
+    2. the velocity after ``dt`` within ``±vmax`` (the law's own v̂, at most the axis'), a
+       velocity above it (a lowered v̂) approached at ``amax``, never faster;
+    3. the stroke: the position over the step, and the stop after it at the axis' â
+       (:func:`stop_distance`), stay within ``±ŷ``. Where no input can keep that — a state
+       that cannot stop inside the stroke (only a start given to ``reset`` can be one) — the
+       input brakes as hard as 1 and 2 allow, so the reference leaves the stroke by the least
+       distance and comes back.
+
+    Parameters
+    ----------
+    axis : Axis
+        The hard limits.
+    u : float
+        The generator's own input [m/s²].
+    y, v : float
+        Reference state at the start of the step [m], [m/s].
+    dt : float
+        Step [s].
+    amax, vmax : float or None
+        The law's limits (PEOS's looked-up ones), default the axis'.
+    """
+    a_ax, vm = axis.amax, axis.vmax
+    a = a_ax if amax is None or amax > a_ax else amax
+    if vmax is not None and vmax < vm:
+        vm = vmax
+    lo = (-vm - v) / dt
+    hi = (vm - v) / dt
+    lo = -a if lo < -a else lo
+    hi = a if hi > a else hi
+    if lo > hi:  # outside the band (a lowered v̂): back into it at â, no harder
+        lo = hi = -a if v > 0.0 else a
+    u = lo if u < lo else (hi if u > hi else u)
+    # the stroke may ask for harder braking than the law's â, up to the axis'; outside the
+    # stroke (after a start that could not stop) no excursion beyond the present one
+    ym = axis.ymax
+    top = ym if y <= ym or v > 0.0 else y
+    if _reach(u, y, v, dt, a_ax) > top:
+        lo_s = max(-a_ax, (-axis.vmax - v) / dt)
+        return _largest(lambda w: _reach(w, y, v, dt, a_ax) <= top, lo_s, u)
+    top = ym if y >= -ym or v < 0.0 else -y
+    if _reach(-u, -y, -v, dt, a_ax) > top:
+        lo_s = max(-a_ax, (-axis.vmax + v) / dt)
+        return -_largest(lambda w: _reach(w, -y, -v, dt, a_ax) <= top, lo_s, -u)
     return u
+
+
+def _largest(ok: Callable[[float], bool], lo: float, hi: float) -> float:
+    """The largest ``w`` in ``[lo, hi]`` with ``ok(w)`` (``ok`` monotone: true, then false);
+    ``lo`` if there is none."""
+    if not ok(lo):
+        return lo
+    for _ in range(60):  # bisection to the last bits of a double
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def advance(axis: Axis, y: float, v: float, u: float, dt: float) -> tuple[float, float]:
+    """The reference state after ``dt`` with ``u`` held (the ZOH step of the double integrator).
+
+    The velocity is kept within ±v̂ exactly: an input that lands on the limit can round one
+    ulp past it.
+    """
+    y1 = y + (v + 0.5 * u * dt) * dt
+    v1 = v + u * dt
+    vm = axis.vmax
+    if v1 > vm:
+        v1 = vm
+    elif v1 < -vm:
+        v1 = -vm
+    return y1, v1
+
+
+def deadbeat_input(e: float, v: float, dt: float) -> float:
+    """The held input that, followed by one more, ends at rest at the target in two steps.
+
+    For position error ``e = y − target`` [m] and velocity ``v`` [m/s]:
+    ``u = −e/dt² − 1.5·v/dt`` (the second input, ``−v₁/dt``, is what this formula gives again
+    from the state after the first step, so applying it every step ends in two).
+    """
+    return -e / (dt * dt) - 1.5 * v / dt

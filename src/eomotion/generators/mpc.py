@@ -45,7 +45,8 @@ import numpy as np
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-from eomotion.generators.base import ReferenceModel, Setpoint, Status, check_command
+from eomotion.generators.base import (ReferenceModel, Setpoint, Status, admissible_input,
+                                      advance, check_command, stoppable)
 from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
 
@@ -205,7 +206,18 @@ class _TwoLayerMPC(ReferenceModel):
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""
         ttg = check_command(self._axis, target, time_to_go)
         y, v, ts = self._y, self._v, self._dt
-        plan = self.plan(y, v, target, ttg)
+        ym = self._axis.ymax
+        if abs(y) > ym and y * v <= 0.0:
+            # outside the stroke after a start that could not stop inside it, at rest or on
+            # the way back: time-optimally back, no excursion beyond the present one
+            k_lb = math.ceil(self._axis.min_time(y, v, target) / ts - 1e-9)
+            plan = self._fastest(y, v, target, k_lb, Status.FALLBACK, 0, stroke=abs(y))
+        elif not stoppable(self._axis, y, v, ts):
+            # a start that cannot stop inside the stroke: brake at once at â (the QPs' stroke
+            # limits cannot hold from here), as every generator does
+            plan = Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 0)
+        else:
+            plan = self.plan(y, v, target, ttg)
         self.last_plan = plan
         if plan.status is Status.SETTLED:
             self._v = 0.0  # at most settle_tol: snap to rest so the reference cannot drift
@@ -215,35 +227,15 @@ class _TwoLayerMPC(ReferenceModel):
         else:
             u = float(plan.u[0])
         self._prev_samples = plan.samples
-        u = self._safe(u, y, v)
-        y = y + (v + 0.5 * u * ts) * ts
-        v = v + u * ts
+        # the QP meets its limits to the solver's tolerance (1e-7) and the stroke at block ends
+        # only: every limit made exact, over the whole step, for what is applied
+        u = admissible_input(self._axis, u, y, v, ts)
+        y, v = advance(self._axis, y, v, u, ts)
         self._y, self._v = y, v
         status = plan.status
         if abs(target - y) <= self.settle_tol and abs(v) <= self.settle_tol:
             status = Status.SETTLED
         return Setpoint(y, v, u, status)
-
-    def _safe(self, u: float, y: float, v: float) -> float:
-        """The input nearest ``u`` that keeps the next state exactly within every limit.
-
-        The QP meets its limits to the solver's tolerance (1e-7); this makes them exact for
-        what is applied. Acceleration first, then velocity, then stroke; where the stroke
-        cannot be kept within â (a start too fast to stop), the input brakes as hard as the
-        other limits allow.
-        """
-        ax, ts = self._axis, self._dt
-        lo = max(-ax.amax, (-ax.vmax - v) / ts)
-        hi = min(ax.amax, (ax.vmax - v) / ts)
-        half = 0.5 * ts * ts
-        lo_y = (-ax.ymax - y - v * ts) / half
-        hi_y = (ax.ymax - y - v * ts) / half
-        if lo_y > hi:  # even the hardest push toward the inside leaves the stroke: brake all out
-            return hi
-        if hi_y < lo:
-            return lo
-        lo, hi = max(lo, lo_y), min(hi, hi_y)
-        return lo if u < lo else (hi if u > hi else u)
 
     # -- Problem B -------------------------------------------------------------------------
 
@@ -252,7 +244,8 @@ class _TwoLayerMPC(ReferenceModel):
         tol = self.settle_tol
         if abs(target - y) <= tol and abs(v) <= tol:
             return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
-        k_lb = math.ceil(self._axis.min_time(y, v, target) / self._dt - 1e-9)
+        vm = self._axis.vmax  # |v| <= v̂ holds; the clip only keeps min_time's check of it exact
+        k_lb = math.ceil(self._axis.min_time(y, max(-vm, min(vm, v)), target) / self._dt - 1e-9)
         if self._energy is None or time_to_go is None:
             return self._fastest(y, v, target, k_lb, Status.MOVING, 0)
         k_star = math.floor(time_to_go / self._dt + 1e-9)  # settle no later than the deadline
@@ -270,7 +263,8 @@ class _TwoLayerMPC(ReferenceModel):
                 return self._fastest(y, v, target, k_lb, Status.LATE, 1)
         return self._fastest(y, v, target, k_lb, Status.LATE, 0)
 
-    def _fastest(self, y, v, target, k_lb, status, qps) -> Plan:
+    def _fastest(self, y: float, v: float, target: float, k_lb: int, status: Status, qps: int,
+                 stroke: float | None = None) -> Plan:
         """Time-optimal search (Table 2): from last settling time − 1, down while feasible,
         up while infeasible, never below ``k_lb``."""
         fam = self._fast
@@ -279,11 +273,11 @@ class _TwoLayerMPC(ReferenceModel):
         if j_lb > last:
             return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
         j = max(j_lb, fam.last_at_most(self._prev_samples - 1))
-        result, u = fam.qps[j].solve(y, v, target)
+        result, u = fam.qps[j].solve(y, v, target, stroke)
         qps += 1
         if result is QPStatus.OPTIMAL:
             while j > j_lb:
-                r2, u2 = fam.qps[j - 1].solve(y, v, target)
+                r2, u2 = fam.qps[j - 1].solve(y, v, target, stroke)
                 qps += 1
                 if r2 is not QPStatus.OPTIMAL:
                     break
@@ -291,7 +285,7 @@ class _TwoLayerMPC(ReferenceModel):
         else:
             while result is QPStatus.INFEASIBLE and j < last:
                 j += 1
-                result, u = fam.qps[j].solve(y, v, target)
+                result, u = fam.qps[j].solve(y, v, target, stroke)
                 qps += 1
             if result is not QPStatus.OPTIMAL:
                 return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import (ReferenceModel, Setpoint, Status, check_command,
-                                      limit_input)
+from eomotion.generators.base import (ReferenceModel, Setpoint, Status, admissible_input,
+                                      advance, check_command)
 
 
 @dataclass(frozen=True)
@@ -135,10 +135,10 @@ class PTOS(ReferenceModel):
     def _advance(self, law: PTOSLaw, target: float) -> Setpoint:
         """One ZOH step of the internal double integrator under ``law``."""
         y, v, dt = self._y, self._v, self._dt
-        # |v| <= v̂ in sampled time as well (binds only if â·k2·dt > 1)
-        u = limit_input(law.accel(target - y, v), v, dt, law.amax, law.vmax)
-        y = y + v * dt + 0.5 * u * dt * dt
-        v = v + u * dt
+        # the law meets its limits only up to its sampling: every limit made exact here
+        u = admissible_input(self._axis, law.accel(target - y, v), y, v, dt,
+                             amax=law.amax, vmax=law.vmax)
+        y, v = advance(self._axis, y, v, u, dt)
         self._y, self._v = y, v
         tol = self.settle_tol
         settled = abs(target - y) <= tol and abs(v) <= tol

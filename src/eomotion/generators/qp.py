@@ -143,22 +143,31 @@ class CondensedQP:
         self.sense = sense
         self._solver = _make_backend(backend, self.h, self.a_mat, self._bu0, self._bl0, sense)
 
-    def bounds(self, y0: float, v0: float, target: float) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, y0: float, v0: float, target: float, stroke: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds of ``[ũ; v rows; y rows]`` for a start state and target.
 
-        The returned arrays are buffers reused by the next call.
+        ``stroke`` [m], if wider than the axis' ŷ, widens the position limits to ±stroke (the
+        way back into the stroke from outside it). The returned arrays are buffers reused by
+        the next call.
         """
         shift = self._g.dot((target, y0, v0))
         np.add(self._bl0, shift, out=self._bl)
         np.add(self._bu0, shift, out=self._bu)
+        if stroke is not None and stroke > self.axis.ymax:
+            n, extra = self.n, stroke - self.axis.ymax
+            self._bu[2 * n:3 * n - 1] += extra
+            self._bl[2 * n:3 * n - 1] -= extra
         return self._bl, self._bu
 
-    def solve(self, y0: float, v0: float, target: float) -> tuple[QPStatus, np.ndarray]:
+    def solve(self, y0: float, v0: float, target: float, stroke: float | None = None
+              ) -> tuple[QPStatus, np.ndarray]:
         """Least-loss (or least-effort) inputs reaching ``target`` at rest at the horizon's end.
 
-        Returns the status and the block inputs ``u`` [m/s²].
+        Returns the status and the block inputs ``u`` [m/s²]. ``stroke`` as for
+        :meth:`bounds`.
         """
-        bl, bu = self.bounds(y0, v0, target)
+        bl, bu = self.bounds(y0, v0, target, stroke)
         status, x = self._solver.solve(bl, bu)
         return status, x + self._uc.dot((target, y0, v0))
 

@@ -23,8 +23,8 @@ import math
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import (ReferenceModel, Setpoint, Status, check_command,
-                                      limit_input)
+from eomotion.generators.base import (ReferenceModel, Setpoint, Status, admissible_input,
+                                      advance, check_command, deadbeat_input)
 from eomotion.generators.ptos import sampled_ptos
 
 
@@ -98,13 +98,19 @@ class RuckigGenerator(ReferenceModel):
         if result in self._ok:
             u = (out.new_velocity[0] - v) / dt
             self._a = out.new_acceleration[0]
+            if out.trajectory.duration <= 2.0 * dt:
+                # Ruckig's motion ends within two steps: held inputs that end exactly at the
+                # target at rest (the mean acceleration of a step whose profile switches
+                # inside it would stop µm past the target and stay there)
+                u_end = deadbeat_input(y - target, v, dt)
+                if abs(u_end) <= self._axis.amax and abs(v + u_end * dt) <= self._axis.amax * dt:
+                    u, self._a = u_end, 0.0
         else:
             u = self._fallback.accel(target - y, v)
             self._a = 0.0
             status = Status.FALLBACK
-        u = limit_input(u, v, dt, self._axis.amax, self._axis.vmax)  # rounding only
-        y = y + (v + 0.5 * u * dt) * dt
-        v = v + u * dt
+        u = admissible_input(self._axis, u, y, v, dt)
+        y, v = advance(self._axis, y, v, u, dt)
         self._y, self._v = y, v
         if abs(target - y) <= tol and abs(v) <= tol:
             status = Status.SETTLED
