@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from eomotion.cli import main
 from eomotion.energy import PowerModel
@@ -42,6 +43,55 @@ def test_a_large_coulomb_term_is_kept():
     assert 0.01 < result.coefficients["|v|"] < 0.06  # F_c |v| = 0.040 kW per m/s, shared
     with pytest.raises(ValueError, match=r"\|v\|"):
         result.power_model()
+
+
+def _p_values(x, p):
+    """Two-sided OLS p-values, textbook formulas (independent of identify._ols)."""
+    n, k = x.shape
+    coef = np.linalg.lstsq(x, p, rcond=None)[0]
+    resid = p - x @ coef
+    se = np.sqrt(resid @ resid / (n - k) * np.diag(np.linalg.inv(x.T @ x)))
+    return 2 * stats.t.sf(np.abs(coef / se), n - k)
+
+
+def test_backward_elimination_drops_exactly_the_terms_above_p_0_01():
+    """Terms with chosen p-values 1 (true coefficient 0), 0.25, 0.04 and 0.001: at the default
+    threshold 0.01 only the last survives; at p_drop = 0.5 all but the zero term do.
+
+    Design: v, a on a 3×3 grid {-1, 0, 1}² (repeated 50 times); noise made orthogonal to every
+    candidate column and scaled to σ = 1, so OLS returns the true coefficients exactly and each
+    is set to t·se with t = scipy.stats.t.isf(p/2, dof): the full model's p-values are exactly
+    the chosen ones. Each kept term's share of the power is > 2 %, so only p decides."""
+    terms = ("1", "v", "a^2", "v^2", "a*v")
+    chosen = {"v": 1.0, "a^2": 1e-3, "v^2": 0.04, "a*v": 0.25}
+    grid = np.array([-1.0, 0.0, 1.0])
+    v, a = np.tile(np.repeat(grid, 3), 50), np.tile(np.tile(grid, 3), 50)
+    cols = {"1": np.ones_like(v), "v": v, "a^2": a * a, "v^2": v * v, "a*v": a * v}
+    x = np.column_stack([cols[t] for t in terms])
+    dof = v.size - len(terms)
+    noise = np.random.default_rng(0).normal(size=v.size)
+    noise -= x @ np.linalg.lstsq(x, noise, rcond=None)[0]
+    noise /= np.sqrt(noise @ noise / dof)
+    se = np.sqrt(np.diag(np.linalg.inv(x.T @ x)))
+    beta = np.array([1.0] + [stats.t.isf(chosen[t] / 2, dof) * se[j] if chosen[t] < 1 else 0.0
+                             for j, t in enumerate(terms) if t != "1"])
+    power = x @ beta + noise
+    np.testing.assert_allclose(_p_values(x, power)[1:], list(chosen.values()), rtol=1e-9)
+    log = Log(np.arange(v.size) * 1e-3, v, a, power)
+
+    default = fit(log, terms=terms)
+    assert default.terms == ("1", "a^2")
+    assert [t for t, _ in default.dropped] == ["v", "a*v", "v^2"]
+    assert all(why.startswith("p = ") for _, why in default.dropped)
+    np.testing.assert_allclose(list(default.p_value.values()),
+                               _p_values(np.column_stack([cols["1"], cols["a^2"]]), power),
+                               rtol=1e-9)
+    assert default.coefficients["a^2"] == pytest.approx(beta[2], rel=1e-9)
+
+    lenient = fit(log, terms=terms, p_drop=0.5)
+    assert lenient.terms == ("1", "a^2", "v^2", "a*v")
+    assert lenient.dropped[0][0] == "v" and len(lenient.dropped) == 1
+    assert lenient.coefficients["v^2"] == pytest.approx(beta[3], rel=1e-9)
 
 
 def test_differentiator_is_exact_for_a_quadratic_and_has_no_lag():
