@@ -99,7 +99,7 @@ class CondensedQP:
         # The objective is ½uᵀHu + (F·p)ᵀu + const with p = (y_des, y0, v0).
         f = np.zeros((n, 3))
         if isinstance(objective, PowerModel):
-            # velocities at all block boundaries: W = (v_0 … v_n) = e0·v0 + M u
+            # velocities at all block boundaries: W = (v_0 … v_n) = 1·v0 + M u (v0 in every one)
             m = np.vstack([np.zeros((1, n)), lv])
             s = np.zeros((n + 1, n + 1))
             idx = np.arange(n)
@@ -109,7 +109,7 @@ class CondensedQP:
             s[idx, idx + 1] += w / 2.0
             s[idx + 1, idx] += w / 2.0
             h = 2.0 * (m.T @ s @ m + objective.c3 * np.diag(tau))
-            f[:, 2] = 2.0 * (m.T @ s[:, 0])
+            f[:, 2] = 2.0 * (m.T @ s.sum(axis=1))
         elif objective == "fast":
             # Σ τ_k (y_k − y_des)² + ε Σ τ_k u_k², y − y_des = (y0 − y_des) + t v0 + Ly u
             wt = ly.T * tau[None, :]
