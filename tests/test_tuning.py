@@ -10,7 +10,13 @@ from hypothesis import strategies as st
 from eomotion import Axis, PowerModel, simulate
 from eomotion.generators import PTOS
 from eomotion.metrics import arrival_time
-from eomotion.tuning import TuneSettings, pareto_set, simulate_ptos_batch, spatial_average, tune
+from eomotion.tuning import (
+    TuneSettings,
+    pareto_set,
+    simulate_ptos_batch,
+    spatial_average,
+    tune,
+)
 
 P = PowerModel.table1()
 SMALL = TuneSettings(generations=3, population=24, neighbours=10)
@@ -28,7 +34,7 @@ def test_batch_equals_the_scalar_closed_loop(cases):
             assert batch.arrival_s[i] == np.inf
             continue
         assert batch.arrival_s[i] == pytest.approx(t_arr, abs=1e-9)
-        k = int(round(t_arr / trace.dt))
+        k = round(t_arr / trace.dt)
         assert batch.loss_kJ[i] == pytest.approx(trace.energy[k] - P.c0 * t_arr, rel=1e-9)
         assert batch.energy_kJ[i] == pytest.approx(trace.energy[k], rel=1e-9)
 
@@ -70,6 +76,37 @@ def test_spatial_average_uses_the_nearest_points_only():
     assert np.allclose(tables.amax[0], 20.0) and np.allclose(tables.amax[-1], 2.0)
 
 
+def test_spatial_average_fits_a_plane_to_the_k_nearest_in_grid_scaled_distance():
+    """The docstring's promise, on a hand-made Pareto set with neighbours = 3.
+
+    Grid T × y = {1.0, 1.1} s × {1.0, 2.0} m: ranges 0.1 s and 1 m. Around every grid point
+    G, three points A (offsets (ΔT, Δy) = (0.02, 0), (0, 0.2), (−0.02, −0.1): scaled distances
+    0.2, 0.2, 0.22) carry values on the plane p0(G) + 50 ΔT + 20 Δy (â) and q0(G) + 10 ΔT
+    + 2 Δy (v̂), so the least-squares plane through them gives exactly p0(G), q0(G) at G
+    (their mean would give p0 + 0.67). A decoy B at (0.05, 0) is the second nearest in
+    *unscaled* distance (0.05) but only fifth when scaled (0.5); C at (0, −0.3) is the fourth
+    nearest (0.3); both carry 25 m/s², 2.5 m/s. Four far corner points make the data's own
+    ranges (1.5 s, 2.3 m) differ from the grid's. Any other metric, neighbour count or
+    weighting brings B or C in, or misses the plane."""
+    tg, yg = (1.0, 1.1), (1.0, 2.0)
+    p0 = np.array([[10.0, 12.0], [14.0, 16.0]])
+    q0 = np.array([[1.0, 1.2], [1.4, 1.6]])
+    pts = []  # (T, y, â, v̂)
+    for i, t0 in enumerate(tg):
+        for j, y0 in enumerate(yg):
+            for dt, dy in ((0.02, 0.0), (0.0, 0.2), (-0.02, -0.1)):
+                pts.append((t0 + dt, y0 + dy, p0[i, j] + 50 * dt + 20 * dy,
+                            q0[i, j] + 10 * dt + 2 * dy))
+            pts += [(t0 + 0.05, y0, 25.0, 2.5), (t0, y0 - 0.3, 25.0, 2.5)]
+    pts += [(t, y, 5.0, 0.5) for t in (0.5, 2.0) for y in (0.2, 2.5)]
+    t, y, amax, vmax = (np.array(c) for c in zip(*pts))
+    x = np.column_stack([amax, vmax, y])
+    f = np.column_stack([np.ones_like(t), t, 1 / y])
+    tables = spatial_average(x, f, TuneSettings(neighbours=3, t_grid=tg, y_grid=yg))
+    np.testing.assert_allclose(tables.amax, p0, rtol=1e-9)
+    np.testing.assert_allclose(tables.vmax, q0, rtol=1e-9)
+
+
 @pytest.mark.parametrize("x,f,match", [(np.zeros((5, 3)), np.zeros((5, 3)), "at least"),
                                        (np.zeros((60, 2)), np.zeros((60, 3)), "shape")])
 def test_spatial_average_rejects_bad_input(x, f, match):
@@ -79,7 +116,7 @@ def test_spatial_average_rejects_bad_input(x, f, match):
 
 def test_pareto_set_keeps_only_non_dominated_points():
     f = np.array([[1, 1, 1], [2, 2, 2], [0.5, 3, 1], [1, 1, 1.5]])
-    x, front = pareto_set(np.arange(4)[:, None], f)
+    x, _front = pareto_set(np.arange(4)[:, None], f)
     assert sorted(x.ravel().tolist()) == [0, 2]
 
 
