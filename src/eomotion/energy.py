@@ -25,6 +25,10 @@ from eomotion._io import read_json, write_json
 
 _KIND = "eomotion.PowerModel"
 _VERSION = 1
+COEFF_MAX = 1e3
+"""Largest magnitude of a coefficient in its unit (kW, kW s²/m², …): 10⁴ times Table 1's
+standby and far above any servo axis; beyond it the energies and the QPs of EOMPC lose their
+numerical range (c3 = 1e308 overflows)."""
 
 
 @dataclass(frozen=True)
@@ -34,13 +38,16 @@ class PowerModel:
     Parameters
     ----------
     c0 : float
-        Standby power [kW]. >= 0.
+        Standby power [kW]. In [0, 1e3].
     c1 : float
-        Velocity-squared coefficient [kW s²/m²] (viscous and iron losses). >= 0.
+        Velocity-squared coefficient [kW s²/m²] (viscous and iron losses). In [0, 1e3].
     c2 : float
-        Mechanical-power coefficient [kW s³/m²] (the ``a·v`` term). Any sign.
+        Mechanical-power coefficient [kW s³/m²] (the ``a·v`` term). In [-1e3, 1e3].
     c3 : float
-        Acceleration-squared coefficient [kW s⁴/m²] (copper loss). >= 0.
+        Acceleration-squared coefficient [kW s⁴/m²] (copper loss). In [0, 1e3].
+
+    A real number is required (``TypeError`` otherwise, bools and strings included); a value
+    outside its range raises ``ValueError`` naming the coefficient (:data:`COEFF_MAX`).
     """
 
     c0: float
@@ -49,9 +56,24 @@ class PowerModel:
     c3: float
 
     def __post_init__(self) -> None:
-        for name in ("c0", "c1", "c3"):
-            object.__setattr__(self, name, _checks.nonnegative(name, getattr(self, name)))
-        object.__setattr__(self, "c2", _checks.finite("c2", self.c2))
+        units = {"c0": "kW", "c1": "kW s²/m²", "c2": "kW s³/m²", "c3": "kW s⁴/m²"}
+        for name in ("c0", "c1", "c2", "c3"):
+            lo = -COEFF_MAX if name == "c2" else 0.0
+            object.__setattr__(self, name, _checks.within(name, getattr(self, name), lo,
+                                                          COEFF_MAX, units[name]))
+
+    def check_spends(self, source: str = "the power model") -> PowerModel:
+        """Return ``self`` if some motion or standby costs energy, else raise ``ValueError``.
+
+        With ``c0 = c1 = c3 = 0`` every rest-to-rest motion costs nothing (``c2`` integrates
+        to the kinetic-energy difference), so savings and gaps to a bound are 0/0: the rally
+        and the tuning refuse such a model up front. ``source`` names it in the message.
+        """
+        if self.c0 == 0.0 and self.c1 == 0.0 and self.c3 == 0.0:
+            raise ValueError(f"{source} has c0 = c1 = c3 = 0: no motion costs energy, so "
+                             f"energies cannot be compared; at least one of c0, c1, c3 must "
+                             f"be > 0")
+        return self
 
     @classmethod
     def table1(cls) -> PowerModel:
@@ -148,6 +170,6 @@ class PowerModel:
             return cls(**{k: data[k] for k in ("c0", "c1", "c2", "c3")})
         except KeyError as exc:
             raise ValueError(f"power model file {str(p)!r} lacks coefficient {exc}") from None
-        except ValueError as exc:
+        except (ValueError, TypeError) as exc:
             raise ValueError(f"power model file {str(p)!r}: {exc}") from None
 

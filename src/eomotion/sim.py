@@ -28,6 +28,21 @@ Command = Callable[[float], tuple[float, float | None]]
 """A schedule of targets: ``command(t) -> (target [m], time_to_go [s] or None)``."""
 
 
+DT_RANGE = (1e-5, 0.1)
+"""Allowed loop period [s]: 100 kHz to 10 Hz."""
+PLANT_RANGES: dict[str, tuple[float, float, str]] = {
+    "mass_ratio": (0.5, 5.0, ""),
+    "viscous": (0.0, 100.0, "1/s"),
+    "coulomb": (0.0, 100.0, "m/s²"),
+    "quantisation": (0.0, 0.01, "m"),
+    "noise": (0.0, 0.01, "m"),
+}
+"""Physically sensible ranges of the plant's effects ``(low, high, unit)``: a mass error up
+to a factor 2 lighter or 5 heavier, friction up to a few times the axis' acceleration, an
+encoder no coarser and no noisier than 1 cm. Outside them the model describes no servo axis
+(and ``mass_ratio = 1e-300`` or ``noise = 1e308`` only overflow)."""
+
+
 @dataclass(frozen=True)
 class Loop:
     """The tracking loop: a PID on position error plus the acceleration feed-forward.
@@ -40,7 +55,7 @@ class Loop:
     Parameters
     ----------
     dt : float
-        Loop period [s]. Default 1 ms (the paper's 1 kHz).
+        Loop period [s], in [1e-5, 0.1]. Default 1 ms (the paper's 1 kHz).
     bandwidth_hz : float
         Feedback bandwidth [Hz]. Default 15: ``ω·dt ≈ 0.09``, so the half-sample lag of the
         sampled derivative costs only a few degrees of phase, while the feedback still
@@ -55,8 +70,11 @@ class Loop:
     integral: bool = True
 
     def __post_init__(self) -> None:
-        _checks.positive("dt", self.dt)
+        _checks.within("dt", self.dt, DT_RANGE[0], DT_RANGE[1], "s")
         _checks.positive("bandwidth_hz", self.bandwidth_hz)
+        if not isinstance(self.integral, bool):
+            raise TypeError(f"integral must be a bool, got {type(self.integral).__name__} "
+                            f"{self.integral!r}")
         if self.bandwidth_hz * self.dt > 0.1:
             raise ValueError(
                 f"bandwidth_hz must be <= {0.1 / self.dt:g} Hz at dt = {self.dt:g} s "
@@ -81,16 +99,21 @@ class Plant:
     Parameters
     ----------
     mass_ratio : float
-        True mass over the nominal one [-]. Default 1.
+        True mass over the nominal one [-], in [0.5, 5]. Default 1.
     viscous : float
-        Unmodelled viscous friction [1/s] (force per nominal mass and velocity). Default 0.
+        Unmodelled viscous friction [1/s] (force per nominal mass and velocity), in [0, 100].
+        Default 0.
     coulomb : float
-        Unmodelled Coulomb friction [m/s²]. Default 0. At rest it holds the axis while
-        ``|u| <= coulomb`` (stiction equal to sliding friction).
+        Unmodelled Coulomb friction [m/s²], in [0, 100]. Default 0. At rest it holds the axis
+        while ``|u| <= coulomb`` (stiction equal to sliding friction).
     quantisation : float
-        Encoder resolution [m]; 0 = ideal. Default 0.
+        Encoder resolution [m], in [0, 0.01]; 0 = ideal. Default 0.
     noise : float
-        Encoder noise, standard deviation [m]. Default 0.
+        Encoder noise, standard deviation [m], in [0, 0.01]. Default 0.
+
+    The ranges are :data:`PLANT_RANGES`; a value outside raises ``ValueError`` naming it, a
+    non-number ``TypeError``. A light plant (``mass_ratio < 1``) with a high
+    ``Loop.bandwidth_hz`` can still make the loop unstable (0.5 above about 45 Hz).
     """
 
     mass_ratio: float = 1.0
@@ -100,9 +123,8 @@ class Plant:
     noise: float = 0.0
 
     def __post_init__(self) -> None:
-        _checks.positive("mass_ratio", self.mass_ratio)
-        for name in ("viscous", "coulomb", "quantisation", "noise"):
-            _checks.nonnegative(name, getattr(self, name))
+        for name, (lo, hi, unit) in PLANT_RANGES.items():
+            _checks.within(name, getattr(self, name), lo, hi, unit)
 
     @property
     def nominal(self) -> bool:
