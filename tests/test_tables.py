@@ -80,3 +80,39 @@ def test_corrupt_and_missing_files(tmp_path):
         PEOSTables.load(bad)
     with pytest.raises(ValueError, match="does not exist"):
         PEOSTables.load(tmp_path / "none.json")
+
+
+@pytest.mark.parametrize("mutate,key", [
+    (lambda d: d.update(meta="x"), "'meta'"),
+    (lambda d: d["meta"].update(settings=[1, 2]), "'meta.settings'"),
+    (lambda d: d.update(amax="x"), "'amax'"),
+    (lambda d: d.update(t_grid=[0.75, True, 1.25, 1.5]), "'t_grid'"),
+    (lambda d: d.update(vmax=[[1.0] * 9] * 3 + [[1.0] * 8]), "'vmax'"),
+    (lambda d: d.update(pareto=[[1, 2, 3]]), "pareto"),
+    (lambda d: d.update(y_grid=None), "'y_grid'"),
+])
+def test_bad_structure_is_one_error_naming_file_and_key(tmp_path, mutate, key):
+    data = _valid()
+    mutate(data)
+    path = tmp_path / "F.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError) as err:
+        PEOSTables.load(path)
+    assert "F.json" in str(err.value) and key in str(err.value)
+
+
+_JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False)
+                     | st.text(max_size=3),
+                     lambda inner: st.lists(inner, max_size=4)
+                     | st.dictionaries(st.text(max_size=3), inner, max_size=3), max_leaves=10)
+
+
+@given(key=st.sampled_from(["t_grid", "y_grid", "amax", "vmax", "meta", "pareto"]),
+       value=_JSON)
+def test_any_json_in_any_key_is_a_table_or_a_value_error(key, value):
+    data = _valid()
+    data[key] = value
+    try:
+        PEOSTables.from_dict(data, source="table file 'F.json'")
+    except ValueError as exc:
+        assert "F.json" in str(exc)

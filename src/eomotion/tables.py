@@ -9,6 +9,7 @@ gentler than a shorter deadline needs — a PEOS property the docs and tests sho
 from __future__ import annotations
 
 import bisect
+import copy
 import json
 import os
 from dataclasses import dataclass, field
@@ -56,6 +57,9 @@ class PEOSTables:
             arr = np.array(getattr(self, name), dtype=float)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if not isinstance(self.meta, dict):
+            raise TypeError(f"meta must be a dict, got {type(self.meta).__name__}")
+        object.__setattr__(self, "meta", copy.deepcopy(self.meta))  # no alias to the caller's
         tg, yg = self.t_grid, self.y_grid
         for name, g in (("t_grid", tg), ("y_grid", yg)):
             if g.ndim != 1 or g.size < 2 or not np.all(np.diff(g) > 0) or not np.all(g > 0):
@@ -95,7 +99,8 @@ class PEOSTables:
                 "units": {"t_grid": "s", "y_grid": "m", "amax": "m/s^2", "vmax": "m/s",
                           "pareto": ["m/s^2", "m/s", "m", "kJ", "s", "1/m"]},
                 "t_grid": self.t_grid.tolist(), "y_grid": self.y_grid.tolist(),
-                "amax": self.amax.tolist(), "vmax": self.vmax.tolist(), "meta": self.meta,
+                "amax": self.amax.tolist(), "vmax": self.vmax.tolist(),
+                "meta": copy.deepcopy(self.meta),
                 "pareto": [[float(f"{x:.6g}") for x in row] for row in self.pareto.tolist()]}
 
     def save(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
@@ -113,12 +118,28 @@ class PEOSTables:
         if data.get("version") != _VERSION:
             raise ValueError(f"{source} has version {data.get('version')!r}; this eomotion "
                              f"reads version {_VERSION}")
+        arrays = {}
+        for key, ndim in (("t_grid", 1), ("y_grid", 1), ("amax", 2), ("vmax", 2),
+                          ("pareto", 2)):
+            if key not in data:
+                if key == "pareto":
+                    arrays[key] = np.zeros((0, 6))
+                    continue
+                raise ValueError(f"{source} lacks key {key!r}")
+            arrays[key] = _numbers(source, key, data[key], ndim)
+        meta = data.get("meta", {})
+        if not isinstance(meta, dict):  # a bad file is a bad value, not a programming error
+            raise ValueError(  # noqa: TRY004
+                f"{source}: key 'meta' must be an object, got {type(meta).__name__} "
+                f"{meta!r:.40}")
+        for key in ("settings", "axis", "power_model"):
+            if meta.get(key) is not None and not isinstance(meta[key], dict):
+                raise ValueError(f"{source}: key 'meta.{key}' must be an object, got "
+                                 f"{type(meta[key]).__name__} {meta[key]!r:.40}")
+        if arrays["pareto"].size == 0:
+            arrays["pareto"] = np.zeros((0, 6))
         try:
-            return cls(t_grid=data["t_grid"], y_grid=data["y_grid"], amax=data["amax"],
-                       vmax=data["vmax"], meta=data.get("meta", {}),
-                       pareto=data.get("pareto") or np.zeros((0, 6)))
-        except KeyError as exc:
-            raise ValueError(f"{source} lacks {exc}") from None
+            return cls(meta=meta, **arrays)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{source}: {exc}") from None
 
@@ -133,6 +154,27 @@ class PEOSTables:
         """The tables shipped with eomotion (``eomotion tune-peos`` with default settings)."""
         text = resources.files("eomotion").joinpath("data", DEFAULT_TABLES).read_text("utf-8")
         return cls.from_dict(json.loads(text), source=f"packaged {DEFAULT_TABLES}")
+
+
+def _numbers(source: str, key: str, value: object, ndim: int) -> np.ndarray:
+    """``value`` as a float array of ``ndim`` dimensions, or a ``ValueError`` naming the key.
+
+    Only JSON numbers are accepted (no strings, booleans or nulls), in a rectangular nesting.
+    """
+    def ok(x: object, depth: int) -> bool:
+        if depth == 0:
+            return isinstance(x, (int, float)) and not isinstance(x, bool)
+        return isinstance(x, list) and all(ok(e, depth - 1) for e in x)
+
+    empty_ok = key == "pareto" and value == []
+    if not empty_ok and not ok(value, ndim):
+        what = "a list of numbers" if ndim == 1 else "a list of lists of numbers"
+        raise ValueError(f"{source}: key {key!r} must be {what}")
+    try:
+        return np.array(value, dtype=float)
+    except ValueError:
+        raise ValueError(f"{source}: key {key!r} must be rectangular (rows of equal "
+                         f"length)") from None
 
 
 def _cell(grid: list[float], x: float) -> tuple[int, float]:
