@@ -32,11 +32,16 @@ from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.badminton.shots import draw_shot
 from eomotion.badminton.vision import Estimates, estimate, measure
+from eomotion.bounds import WindowBound, band_distance, band_reachable, window_bound
 from eomotion.energy import PowerModel
 from eomotion.sim import simulate
 
 MISS_TOL = 0.03
 """A hit is missed when the error at the hit time exceeds this [m]."""
+REST_Y, REST_V = 1e-4, 1e-3
+"""A window ends settled when the axis is within these of home [m] and of rest [m/s]."""
+LIMIT_RTOL = 1e-9
+"""Relative tolerance of the setpoint limit check."""
 PAPER_TABLE3 = {"EOMPC": (130.0, 2), "PEOS": (137.0, 7), "TOMPC": (238.0, 2),
                 "PTOS": (233.0, 2)}
 """The paper's Table 3: energy [kJ], missed hits of 84."""
@@ -156,6 +161,9 @@ class HitResult:
     settled: bool
     """At rest at home at the end of the window (else the next window starts from its state and
     the idle stretch in between is counted as standby)."""
+    limit_violations: int = 0
+    """Loop steps at which a setpoint of the generator (``y_ref``, ``v_ref``, ``u_ff``) broke
+    ``|y| <= ŷ``, ``|v| <= v̂`` or ``|a| <= â`` (relative tolerance 1e-9)."""
 
 
 @dataclass(frozen=True)
@@ -189,6 +197,11 @@ class GeneratorRun:
     """Median and p99 wall time of the generator's ``step()`` over the rally [µs] (a timing:
     not part of the deterministic summary)."""
 
+    @property
+    def limit_violations(self) -> int:
+        """Loop steps over the rally with a setpoint outside the axis limits."""
+        return int(sum(h.limit_violations for h in self.hits))
+
 
 def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=math.inf):
     """A fresh generator by its rally name."""
@@ -220,21 +233,22 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
         energy += power.c0 * (t0 - t_now)  # idle at rest since the last window
         curve_t.append(t0)
         curve_e.append(energy)
-        # until at rest at home again, well before the next shot
+        # until at rest at home again, well before the next shot (the BOUND's window too)
         duration = min(hit.t_hit + homing + 0.6, hit.t_next - 0.05) - t0
         trace = simulate(gen, _command(hit, axis, home, homing), duration=duration, y0=y_state,
                          v0=v_state, power=power)
-        k_hit = min(int(round((hit.t_hit - t0) / trace.dt)), trace.t.size - 1)
+        k_hit = min(round((hit.t_hit - t0) / trace.dt), trace.t.size - 1)
         y_robot = float(trace.y[k_hit])
         n_sub = max(1, round(gen.dt / trace.dt))
         statuses = trace.status[:-1]
-        rest = abs(float(trace.y[-1]) - home) < 1e-4 and abs(float(trace.v[-1])) < 1e-3
+        rest = abs(float(trace.y[-1]) - home) < REST_Y and abs(float(trace.v[-1])) < REST_V
         results.append(HitResult(
             index=hit.index, y_robot=y_robot, error_ref=abs(y_robot - hit.y_final),
             error_true=abs(y_robot - hit.y_true), energy_kJ=trace.energy_kJ,
             loss_kJ=trace.loss_kJ, window_s=float(trace.t[-1]),
             fallback_steps=int(np.sum(statuses == "fallback")) // n_sub,
-            late_steps=int(np.sum(statuses == "late")) // n_sub, settled=rest))
+            late_steps=int(np.sum(statuses == "late")) // n_sub, settled=rest,
+            limit_violations=setpoint_violations(trace, axis)))
         idx = np.arange(0, trace.t.size, 50)
         curve_t.extend((t0 + trace.t[idx]).tolist())
         curve_e.extend((energy + trace.energy[idx]).tolist())
@@ -259,6 +273,33 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
                         if times.size else (0.0, 0.0))
 
 
+def setpoint_violations(trace, axis: Axis, rtol: float = LIMIT_RTOL) -> int:
+    """Loop steps at which the generator's setpoint breaks a limit.
+
+    Every sample of ``trace.y_ref``, ``trace.v_ref`` and every held ``trace.u_ff`` (the last
+    entry only repeats the one before) is checked against ``ŷ``, ``v̂``, ``â`` times
+    ``1 + rtol``.
+
+    Parameters
+    ----------
+    trace : Trace
+        A simulated window.
+    axis : Axis
+        The limits.
+    rtol : float
+        Relative tolerance (floating point only).
+
+    Returns
+    -------
+    int
+        Number of samples with at least one violation.
+    """
+    bad = (np.abs(trace.y_ref) > axis.ymax * (1 + rtol)) | (
+        np.abs(trace.v_ref) > axis.vmax * (1 + rtol))
+    bad[:-1] |= np.abs(trace.u_ff[:-1]) > axis.amax * (1 + rtol)
+    return int(np.count_nonzero(bad))
+
+
 class _Timed:
     """A generator whose every ``step`` is timed (``perf_counter`` around the call)."""
 
@@ -273,25 +314,89 @@ class _Timed:
         return sp
 
 
+def window_of(hit: Hit, settings: RallySettings, dt: float = 1e-3) -> tuple[float, float, int]:
+    """The simulated window of a hit as :func:`run_generator` runs it.
+
+    Returns
+    -------
+    (float, float, int)
+        Start ``t0`` (the first estimate) [s], length (whole loop steps of ``dt``) [s], and the
+        loop step at which the hit is scored (nearest the true hit time).
+    """
+    t0 = float(hit.est_t[0])
+    duration = min(hit.t_hit + settings.homing_time + 0.6, hit.t_next - 0.05) - t0
+    steps = max(1, round(duration / dt))
+    return t0, steps * dt, min(round((hit.t_hit - t0) / dt), steps)
+
+
+def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: PowerModel, *,
+                     y0: float | None = None, v0: float = 0.0,
+                     end: tuple[float, float, float, float] | None | str = "settled",
+                     dt: float = 1e-3) -> tuple[bool, WindowBound]:
+    """Lower bound of the loss of any admissible motion over one hit's window.
+
+    The window, its scoring instant and the hit condition ``|y − y_final| <= MISS_TOL`` (at
+    any velocity) are the rally's own (:func:`window_of`, :func:`run_generator`). The start
+    is ``(y0, v0)`` (default: at rest at home); ``end`` is the end box, ``"settled"`` (the
+    default: within :data:`REST_Y`, :data:`REST_V` of rest at home) or None (free).
+
+    Returns
+    -------
+    (bool, WindowBound)
+        Whether the hit can be made by any admissible motion (:func:`eomotion.bounds.band_reachable`,
+        or the relaxation is infeasible with it), and the bound — without the hit condition
+        when it cannot.
+    """
+    home = settings.home
+    y0 = home if y0 is None else y0
+    _, length, k_hit = window_of(hit, settings, dt)
+    if end == "settled":
+        end = (home - REST_Y, home + REST_Y, -REST_V, REST_V)
+    t_s = k_hit * dt
+    tol = MISS_TOL * (1 + 1e-12)  # rounding of y_final ± MISS_TOL: loosen, never tighten
+    lo, hi = hit.y_final - tol, hit.y_final + tol
+    made = band_reachable(axis, y0, v0, t_s, lo, hi)
+    res = None
+    if made:
+        res = window_bound(axis, power, y0, v0, length, band=(t_s, lo, hi), end=end)
+        made = res.feasible
+    if not made:
+        res = window_bound(axis, power, y0, v0, length, end=end)
+        if not res.feasible:
+            raise RuntimeError(f"hit {hit.index}: no admissible motion ends the window as "
+                               f"required")
+    return made, res
+
+
 def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
               power: PowerModel | None = None) -> GeneratorRun:
-    """The clairvoyant bound: per cycle, the least loss of going home → the true interception
-    point at rest by the true hit time, knowing it from the first estimate, and back home on the
-    same homing schedule, under the same limits (:func:`eomotion.bounds.cycle_bound`); plus
-    standby over the whole rally."""
-    from eomotion.bounds import cycle_bound
+    """BOUND: per window, a lower bound of the loss of any motion within the limits.
 
+    Each hit's window is the generators' (:func:`window_of`): from at rest at home at the
+    first estimate to at rest at home (within the settled tolerance) at the window's end; the
+    hit is made when ``|y − y_final| <= MISS_TOL`` at the scored loop instant, at any velocity
+    — the rally's scoring. The bound of a window is the convex relaxation of
+    :func:`eomotion.bounds.window_bound` (≤ the least loss of any admissible motion). A hit
+    that no admissible motion can make (:func:`eomotion.bounds.band_reachable`) is missed: its
+    window is bounded without the hit, and its error is the least error any motion could have.
+    Standby is added over the whole rally.
+    """
     axis = axis if axis is not None else Axis()
     power = power if power is not None else PowerModel.table1()
     results, curve_t, curve_e = [], [0.0], [0.0]
     loss = 0.0
     for hit in hits:
-        t0 = float(hit.est_t[0])
-        window = hit.t_hit + settings.homing_time - t0
-        j = cycle_bound(axis, power, settings.home, hit.y_true, hit.t_hit - t0,
-                        settings.homing_time)
-        results.append(HitResult(hit.index, hit.y_true, 0.0, 0.0, j + power.c0 * window, j,
-                                 window, 0, 0, True))
+        t0, window, k_hit = window_of(hit, settings)
+        made, res = hit_window_bound(hit, settings, axis, power)
+        j = res.loss_kJ
+        t_s = k_hit * 1e-3
+        y_hit = res.at(t_s)
+        if made:
+            err = min(abs(y_hit - hit.y_final), MISS_TOL)
+        else:
+            err = band_distance(axis, settings.home, 0.0, t_s, hit.y_final)
+        results.append(HitResult(hit.index, y_hit, err, abs(y_hit - hit.y_true),
+                                 j + power.c0 * window, j, window, 0, 0, True))
         curve_t += [t0, t0 + window]
         curve_e += [power.c0 * t0 + loss, power.c0 * (t0 + window) + loss + j]
         loss += j
@@ -345,6 +450,7 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
                "fallback_steps": int(sum(h.fallback_steps for h in run.hits)),
                "late_steps": int(sum(h.late_steps for h in run.hits)),
                "unsettled_windows": int(sum(not h.settled for h in run.hits)),
+               "limit_violations": run.limit_violations,
                "saving_vs_ptos": None if ptos is None else 1.0 - run.energy_kJ / ptos.energy_kJ,
                "gap_to_bound": None if bound is None else run.energy_kJ / bound.energy_kJ - 1,
                "loss_gap_to_bound": None if bound is None or bound.loss_kJ <= 0 else
