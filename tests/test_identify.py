@@ -1,6 +1,7 @@
 """Power-model identification: recovery, term selection, the differentiator, bad logs."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -107,13 +108,84 @@ def test_differentiator_is_exact_for_a_quadratic_and_has_no_lag():
                                atol=1e-3 * w * w)
 
 
-def test_validation_like_fig2_under_one_percent(log_csv, tmp_path):
+def test_validation_like_fig2_within_0_3_percent(log_csv, tmp_path):
+    """A meter of the model's own structure: achieved +0.063 % (PTOS), −0.112 % (PEOS); the
+    paper's < 1 % would let a fit 9× worse pass."""
     model = fit(read_log(log_csv)).power_model()
     for gens, seed in ((("ptos",), 5), (("peos",), 6)):
         path = tmp_path / f"{gens[0]}.csv"
         write_log(make_log(60.0, seed=seed, generators=gens), path)
         e_model, e_meas = model_energy(model, read_log(path))
-        assert e_model[-1] == pytest.approx(e_meas[-1], rel=0.01)
+        assert e_model[-1] == pytest.approx(e_meas[-1], rel=0.003)
+
+
+# A meter with effects Eq. 4 cannot hold: Coulomb friction 20 N (F_c·|v|, about 15 W of the
+# ~570 W average) and a winding that warms by ~20 K over the 120 s identification log
+# (R_th = 0.1 K/W, τ = 120 s, copper: +0.393 %/K of copper loss).
+OUTSIDE = Meter(coulomb=20.0, thermal_resistance=0.1, thermal_time_constant=120.0)
+EQ4 = ("1", "v^2", "a*v", "a^2")
+
+
+def _measured_log(lg):
+    v, a = differentiate(lg.y, 1e-3)
+    return Log(lg.t, v, a, lg.P)
+
+
+def test_validation_against_a_meter_with_friction_and_warming_copper():
+    """Fig. 2 against effects outside the model (docs/identify.md, "Outside the model").
+
+    Identification finds the Coulomb term (|v| kept when offered) and the fitted c3 lies
+    between the cold and the end-of-log copper loss. Validated on later logs of the same
+    meter, warm (continuing at the identification's end temperature) the model under-predicts
+    — the copper loss has grown beyond what it was fitted on: achieved −3.22 % (PTOS, winding
+    19.9 → 32.5 K), −1.65 % (PEOS, 19.9 → 19.5 K); starting cold instead +0.63 %, +0.60 %.
+    Tolerances ~2.5× those; the lower ends make sure the meter's effects are really there."""
+    ident = make_log(120.0, seed=2, meter=OUTSIDE)
+    assert "|v|" in fit(_measured_log(ident)).terms
+    result = fit(_measured_log(ident), terms=EQ4)
+    model, rise_end = result.power_model(), float(ident.temperature_rise[-1])
+    assert 15.0 < rise_end < 25.0
+    assert OUTSIDE.generating_model().c3 < model.c3 < OUTSIDE.generating_model(rise_end).c3
+    warm = replace(OUTSIDE, initial_rise=rise_end)
+    errors = {}
+    for meter, label in ((warm, "warm"), (OUTSIDE, "cold")):
+        for gen, seed in (("ptos", 5), ("peos", 6)):
+            lg = make_log(60.0, seed=seed, generators=(gen,), meter=meter)
+            e_model, e_meas = model_energy(model, _measured_log(lg))
+            errors[label, gen] = e_model[-1] / e_meas[-1] - 1
+    assert -0.08 < errors["warm", "ptos"] < -0.013
+    assert -0.04 < errors["warm", "peos"] < -0.007
+    assert 0.003 < errors["cold", "ptos"] < 0.015
+    assert 0.003 < errors["cold", "peos"] < 0.015
+
+
+def test_winding_temperature_is_the_first_order_response():
+    """Constant force: ΔT(t) = ΔT∞ (1 − e^{−t(1−g)/τ}), ΔT∞ = h/(1 − g), h = R_th k_cu F²,
+    g = α h (the analytic solution of τ dΔT/dt = R_th k_cu (1 + α ΔT) F² − ΔT)."""
+    meter = Meter(thermal_resistance=0.2, thermal_time_constant=50.0, coulomb=3.0)
+    n, dt = 20000, 1e-3
+    v, a = np.full(n, 0.5), np.full(n, 4.0)
+    force = meter.mass * 4.0 + 3.0
+    h = 0.2 * meter.copper * force**2
+    g = meter.copper_tempco * h
+    t = np.arange(n) * dt
+    expected = h / (1 - g) * -np.expm1(-t * (1 - g) / 50.0)
+    np.testing.assert_allclose(meter.temperature_rise(v, a, dt), expected, rtol=1e-9, atol=1e-12)
+    p = meter.power_kw(v, a, expected)
+    np.testing.assert_allclose(p, (120 + meter.copper * (1 + meter.copper_tempco * expected)
+                                   * force**2 + 81 * 0.25 + force * 0.5) / 1e3, rtol=1e-12)
+    # a warm start cools with τ when nothing heats
+    cooling = replace(meter, thermal_resistance=0.0, initial_rise=30.0)
+    np.testing.assert_allclose(cooling.temperature_rise(np.zeros(n), np.zeros(n), dt),
+                               30.0 * np.exp(-t / 50.0), rtol=1e-9)
+    assert not Meter().temperature_rise(v, a, dt).any()
+
+
+@pytest.mark.parametrize("kw", [{"thermal_resistance": -0.1}, {"thermal_time_constant": 0.0},
+                                {"copper_tempco": -1.0}, {"initial_rise": float("nan")}])
+def test_meter_rejects_bad_thermal_settings(kw):
+    with pytest.raises(ValueError, match=next(iter(kw))):
+        Meter(**kw)
 
 
 def test_cli_identify_writes_a_model_that_move_accepts(capsys, log_csv, tmp_path):

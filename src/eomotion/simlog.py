@@ -12,6 +12,18 @@ standby, copper loss, viscous/iron loss and mechanical power, with a small Coulo
 Eq. 4 plus small Coulomb terms: ``c0 = P_0 + k_cu F_c²``, ``c1 = k_v``, ``c2 = m``,
 ``c3 = k_cu m²`` (``generating_model``) — what identification should recover. The defaults
 give the paper's Table 1.
+
+**Effects outside the model**, to test identification against a meter that Eq. 4 cannot
+describe exactly (all off or negligible by default):
+
+- *Coulomb friction*: a larger ``coulomb`` makes ``F_c·|v|`` (and ``2 k_cu m F_c a·sgn v``)
+  a visible part of the power; Eq. 4 has no ``|v|`` term.
+- *Winding temperature*: with ``thermal_resistance > 0`` the copper resistance follows the
+  winding temperature rise ``ΔT`` above ambient, ``k_cu(ΔT) = k_cu·(1 + α ΔT)``, and ``ΔT``
+  is a first-order thermal model heated by the copper loss,
+  ``τ dΔT/dt = R_th·k_cu(ΔT)·F² − ΔT`` (solved exactly per sample with the loss held). The
+  copper-loss coefficient ``c3`` then drifts up over the log, by ``α·R_th·P̄_cu`` in steady
+  state (e.g. 0.1 K/W × 300 W × 0.00393 /K ≈ +12 %).
 """
 
 from __future__ import annotations
@@ -48,6 +60,18 @@ class Meter:
         Meter noise, standard deviation [W]. Default 5.
     resolution : float
         Encoder resolution [m]. Default 1e-6.
+    thermal_resistance : float
+        Winding-to-ambient thermal resistance R_th [K/W]. Default 0: no heating, the copper
+        loss coefficient stays ``copper`` (the behaviour without a thermal model).
+    thermal_time_constant : float
+        Time constant τ of the winding temperature [s]. Default 120.
+    copper_tempco : float
+        Temperature coefficient α of the winding resistance [1/K]. Default 0.00393 (copper
+        at 20 °C).
+    initial_rise : float
+        Winding temperature above ambient at the start of the log [K]. Default 0 (cold);
+        set it to continue a warm machine (e.g. the end of an earlier log's
+        ``temperature_rise``). It decays with τ even when ``thermal_resistance`` is 0.
     """
 
     mass: float = 62.0
@@ -57,34 +81,80 @@ class Meter:
     coulomb: float = 1.0
     noise: float = 5.0
     resolution: float = 1e-6
+    thermal_resistance: float = 0.0
+    thermal_time_constant: float = 120.0
+    copper_tempco: float = 0.00393
+    initial_rise: float = 0.0
 
     def __post_init__(self) -> None:
         _checks.positive("mass", self.mass)
-        for name in ("copper", "viscous", "standby", "coulomb", "noise", "resolution"):
+        _checks.positive("thermal_time_constant", self.thermal_time_constant)
+        for name in ("copper", "viscous", "standby", "coulomb", "noise", "resolution",
+                     "thermal_resistance", "copper_tempco", "initial_rise"):
             _checks.nonnegative(name, getattr(self, name))
 
-    def generating_model(self) -> PowerModel:
-        """The Eq. 4 coefficients [kW …] this meter amounts to (Coulomb terms aside)."""
-        return PowerModel(c0=(self.standby + self.copper * self.coulomb**2) / 1e3,
-                          c1=self.viscous / 1e3, c2=self.mass / 1e3,
-                          c3=self.copper * self.mass**2 / 1e3)
+    @property
+    def thermal(self) -> bool:
+        """Whether the winding temperature changes over a log."""
+        return self.thermal_resistance > 0.0 or self.initial_rise > 0.0
 
-    def power_kw(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Noise-free meter reading [kW] at velocity ``v`` and acceleration ``a``."""
+    def generating_model(self, rise: float = 0.0) -> PowerModel:
+        """The Eq. 4 coefficients [kW …] this meter amounts to (Coulomb terms aside), at a
+        winding temperature ``rise`` above ambient [K] (default 0: cold)."""
+        copper = self.copper * (1.0 + self.copper_tempco * rise)
+        return PowerModel(c0=(self.standby + copper * self.coulomb**2) / 1e3,
+                          c1=self.viscous / 1e3, c2=self.mass / 1e3,
+                          c3=copper * self.mass**2 / 1e3)
+
+    def power_kw(self, v: np.ndarray, a: np.ndarray, rise: float | np.ndarray = 0.0
+                 ) -> np.ndarray:
+        """Noise-free meter reading [kW] at velocity ``v``, acceleration ``a`` and winding
+        temperature ``rise`` above ambient [K]."""
         force = self.mass * a + self.coulomb * np.sign(v)
-        return (self.standby + self.copper * force**2 + self.viscous * v * v
-                + force * v) / 1e3
+        copper = self.copper * (1.0 + self.copper_tempco * np.asarray(rise)) if self.thermal \
+            else self.copper
+        return (self.standby + copper * force**2 + self.viscous * v * v + force * v) / 1e3
+
+    def temperature_rise(self, v: np.ndarray, a: np.ndarray, dt: float) -> np.ndarray:
+        """Winding temperature above ambient [K] at each sample of a motion sampled every
+        ``dt`` seconds (zeros when the meter has no thermal model).
+
+        Exact solution of ``τ dΔT/dt = R_th·k_cu(1 + α ΔT)·F² − ΔT`` over each sample with
+        the force held: ``ΔT_{k+1} = ΔT_k + (ΔT∞ − ΔT_k)(1 − e^{−dt/τ_k})``, where
+        ``1/τ_k = (1 − g_k)/τ`` and ``ΔT∞ = R_th k_cu F_k² / (1 − g_k)``, ``g_k = R_th k_cu α F_k²``
+        (the loss grows with the temperature). ``g_k ≥ 1`` (thermal runaway) is integrated
+        likewise, with the exponential growing."""
+        n = np.size(v)
+        if not self.thermal:
+            return np.zeros(n)
+        force = self.mass * np.asarray(a) + self.coulomb * np.sign(v)
+        heat = self.thermal_resistance * self.copper * force**2  # K at ΔT = 0
+        rate = (1.0 - heat * self.copper_tempco) / self.thermal_time_constant  # 1/s
+        step = -np.expm1(-rate * dt)  # 1 − e^{−rate·dt}
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # the fixed point ΔT∞ = heat/(1 − g); as rate → 0, (ΔT∞ − ΔT)·step → heat·dt/τ
+            gain = np.where(np.abs(rate) > 1e-12, step / rate, dt) * heat \
+                / self.thermal_time_constant
+        rise = np.empty(n)
+        x = float(self.initial_rise)
+        for k, (s_k, g_k) in enumerate(zip(step.tolist(), gain.tolist())):
+            rise[k] = x
+            x = x - x * s_k + g_k
+        return rise
 
 
 @dataclass(frozen=True)
 class SyntheticLog:
-    """A synthetic log: ``t`` [s], encoder ``y`` [m], true ``v``, ``a``, meter ``P`` [kW]."""
+    """A synthetic log: ``t`` [s], encoder ``y`` [m], true ``v``, ``a``, meter ``P`` [kW];
+    ``temperature_rise`` [K] is the meter's winding temperature above ambient (zeros without
+    a thermal model)."""
 
     t: np.ndarray
     y: np.ndarray
     v: np.ndarray
     a: np.ndarray
     P: np.ndarray
+    temperature_rise: np.ndarray | None = None
 
 
 def make_log(duration: float = 500.0, *, seed: int = 0, generators: tuple[str, ...] = ("ptos",
@@ -122,8 +192,9 @@ def make_log(duration: float = 500.0, *, seed: int = 0, generators: tuple[str, .
     n = y_all.size
     t = np.arange(n) * 1e-3
     y_meas = np.round(y_all / meter.resolution) * meter.resolution if meter.resolution else y_all
-    p = meter.power_kw(v_all, a_all) + rng.normal(0.0, meter.noise / 1e3, n)
-    return SyntheticLog(t=t, y=y_meas, v=v_all, a=a_all, P=p)
+    rise = meter.temperature_rise(v_all, a_all, 1e-3)
+    p = meter.power_kw(v_all, a_all, rise) + rng.normal(0.0, meter.noise / 1e3, n)
+    return SyntheticLog(t=t, y=y_meas, v=v_all, a=a_all, P=p, temperature_rise=rise)
 
 
 def write_log(log: SyntheticLog, path: str | os.PathLike, *, overwrite: bool = False,
