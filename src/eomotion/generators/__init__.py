@@ -4,6 +4,7 @@ from eomotion.generators.base import Generator, Setpoint, Status
 from eomotion.generators.mpc import EOMPC, TOMPC, Blocking, Plan
 from eomotion.generators.peos import PEOS
 from eomotion.generators.ptos import PTOS, PTOSLaw
+from eomotion.generators.registry import NAMES, build
 from eomotion.generators.ruckig_gen import RuckigGenerator
 
-__all__ = ["RuckigGenerator", "PEOS", "PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]
+__all__ = ["NAMES", "build", "RuckigGenerator", "PEOS", "PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]

@@ -88,6 +88,8 @@ class ReferenceModel:
     """
 
     def __init__(self, axis: Axis | None, dt: float) -> None:
+        if axis is not None and not isinstance(axis, Axis):
+            raise TypeError(f"axis must be an Axis or None, got {type(axis).__name__} {axis!r}")
         self._axis = axis if axis is not None else Axis()
         self._dt = _checks.positive("dt", dt)
         self._y = self._v = 0.0

@@ -316,6 +316,8 @@ class EOMPC(_TwoLayerMPC):
     def __init__(self, axis: Axis | None = None, *, ts: float = 0.01,
                  blocking: Blocking | None = None, power: PowerModel | None = None,
                  backend: str = "daqp", settle_tol: float = 1e-6) -> None:
+        if power is not None and not isinstance(power, PowerModel):
+            raise TypeError(f"power must be a PowerModel or None, got {type(power).__name__}")
         self.power = power if power is not None else PowerModel.table1()
         if self.power.c1 <= 0.0 and self.power.c3 <= 0.0:
             raise ValueError(f"power must have c1 > 0 or c3 > 0 for EOMPC's objective to pick a "

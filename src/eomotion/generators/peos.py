@@ -25,6 +25,8 @@ their edge values (a deadline shorter than 0.75 s gets the limits of a 0.75 s mo
 
 from __future__ import annotations
 
+import math
+
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.generators.base import Setpoint, check_command
@@ -59,6 +61,8 @@ class PEOS(PTOS):
                  dt: float = 1e-3, y_l: float = 0.002, xi: float = 1.0, alpha: float = 0.95,
                  settle_tol: float = 1e-5) -> None:
         super().__init__(axis, dt=dt, y_l=y_l, xi=xi, alpha=alpha, settle_tol=settle_tol)
+        if tables is not None and not isinstance(tables, PEOSTables):
+            raise TypeError(f"tables must be PEOSTables or None, got {type(tables).__name__}")
         self.tables = tables if tables is not None else PEOSTables.default()
         ax = self.axis
         if self.tables.amax.max() > ax.amax * (1 + 1e-9) or \
@@ -102,8 +106,20 @@ class PEOS(PTOS):
         if ttg is None:
             return self.law
         amax, vmax = self.tables.lookup(ttg, abs(target - self._y))
-        if self.guard:
-            v = max(-vmax, min(vmax, self._v))
-            if Axis(amax=amax, vmax=vmax).min_time(self._y, v, target) > ttg:
-                return self.law  # the tables' limits would be late: as fast as the axis can
+        if self.guard and self._late(amax, vmax, target, ttg):
+            return self.law  # the tables' limits would be late: as fast as the axis can
         return PTOSLaw(amax, vmax, self._y_l, self._xi, self._alpha)
+
+    def _late(self, amax: float, vmax: float, target: float, ttg: float) -> bool:
+        """Whether the least time to ``target`` at rest under ``(amax, vmax)`` exceeds ``ttg``.
+
+        A velocity above the looked-up ``vmax`` is first brought down to it at ``amax`` (as
+        the law does), then the analytic time-optimal time applies from there.
+        """
+        y, v = self._y, self._v
+        t = 0.0
+        if abs(v) > vmax:
+            t = (abs(v) - vmax) / amax
+            y += math.copysign((abs(v) + vmax) / 2.0 * t, v)
+            v = math.copysign(vmax, v)
+        return t + Axis(amax=amax, vmax=vmax).min_time(y, v, target) > ttg

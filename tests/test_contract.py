@@ -1,0 +1,174 @@
+"""The protocol's promises, held by every generator of the registry on every step.
+
+From random starts (a third of them near a stroke end, moving outward, some too fast to stop
+inside it), on random axes and power models, under 1-6 random changes of target and deadline,
+driven directly and in the 1 kHz loop, every setpoint must be finite and keep |a| <= â,
+|v| <= v̂ and — wherever a stop inside the stroke exists from the start — |y| <= ŷ (relative
+1e-9); a start that cannot stop inside must brake at once at â; ``step`` never raises; the
+generator reports SETTLED at its last, fixed target; the MPCs meet a feasible deadline.
+
+200 cases per generator by default, 10,000 with ``HYPOTHESIS_PROFILE=long``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from eomotion.axis import Axis
+from eomotion.energy import PowerModel
+from eomotion.generators import NAMES, Status, build
+from eomotion.generators.base import stop_distance, stoppable
+from eomotion.sim import simulate
+from eomotion.tables import PEOSTables
+
+CASES = 10_000 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 200
+REL = 1e-9
+DEFAULT_TABLES = PEOSTables.default()
+MPCS = ("tompc", "eompc")
+
+
+@dataclass(frozen=True)
+class Case:
+    axis: Axis
+    power: PowerModel
+    tables: PEOSTables | None
+    y0: float
+    v0: float
+    segments: tuple[tuple[float, float, float | None], ...]
+    """(duration [s], target [m], time to go at the segment's start [s] or None)."""
+
+
+@st.composite
+def cases(draw: st.DrawFn) -> Case:
+    kind = draw(st.sampled_from(["default", "small", "random"]))
+    if kind == "default":
+        axis = Axis()
+    elif kind == "small":
+        axis = Axis(amax=draw(st.floats(2.0, 10.0)), vmax=draw(st.floats(0.3, 1.0)),
+                    ymax=draw(st.floats(0.1, 0.4)))
+    else:
+        ymax = draw(st.floats(0.1, 2.5))
+        axis = Axis(amax=draw(st.floats(2.0, 200.0)), vmax=draw(st.floats(ymax / 2, 6.0)),
+                    ymax=ymax)
+    if draw(st.booleans()):
+        power = PowerModel.table1()
+    else:
+        power = PowerModel(draw(st.floats(0.0, 0.5)), draw(st.floats(1e-3, 1.0)),
+                           draw(st.floats(-0.2, 0.2)), draw(st.floats(1e-4, 0.05)))
+    if axis == Axis():
+        tables = None  # the shipped tables, tuned for this axis
+    else:  # tables of the right shape with random limits inside this axis
+        rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+        shape = DEFAULT_TABLES.amax.shape
+        tables = PEOSTables(DEFAULT_TABLES.t_grid, DEFAULT_TABLES.y_grid,
+                            axis.amax * rng.uniform(0.05, 1.0, shape),
+                            axis.vmax * rng.uniform(0.05, 1.0, shape))
+    v0 = draw(st.floats(-axis.vmax, axis.vmax))
+    if draw(st.integers(0, 2)) == 0 and v0 != 0.0:  # near the end it moves toward
+        side = 1.0 if v0 > 0 else -1.0
+        room = draw(st.floats(0.0, 1.2)) * stop_distance(v0, axis.amax, 0.01)
+        y0 = side * max(0.0, axis.ymax - room)
+    else:
+        y0 = draw(st.floats(-axis.ymax, axis.ymax))
+    n = draw(st.integers(1, 6))
+    segments = []
+    for i in range(n):
+        target = draw(st.floats(-axis.ymax, axis.ymax))
+        ttg = draw(st.one_of(st.none(), st.floats(0.0, 2.0)))
+        duration = draw(st.floats(0.02, 0.8)) if i < n - 1 else 0.0
+        segments.append((duration, target, ttg))
+    return Case(axis, power, tables, y0, v0, tuple(segments))
+
+
+def _settle_time(axis: Axis, y: float, v: float, target: float, ttg: float | None) -> float:
+    """Generous time [s] for the last segment: every generator is at rest by then."""
+    t_min = axis.min_time(y, max(-axis.vmax, min(axis.vmax, v)), target)
+    t_brake = abs(v) / axis.amax
+    return max((ttg or 0.0) + 0.5, 1.3 * (t_min + t_brake) + 0.6)
+
+
+def _check_setpoints(name: str, case: Case, y: np.ndarray, v: np.ndarray, a: np.ndarray,
+                     dt: float) -> None:
+    ax = case.axis
+    assert np.all(np.isfinite(y)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a)), name
+    assert np.max(np.abs(a)) <= ax.amax * (1 + REL), (name, float(np.max(np.abs(a))))
+    assert np.max(np.abs(v)) <= ax.vmax * (1 + REL), (name, float(np.max(np.abs(v))))
+    if stoppable(ax, case.y0, case.v0, dt):
+        assert np.max(np.abs(y)) <= ax.ymax * (1 + REL), (name, float(np.max(np.abs(y))))
+    else:
+        # brake at once at â: the excursion is the braking distance, not more
+        excursion = abs(case.y0) + stop_distance(case.v0, ax.amax, dt) + ax.amax * dt * dt
+        assert np.max(np.abs(y)) <= excursion * (1 + REL), name
+
+
+def _drive_direct(name: str, case: Case) -> None:
+    gen = build(name, case.axis, power=case.power, tables=case.tables)
+    dt = gen.dt
+    gen.reset(case.y0, case.v0)
+    ys, vs, accs = [case.y0], [case.v0], []
+    y, v = case.y0, case.v0
+    last = len(case.segments) - 1
+    for i, (duration, target, ttg) in enumerate(case.segments):
+        if i == last:
+            duration = _settle_time(case.axis, y, v, target, ttg)
+            deadline_ok = name in MPCS and ttg is not None and stoppable(case.axis, y, v, dt) \
+                and case.axis.min_time(y, max(-case.axis.vmax, min(case.axis.vmax, v)),
+                                       target) + 2 * dt <= min(ttg, 1.8)
+        steps = max(1, math.ceil(duration / dt - 1e-9))
+        statuses = []
+        at_deadline = None
+        for k in range(steps):
+            left = None if ttg is None else max(ttg - k * dt, 0.0)
+            sp = gen.step(target, left)
+            ys.append(sp.y)
+            vs.append(sp.v)
+            accs.append(sp.a)
+            statuses.append(sp.status)
+            if ttg is not None and at_deadline is None and (k + 1) * dt >= ttg - 1e-9:
+                at_deadline = sp.y
+        y, v = ys[-1], vs[-1]
+    _check_setpoints(name, case, np.array(ys), np.array(vs), np.array(accs), dt)
+    assert statuses[-1] is Status.SETTLED, (name, statuses[-1], y - target, v)
+    if deadline_ok:
+        assert at_deadline is not None and abs(at_deadline - target) <= 1e-6, \
+            (name, at_deadline, target)
+
+
+def _drive_loop(name: str, case: Case) -> None:
+    gen = build(name, case.axis, power=case.power, tables=case.tables)
+    starts, t = [], 0.0
+    for duration, target, ttg in case.segments[:-1]:
+        starts.append((t, target, ttg))
+        t += duration
+    _, target, ttg = case.segments[-1]
+    starts.append((t, target, ttg))
+    total = t + _settle_time(case.axis, case.y0, case.v0, target, ttg) + 2.0 * len(starts)
+
+    def command(t_now: float) -> tuple[float, float | None]:
+        i = max(j for j, s in enumerate(starts) if s[0] <= t_now + 1e-12)
+        t0, tgt, left = starts[i]
+        return tgt, None if left is None else max(left - (t_now - t0), 0.0)
+
+    trace = simulate(gen, command, duration=total, y0=case.y0, v0=case.v0,
+                     power=case.power)
+    _check_setpoints(name, case, trace.y_ref, trace.v_ref, trace.u_ff, gen.dt)
+    assert np.all(np.isfinite(trace.energy))
+    assert trace.status[-1] == Status.SETTLED.value, (name, trace.status[-1])
+
+
+@pytest.mark.parametrize("name", NAMES)
+@settings(max_examples=CASES, deadline=None, derandomize=os.environ.get("CI") is not None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(case=cases(), in_loop=st.booleans())
+def test_every_generator_keeps_its_promises_random(name, case, in_loop):
+    if in_loop:
+        _drive_loop(name, case)
+    else:
+        _drive_direct(name, case)
