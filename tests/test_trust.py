@@ -1,0 +1,113 @@
+"""The reproducers of the trust review (limits and motion), each as a regression test."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eomotion.axis import Axis
+from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator, Status, build, NAMES
+from eomotion.generators.base import admissible_input, stop_distance, stoppable
+from eomotion.sim import simulate
+
+AX = Axis()
+
+
+def _run(gen, y0, v0, target, seconds, ttg=None):
+    gen.reset(y0, v0)
+    out = []
+    for k in range(round(seconds / gen.dt)):
+        left = None if ttg is None else max(ttg - k * gen.dt, 0.0)
+        out.append(gen.step(target, left))
+    return out
+
+
+def test_peos_approaches_a_lowered_vmax_at_amax():
+    g = PEOS()
+    g.reset(0.0, 3.0)
+    sp = g.step(1.0, 1.5)
+    assert abs(sp.a) <= AX.amax  # was −1878 m/s²
+    sps = _run(PEOS(), 0.0, 3.0, 1.0, 2.0, ttg=1.5)
+    assert max(abs(s.a) for s in sps) <= AX.amax * (1 + 1e-12)
+
+
+def test_peos_stays_in_the_stroke_where_it_can_stop():
+    g = PEOS()
+    g.reset(1.753, 2.74)
+    assert stoppable(AX, 1.753, 2.74, g.dt)
+    peak = max(g.step(-0.045, max(4.17 - k * 1e-3, 0)).y for k in range(5000))
+    assert peak <= AX.ymax  # was 2.206
+
+
+def test_mpc_step_never_raises_on_its_own_rounding():
+    ax = Axis(amax=159.90037092859964, vmax=0.3258163657263717, ymax=0.41068349111718266)
+    g = TOMPC(ax)
+    g.reset(0.3615019684084923, 0.2029902074925091)
+    for k in range(300):
+        sp = g.step(0.23612251018534408, max(1.2381014273107556 - k * 0.01, 0))
+        assert abs(sp.v) <= ax.vmax
+    assert sp.status is Status.SETTLED
+
+
+def test_eompc_reference_stays_in_the_stroke_between_its_samples():
+    trace = simulate(EOMPC(), 0.4, duration=0.2, y0=-1.836, v0=-1.8, deadline=1.5)
+    braking = -1.836 - stop_distance(-1.8, AX.amax, 0.01)
+    assert braking >= -AX.ymax
+    assert trace.y_ref.min() >= -AX.ymax  # was −1.900136
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_unstoppable_start_brakes_at_once_then_returns_time_optimally(name):
+    ax = Axis(1, 5, 0.5)
+    g = build(name, ax, tables=None if name != "peos" else _tables_for(ax))
+    sps = _run(g, 0.5, 5.0, 0.0, 20.0)
+    y = np.array([s.y for s in sps])
+    # braking at â from 5 m/s stops 12.5 m on: the excursion is that and no more
+    assert y.max() <= 0.5 + 12.5 + ax.amax * g.dt ** 2 + 1e-9
+    crossings = np.count_nonzero(np.diff(np.sign(y - 0.5)) != 0)
+    assert crossings <= 2  # out and back once (was 25 crossings, |y| up to 13 m, 91 s)
+    settled = next(k for k, s in enumerate(sps) if s.status is Status.SETTLED) * g.dt
+    t_opt = 5.0 / 1.0 + ax.min_time(0.5 + 12.5, 0.0, 0.0)  # brake, then back
+    assert settled <= t_opt * 1.06, (name, settled, t_opt)
+
+
+@pytest.mark.parametrize("gen", [TOMPC, EOMPC, PTOS, RuckigGenerator])
+def test_start_at_the_stroke_end_moving_out(gen):
+    sps = _run(gen(), 1.9, 3.0, 1.9, 1.0)
+    settled = next(k for k, s in enumerate(sps) if s.status is Status.SETTLED) * gen().dt
+    t_opt = 0.1 + AX.min_time(1.9 + 0.15, 0.0, 1.9)  # 0.241 s (TOMPC was 0.44 s)
+    assert settled <= t_opt + 0.08, settled
+
+
+def test_ruckig_settles_exactly_at_the_target():
+    g = RuckigGenerator()
+    g.reset(0.0, 0.0)
+    for _ in range(3000):
+        sp = g.step(1.9)
+    assert sp.status is Status.SETTLED
+    assert abs(sp.y - 1.9) <= 1e-9  # was 3.3 µm past, never SETTLED
+
+
+def test_admissible_input_brakes_where_nothing_else_stops_in_the_stroke():
+    # at the stroke end at full speed outward: hardest braking, whatever the law asked
+    assert admissible_input(AX, 30.0, 1.9, 3.0, 1e-3) == -AX.amax
+    # a lowered v̂ (0.5) from 3 m/s: down at the law's â, not at (0.5 − 3)/dt
+    assert admissible_input(AX, 0.0, 0.0, 3.0, 1e-3, amax=10.0, vmax=0.5) == -10.0
+
+
+@pytest.mark.parametrize("gen", [PTOS, PEOS, TOMPC, EOMPC, RuckigGenerator])
+def test_step_takes_numbers_only(gen):
+    g = gen()
+    with pytest.raises(TypeError, match="target"):
+        g.step("1.0", 1.0)
+    with pytest.raises(TypeError, match="time_to_go"):
+        g.step(1.0, True)
+    with pytest.raises(TypeError, match="axis"):
+        gen(axis="default")
+
+
+def _tables_for(ax):
+    from eomotion.tables import PEOSTables
+
+    t = PEOSTables.default()
+    return PEOSTables(t.t_grid, t.y_grid, np.minimum(t.amax, ax.amax), np.minimum(t.vmax, ax.vmax))
