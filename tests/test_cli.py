@@ -38,14 +38,26 @@ def test_move_without_deadline_has_a_bound_for_every_generator(capsys):
 
 
 def test_interrupt_is_one_line_and_exit_130(capsys, monkeypatch):
-    import eomotion.cli as cli
+    import eomotion.sim
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "simulate", interrupted)
+    monkeypatch.setattr(eomotion.sim, "simulate", interrupted)
     code, out, err = run(capsys, "move", "--to", "1")
     assert code == 130 and err.strip() == "eomotion: interrupted"
+
+
+def test_interrupt_while_building_the_parser_is_one_line(capsys, monkeypatch):
+    """Ctrl-C while the library loads (the parser imports it) is one line, exit 130."""
+    import eomotion.cli as cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_parser", interrupted)
+    code, out, err = run(capsys, "move", "--to", "1")
+    assert code == 130 and err.strip() == "eomotion: interrupted" and out == ""
 
 
 def test_move_without_deadline_measures_at_arrival(capsys):

@@ -1,22 +1,53 @@
-"""Figures of simulated motions. Reads results, computes nothing new."""
+"""Figures of simulated motions. Reads results, computes nothing new.
+
+Figures are drawn on a ``matplotlib.figure.Figure`` and saved through its own canvas: no
+``pyplot``, no global backend switch (a notebook user's backend is left alone).
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
-from eomotion._io import write_atomic
+from eomotion._io import check_writable, write_atomic
 from eomotion.sim import Trace
+
+
+def figure_formats() -> dict[str, str]:
+    """File formats matplotlib can write here: ``{extension: description}``."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return dict(FigureCanvasBase.get_supported_filetypes())
+
+
+def check_figure_path(path: str | os.PathLike, *, overwrite: bool = False,
+                      option: str = "path") -> str:
+    """Raise ``ValueError`` unless a figure can be written to ``path``; return its format.
+
+    Checked before any work is done (or any other file written): the extension must be a
+    format matplotlib writes (``.png``, ``.pdf``, ``.svg``, …; none means PNG) and the path
+    must be writable (:func:`eomotion._io.check_writable`). ``option`` names it in messages.
+    """
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    formats = figure_formats()
+    if fmt not in formats:
+        raise ValueError(f"{option} {os.fspath(path)!r}: {fmt!r} is not a figure format; use "
+                         f"one of {', '.join('.' + f for f in sorted(formats))}")
+    check_writable(path, overwrite=overwrite)
+    return fmt
 
 
 def plot_move(
     trace: Trace, path: str | os.PathLike, *, title: str = "", overwrite: bool = False
 ) -> Path:
-    """Draw position, velocity, acceleration and power against time into an image file."""
-    import matplotlib
+    """Draw position, velocity, acceleration and power against time into an image file.
 
-    matplotlib.use("Agg")
+    The format follows the extension (:func:`check_figure_path`); returns ``path``.
+    """
     from matplotlib.figure import Figure
+
+    fmt = check_figure_path(path, overwrite=overwrite)
 
     fig = Figure(figsize=(8, 8), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
@@ -37,16 +68,16 @@ def plot_move(
         ax.grid(True, alpha=0.3)
     if title:
         fig.suptitle(title)
-    fmt = Path(path).suffix.lstrip(".") or "png"
     return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
                         overwrite=overwrite)
 
 
-def plot_tables(tables, folder: str | os.PathLike, *, overwrite: bool = False) -> list[Path]:
-    """Fig. 5 and Fig. 6 (the â and v̂ maps as surfaces) and the Pareto front, as PNGs."""
-    import matplotlib
+def plot_tables(tables: Any, folder: str | os.PathLike, *,
+                overwrite: bool = False) -> list[Path]:
+    """Fig. 5 and Fig. 6 (the â and v̂ maps as surfaces) and the Pareto front, as PNGs.
 
-    matplotlib.use("Agg")
+    ``tables`` is a :class:`eomotion.tables.PEOSTables`; returns the paths written.
+    """
     import numpy as np
     from matplotlib.figure import Figure
 
@@ -83,28 +114,27 @@ def plot_tables(tables, folder: str | os.PathLike, *, overwrite: bool = False) -
     return paths
 
 
-def plot_validation(curves, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
+def plot_validation(curves: list[tuple[str, Any, Any, Any]], path: str | os.PathLike, *,
+                    overwrite: bool = False) -> Path:
     """Fig. 2: model-based against measured cumulative energy, one pair of lines per log.
 
-    ``curves`` is a list of ``(label, t, e_model, e_measured)``.
+    ``curves`` is a list of ``(label, t [s], e_model [kJ], e_measured [kJ])``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     from matplotlib.figure import Figure
+
+    fmt = check_figure_path(path, overwrite=overwrite)
 
     fig = Figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.subplots()
     for label, t, e_model, e_meas in curves:
         line, = ax.plot(t, e_meas, label=f"{label}: measured {e_meas[-1]:.1f} kJ")
+        rel = "" if e_meas[-1] == 0 else f" ({(e_model[-1] / e_meas[-1] - 1) * 100:+.2f} %)"
         ax.plot(t, e_model, "--", color=line.get_color(),
-                label=f"{label}: model {e_model[-1]:.1f} kJ "
-                      f"({(e_model[-1] / e_meas[-1] - 1) * 100:+.2f} %)")
+                label=f"{label}: model {e_model[-1]:.1f} kJ{rel}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("energy [kJ]")
     ax.set_title("Model-based against measured energy")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
-    fmt = Path(path).suffix.lstrip(".") or "png"
     return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
                         overwrite=overwrite)

@@ -14,8 +14,11 @@ import json
 import os
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from eomotion._io import write_atomic, write_text
 
 COLOURS = {"EOMPC": "tab:green", "PEOS": "tab:olive", "TOMPC": "tab:red", "PTOS": "tab:blue",
            "RUCKIG": "tab:purple", "RUCKIG-JIT": "tab:pink", "BOUND": "k"}
@@ -43,17 +46,15 @@ def _read_csv(path: Path) -> dict[str, dict[str, np.ndarray]]:
     return out
 
 
-def _figure(**kw):
-    import matplotlib
-
-    matplotlib.use("Agg")
+def _figure(**kw: Any) -> Any:
+    """A ``matplotlib.figure.Figure``: no pyplot, no global backend switch."""
     from matplotlib.figure import Figure
 
     return Figure(layout="constrained", **kw)
 
 
-def _save(fig, path: Path) -> str:
-    fig.savefig(path, format="png", dpi=100)
+def _save(fig: Any, path: Path) -> str:
+    write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100), overwrite=True)
     return path.name
 
 
@@ -145,6 +146,8 @@ def write_report(folder: str | os.PathLike) -> Path:
                ("EOMPC and Ruckig stretched to the deadline, one hit",
                 zoom_figure(folder, ("EOMPC", "RUCKIG-JIT"), "zoom_ruckig.png"))]
     steps = run.get("step_time_us", {})
+    # the rally's per-step limit check (every setpoint against â, v̂, ŷ): shown when written
+    with_violations = any("limit_violations" in g for g in summary["generators"].values())
     rows = []
     for name, g in summary["generators"].items():
         pe = g.get("paper_energy_kJ")
@@ -159,10 +162,17 @@ def write_report(folder: str | os.PathLike) -> Path:
                  str(g["fallback_steps"]),
                  f"{steps[name]['median']:.1f} / {steps[name]['p99']:.0f}" if name in steps
                  else ""]
+        if with_violations:
+            lv = g.get("limit_violations")
+            cells.append("" if lv is None else str(lv))
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     head = ["generator", "energy [kJ]", "paper [kJ]", "missed", "paper missed", "loss [kJ]",
             "mean |error| [mm]", "max |error| [mm]", "saving vs PTOS", "loss / bound",
             "fallback steps", "step median / p99 [µs]"]
+    if with_violations:
+        head.append("limit violations")
+    violations_note = (" Limit violations: setpoints of the generator outside â, v̂ or ŷ "
+                       "(every step is checked; must be 0)." if with_violations else "")
     figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n<img src="{html.escape(f)}" alt="{html.escape(t)}">'
                      for t, f in figures if f)
     page = f"""<!DOCTYPE html>
@@ -186,7 +196,7 @@ Energy is integrated from the plant over the whole rally, standby included (kJ; 
 Table 1 read in kW). A hit is missed when the position error at the hit time, against the
 final interception reference, exceeds {tol * 100:g} cm. BOUND is the least loss any motion
 could have under the same limits, knowing each hit from its first estimate and homing on the
-same schedule, plus standby.</p>
+same schedule, plus standby.{violations_note}</p>
 <table>
 <tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr>
 {chr(10).join(rows)}
@@ -198,5 +208,5 @@ same schedule, plus standby.</p>
 </html>
 """
     path = folder / "report.html"
-    path.write_text(page, encoding="utf-8")
+    write_text(path, page, overwrite=True)
     return path

@@ -14,13 +14,23 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
-
-from eomotion.badminton.rally import (MISS_TOL, GeneratorRun, Hit, RallySettings, bound_run,
-                                      make_scenario, run_generator, summary)
+from eomotion import _checks
+from eomotion._io import dumps_json, write_atomic
+from eomotion.badminton.rally import (
+    MISS_TOL,
+    GeneratorRun,
+    Hit,
+    RallySettings,
+    bound_run,
+    make_scenario,
+    run_generator,
+    summary,
+)
 
 PAPER_GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS")
 """The paper's four, in its Table 3 order."""
@@ -71,20 +81,61 @@ def _run_one(name, hits, settings, tables_path, power_path, zoom_hit, jmax):
                          jmax=jmax, progress=_tick)
 
 
-def play(settings: RallySettings, generators=GENERATOR_NAMES, *, tables_path: str | None = None,
-         power_path: str | None = None, workers: int | None = None, jmax: float = math.inf,
-         with_bound: bool = True, progress=None) -> RallyResult:
+def check_play_arguments(settings: RallySettings, generators: Sequence[str],
+                         tables_path: str | os.PathLike | None,
+                         power_path: str | os.PathLike | None, workers: int | None,
+                         jmax: float, with_bound: bool) -> list[str]:
+    """Check :func:`play`'s arguments before any process starts; return the generator list.
+
+    A wrong type raises ``TypeError`` naming the argument, a bad value ``ValueError``; the
+    table and power-model files are read (a missing or bad file fails here, not in a
+    worker) and the power model must spend energy (:meth:`PowerModel.check_spends`).
+    """
+    from eomotion.energy import PowerModel
+    from eomotion.tables import PEOSTables
+
+    _checks.instance("settings", settings, RallySettings)
+    if isinstance(generators, (str, bytes)) or not isinstance(generators, Iterable):
+        raise TypeError(f"generators must be a sequence of names, got "
+                        f"{type(generators).__name__} {generators!r}")
+    names = list(generators)
+    bad = [n for n in names if not isinstance(n, str) or n not in GENERATOR_NAMES]
+    if not names or bad:
+        raise ValueError(f"generators must be some of {', '.join(GENERATOR_NAMES)}, "
+                         f"got {names!r}")
+    tables_path = _checks.path("tables_path", tables_path, optional=True)
+    power_path = _checks.path("power_path", power_path, optional=True)
+    if workers is not None:
+        _checks.integer("workers", workers, lo=1)
+    jmax = _checks._real("jmax", jmax)
+    if not jmax > 0:
+        raise ValueError(f"jmax must be > 0 (or inf) [m/s³], got {jmax!r}")
+    _checks.instance("with_bound", with_bound, bool)
+    if tables_path is not None:
+        PEOSTables.load(tables_path)
+    power = PowerModel.load(power_path) if power_path is not None else PowerModel.table1()
+    power.check_spends("the default power model" if power_path is None
+                       else f"power model file {power_path!r}")
+    return names
+
+
+def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *,
+         tables_path: str | None = None, power_path: str | None = None,
+         workers: int | None = None, jmax: float = math.inf, with_bound: bool = True,
+         progress: Callable[[int, int], None] | None = None) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
 
     With ``with_bound`` the clairvoyant ``BOUND`` row is added (:func:`bound_run`).
 
     ``progress(done, total)`` is called in this process as hits complete (scenario flights
-    count as one unit each, generator hits as one each).
+    count as one unit each, generator hits as one each). Arguments are checked first
+    (:func:`check_play_arguments`).
     """
     import multiprocessing as mp
 
+    generators = check_play_arguments(settings, generators, tables_path, power_path, workers,
+                                      jmax, with_bound)
     t_start = time.perf_counter()
-    generators = list(generators)
     workers = workers or min(os.cpu_count() or 1, max(1, len(generators)))
     total = settings.hits * (1 + len(generators))
     done = 0
@@ -172,35 +223,52 @@ def check_output_folder(out: str | os.PathLike, *, force: bool) -> Path:
     return p
 
 
+RALLY_FILES = ("hits.csv", "summary.json", "run.json", "energy.csv", "zoom.csv",
+               "zoom_estimates.csv", "energy.png", "errors.png", "zoom_mpc.png",
+               "zoom_peos.png", "zoom_ruckig.png", "report.html")
+"""Every file a rally writes into its folder: ``--force`` replaces or removes these only."""
+
+
 def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = False,
                   report: bool = True) -> Path:
-    """Write CSV, JSON, curves (and the report) into ``out``, all or nothing."""
+    """Write CSV, JSON, curves (and the report) into ``out``, all or nothing.
+
+    Everything is written into a temporary folder first. A new ``out`` is that folder
+    renamed into place. An existing one (``force``) keeps every file that is not rally
+    output: the rally's own files (:data:`RALLY_FILES`) are replaced one by one, atomically
+    (:func:`eomotion._io.write_atomic`, through symbolic links), and those this run does not
+    write (e.g. a zoom figure of a generator not played) are removed.
+    """
     out = check_output_folder(out, force=force)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+    existing = out.is_dir()
+    if existing:
+        staging = Path(tempfile.mkdtemp(dir=out, prefix=".rally-tmp-"))
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
     try:
-        _write_all(result, tmp)
+        _write_all(result, staging)
         if report:
             from eomotion.report import write_report
 
-            write_report(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 would make the results private
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            out.rename(old)
-            try:
-                tmp.rename(out)
-            except BaseException:
-                old.rename(out)  # put the earlier results back
-                raise
-            shutil.rmtree(old)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            write_report(staging)
+        written = sorted(p.name for p in staging.iterdir())
+        if not existing:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(staging, 0o777 & ~umask)  # mkdtemp's 0700 would make results private
+            staging.rename(out)
+            return out
+        for name in written:
+            src = staging / name
+            write_atomic(out / name, lambda tmp, src=src: shutil.copyfile(src, tmp),
+                         overwrite=True)
+        for name in RALLY_FILES:
+            stale = out / name
+            if name not in written and (stale.is_symlink() or stale.is_file()):
+                stale.unlink()
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return out
 
 
@@ -218,11 +286,12 @@ def _write_all(result: RallyResult, folder: Path) -> None:
                             f"{r.error_true:.6f}", int(r.error_ref > MISS_TOL),
                             f"{r.energy_kJ:.9f}", f"{r.loss_kJ:.9f}", f"{r.window_s:.6f}",
                             r.fallback_steps, r.late_steps, int(r.settled)])
-    (folder / "summary.json").write_text(json.dumps(result.summary, indent=2) + "\n",
+    # NaN/Infinity are not JSON: refused with the key named, before anything is installed
+    (folder / "summary.json").write_text(dumps_json(result.summary, indent=2) + "\n",
                                          encoding="utf-8")
     from eomotion import __version__
 
-    (folder / "run.json").write_text(json.dumps(
+    (folder / "run.json").write_text(dumps_json(
         {"run_time_s": result.run_time_s, "eomotion": __version__,
          "zoom_hit": result.zoom_hit,
          "step_time_us": {name: {"median": run.step_us[0], "p99": run.step_us[1]}
@@ -260,12 +329,15 @@ def read_summary(folder: str | os.PathLike) -> dict:
 
 def format_table(summary: dict, run_time_s: float | None = None) -> str:
     """The rally's table beside the paper's Table 3."""
-    lines = [f"Rally: {summary['hits']} hits, seed {summary['seed']}, "
-             f"{summary['duration_s'] / 60:.1f} min",
+    lines = [(f"Rally: {summary['hits']} hits, seed {summary['seed']}, "
+             f"{summary['duration_s'] / 60:.1f} min"),
              "",
-             f"{'generator':<10} {'energy kJ':>10} {'paper':>7} {'missed':>7} {'paper':>6} "
+             (f"{'generator':<10} {'energy kJ':>10} {'paper':>7} {'missed':>7} {'paper':>6} "
              f"{'mean err mm':>12} {'max err mm':>11} {'saving vs PTOS':>15} "
-             f"{'loss vs bound':>14}"]
+             f"{'loss vs bound':>14}")]
+    with_violations = any("limit_violations" in g for g in summary["generators"].values())
+    if with_violations:
+        lines[-1] += f" {'limit violations':>17}"
     for name, g in summary["generators"].items():
         paper_e = g.get("paper_energy_kJ")
         paper_m = g.get("paper_missed_hits")
@@ -276,11 +348,14 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
             f" {g['mean_abs_error_m'] * 1e3:>12.1f} {g['max_abs_error_m'] * 1e3:>11.1f}"
             f" {'' if saving is None else f'{saving * 100:.0f} %':>15}"
             f" {_ratio(g.get('loss_gap_to_bound')):>14}")
+        if with_violations:
+            lv = g.get("limit_violations")
+            lines[-1] += f" {'' if lv is None else lv:>17}"
     if run_time_s is not None:
         lines += ["", f"run time {run_time_s:.1f} s"]
     if "BOUND" in summary["generators"]:
-        lines += ["BOUND: the least loss any motion could have, knowing each hit from its first "
-                  "estimate; loss vs bound = loss / bound loss."]
+        lines += [("BOUND: the least loss any motion could have, knowing each hit from its first "
+                  "estimate; loss vs bound = loss / bound loss.")]
     return "\n".join(lines)
 
 
