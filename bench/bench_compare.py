@@ -26,7 +26,7 @@ MOVES = [(d, t) for d in (0.4, 1.0, 1.8) for t in (0.75, 1.0, 1.5)]
 ratios = {n: [] for n in MAKERS}
 errors = {n: [] for n in MAKERS}
 for d, t in MOVES:
-    bound = move_bound(AXIS, POWER, -d / 2, 0.0, d / 2, t)
+    bound = move_bound(AXIS, POWER, -d / 2, 0.0, d / 2, t + 0.5, t)  # the window simulated
     for name, make in MAKERS.items():
         trace = simulate(make(), d / 2, y0=-d / 2, duration=t + 0.5, deadline=t)
         m = move_metrics(trace, AXIS, d / 2, t)

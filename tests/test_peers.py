@@ -9,8 +9,13 @@ import pytest
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 from eomotion import Axis, PowerModel, move_metrics, simulate
-from eomotion.badminton.rally import RallySettings, bound_run, make_scenario, run_generator
-from eomotion.bounds import cosh_bound, cycle_bound, move_bound
+from eomotion.badminton.rally import (
+    RallySettings,
+    bound_run,
+    make_scenario,
+    run_generator,
+)
+from eomotion.bounds import cosh_bound, move_bound, window_bound
 from eomotion.cli import main
 from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator, Status
 from eomotion.reference import reference_optimum
@@ -53,8 +58,10 @@ def test_just_in_time_keeps_full_acceleration_and_arrives_on_time():
     m = move_metrics(trace, AX, 1.2, 1.0)
     assert m.peak_acceleration == pytest.approx(AX.amax)
     assert 0.95 <= m.arrival_s <= 1.0 and m.error_at_deadline_m < 1e-3
-    bound = move_bound(AX, P, 0.0, 0.0, 1.2, 1.0)
-    assert 1.6 <= m.loss_kJ / bound <= 2.6  # NOTES: 1.6-2.4x the optimum on such moves
+    optimum = cosh_bound(P, 1.2, 1.0)[0]
+    assert 1.6 <= m.loss_kJ / optimum <= 2.4  # NOTES: 1.6-2.4x the optimum on such moves
+    bound = move_bound(AX, P, 0.0, 0.0, 1.2, m.window_s, 1.0)
+    assert bound <= optimum and m.loss_kJ >= bound
 
 
 def test_a_ruckig_error_falls_back_within_limits(monkeypatch):
@@ -73,19 +80,25 @@ def test_a_ruckig_error_falls_back_within_limits(monkeypatch):
 def test_bound_is_the_cosh_optimum_where_no_limit_binds(d, t):
     j, a_peak, v_peak = cosh_bound(P, d, t)
     assert a_peak <= AX.amax and v_peak <= AX.vmax
-    assert move_bound(AX, P, -d / 2, 0.0, d / 2, t) == pytest.approx(j, rel=1e-12)
+    rest = window_bound(AX, P, -d / 2, 0.0, t, end=(d / 2, d / 2, 0.0, 0.0))
+    assert rest.loss_kJ == pytest.approx(j, rel=1e-10) and rest.loss_kJ <= j + 1e-9
     ref = reference_optimum(AX, P, -d / 2, 0.0, d / 2, t)  # independent: a fine-grid QP
     assert j == pytest.approx(ref.loss_kJ, rel=5e-4) and j <= ref.loss_kJ
+    # move's bound: 1 mm tolerance at the deadline and a window beyond it can only lower it
+    b = move_bound(AX, P, -d / 2, 0.0, d / 2, t + 0.5, t)
+    assert 0.7 * j <= b <= j  # measured: 0.73 (1 m in 0.5 s) to 0.99
     if (d, t) == (1.0, 0.5):
         assert j == pytest.approx(0.6735, abs=1e-4) and a_peak == pytest.approx(25.6, abs=0.1)
 
 
 def test_bound_with_active_limits_uses_the_constrained_optimum():
-    j, a_peak, v_peak = cosh_bound(P, 1.0, 0.45)
+    j, _, v_peak = cosh_bound(P, 1.0, 0.45)
     assert v_peak > AX.vmax  # the cosh profile would break v̂
-    b = move_bound(AX, P, 0.0, 0.0, 1.0, 0.45)
+    b = window_bound(AX, P, 0.0, 0.0, 0.45, end=(1.0, 1.0, 0.0, 0.0)).loss_kJ
     assert b > j
-    assert move_bound(AX, P, 0.0, 0.0, 1.0, 0.40) is None  # faster than time-optimal
+    assert b <= reference_optimum(AX, P, 0.0, 0.0, 1.0, 0.45, dt=1e-3).loss_kJ + 1e-9
+    assert not window_bound(AX, P, 0.0, 0.0, 0.40, end=(1.0, 1.0, 0.0, 0.0)).feasible
+    assert move_bound(AX, P, 0.0, 0.0, 1.0, 0.8, 0.30) is None  # 0.75 m at most by 0.3 s
 
 
 GENERATORS = {"PTOS": lambda: PTOS(AX), "PEOS": lambda: PEOS(AX), "TOMPC": lambda: TOMPC(AX),
@@ -96,16 +109,16 @@ GENERATORS = {"PTOS": lambda: PTOS(AX), "PEOS": lambda: PEOS(AX), "TOMPC": lambd
 @pytest.mark.parametrize("y0,v0,target,deadline", [(0.0, 0.0, 1.0, 0.8), (-0.8, 0.0, 0.6, 1.2),
                                                    (0.5, 1.5, -1.0, 1.0), (0.0, 0.0, 0.3, 0.6)])
 def test_bound_is_never_above_any_generators_loss_on_a_move(y0, v0, target, deadline):
-    bound = move_bound(AX, P, y0, v0, target, deadline)
     for name, make in GENERATORS.items():
         trace = simulate(make(), target, y0=y0, v0=v0, duration=deadline + 0.5,
                          deadline=deadline)
         m = move_metrics(trace, AX, target, deadline)
-        if m.error_at_deadline_m < 1e-3:  # it made the move in time
-            assert m.loss_kJ >= bound * (1 - 2e-4), name
+        bound = move_bound(AX, P, y0, v0, target, m.window_s, deadline)
+        if m.error_at_deadline_m <= 1e-3 and m.arrival_s is not None:  # it made the move
+            assert m.loss_kJ >= bound - 1e-9, name
 
 
-def test_bound_is_never_above_any_generators_loss_on_a_clairvoyant_cycle():
+def test_bound_is_never_above_any_generators_loss_on_a_clairvoyant_rally():
     settings = RallySettings(hits=4, seed=2)
     hits = [dataclasses.replace(h, est_y=np.full_like(h.est_y, h.y_true),
                                 est_t_hit=np.full_like(h.est_t_hit, h.t_hit))
@@ -114,20 +127,18 @@ def test_bound_is_never_above_any_generators_loss_on_a_clairvoyant_cycle():
     for name in GENERATORS:
         run = run_generator(name, hits, settings)
         for b, r in zip(bound.hits, run.hits):
-            if r.error_true < 1e-3:
-                assert r.loss_kJ >= b.loss_kJ * (1 - 2e-4), (name, r.index)
-
-
-def test_cycle_bound_adds_the_two_moves():
-    j = cycle_bound(AX, P, 0.0, 1.2, 1.0, 1.0)
-    assert j == pytest.approx(2 * cosh_bound(P, 1.2, 1.0)[0])
+            assert r.settled
+            assert r.loss_kJ >= b.loss_kJ - 1e-9, (name, r.index)
 
 
 def test_cli_move_reports_the_bound_and_the_gap(capsys):
     assert main(["move", "--generator", "ruckig-jit", "--to", "1.2", "--time", "1.0",
                  "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["bound_kJ"] == pytest.approx(cosh_bound(P, 1.2, 1.0)[0])
+    optimum = cosh_bound(P, 1.2, 1.0)[0]
+    assert 0.8 * optimum <= data["bound_kJ"] <= optimum
+    assert data["bound_kJ"] == pytest.approx(
+        move_bound(AX, P, 0.0, 0.0, 1.2, data["window_s"], 1.0))
     assert data["gap"] == pytest.approx(data["loss_kJ"] / data["bound_kJ"] - 1)
     assert main(["move", "--generator", "ruckig", "--to", "1", "--jmax", "500", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)

@@ -75,3 +75,14 @@ def test_rejects_bad_arguments(kw, match):
     args = {"y0": 0.0, "v0": 0.0, "target": 1.0, "duration": 1.0, **kw}
     with pytest.raises(ValueError, match=match):
         reference_optimum(AX, P, **args)
+
+
+def test_grid_ends_exactly_at_the_deadline():
+    """0.805 s on a 2 ms grid: 403 steps of 1.9975 ms, not 402 of 2 ms (0.804 s)."""
+    ref = reference_optimum(AX, P, -0.5, 0.0, 0.5, 0.805)
+    assert ref.duration == 0.805 and ref.t[-1] == 0.805 and ref.t.size == 404
+    assert np.diff(ref.t) == pytest.approx(0.805 / 403, rel=1e-12)
+    j = cosh_optimum(1.0, 0.805)
+    assert j * (1 - 1e-9) <= ref.loss_kJ <= j * (1 + 5e-4)  # the loss of 0.805 s, not 0.804 s
+    assert ref.loss_kJ < cosh_optimum(1.0, 0.804)
+    assert ref.loss_kJ == pytest.approx(P.loss(ref.a, 0.805 / 403, 0.0), rel=1e-9)

@@ -69,6 +69,9 @@ DEFAULT_STEP = 0.05
 """Default initial node spacing of the relaxation [s]."""
 MIN_STEP = 0.005
 """Default smallest node spacing of a refinement [s]."""
+MAX_INTERVALS = 400
+"""Intervals of the initial grid at most (longer windows get a coarser grid); refinement stops
+at three times this."""
 REST_TOL_V = 1e-3
 """Speed below which ``move`` counts the axis at rest at the window's end [m/s]."""
 
@@ -315,7 +318,8 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
                  min_step: float = MIN_STEP) -> WindowBound:
     """Lower bound of the loss of any motion over a window, under the axis limits.
 
-    The grid starts at ``step``; intervals whose least-cost motion leaves the limits are
+    The grid starts at ``step`` (coarser if the window has more than :data:`MAX_INTERVALS`
+    intervals of it); intervals whose least-cost motion leaves the limits are
     split (into 4, down to ``min_step``) and the QP solved again, up to ``refine`` times. Every
     solve is a valid bound; the largest is returned. When no interval leaves the limits the
     relaxation's solution is itself an admissible motion and the bound is the exact optimum
@@ -368,7 +372,8 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
         else:
             band = (t_s, b_lo, b_hi)
             marks.append(t_s)
-    t = node_grid(duration, marks, step)
+    # long windows: a coarser grid keeps the dense QP small (any grid is a valid bound)
+    t = node_grid(duration, marks, max(step, duration / MAX_INTERVALS))
     best = None
     for rnd in range(refine + 1):
         res, z = _solve(axis, power, y0, v0, t, band, end)
@@ -380,7 +385,7 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
             return WindowBound(True, best.loss_kJ, res.t, res.y, res.v, exact=best is res)
         hk = np.diff(t)
         split = bad & (hk > min_step * (1 + 1e-9))
-        if rnd == refine or not split.any():
+        if rnd == refine or not split.any() or hk.size + 3 * split.sum() > 3 * MAX_INTERVALS:
             break
         pieces = [t[:1]]
         for k in range(hk.size):

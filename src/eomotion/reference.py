@@ -1,6 +1,7 @@
 """The fine-grid reference optimum: the least-loss motion under the axis limits.
 
-One convex QP on a uniform grid of ``dt`` (default 2 ms), written independently of the MPC's
+One convex QP on a uniform grid of at most ``dt`` (default 2 ms) that ends exactly at the
+deadline (``n = ceil(T/dt)`` steps of ``T/n``), written independently of the MPC's
 condensing (:mod:`eomotion.generators.qp`) so that it can serve as their oracle. The decision
 is the velocity at the grid points, ``w = (v_1 … v_{n-1})`` (``v_0`` given, ``v_n = 0``); the
 acceleration of step ``k`` is ``(v_{k+1} − v_k)/dt`` and the position the trapezoid sum of the
@@ -32,7 +33,7 @@ class ReferenceOptimum:
     loss_kJ : float
         Its loss (energy without c0) [kJ]; ``inf`` if infeasible.
     duration : float
-        Motion time [s] (the grid's length: ``round(T/dt)·dt``).
+        Motion time [s]: the requested duration (the grid ends exactly there).
     t, y, v : ndarray, shape (n+1,)
         Grid times [s], positions [m] and velocities [m/s]; empty if infeasible.
     a : ndarray, shape (n,)
@@ -63,15 +64,18 @@ def reference_optimum(axis: Axis, power: PowerModel, y0: float, v0: float, targe
     target : float
         Final position [m], reached at rest at ``duration``.
     duration : float
-        Motion time [s]; rounded to the grid.
+        Motion time [s]; the grid ends exactly there.
     dt : float
-        Grid step [s]. Default 2 ms.
+        Largest grid step [s]; the step used is ``duration / ceil(duration / dt)``.
+        Default 2 ms.
     """
     y0 = _checks.within("y0", y0, -axis.ymax, axis.ymax, "m")
     v0 = _checks.within("v0", v0, -axis.vmax, axis.vmax, "m/s")
     target = _checks.within("target", target, -axis.ymax, axis.ymax, "m")
     dt = _checks.positive("dt", dt)
-    n = max(2, round(_checks.positive("duration", duration) / dt))
+    duration = _checks.positive("duration", duration)
+    n = max(2, math.ceil(duration / dt * (1.0 - 1e-12)))  # 1e-12: T/dt a hair above an integer
+    dt = duration / n
     m = n - 1  # unknowns v_1 … v_{n-1}
     c1, c3 = power.c1, power.c3
 
@@ -112,12 +116,13 @@ def reference_optimum(axis: Axis, power: PowerModel, y0: float, v0: float, targe
     w, fval, exitflag, _ = daqp.solve(h, f, a_rows, bu, bl, sense, primal_tol=1e-9,
                                       iter_limit=20000)
     t = np.arange(n + 1) * dt
+    t[-1] = duration
     if exitflag != 1:
         if exitflag == -1:
             empty = np.zeros(0)
-            return ReferenceOptimum(False, math.inf, n * dt, empty, empty, empty, empty)
+            return ReferenceOptimum(False, math.inf, duration, empty, empty, empty, empty)
         raise RuntimeError(f"reference QP failed (DAQP exit flag {exitflag})")
     v = e0 * v0 + e @ w
     a = d @ w + d0 * v0
     y = np.concatenate(([y0], trap @ w + trap0))
-    return ReferenceOptimum(True, float(fval + const), n * dt, t, y, v, a)
+    return ReferenceOptimum(True, float(fval + const), duration, t, y, v, a)
