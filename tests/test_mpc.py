@@ -34,7 +34,13 @@ MOVES = [(0.0, 0.0, 1.0, 1.0), (0.0, 0.0, 1.0, 0.5), (-0.6, 0.0, 0.6, 0.75), (0.
 
 
 @pytest.mark.parametrize("y0,v0,target,deadline", MOVES)
-def test_eompc_within_one_percent_of_the_reference_optimum(eompc, y0, v0, target, deadline):
+def test_eompc_within_0_1_percent_of_the_reference_optimum(eompc, y0, v0, target, deadline):
+    """Achieved gaps +1.5e-5 … +3.3e-4 (worst: 1 m in 0.5 s); tolerance 1e-3 (about 3×).
+
+    EOMPC cannot beat the reference: its accelerations are held over 10 ms blocks starting at
+    multiples of 10 ms, so its motion is a point of the 2 ms reference QP's feasible set (whose
+    limits are checked at the grid points only) with the same exact loss — the lower bound
+    is the reference solver's precision, not a grid allowance."""
     trace = simulate(eompc, target, duration=deadline + 0.3, y0=y0, v0=v0, deadline=deadline)
     m = move_metrics(trace, AX, target, deadline)
     ref = reference_optimum(AX, P, y0, v0, target, deadline)
@@ -42,9 +48,9 @@ def test_eompc_within_one_percent_of_the_reference_optimum(eompc, y0, v0, target
     # gap relative to the part a generator can influence: the c2·a·v term of every rest-ending
     # motion is the same constant −c2·v0²/2 (and can make the loss negative when braking)
     scale = ref.loss_kJ + P.c2 * v0 * v0 / 2
-    assert m.loss_kJ - ref.loss_kJ <= 0.01 * scale
-    assert m.loss_kJ - ref.loss_kJ >= -2e-3 * scale  # a 2 ms grid is near the true optimum
-    assert m.error_at_deadline_m <= 1e-3
+    assert m.loss_kJ - ref.loss_kJ <= 1e-3 * scale
+    assert m.loss_kJ - ref.loss_kJ >= -1e-6 * scale
+    assert m.error_at_deadline_m <= 1e-9  # achieved <= 2.2e-16: the terminal equality
     assert m.limits_ok
 
 
@@ -54,8 +60,9 @@ def test_eompc_plan_equals_the_reference_on_the_same_grid():
     status, u = qp.solve(0.1, 0.5, -0.4)
     ref = reference_optimum(AX, P, 0.1, 0.5, -0.4, 0.35, dt=0.01)
     assert status is QPStatus.OPTIMAL and ref.feasible
-    np.testing.assert_allclose(u, ref.a, atol=1e-5)
-    assert qp.planned_loss(u, 0.5) == pytest.approx(ref.loss_kJ, rel=1e-7)
+    # achieved 1.5e-13 m/s² and 8e-15: the tolerances sit at round-off, not at 3× of it
+    np.testing.assert_allclose(u, ref.a, rtol=0, atol=1e-10)
+    assert qp.planned_loss(u, 0.5) == pytest.approx(ref.loss_kJ, rel=1e-12)
 
 
 def test_condensed_states_match_the_blocked_model():
@@ -130,8 +137,8 @@ def test_random_moving_targets_keep_the_limits(request, kind, start, commands):
 
 def test_solver_failure_falls_back_within_limits(monkeypatch):
     gen = EOMPC(AX, blocking=Blocking(k_max=80))
-    monkeypatch.setattr(CondensedQP, "solve", lambda self, y0, v0, t, stroke=None: (QPStatus.FAILED,
-                                                                        np.full(self.n, np.nan)))
+    monkeypatch.setattr(CondensedQP, "solve", lambda self, *args, **kw: (QPStatus.FAILED,
+                                                                          np.full(self.n, np.nan)))
     gen.reset(-1.0, 1.0)
     statuses, ys = set(), []
     for _ in range(300):
@@ -141,8 +148,9 @@ def test_solver_failure_falls_back_within_limits(monkeypatch):
         ys.append(sp.y)
     assert Status.FALLBACK in statuses
     # the fallback law still brings it there, without chattering past the target
-    assert abs(sp.y - 1.2) < 1e-5 and abs(sp.v) < 1e-4
-    assert max(ys) <= 1.2 + 1e-4
+    # (achieved: 2.9e-8 m short, v = 0, never past it)
+    assert abs(sp.y - 1.2) < 1e-7 and abs(sp.v) < 1e-9
+    assert max(ys) <= 1.2 + 1e-9
 
 
 def test_target_beyond_the_horizon_falls_back_then_plans():
@@ -170,7 +178,8 @@ def test_eompc_uses_the_power_model_it_is_given():
     gen = EOMPC(AX, power=heavy_c1, blocking=Blocking(k_max=110))
     trace = simulate(gen, 1.0, duration=1.2, deadline=1.0, power=heavy_c1)
     ref = reference_optimum(AX, heavy_c1, 0.0, 0.0, 1.0, 1.0)
-    assert trace.loss_kJ <= ref.loss_kJ * 1.01
+    # achieved +1.3e-4 of the reference optimum under this model (1.0 s, 1 m)
+    assert ref.loss_kJ * (1 - 1e-6) <= trace.loss_kJ <= ref.loss_kJ * (1 + 4e-4)
 
 
 def test_paper_fixed_blocking_searches_block_ends():
@@ -213,7 +222,7 @@ def test_qpoases_backend_agrees_with_daqp():
     a = CondensedQP(AX, 0.01, blocks, P, backend="daqp").solve(0.2, -1.0, 1.3)
     b = CondensedQP(AX, 0.01, blocks, P, backend="qpoases").solve(0.2, -1.0, 1.3)
     assert a[0] is b[0] is QPStatus.OPTIMAL
-    np.testing.assert_allclose(a[1], b[1], atol=1e-5)
+    np.testing.assert_allclose(a[1], b[1], rtol=0, atol=1e-10)  # achieved 2.8e-14
     infeasible = CondensedQP(AX, 0.01, Blocking().aligned(20), P, backend="qpoases")
     assert infeasible.solve(0.0, 0.0, 1.5)[0] is QPStatus.INFEASIBLE
 

@@ -117,11 +117,11 @@ def test_qp_failures_mid_rally_are_absorbed_and_counted(monkeypatch):
     real = CondensedQP.solve
     calls = {"n": 0}
 
-    def flaky(self, y0, v0, target):
+    def flaky(self, *args, **kw):
         calls["n"] += 1
         if calls["n"] % 5 == 0:
             return QPStatus.FAILED, np.full(self.n, np.nan)
-        return real(self, y0, v0, target)
+        return real(self, *args, **kw)
 
     monkeypatch.setattr(CondensedQP, "solve", flaky)
     run = run_generator("EOMPC", hits, settings)
