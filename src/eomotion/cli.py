@@ -1,47 +1,52 @@
 """The ``eomotion`` command line: thin sub-commands over the library.
 
-Bad input prints one line on stderr and exits with status 2; tracebacks are for bugs.
+Bad input prints one line on stderr and exits with status 2; tracebacks are for bugs. An
+interrupt (Ctrl-C) prints one line and exits with status 130, at any moment after this module
+is imported: the library is imported inside :func:`main`'s guard, not here.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
-
-from eomotion import _checks
-from eomotion._io import check_writable
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
-from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator
-from eomotion.tables import PEOSTables
-from eomotion.metrics import move_metrics
-from eomotion.sim import Loop, Plant, simulate
-from eomotion.tuning import TuneSettings
-from eomotion.badminton.play import GENERATOR_NAMES
-from eomotion.badminton.rally import RallySettings
-
-GENERATORS: dict[str, Callable[[Axis, PowerModel, argparse.Namespace], object]] = {
-    "ptos": lambda axis, power, args: PTOS(axis),
-    "peos": lambda axis, power, args: PEOS(axis, tables=_tables(args.tables)),
-    "tompc": lambda axis, power, args: TOMPC(axis, backend=args.backend),
-    "eompc": lambda axis, power, args: EOMPC(axis, power=power, backend=args.backend),
-    "ruckig": lambda axis, power, args: RuckigGenerator(axis, jmax=args.jmax),
-    "ruckig-jit": lambda axis, power, args: RuckigGenerator(axis, jmax=args.jmax,
-                                                            just_in_time=True),
-}
-
-
-def _tables(path: str | None) -> PEOSTables:
-    return PEOSTables.load(path) if path else PEOSTables.default()
+from typing import Any
 
 SETTLE_MARGIN_S = 0.5
 """Default window past the deadline (or past the time-optimal time) [s]."""
 MAX_WINDOW_S = 600.0
 """Longest single move simulated [s] (600 000 loop steps)."""
+GENERATOR_CHOICES = ("eompc", "peos", "ptos", "ruckig", "ruckig-jit", "tompc")
+"""``move --generator`` names."""
+
+
+def _generator(name: str, axis: Any, power: Any, args: argparse.Namespace) -> Any:
+    """A fresh generator of ``move``."""
+    from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator
+
+    builders: dict[str, Callable[[], Any]] = {
+        "ptos": lambda: PTOS(axis),
+        "peos": lambda: PEOS(axis, tables=_tables(args.tables, "--tables")),
+        "tompc": lambda: TOMPC(axis, backend=args.backend),
+        "eompc": lambda: EOMPC(axis, power=power, backend=args.backend),
+        "ruckig": lambda: RuckigGenerator(axis, jmax=args.jmax),
+        "ruckig-jit": lambda: RuckigGenerator(axis, jmax=args.jmax, just_in_time=True),
+    }
+    return builders[name]()
+
+
+def _tables(path: str | None, option: str) -> Any:
+    from eomotion.tables import PEOSTables
+
+    return PEOSTables.load(path) if path is not None else PEOSTables.default()
+
+
+def _power(path: str | None) -> Any:
+    from eomotion.energy import PowerModel
+
+    return PowerModel.load(path) if path is not None else PowerModel.table1()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,6 +67,30 @@ def _finite(text: str) -> float:
     return x
 
 
+def _path(text: str) -> str:
+    """argparse type: a non-empty path (an empty string is an error, never "not given")."""
+    if text == "" or text.isspace():
+        raise argparse.ArgumentTypeError(f"must be a file or folder path, got the empty "
+                                         f"string {text!r}")
+    return text
+
+
+def _int_at_least(lo: int) -> Callable[[str], int]:
+    """argparse type: an integer >= ``lo``."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}"
+                                             ) from None
+        if n < lo:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}")
+        return n
+
+    parse.__name__ = f"integer >= {lo}"
+    return parse
+
+
 def _finite_or_inf(text: str) -> float:
     """argparse type: a positive float, ``inf`` allowed."""
     try:
@@ -74,11 +103,17 @@ def _finite_or_inf(text: str) -> float:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from eomotion.axis import Axis
+    from eomotion.badminton.play import GENERATOR_NAMES
+    from eomotion.badminton.rally import RallySettings
+    from eomotion.sim import Loop
+    from eomotion.tuning import TuneSettings
+
     p = _Parser(prog="eomotion", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     m = sub.add_parser("move", help="simulate one point-to-point motion in closed loop")
-    m.add_argument("--generator", default="ptos", choices=sorted(GENERATORS),
+    m.add_argument("--generator", default="ptos", choices=GENERATOR_CHOICES,
                    help="reference generator (default: ptos)")
     m.add_argument("--from", dest="y0", type=_finite, default=0.0, metavar="Y0",
                    help="start position [m] (default 0)")
@@ -95,11 +130,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--ymax", type=_finite, default=Axis.ymax, help="stroke limit ±[m]")
     m.add_argument("--backend", default="daqp", choices=("daqp", "qpoases"),
                    help="QP solver of tompc/eompc (qpoases needs CasADi; default daqp)")
-    m.add_argument("--tables", default=None, metavar="FILE",
+    m.add_argument("--tables", type=_path, default=None, metavar="FILE",
                    help="PEOS lookup tables (default: the shipped ones)")
     m.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
                    help="jerk limit of the Ruckig generators [m/s³] (default: none)")
-    m.add_argument("--power-model", default=None, metavar="FILE",
+    m.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON (default: the paper's Table 1, in kW)")
     g = m.add_argument_group("plant (unmodelled effects; default: ideal)")
     g.add_argument("--mass-ratio", type=_finite, default=1.0, help="true / nominal mass")
@@ -107,43 +142,44 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--coulomb", type=_finite, default=0.0, help="Coulomb friction [m/s²]")
     g.add_argument("--quantisation", type=_finite, default=0.0, help="encoder resolution [m]")
     g.add_argument("--noise", type=_finite, default=0.0, help="encoder noise std [m]")
-    g.add_argument("--seed", type=int, default=None, help="seed of the encoder noise")
+    g.add_argument("--seed", type=_int_at_least(0), default=None,
+                   help="seed of the encoder noise (an integer >= 0)")
     g.add_argument("--bandwidth", type=_finite, default=Loop.bandwidth_hz,
                    help=f"tracking bandwidth [Hz] (default {Loop.bandwidth_hz:g})")
     m.add_argument("--json", action="store_true", help="print one JSON object")
-    m.add_argument("--plot", default=None, metavar="FILE.png",
+    m.add_argument("--plot", type=_path, default=None, metavar="FILE.png",
                    help="draw position, velocity, acceleration and power")
     m.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     m.set_defaults(func=_cmd_move)
 
     t = sub.add_parser("tune-peos", help="NSGA-II tuning of PTOS limits → PEOS lookup tables")
-    t.add_argument("--generations", type=int, default=TuneSettings.generations,
+    t.add_argument("--generations", type=_int_at_least(1), default=TuneSettings.generations,
                    help=f"NSGA-II generations (default {TuneSettings.generations})")
-    t.add_argument("--population", type=int, default=TuneSettings.population,
+    t.add_argument("--population", type=_int_at_least(4), default=TuneSettings.population,
                    help=f"individuals per generation (default {TuneSettings.population})")
-    t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    t.add_argument("--out", required=True, metavar="FILE.json", help="tables to write")
+    t.add_argument("--seed", type=_int_at_least(0), default=0, help="random seed (default 0)")
+    t.add_argument("--out", type=_path, required=True, metavar="FILE.json", help="tables to write")
     t.add_argument("--force", action="store_true", help="overwrite an existing --out file")
-    t.add_argument("--plot", default=None, metavar="DIR",
+    t.add_argument("--plot", type=_path, default=None, metavar="DIR",
                    help="also draw the â and v̂ maps and the Pareto front into DIR")
-    t.add_argument("--power-model", default=None, metavar="FILE",
+    t.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON (default: Table 1)")
     t.set_defaults(func=_cmd_tune)
 
     tb = sub.add_parser("tables", help="inspect PEOS lookup tables")
     tsub = tb.add_subparsers(dest="tables_command", required=True, parser_class=_Parser)
     show = tsub.add_parser("show", help="print a table file readably")
-    show.add_argument("file", nargs="?", default=None,
+    show.add_argument("file", nargs="?", type=_path, default=None,
                       help="table file (default: the shipped tables)")
-    show.add_argument("--plot", default=None, metavar="DIR",
+    show.add_argument("--plot", type=_path, default=None, metavar="DIR",
                       help="draw the maps and the Pareto front into DIR")
     show.add_argument("--force", action="store_true", help="overwrite existing figures")
     show.set_defaults(func=_cmd_tables_show)
 
     sl = sub.add_parser("simulate-log", help="a synthetic power log of point-to-point moves")
-    sl.add_argument("--out", required=True, metavar="LOG.csv", help="log to write")
+    sl.add_argument("--out", type=_path, required=True, metavar="LOG.csv", help="log to write")
     sl.add_argument("--duration", type=_finite, default=500.0, help="seconds of log (500)")
-    sl.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    sl.add_argument("--seed", type=_int_at_least(0), default=0, help="random seed (0)")
     sl.add_argument("--generators", default="ptos,peos", metavar="LIST",
                     help="moves made by these, in turn (ptos, peos; default both)")
     sl.add_argument("--with-va", action="store_true",
@@ -153,13 +189,13 @@ def _parser() -> argparse.ArgumentParser:
 
     idf = sub.add_parser("identify", help="fit a power model to a log (least squares, term "
                                           "selection)")
-    idf.add_argument("log", help="CSV with t, y, P or t, v, a, P")
+    idf.add_argument("log", type=_path, help="CSV with t, y, P or t, v, a, P")
     idf.add_argument("--json", action="store_true", help="print one JSON object")
-    idf.add_argument("--out", default=None, metavar="MODEL.json",
+    idf.add_argument("--out", type=_path, default=None, metavar="MODEL.json",
                      help="write the PowerModel (for --power-model)")
-    idf.add_argument("--validate", nargs="+", default=(), metavar="LOG",
+    idf.add_argument("--validate", type=_path, nargs="+", default=(), metavar="LOG",
                      help="logs to compare model-based with measured energy on")
-    idf.add_argument("--plot", default=None, metavar="FILE.png",
+    idf.add_argument("--plot", type=_path, default=None, metavar="FILE.png",
                      help="draw model-based against measured cumulative energy")
     idf.add_argument("--force", action="store_true", help="overwrite --out / --plot")
     idf.set_defaults(func=_cmd_identify)
@@ -170,75 +206,120 @@ def _parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_cmd_bench)
 
     r = sub.add_parser("rally", help="the badminton rally of the paper: Table 3, figures, report")
-    r.add_argument("--seed", type=int, default=0, help="seed of shots and measurements (0)")
-    r.add_argument("--hits", type=int, default=84, help="shuttles to intercept (84)")
+    r.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of shots and measurements (0)")
+    r.add_argument("--hits", type=_int_at_least(1), default=84, help="shuttles to intercept (84)")
     r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
                    help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} "
                         f"(default: all)")
-    r.add_argument("--tables", default=None, metavar="FILE", help="PEOS lookup tables")
-    r.add_argument("--power-model", default=None, metavar="FILE",
+    r.add_argument("--tables", type=_path, default=None, metavar="FILE",
+                   help="PEOS lookup tables")
+    r.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON for EOMPC and the energies (default: Table 1)")
     r.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
                    help="jerk limit of the Ruckig generators [m/s³] (default: none)")
     r.add_argument("--no-bound", action="store_true", help="leave out the BOUND row")
     r.add_argument("--homing", type=_finite, default=RallySettings.homing_time, metavar="S",
                    help=f"homing time after a hit [s] (default {RallySettings.homing_time:g})")
-    r.add_argument("--out", default=None, metavar="DIR",
+    r.add_argument("--out", type=_path, default=None, metavar="DIR",
                    help="output folder (default: a new eomotion-out/rally-<time>)")
     r.add_argument("--force", action="store_true", help="write into a non-empty --out")
     r.add_argument("--json", action="store_true", help="print the JSON summary")
-    r.add_argument("--workers", type=int, default=None,
+    r.add_argument("--workers", type=_int_at_least(1), default=None,
                    help="parallel processes (default: one per core)")
     r.set_defaults(func=_cmd_rally)
     return p
 
 
 def _cmd_move(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from eomotion import _checks
+    from eomotion._io import dumps_json
+    from eomotion.axis import Axis
+    from eomotion.metrics import move_metrics
+    from eomotion.sim import Loop, Plant, simulate
+
     axis = Axis(amax=args.amax, vmax=args.vmax, ymax=args.ymax)
-    power = PowerModel.load(args.power_model) if args.power_model else PowerModel.table1()
+    power = _power(args.power_model)
     plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
                   quantisation=args.quantisation, noise=args.noise)
     loop = Loop(bandwidth_hz=args.bandwidth)
     y0 = _checks.within("--from", args.y0, -axis.ymax, axis.ymax, "m")
     y1 = _checks.within("--to", args.y1, -axis.ymax, axis.ymax, "m")
     v0 = _checks.within("--v0", args.v0, -axis.vmax, axis.vmax, "m/s")
-    deadline = None if args.time is None else _checks.within("--time", args.time, 0.0,
-                                                               MAX_WINDOW_S, "s")
+    if args.plot is not None:
+        from eomotion.plots import check_figure_path
+
+        check_figure_path(args.plot, overwrite=args.force, option="--plot")
+    gen = _generator(args.generator, axis, power, args)
+    # a deadline shorter than one period of the generator is no deadline it can act on
+    t_min = max(gen.dt, loop.dt)
+    deadline = None if args.time is None else _checks.within(
+        f"--time (at least one {gen.dt * 1e3:g} ms period of {args.generator})", args.time,
+        t_min, MAX_WINDOW_S, "s")
+    t_opt = axis.min_time(y0, v0, y1)
     if args.window is not None:
         window = _checks.within("--window", args.window, 1e-3, MAX_WINDOW_S, "s")
         if deadline is not None and window < deadline:
             raise ValueError(f"--window must be >= --time ({deadline:g} s) so that the error "
                              f"at the deadline is measured, got {window:g}")
     else:
-        window = max(deadline or 0.0, axis.min_time(y0, v0, y1)) + SETTLE_MARGIN_S
-    if args.plot:
-        check_writable(args.plot, overwrite=args.force)
-    gen = GENERATORS[args.generator](axis, power, args)
-    trace = simulate(gen, y1, duration=window, y0=y0, v0=v0, deadline=deadline, loop=loop,
-                     plant=plant, power=power, rng=args.seed)
+        window = max(deadline or 0.0, t_opt) + SETTLE_MARGIN_S
+        if window > MAX_WINDOW_S:
+            raise ValueError(
+                f"the time-optimal move from {y0:g} to {y1:g} m takes {t_opt:.4g} s with "
+                f"--amax {axis.amax:g} m/s² and --vmax {axis.vmax:g} m/s, longer than the "
+                f"{MAX_WINDOW_S:g} s a move may simulate: raise --amax or --vmax, or give "
+                f"--window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
+    with np.errstate(all="ignore"):  # a diverging loop is reported below, in one line
+        trace = simulate(gen, y1, duration=window, y0=y0, v0=v0, deadline=deadline, loop=loop,
+                         plant=plant, power=power, rng=args.seed)
+    if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
+            and np.all(np.abs(trace.y) < 1e6)):
+        raise ValueError(
+            f"the closed loop diverged: --mass-ratio {args.mass_ratio:g} with --bandwidth "
+            f"{args.bandwidth:g} Hz is unstable at the {1 / loop.dt:g} Hz loop rate (a light "
+            f"plant needs a lower --bandwidth)")
     metrics = move_metrics(trace, axis, y1, deadline)
-    if args.plot:
+    if args.plot is not None:
         from eomotion.plots import plot_move
 
         plot_move(trace, args.plot, overwrite=args.force,
                   title=f"{args.generator.upper()}: {y0:g} → {y1:g} m")
-    from eomotion.bounds import move_bound
-
     # a lower bound of any admissible motion's loss over this window: within 1 mm of the
     # target at the deadline (without one: when this generator arrived), at rest there at the end
     horizon = deadline if deadline is not None else metrics.arrival_s
-    bound = None if horizon is None else move_bound(axis, power, y0, v0, y1, metrics.window_s,
-                                                    horizon, sample_dt=loop.dt)
+    bound = None if horizon is None else _bound(axis, power, y0, v0, y1, horizon,
+                                                metrics.window_s, loop.dt)
     out = {"generator": args.generator, "from_m": y0, "to_m": y1, "v0": v0,
            "deadline_s": deadline, **metrics.to_dict(),
            "bound_kJ": bound,
            "gap": None if bound is None or bound <= 0 else metrics.loss_kJ / bound - 1,
            "limits": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax}}
+    text = dumps_json(out, indent=None)  # refuses NaN/Infinity, naming the key
     if args.json:
-        print(json.dumps(out))
+        print(text)
     else:
         _print_move(out)
     return 0
+
+
+def _bound(axis: Any, power: Any, y0: float, v0: float, y1: float,
+           horizon: float, window: float, dt: float) -> float | None:
+    """``move_bound``, or None with a one-line note on stderr if it cannot be computed."""
+    from eomotion.bounds import move_bound
+
+    try:
+        bound = move_bound(axis, power, y0, v0, y1, window, horizon, sample_dt=dt)
+    except (ArithmeticError, ValueError) as exc:  # e.g. overflow of cosh for a long horizon
+        print(f"eomotion: note: no energy bound for this move ({type(exc).__name__}: {exc})",
+              file=sys.stderr)
+        return None
+    if bound is not None and not math.isfinite(bound):
+        print(f"eomotion: note: no energy bound for this move (it came out as {bound!r})",
+              file=sys.stderr)
+        return None
+    return bound
 
 
 def _print_move(out: dict) -> None:
@@ -266,16 +347,19 @@ def _print_move(out: dict) -> None:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from eomotion.tuning import tune
+    from eomotion import tuning
+    from eomotion._io import check_writable
 
-    settings = TuneSettings(generations=args.generations, population=args.population)
-    out = check_writable(args.out, overwrite=args.force)
-    if args.plot:
+    settings = tuning.TuneSettings(generations=args.generations, population=args.population)
+    check_writable(args.out, overwrite=args.force)
+    if args.plot is not None:
         _check_folder(args.plot)
         for name in ("peos_amax.png", "peos_vmax.png", "peos_pareto.png"):
             check_writable(Path(args.plot) / name, overwrite=args.force)
-    power = PowerModel.load(args.power_model) if args.power_model else PowerModel.table1()
-    checkpoint = out.with_name(out.name + ".checkpoint")
+    power = _power(args.power_model).check_spends(
+        "the default power model" if args.power_model is None
+        else f"--power-model {args.power_model!r}")
+    checkpoint = Path(args.out).with_name(Path(args.out).name + ".checkpoint")
     resumed = checkpoint.exists()
     bar = tqdm(total=settings.generations, desc="NSGA-II", unit="gen", file=sys.stderr,
                disable=None)
@@ -287,8 +371,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         bar.refresh()
 
     try:
-        tables = tune(settings, power=power, rng=args.seed, checkpoint=checkpoint,
-                      progress=progress)
+        tables = tuning.tune(settings, power=power, rng=args.seed, checkpoint=checkpoint,
+                             progress=progress)
     except KeyboardInterrupt:
         bar.close()
         if checkpoint.exists():
@@ -298,11 +382,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             print("eomotion: interrupted before the first generation ended; nothing kept",
                   file=sys.stderr)
         return 130
-    bar.close()
-    tables.save(out, overwrite=args.force)
+    finally:
+        bar.close()
+    tables.save(args.out, overwrite=args.force)
     checkpoint.unlink(missing_ok=True)  # only once the tables are safe
-    print(f"wrote {out} ({len(tables.pareto)} Pareto points)")
-    if args.plot:
+    print(f"wrote {args.out} ({len(tables.pareto)} Pareto points)")
+    if args.plot is not None:
         from eomotion.plots import plot_tables
 
         for path in plot_tables(tables, args.plot, overwrite=args.force):
@@ -317,11 +402,11 @@ def _check_folder(path: str) -> None:
 
 
 def _cmd_tables_show(args: argparse.Namespace) -> int:
-    tables = _tables(args.file)
-    if args.plot:
+    tables = _tables(args.file, "file")
+    if args.plot is not None:
         _check_folder(args.plot)
     print(format_tables(tables, args.file or "shipped tables"))
-    if args.plot:
+    if args.plot is not None:
         from eomotion.plots import plot_tables
 
         for path in plot_tables(tables, args.plot, overwrite=args.force):
@@ -329,14 +414,14 @@ def _cmd_tables_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def format_tables(tables: PEOSTables, name: str) -> str:
+def format_tables(tables: Any, name: str) -> str:
     """The two maps as text, rows = interception time, columns = distance."""
     meta = tables.meta
+    budget = meta.get("settings") or {}
     lines = [f"PEOS tables: {name}",
-             f"  seed {meta.get('seed')}, {meta.get('pareto_points')} Pareto points, "
-             f"eomotion {meta.get('eomotion')}, budget "
-             f"{meta.get('settings', {}).get('generations')} x "
-             f"{meta.get('settings', {}).get('population')}"]
+             (f"  seed {meta.get('seed')}, {meta.get('pareto_points')} Pareto points, "
+              f"eomotion {meta.get('eomotion')}, budget "
+              f"{budget.get('generations')} x {budget.get('population')}")]
     head = "  T [s] \\ d [m] " + "".join(f"{d:>7g}" for d in tables.y_grid)
     for title, data in (("â [m/s²]", tables.amax), ("v̂ [m/s]", tables.vmax)):
         lines += ["", f"  {title}", head]
@@ -346,6 +431,7 @@ def format_tables(tables: PEOSTables, name: str) -> str:
 
 
 def _cmd_simulate_log(args: argparse.Namespace) -> int:
+    from eomotion._io import check_writable
     from eomotion.simlog import make_log, write_log
 
     gens = tuple(g.strip().lower() for g in args.generators.split(",") if g.strip())
@@ -357,18 +443,28 @@ def _cmd_simulate_log(args: argparse.Namespace) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
+    import os
+
+    from eomotion._io import check_writable, dumps_json
     from eomotion.identify import fit, model_energy, read_log
 
-    if args.out:
+    # every output is checked before anything is read, fitted or written: all or nothing
+    if args.out is not None:
         check_writable(args.out, overwrite=args.force)
-    if args.plot:
-        check_writable(args.plot, overwrite=args.force)
+    if args.plot is not None:
+        from eomotion.plots import check_figure_path
+
+        check_figure_path(args.plot, overwrite=args.force, option="--plot")
+    if (args.out is not None and args.plot is not None
+            and os.path.realpath(args.out) == os.path.realpath(args.plot)):
+        raise ValueError(f"--out and --plot name the same file {args.out!r}")
     log = read_log(args.log)
     validation = [read_log(p) for p in args.validate]
     result = fit(log)
     out = result.to_dict()
     curves = []
-    if validation or args.plot or args.out:
+    model = None
+    if validation or args.plot is not None or args.out is not None:
         model = result.power_model()
         out["validation"] = []
         for path, vlog in zip(args.validate, validation):
@@ -376,18 +472,19 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             curves.append((Path(path).name, vlog.t, e_model, e_meas))
             out["validation"].append({"log": path, "model_kJ": float(e_model[-1]),
                                       "measured_kJ": float(e_meas[-1]),
-                                      "error": float(e_model[-1] / e_meas[-1] - 1)})
-        if args.out:
-            model.save(args.out, overwrite=args.force)
-        if args.plot:
-            from eomotion.plots import plot_validation
+                                      "error": _ratio_minus_one(e_model[-1], e_meas[-1])})
+        if args.plot is not None and not curves:
+            e_model, e_meas = model_energy(model, log)
+            curves.append((Path(args.log).name, log.t, e_model, e_meas))
+    text = dumps_json(out, indent=None)  # NaN refused before anything is written
+    if model is not None and args.plot is not None:
+        from eomotion.plots import plot_validation
 
-            if not curves:
-                e_model, e_meas = model_energy(model, log)
-                curves.append((Path(args.log).name, log.t, e_model, e_meas))
-            plot_validation(curves, args.plot, overwrite=args.force)
+        plot_validation(curves, args.plot, overwrite=args.force)
+    if model is not None and args.out is not None:
+        model.save(args.out, overwrite=args.force)
     if args.json:
-        print(json.dumps(out))
+        print(text)
     else:
         print(f"identified from {args.log}: {out['samples']} samples, r² = {out['r2']:.4f}")
         for name, c in out["coefficients"].items():
@@ -396,18 +493,25 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         for d in out["dropped"]:
             print(f"  dropped {d['term']}: {d['reason']}")
         for v in out.get("validation", []):
-            print(f"  {v['log']}: model {v['model_kJ']:.2f} kJ, measured {v['measured_kJ']:.2f}"
-                  f" kJ ({v['error'] * 100:+.2f} %)")
+            err = "" if v["error"] is None else f" ({v['error'] * 100:+.2f} %)"
+            print(f"  {v['log']}: model {v['model_kJ']:.2f} kJ, measured "
+                  f"{v['measured_kJ']:.2f} kJ{err}")
     return 0
+
+
+def _ratio_minus_one(a: float, b: float) -> float | None:
+    """``a / b − 1``, or None when ``b`` is 0 (no measured energy to compare with)."""
+    return None if b == 0 else float(a / b - 1)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from eomotion import benchmark
+    from eomotion._io import dumps_json
 
     rows = benchmark.run(n_max_list=(35,) if args.quick else (35, 70, 140),
                          with_1khz=not args.quick)
     if args.json:
-        print(json.dumps(benchmark.to_dict(rows)))
+        print(dumps_json(benchmark.to_dict(rows), indent=None))
     else:
         print(benchmark.format_table(rows))
     return 0
@@ -416,8 +520,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_rally(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from eomotion.badminton.play import (check_output_folder, format_table, new_output_folder,
-                                         play, write_results)
+    from eomotion._io import dumps_json
+    from eomotion.axis import Axis
+    from eomotion.badminton.play import (
+        GENERATOR_NAMES,
+        check_output_folder,
+        format_table,
+        new_output_folder,
+        play,
+        write_results,
+    )
+    from eomotion.badminton.rally import RallySettings
+    from eomotion.generators import PEOS
 
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing)
     names = list(dict.fromkeys(n.strip().upper() for n in args.generators.split(",")
@@ -426,15 +540,19 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     if not names or unknown:
         raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)}, "
                          f"got {args.generators!r}")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers!r}")
+    # everything a worker would read is checked here, before any simulation
     if "PEOS" in names:
-        PEOS(Axis(), tables=_tables(args.tables))  # fail now (file, axis), not in a worker
-    elif args.tables:
-        PEOSTables.load(args.tables)
-    if args.power_model:
-        PowerModel.load(args.power_model)
-    out = Path(args.out) if args.out else new_output_folder()
+        PEOS(Axis(), tables=_tables(args.tables, "--tables"))  # the file, and the axis
+    elif args.tables is not None:
+        _tables(args.tables, "--tables")
+    _power(args.power_model).check_spends(
+        "the default power model" if args.power_model is None
+        else f"--power-model {args.power_model!r}")
+    if "EOMPC" in names and args.power_model is not None:
+        from eomotion.generators import EOMPC
+
+        EOMPC(Axis(), power=_power(args.power_model))  # a model EOMPC refuses fails now
+    out = Path(args.out) if args.out is not None else new_output_folder()
     check_output_folder(out, force=args.force)
     bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",
                file=sys.stderr, disable=None)
@@ -451,15 +569,18 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         bar.close()
         print("eomotion: interrupted; nothing was written", file=sys.stderr)
         return 130
-    bar.close()
+    finally:
+        bar.close()
+    s = result.summary
+    brief = dumps_json({"hits": s["hits"], "seed": s["seed"], "generators": {
+        name: {k: g.get(k) for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
+                                     "max_abs_error_m", "fallback_steps", "gap_to_bound",
+                                     "loss_gap_to_bound", "limit_violations")
+               if k in g}
+        for name, g in s["generators"].items()}}, indent=None)
     folder = write_results(result, out, force=args.force)
     if args.json:
-        s = result.summary
-        print(json.dumps({"hits": s["hits"], "seed": s["seed"], "generators": {
-            name: {k: g[k] for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
-                                     "max_abs_error_m", "fallback_steps", "gap_to_bound",
-                                     "loss_gap_to_bound")}
-            for name, g in s["generators"].items()}}))
+        print(brief)
     else:
         print(format_table(result.summary, result.run_time_s))
         print(f"\nresults and report: {folder / 'report.html'}")
@@ -467,25 +588,49 @@ def _cmd_rally(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``eomotion`` command."""
+    """Entry point of the ``eomotion`` command.
+
+    Returns the exit status: 0 done, 2 bad input or a failure explained in one line on
+    stderr, 130 interrupted (Ctrl-C). The library is imported inside the guard, so an
+    interrupt while it loads is one line too.
+    """
     try:
-        args = _parser().parse_args(argv)
+        return _main(argv)
+    except KeyboardInterrupt:
+        return _interrupted()
+
+
+def _interrupted() -> int:
+    try:
+        print("eomotion: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:  # a second Ctrl-C while saying so
+        pass
+    return 130
+
+
+def _main(argv: list[str] | None) -> int:
+    try:
+        parser = _parser()
+    except ImportError as exc:  # an installation problem, not an input one
+        return _fail(f"cannot load eomotion: {exc}")
+    try:
+        args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed on one line
-        return int(exc.code or 0)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
-        return args.func(args)
-    except ValueError as exc:
+        return int(args.func(args))
+    except (ValueError, TypeError) as exc:  # bad input: the message names it
         return _fail(str(exc))
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         return _fail(f"{where}{exc.strerror or exc}")
     except MemoryError:
-        return _fail("out of memory (a shorter --time, --window or --duration?)")
+        return _fail("out of memory")
+    except ArithmeticError as exc:  # an overflow the input checks did not foresee: say so
+        return _fail(f"numerical failure ({type(exc).__name__}: {exc}); please report the "
+                     f"command that caused it")
     except RuntimeError as exc:  # a solver or a worker process failed: say so, in one line
         return _fail(f"{type(exc).__name__}: {exc}")
-    except KeyboardInterrupt:
-        print("eomotion: interrupted", file=sys.stderr)
-        return 130
 
 
 def _fail(message: str) -> int:
