@@ -221,6 +221,9 @@ def admissible_input(axis: Axis, u: float, y: float, v: float, dt: float, *,
     # the stroke may ask for harder braking than the law's â, up to the axis'; outside the
     # stroke (after a start that could not stop) no excursion beyond the present one
     ym = axis.ymax
+    s = (v if v > 0.0 else -v) + a_ax * dt  # the fastest the step can end
+    if (y if y > 0.0 else -y) + s * dt + s * s / (2.0 * a_ax) + a_ax * dt * dt / 8.0 <= ym:
+        return u  # far from both ends whatever the input: the common case, in a few flops
     top = ym if y <= ym or v > 0.0 else y
     if _reach(u, y, v, dt, a_ax) > top:
         lo_s = max(-a_ax, (-axis.vmax - v) / dt)
