@@ -131,7 +131,7 @@ def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         tune(settings, rng=3, checkpoint=ck, progress=stop_after_two)
     data = json.loads(ck.read_text())
-    assert data["generation"] == 2 and len(data["population"]) == 24
+    assert data["generation"] == 2 and len(data["population"]["X"]) == 24
     archived = len(data["archive_X"])
     seen = []
     tables = tune(settings, rng=3, checkpoint=ck, progress=lambda g, n: seen.append(g))

@@ -9,8 +9,9 @@
    or waits for the shuttle, so standby does not tell profiles apart — and with it, every move
    slower than the one of least total energy is dominated (more time and more energy), which
    empties the slow half of the grid (T = 1.5 s, short distances) of Pareto points. A move
-   that has not arrived within ``t_max`` violates the one constraint. The whole population is simulated as one numpy batch
-   (:func:`simulate_ptos_batch`); pymoo's NSGA-II does the rest. The Pareto set is the
+   that has not arrived within ``t_max`` violates the one constraint. The whole population
+   is simulated as one numpy batch (:func:`simulate_ptos_batch`); pymoo's NSGA-II does the
+   rest. The Pareto set is the
    non-dominated set of *every* individual evaluated during the run (an archive), not just of
    the last population: it holds many more points for the averaging.
 2. **Spatial averaging** (Sect. 3.1.2, :func:`spatial_average`). For each point of the grid
@@ -21,16 +22,18 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from eomotion import _checks
-from eomotion._io import write_json
+from eomotion._io import read_json, write_json
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
 from eomotion.metrics import ARRIVAL_TOL
@@ -80,9 +83,12 @@ class TuneSettings:
 
     def __post_init__(self) -> None:
         for name, lo in (("generations", 1), ("population", 4), ("neighbours", 3)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-                raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+            object.__setattr__(self, name, _checks.integer(name, getattr(self, name), lo=lo))
+        if self.generations * self.population < self.neighbours:
+            raise ValueError(
+                f"generations × population must be >= neighbours = {self.neighbours} (the "
+                f"averaging needs that many Pareto points), got {self.generations} × "
+                f"{self.population}")
         for name in ("amax_bounds", "vmax_bounds", "ydes_bounds"):
             lo, hi = (_checks.positive(name, x) for x in getattr(self, name))
             if lo >= hi:
@@ -91,7 +97,7 @@ class TuneSettings:
         _checks.positive("t_max", self.t_max)
         for name in ("t_grid", "y_grid"):
             g = getattr(self, name)
-            if len(g) < 2 or any(b <= a for a, b in zip(g, g[1:])):
+            if len(g) < 2 or any(b <= a for a, b in itertools.pairwise(g)):
                 raise ValueError(f"{name} must be at least two increasing values, got {g!r}")
 
     def check_axis(self, axis: Axis) -> None:
@@ -197,32 +203,27 @@ class Archive:
         return np.concatenate(self.X), np.concatenate(self.F)
 
 
-def _problem(settings: TuneSettings, power: PowerModel, archive: Archive, skip: dict):
+def _problem(settings: TuneSettings, power: PowerModel) -> Any:
     from pymoo.core.problem import Problem
 
     class PTOSTuning(Problem):
         """(â, v̂, y_des) → (E, T, 1/y_des), constraint: arrived within t_max. Vectorised."""
 
-        def __init__(self):
+        def __init__(self) -> None:
             lo = [settings.amax_bounds[0], settings.vmax_bounds[0], settings.ydes_bounds[0]]
             hi = [settings.amax_bounds[1], settings.vmax_bounds[1], settings.ydes_bounds[1]]
             super().__init__(n_var=3, n_obj=3, n_ieq_constr=1, xl=np.array(lo),
                              xu=np.array(hi))
 
-        def _evaluate(self, x, out, *args, **kwargs):
+        def _evaluate(self, x: np.ndarray, out: dict, *args: Any, **kwargs: Any) -> None:
             r = simulate_ptos_batch(x[:, 0], x[:, 1], x[:, 2], power=power, y_l=settings.y_l,
                                     xi=settings.xi, alpha=settings.alpha,
                                     t_max=settings.t_max)
             arrived = np.isfinite(r.arrival_s)
             t = np.where(arrived, r.arrival_s, settings.t_max)
             e = np.where(arrived, r.loss_kJ, 1e6)
-            f = np.column_stack([e, t, 1.0 / x[:, 2]])
-            out["F"] = f
+            out["F"] = np.column_stack([e, t, 1.0 / x[:, 2]])
             out["G"] = np.where(arrived, -1.0, 1.0)[:, None]
-            if skip.pop("first", False):
-                skip["counted"] = True  # a resumed population, archived already
-            else:
-                archive.add(x, f, arrived)
 
     return PTOSTuning()
 
@@ -259,75 +260,171 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
         Seed; an int is used as is (and recorded in the tables), so the same seed gives the
         same tables.
     checkpoint : path or None
-        If given, the archive and population are written there (atomically) after every
-        generation; a run started with an existing checkpoint of the same settings and seed
-        resumes from it. It is left in place: delete it once the tables are safely saved
-        (``eomotion tune-peos`` does).
+        If given, the state of the evolution — archive, population with its costs and
+        NSGA-II ranks, and the state of the random generator — is written there
+        (atomically) after every generation; a run started with an existing checkpoint of
+        the same settings and seed resumes from it and gives the same tables as a run never
+        interrupted. It is left in place: delete it once the tables are safely saved
+        (``eomotion tune-peos`` does). If the finished evolution fails the averaging's own
+        check (too few Pareto points), the checkpoint is removed, since resuming it could
+        only fail again, and the ``ValueError`` says so.
     progress : callable or None
         Called as ``progress(generation, generations)`` after each generation.
     """
-    settings = settings if settings is not None else TuneSettings()
-    axis = axis if axis is not None else Axis()
-    power = power if power is not None else PowerModel.table1()
+    settings = _checks.instance("settings", settings if settings is not None
+                                else TuneSettings(), TuneSettings)
+    axis = _checks.instance("axis", axis if axis is not None else Axis(), Axis)
+    power = _checks.instance("power", power if power is not None else PowerModel.table1(),
+                             PowerModel)
+    power.check_spends("power")
     settings.check_axis(axis)
     seed = _seed(rng)
     archive = Archive()
-    start_gen, sampling = 0, None
     ck = Path(checkpoint) if checkpoint is not None else None
+    state = None
     if ck is not None and ck.exists():
-        start_gen, sampling = _load_checkpoint(ck, settings, seed, archive)
-    if start_gen < settings.generations:
-        _evolve(settings, power, archive, seed, start_gen, sampling, ck, progress)
+        state = _load_checkpoint(ck, settings, seed, archive)
+    _evolve(settings, power, archive, seed, state, ck, progress)
     x, f = pareto_set(*archive.arrays())
-    return spatial_average(x, f, settings, axis=axis, seed=seed, power=power)
+    try:
+        return spatial_average(x, f, settings, axis=axis, seed=seed, power=power)
+    except ValueError as exc:
+        if ck is None or not ck.exists():
+            raise
+        ck.unlink()
+        raise ValueError(f"{exc}; the checkpoint {str(ck)!r} of this finished run was removed "
+                         f"(resuming it would fail the same way): run again with more "
+                         f"generations or a larger population") from None
 
 
-def _evolve(settings, power, archive, seed, start_gen, sampling, ck, progress) -> None:
-    """NSGA-II from scratch or from a checkpoint's population.
+def _evolve(settings: TuneSettings, power: PowerModel, archive: Archive, seed: int,
+            state: dict | None, ck: Path | None,
+            progress: Callable[[int, int], None] | None) -> None:
+    """NSGA-II by pymoo's ask → evaluate → tell, from scratch or from a checkpoint's state.
 
-    A resumed run's first pymoo generation only evaluates the saved population again (its
-    cost is not stored): it is not archived twice and not counted.
+    ``generations`` counts evaluated populations, the initial one included. A resumed run
+    restores the population (with the costs, constraint values, ranks and crowding distances
+    that NSGA-II's selection reads) and the random generator's exact state, so it continues
+    the very same sequence of offspring.
     """
     from pymoo.algorithms.moo.nsga2 import NSGA2
 
-    resumed = sampling is not None
-    skip = {"first": resumed}
-    problem = _problem(settings, power, archive, skip)
-    kwargs = {"sampling": sampling} if resumed else {}
-    algo = NSGA2(pop_size=settings.population, **kwargs)
-    algo.setup(problem, termination=("n_gen", settings.generations - start_gen + int(resumed)),
-               seed=seed + start_gen)
-    gen = start_gen
-    while algo.has_next():
-        algo.next()
-        if skip.pop("counted", False):
-            continue
+    problem = _problem(settings, power)
+    algo = NSGA2(pop_size=settings.population)
+    algo.setup(problem, termination=("n_gen", settings.generations), seed=seed)
+    gen = 0
+    if state is not None:
+        gen = _restore(algo, state)
+    while gen < settings.generations and algo.has_next():
+        infills = algo.ask()
+        if infills is None or len(infills) == 0:
+            break
+        algo.evaluator.eval(problem, infills, algorithm=algo)
+        x, f, cv = infills.get("X", "F", "CV")
+        archive.add(x, f, cv[:, 0] <= 0.0)
+        algo.tell(infills=infills)
         gen += 1
         if ck is not None:
-            _save_checkpoint(ck, settings, seed, gen, algo.pop.get("X"), archive)
+            _save_checkpoint(ck, settings, seed, gen, algo, archive)
         if progress is not None:
             progress(gen, settings.generations)
 
 
-def _save_checkpoint(path: Path, settings, seed, gen, pop_x, archive: Archive) -> None:
+_POP_KEYS = ("X", "F", "G", "CV", "rank", "crowding")
+"""What NSGA-II reads of its population: chromosome, costs, constraints, survival ranks."""
+
+
+def _save_checkpoint(path: Path, settings: TuneSettings, seed: int, gen: int, algo: Any,
+                     archive: Archive) -> None:
     x, f = archive.arrays()
-    write_json(path, {"kind": "eomotion.tune-checkpoint", "settings": _settings_dict(settings),
-                      "seed": seed, "generation": gen, "population": pop_x.tolist(),
-                      "archive_X": x.tolist(), "archive_F": f.tolist()}, overwrite=True)
+    pop = {k: _encode(algo.pop.get(k)) for k in _POP_KEYS}
+    write_json(path, {"kind": _CHECKPOINT_KIND, "version": _CHECKPOINT_VERSION,
+                      "settings": _settings_dict(settings), "seed": seed, "generation": gen,
+                      "n_iter": int(algo.n_iter), "n_eval": int(algo.evaluator.n_eval),
+                      "rng_state": algo.random_state.bit_generator.state,
+                      "population": pop, "archive_X": x.tolist(), "archive_F": f.tolist()},
+               overwrite=True, indent=None)
 
 
-def _load_checkpoint(path: Path, settings, seed, archive: Archive):
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"checkpoint {str(path)!r} is not readable: {exc}") from None
-    if (data.get("kind") != "eomotion.tune-checkpoint" or data.get("seed") != seed
-            or data.get("settings") != _settings_dict(settings)):
+def _restore(algo: Any, state: dict) -> int:
+    """Put a checkpoint's population and random state into a set-up NSGA-II; its generation."""
+    from pymoo.core.population import Population
+
+    pop = state["population"]
+    restored = Population.new(X=_decode(pop["X"]))
+    for key in _POP_KEYS[1:]:
+        restored.set(key, _decode(pop[key]))
+    for ind in restored:
+        ind.evaluated = {"F", "G", "H", "CV"}
+    algo._initialize()  # what pymoo's first ask() does (clock, counters), then the state
+    algo.pop = restored
+    algo.is_initialized = True
+    algo.n_iter = int(state["n_iter"])
+    algo.evaluator.n_eval = int(state["n_eval"])
+    algo.random_state.bit_generator.state = state["rng_state"]
+    algo._set_optimum()
+    return int(state["generation"])
+
+
+def _encode(values: np.ndarray) -> list:
+    """A population attribute as JSON: exact floats (repr), ints, ``None``, and the strings
+    ``"inf"``, ``"-inf"``, ``"nan"`` for what JSON has no number for (crowding is ``inf`` at
+    the ends of a front)."""
+    def one(v: Any) -> Any:
+        if v is None:
+            return None
+        if isinstance(v, (bool, np.bool_)):
+            return bool(v)
+        if isinstance(v, (int, np.integer)):
+            return int(v)
+        x = float(v)
+        return x if np.isfinite(x) else str(x)
+
+    arr = np.asarray(values)
+    return [(one(v) if arr.ndim == 1 else [one(e) for e in v]) for v in arr]
+
+
+def _decode(values: list) -> np.ndarray:
+    """Inverse of :func:`_encode`, with the dtype pymoo had (int, float or object)."""
+    def one(v: Any) -> Any:
+        return float(v) if isinstance(v, str) else v
+
+    data = [[one(e) for e in v] if isinstance(v, list) else one(v) for v in values]
+    flat = [e for v in data for e in (v if isinstance(v, list) else [v])]
+    if any(e is None for e in flat):
+        return np.array(data, dtype=object)
+    if all(isinstance(e, int) and not isinstance(e, bool) for e in flat):
+        return np.array(data, dtype=int)
+    return np.array(data, dtype=float)
+
+
+_CHECKPOINT_KIND = "eomotion.tune-checkpoint"
+_CHECKPOINT_VERSION = 2
+
+
+def _load_checkpoint(path: Path, settings: TuneSettings, seed: int, archive: Archive) -> dict:
+    data = read_json(path, "checkpoint")
+    if (not isinstance(data, dict) or data.get("kind") != _CHECKPOINT_KIND
+            or data.get("version") != _CHECKPOINT_VERSION):
+        raise ValueError(f"checkpoint {str(path)!r} is not a checkpoint of this eomotion; "
+                         f"remove it to start afresh")
+    if data.get("seed") != seed or data.get("settings") != _settings_dict(settings):
         raise ValueError(f"checkpoint {str(path)!r} belongs to another run (settings or seed "
                          f"differ); remove it or run with the same arguments")
-    x, f = np.array(data["archive_X"]).reshape(-1, 3), np.array(data["archive_F"]).reshape(-1, 3)
+    try:
+        x = np.array(data["archive_X"], dtype=float).reshape(-1, 3)
+        f = np.array(data["archive_F"], dtype=float).reshape(-1, 3)
+        missing = [k for k in ("generation", "n_iter", "n_eval", "rng_state", "population")
+                   if k not in data]
+        missing += [f"population.{k}" for k in _POP_KEYS
+                    if k not in (data.get("population") or {})]
+        if missing:
+            raise KeyError(", ".join(missing))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"checkpoint {str(path)!r} is damaged ({exc}); remove it to start "
+                         f"afresh") from None
     archive.add(x, f, np.ones(len(x), dtype=bool))
-    return int(data["generation"]), np.array(data["population"])
+    return data
 
 
 def _settings_dict(settings: TuneSettings) -> dict:
