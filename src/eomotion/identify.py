@@ -17,7 +17,8 @@
    the smallest contribution to the energy — while it is insignificant (p > 0.01) or
    negligible: ``Σ |c_j x_j| / Σ |P| < 1 %`` (its share of the power the meter saw; absolute
    values, because a term like ``a*v`` integrates to nearly nothing over rest-to-rest moves
-   yet carries the mechanical power). The standby term ``1`` is always kept. On logs like the paper's this keeps exactly ``{1, v^2, a*v, a^2}``.
+   yet carries the mechanical power). The standby term ``1`` is always kept. On logs like the
+   paper's this keeps exactly ``{1, v^2, a*v, a^2}``.
 """
 
 from __future__ import annotations
@@ -83,15 +84,20 @@ class Fit:
     def power_model(self) -> PowerModel:
         """The fit as a :class:`PowerModel` (c0, c1, c2, c3 from 1, v^2, a*v, a^2).
 
-        Raises ``ValueError`` when other terms were kept: the MPC's objective has only these.
+        Raises ``ValueError`` when other terms were kept (the MPC's objective has only these)
+        or a coefficient is out of a PowerModel's range (e.g. a log in W rather than kW).
         """
         extra = [t for t in self.terms if t not in ("1", "v^2", "a*v", "a^2")]
         if extra:
             raise ValueError(f"the identified model keeps {', '.join(extra)}, which a "
                              f"PowerModel (c0 + c1 v² + c2 a v + c3 a²) cannot hold")
         c = self.coefficients
-        return PowerModel(c0=c.get("1", 0.0), c1=c.get("v^2", 0.0), c2=c.get("a*v", 0.0),
-                          c3=c.get("a^2", 0.0))
+        try:
+            return PowerModel(c0=c.get("1", 0.0), c1=c.get("v^2", 0.0), c2=c.get("a*v", 0.0),
+                              c3=c.get("a^2", 0.0))
+        except ValueError as exc:
+            raise ValueError(f"the identified coefficients make no PowerModel: {exc} (is P "
+                             f"in kW, v in m/s and a in m/s²?)") from None
 
     def to_dict(self) -> dict:
         """JSON-ready: terms, coefficients c0..c3 (as a PowerModel would hold them), all terms'
