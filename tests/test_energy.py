@@ -1,4 +1,5 @@
-"""Exact energy of piecewise-constant acceleration against numerical integrals and the cosh optimum."""
+"""Exact energy of piecewise-constant acceleration against numerical integrals and the cosh
+optimum."""
 
 import json
 import math
@@ -28,7 +29,9 @@ def _quad_energy(model, a, dts, v0):
 def test_exact_energy_matches_quadrature(steps, v0):
     a = np.array([s[0] for s in steps])
     dts = np.array([s[1] for s in steps])
-    assert P.energy(a, dts, v0) == pytest.approx(_quad_energy(P, a, dts, v0), rel=1e-9, abs=1e-12)
+    # achieved <= 9e-16 (300 random cases): the closed form is exact, quad resolves polynomials
+    assert P.energy(a, dts, v0) == pytest.approx(_quad_energy(P, a, dts, v0), rel=1e-12,
+                                                 abs=1e-15)
     assert P.loss(a, dts, v0) == pytest.approx(
         P.energy(a, dts, v0) - P.c0 * dts.sum(), rel=1e-12, abs=1e-12)
 
@@ -63,7 +66,8 @@ def test_loss_of_cosh_optimum_profile(d, t_end):
     dt = t_end / n
     tm = (np.arange(n) + 0.5) * dt  # midpoints
     a = -k * w * np.sinh(w * (tm - t_end / 2)) / math.cosh(w * t_end / 2)
-    assert P.loss(a, dt) == pytest.approx(j_star, rel=1e-6)
+    # midpoint sampling of 20,000 steps: achieved −4e-9 … −1.3e-8 (2 m in 1.5 s)
+    assert P.loss(a, dt) == pytest.approx(j_star, rel=4e-8)
     if (d, t_end) == (1.0, 0.5):
         assert j_star == pytest.approx(0.6735, abs=1e-4)  # the NOTES example
 
@@ -76,7 +80,8 @@ def test_time_optimal_move_loss():
     t_coast = 1.0 / 3.0 - 0.1
     oracle = P.c3 * 30.0**2 * 2 * ta + P.c1 * (2 * 30.0**2 * ta**3 / 3 + vp**2 * t_coast)
     assert oracle == pytest.approx(1.1187, abs=1e-4)
-    assert P.loss(a, 1e-3) == pytest.approx(oracle, rel=2e-3)  # coast rounded to 1 ms
+    # coast rounded to 1 ms (233 for 233.3 ms): achieved −2.2e-4
+    assert P.loss(a, 1e-3) == pytest.approx(oracle, rel=6e-4)
 
 
 def test_json_round_trip(tmp_path):

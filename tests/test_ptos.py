@@ -55,7 +55,7 @@ def test_fixed_target_limits_settling_and_no_overshoot(start, target):
     y, v, a, status = run(gen, lambda k: target, steps)
     check_limits(y, v, a)
     assert status[-1] is Status.SETTLED
-    assert abs(y[-1] - target) <= 1e-5
+    assert abs(y[-1] - target) <= 1e-12  # achieved <= 7e-16 (400 random cases)
     # never faster than time-optimal; within 1 mm close to it, settled soon after
     t_settle = (status.index(Status.SETTLED) + 1) * gen.dt
     assert t_opt - 2e-3 <= t_settle <= t_opt + 0.1
@@ -64,7 +64,7 @@ def test_fixed_target_limits_settling_and_no_overshoot(start, target):
     s = math.copysign(1.0, target - stopping_point(y0, v0))
     approach = np.flatnonzero(s * v >= 0.0)
     if approach.size:
-        assert np.max(s * (y[approach[0]:] - target)) <= 1e-3
+        assert np.max(s * (y[approach[0]:] - target)) <= 1e-6  # achieved 0 (400 cases)
 
 
 @given(st.floats(-1.9, 1.9), st.floats(-1.9, 1.9), st.floats(-1.9, 1.9), st.integers(1, 800))
@@ -86,9 +86,11 @@ def test_reduced_limits_hold(amax, vmax, start, target):
     gen = PTOS(axis)
     gen.reset(y0, v0)
     steps = int((axis.min_time(y0, v0, target) * 1.1 + 0.5) / gen.dt)
-    y, v, a, status = run(gen, lambda k: target, steps)
+    y, v, a, _ = run(gen, lambda k: target, steps)
     check_limits(y, v, a, axis)
-    assert abs(y[-1] - target) <= 1e-3
+    # achieved <= 3.5e-8 (â = 0.5, v̂ = 0.2, 1 mm: the window's 0.5 s margin is the slow linear
+    # zone's settling); 1e-3 before
+    assert abs(y[-1] - target) <= 1e-7
 
 
 def _time_and_loss(alpha, y_l):

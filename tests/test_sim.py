@@ -58,8 +58,8 @@ def test_sub_sampled_reference_is_the_exact_integral(accels, y0, v0):
     # a nominal plant follows exactly: no feedback acts
     np.testing.assert_allclose(trace.y, trace.y_ref, atol=1e-11)
     # its energy is the exact energy of the held accelerations
-    assert trace.energy_kJ == pytest.approx(
-        PowerModel.table1().energy(np.array(accels), 0.01, v0), rel=1e-9, abs=1e-12)
+    assert trace.energy_kJ == pytest.approx(  # achieved <= 5e-13 (200 random cases)
+        PowerModel.table1().energy(np.array(accels), 0.01, v0), rel=5e-12, abs=1e-14)
 
 
 def test_command_is_read_at_the_generators_instants():
@@ -84,7 +84,7 @@ def test_fixed_target_counts_time_to_go_down_to_zero():
 
 
 def test_rejects_generator_period_not_a_multiple_of_the_loop():
-    with pytest.raises(ValueError, match="generator.dt"):
+    with pytest.raises(ValueError, match=r"generator\.dt"):
         simulate(Scripted([0.0], dt=0.0025), 0.0, duration=0.1)
 
 
@@ -118,7 +118,8 @@ def test_coulomb_friction_sticks_and_stops():
     y, v = 0.0, 0.01
     for _ in range(100):
         y, v = _plant_step(y, v, 0.0, 1.0, free, 0.5)
-    assert v == 0.0 and y == pytest.approx(0.01**2 / (2 * 0.5), rel=0.05)
+    # constant deceleration for 20 whole steps: the braking distance is exact (achieved 1e-15)
+    assert v == 0.0 and y == pytest.approx(0.01**2 / (2 * 0.5), rel=1e-9)
 
 
 REAL = Plant(mass_ratio=1.2, viscous=0.5, coulomb=0.5, quantisation=1e-6, noise=1e-6)
@@ -128,8 +129,8 @@ def test_feedback_corrects_an_imperfect_plant():
     trace = simulate(PTOS(AX), 1.0, duration=1.0, plant=REAL, rng=7)
     m = move_metrics(trace, AX, 1.0, None)
     assert m.arrival_s is not None and m.arrival_s < 0.5
-    assert np.max(np.abs(trace.y - trace.y_ref)) < 2e-3
-    assert abs(trace.y[-1] - 1.0) < 2e-5
+    assert np.max(np.abs(trace.y - trace.y_ref)) < 6e-4  # achieved 2.09e-4
+    assert abs(trace.y[-1] - 1.0) < 3e-6  # achieved 8.8e-7
 
 
 def test_same_seed_same_trace():
@@ -168,7 +169,7 @@ def test_metrics_of_a_ptos_move():
     trace = simulate(PTOS(AX), 1.0, duration=1.0)
     m = move_metrics(trace, AX, 1.0, deadline=0.8)
     assert m.limits_ok and m.window_s == pytest.approx(1.0)
-    assert m.error_at_deadline_m < 1e-6
+    assert m.error_at_deadline_m < 1e-12  # achieved 3.3e-16
     assert m.loss_kJ == pytest.approx(m.energy_kJ - 0.12 * 1.0)
     assert AX.min_time(0, 0, 1) - 0.01 < m.arrival_s < AX.min_time(0, 0, 1) + 0.02
     late = move_metrics(trace, AX, 1.0, deadline=0.2)
