@@ -3,7 +3,8 @@ r"""Energy bounds: a least loss that no motion within the limits can beat.
 The loss of a motion (energy without the standby term ``c0``, which is the same for every
 motion of a window) is
 
-``L = ∫ (c1 v² + c2 a v + c3 a²) dt``,   ``a v = d(v²/2)/dt``  ⇒  ``∫ c2 a v dt = c2 (v_T² − v_0²)/2``.
+``L = ∫ (c1 v² + c2 a v + c3 a²) dt``,  and since ``a v = d(v²/2)/dt``,
+``∫ c2 a v dt = c2 (v_T² − v_0²)/2`` exactly.
 
 **The relaxation** (:func:`window_bound`). Put nodes ``0 = t_0 < t_1 < … < t_N = T`` on the
 window (a coarse, non-uniform grid with a node exactly at every scored instant: the hit or the

@@ -331,7 +331,7 @@ def window_of(hit: Hit, settings: RallySettings, dt: float = 1e-3) -> tuple[floa
 
 def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: PowerModel, *,
                      y0: float | None = None, v0: float = 0.0,
-                     end: tuple[float, float, float, float] | None | str = "settled",
+                     end: tuple[float, float, float, float] | str | None = "settled",
                      dt: float = 1e-3) -> tuple[bool, WindowBound]:
     """Lower bound of the loss of any admissible motion over one hit's window.
 
@@ -343,9 +343,9 @@ def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: Power
     Returns
     -------
     (bool, WindowBound)
-        Whether the hit can be made by any admissible motion (:func:`eomotion.bounds.band_reachable`,
-        or the relaxation is infeasible with it), and the bound — without the hit condition
-        when it cannot.
+        Whether the hit can be made by any admissible motion
+        (:func:`eomotion.bounds.band_reachable`, and the relaxation feasible with it), and the
+        bound — without the hit condition when it cannot.
     """
     home = settings.home
     y0 = home if y0 is None else y0
