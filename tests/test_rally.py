@@ -137,13 +137,17 @@ def test_existing_results_are_never_overwritten(capsys, short_rally):
     assert (short_rally / "summary.json").read_bytes() == before
 
 
-def test_force_replaces_a_folder_whole(capsys, tmp_path):
+def test_force_replaces_the_rally_output_and_keeps_other_files(capsys, tmp_path):
+    """Issue 10 item 11: --force must not delete files in the folder that are not rally output
+    (details in tests/test_inputs.py); here through the CLI."""
     out = tmp_path / "r"
     out.mkdir()
     (out / "old.txt").write_text("x")
+    (out / "summary.json").write_text("stale")
     code, _, _ = run_cli(capsys, "rally", "--hits", "2", "--generators", "ptos", "--out",
                          str(out), "--force")
-    assert code == 0 and not (out / "old.txt").exists() and (out / "summary.json").exists()
+    assert code == 0 and (out / "old.txt").read_text() == "x"
+    assert json.loads((out / "summary.json").read_text())["hits"] == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
