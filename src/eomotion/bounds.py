@@ -441,10 +441,10 @@ def _solve(axis: Axis, power: PowerModel, y0: float, v0: float, t: np.ndarray,
     # general rows over x = z[2:]: Δv_k and the reach residual y_{k+1} − y_k − h(v_k+v_{k+1})/2
     rows_dv = np.zeros((n_int, nz))
     rows_r = np.zeros((n_int, nz))
-    k = np.arange(n_int)
-    rows_dv[k, 2 * k + 3], rows_dv[k, 2 * k + 1] = 1.0, -1.0
-    rows_r[k, 2 * k + 2], rows_r[k, 2 * k] = 1.0, -1.0
-    rows_r[k, 2 * k + 1] = rows_r[k, 2 * k + 3] = -hk / 2.0
+    ix = np.arange(n_int)
+    rows_dv[ix, 2 * ix + 3], rows_dv[ix, 2 * ix + 1] = 1.0, -1.0
+    rows_r[ix, 2 * ix + 2], rows_r[ix, 2 * ix] = 1.0, -1.0
+    rows_r[ix, 2 * ix + 1] = rows_r[ix, 2 * ix + 3] = -hk / 2.0
     rows = np.vstack([rows_dv, rows_r])
     fixed = rows[:, :2] @ z0
     lim = np.concatenate([axis.amax * hk, axis.amax * hk * hk / 4.0])

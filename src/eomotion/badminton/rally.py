@@ -350,18 +350,22 @@ def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: Power
     home = settings.home
     y0 = home if y0 is None else y0
     _, length, k_hit = window_of(hit, settings, dt)
-    if end == "settled":
-        end = (home - REST_Y, home + REST_Y, -REST_V, REST_V)
+    box: tuple[float, float, float, float] | None
+    if isinstance(end, str):
+        if end != "settled":
+            raise ValueError(f"end must be 'settled', None or a box, got {end!r}")
+        box = (home - REST_Y, home + REST_Y, -REST_V, REST_V)
+    else:
+        box = end
     t_s = k_hit * dt
     tol = MISS_TOL * (1 + 1e-12)  # rounding of y_final ± MISS_TOL: loosen, never tighten
     lo, hi = hit.y_final - tol, hit.y_final + tol
     made = band_reachable(axis, y0, v0, t_s, lo, hi)
-    res = None
     if made:
-        res = window_bound(axis, power, y0, v0, length, band=(t_s, lo, hi), end=end)
+        res = window_bound(axis, power, y0, v0, length, band=(t_s, lo, hi), end=box)
         made = res.feasible
     if not made:
-        res = window_bound(axis, power, y0, v0, length, end=end)
+        res = window_bound(axis, power, y0, v0, length, end=box)
         if not res.feasible:
             raise RuntimeError(f"hit {hit.index}: no admissible motion ends the window as "
                                f"required")
@@ -434,11 +438,12 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
     """The rally's JSON summary (deterministic for a seed: no timings)."""
     ptos = runs.get("PTOS")
     bound = runs.get("BOUND")
+    generators: dict[str, dict] = {}
     out = {"hits": settings.hits, "seed": settings.seed,
            "duration_s": round(next(iter(runs.values())).duration_s, 6) if runs else 0.0,
            "settings": {"homing_time_s": settings.homing_time, "pause_s": list(settings.pause),
                         "home_m": settings.home, "miss_tolerance_m": MISS_TOL},
-           "generators": {}}
+           "generators": generators}
     for name, run in runs.items():
         err = np.array([h.error_ref for h in run.hits])
         err_true = np.array([h.error_true for h in run.hits])
@@ -457,5 +462,5 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
                run.loss_kJ / bound.loss_kJ - 1}
         if name in PAPER_TABLE3:
             row["paper_energy_kJ"], row["paper_missed_hits"] = PAPER_TABLE3[name]
-        out["generators"][name] = row
+        generators[name] = row
     return out
