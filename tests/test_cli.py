@@ -44,7 +44,7 @@ def test_interrupt_is_one_line_and_exit_130(capsys, monkeypatch):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(eomotion.sim, "simulate", interrupted)
-    code, out, err = run(capsys, "move", "--to", "1")
+    code, _, err = run(capsys, "move", "--to", "1")
     assert code == 130 and err.strip() == "eomotion: interrupted"
 
 

@@ -99,5 +99,5 @@ def test_json_refuses_nan_and_names_the_key(tmp_path: Path) -> None:
         _io.write_json(tmp_path / "s.json", {"generators": {"PTOS": {"energy_kJ": math.nan}}})
     assert not (tmp_path / "s.json").exists()
     (tmp_path / "n.json").write_text('{"c0": NaN}')
-    with pytest.raises(ValueError, match="n.json"):
+    with pytest.raises(ValueError, match=r"n\.json"):
         _io.read_json(tmp_path / "n.json", "power model file")

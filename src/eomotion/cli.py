@@ -206,8 +206,10 @@ def _parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_cmd_bench)
 
     r = sub.add_parser("rally", help="the badminton rally of the paper: Table 3, figures, report")
-    r.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of shots and measurements (0)")
-    r.add_argument("--hits", type=_int_at_least(1), default=84, help="shuttles to intercept (84)")
+    r.add_argument("--seed", type=_int_at_least(0), default=0,
+                   help="seed of shots and measurements (0)")
+    r.add_argument("--hits", type=_int_at_least(1), default=84,
+                   help="shuttles to intercept (84)")
     r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
                    help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} "
                         f"(default: all)")

@@ -156,7 +156,8 @@ class PowerModel:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> PowerModel:
-        """Read a model written by :meth:`save`; any problem raises ``ValueError`` naming the file."""
+        """Read a model written by :meth:`save`; any problem raises ``ValueError`` naming the
+        file (and the coefficient, for a value out of range)."""
         p = Path(path)
         data = read_json(p, "power model file")
         if not isinstance(data, dict) or data.get("kind") != _KIND:

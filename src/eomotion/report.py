@@ -3,7 +3,9 @@
 Reads ``summary.json``, ``run.json``, ``hits.csv``, ``energy.csv``, ``zoom.csv`` and
 ``zoom_estimates.csv`` of a rally folder (:mod:`eomotion.badminton.play`) and writes
 ``energy.png`` (Fig. 2), ``zoom_mpc.png``, ``zoom_peos.png`` and ``zoom_ruckig.png``
-(Fig. 8/10), ``errors.png`` (Fig. 9) and ``report.html`` beside them. The page links nothing outside the folder.
+(Fig. 8/10), ``errors.png`` (Fig. 9) and ``report.html`` beside them. The page links nothing
+outside the folder. Figures are drawn on ``matplotlib.figure.Figure`` (no global backend
+switch) and every file is written atomically (:mod:`eomotion._io`).
 """
 
 from __future__ import annotations
@@ -173,7 +175,8 @@ def write_report(folder: str | os.PathLike) -> Path:
         head.append("limit violations")
     violations_note = (" Limit violations: setpoints of the generator outside â, v̂ or ŷ "
                        "(every step is checked; must be 0)." if with_violations else "")
-    figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n<img src="{html.escape(f)}" alt="{html.escape(t)}">'
+    figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n'
+                     f'<img src="{html.escape(f)}" alt="{html.escape(t)}">'
                      for t, f in figures if f)
     page = f"""<!DOCTYPE html>
 <html lang="en">

@@ -336,7 +336,8 @@ def _viscous_coefficients(lam: float, dt: float) -> tuple[float, float, float]:
     """Exact step of ``v' = f − λ v``: ``v1 = e·v0 + p1·f``, ``y1 = y0 + p1·v0 + p2·f``."""
     x = lam * dt
     if x < 1e-4:  # series, free of cancellation (λ = 0 included)
-        return 1.0 - x + x * x / 2, dt * (1 - x / 2 + x * x / 6), dt * dt * (0.5 - x / 6 + x * x / 24)
+        return (1.0 - x + x * x / 2, dt * (1 - x / 2 + x * x / 6),
+                dt * dt * (0.5 - x / 6 + x * x / 24))
     p1 = -math.expm1(-x) / lam
     return math.exp(-x), p1, (dt - p1) / lam
 

@@ -129,7 +129,7 @@ class PEOSTables:
             arrays[key] = _numbers(source, key, data[key], ndim)
         meta = data.get("meta", {})
         if not isinstance(meta, dict):  # a bad file is a bad value, not a programming error
-            raise ValueError(  # noqa: TRY004
+            raise ValueError(
                 f"{source}: key 'meta' must be an object, got {type(meta).__name__} "
                 f"{meta!r:.40}")
         for key in ("settings", "axis", "power_model"):
