@@ -131,8 +131,10 @@ def _fsync_folder(folder: Path) -> None:
 
 def write_text(path: str | os.PathLike, text: str, *, overwrite: bool = False) -> Path:
     """Write ``text`` (UTF-8) atomically (see :func:`write_atomic`)."""
-    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"),
-                        overwrite=overwrite)
+    def write(tmp: str) -> None:
+        Path(tmp).write_text(text, encoding="utf-8")
+
+    return write_atomic(path, write, overwrite=overwrite)
 
 
 def nonfinite_key(data: object, where: str = "") -> str | None:

@@ -7,6 +7,7 @@ Figures are drawn on a ``matplotlib.figure.Figure`` and saved through its own ca
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -95,9 +96,7 @@ def plot_tables(tables: Any, folder: str | os.PathLike, *,
         ax.set_ylabel("interception time T [s]")
         ax.set_zlabel(label)
         ax.set_title(f"PEOS lookup table (T, y_des) ↦ {label.split()[0]}")
-        paths.append(write_atomic(out / name, lambda tmp, f=fig: f.savefig(tmp, format="png",
-                                                                          dpi=110),
-                                  overwrite=overwrite))
+        paths.append(write_atomic(out / name, _png_writer(fig), overwrite=overwrite))
     if tables.pareto.size:
         p = tables.pareto
         fig = Figure(figsize=(6, 5), layout="constrained")
@@ -112,6 +111,14 @@ def plot_tables(tables: Any, folder: str | os.PathLike, *,
                                   lambda tmp: fig.savefig(tmp, format="png", dpi=110),
                                   overwrite=overwrite))
     return paths
+
+
+def _png_writer(fig: Any) -> Callable[[str], None]:
+    """``write(tmp)`` saving ``fig`` as a PNG at 110 dpi."""
+    def write(tmp: str) -> None:
+        fig.savefig(tmp, format="png", dpi=110)
+
+    return write
 
 
 def plot_validation(curves: list[tuple[str, Any, Any, Any]], path: str | os.PathLike, *,

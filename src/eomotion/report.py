@@ -31,13 +31,15 @@ def _read_csv(path: Path) -> dict[str, dict[str, np.ndarray]]:
     groups: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
+        if not reader.fieldnames:
+            raise ValueError(f"{str(path)!r} has no header")
         key = reader.fieldnames[0]
         for row in reader:
             g = groups[row[key]]
             for k, v in row.items():
                 if k != key:
                     g[k].append(v)
-    out = {}
+    out: dict[str, dict[str, np.ndarray]] = {}
     for name, cols in groups.items():
         out[name] = {}
         for k, v in cols.items():
@@ -102,7 +104,7 @@ def zoom_figure(folder: Path, names: tuple[str, str], filename: str) -> str | No
     zoom = _read_csv(folder / "zoom.csv")
     if not all(n in zoom for n in names):
         return None
-    est = {}
+    est: dict[str, list[float]] = {}
     with open(folder / "zoom_estimates.csv", newline="", encoding="utf-8") as fh:
         for row in csv.DictReader(fh):
             for k, v in row.items():

@@ -51,6 +51,11 @@ class PEOSTables:
     vmax: np.ndarray
     meta: dict = field(default_factory=dict)
     pareto: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    # plain-list copies for the per-step lookup (set in __post_init__, not compared)
+    _tg: list[float] = field(init=False, repr=False, compare=False)
+    _yg: list[float] = field(init=False, repr=False, compare=False)
+    _a: list[list[float]] = field(init=False, repr=False, compare=False)
+    _v: list[list[float]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("t_grid", "y_grid", "amax", "vmax", "pareto"):

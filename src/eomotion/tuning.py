@@ -82,8 +82,9 @@ class TuneSettings:
     alpha: float = 0.95
 
     def __post_init__(self) -> None:
-        for name, lo in (("generations", 1), ("population", 4), ("neighbours", 3)):
-            object.__setattr__(self, name, _checks.integer(name, getattr(self, name), lo=lo))
+        for name, least in (("generations", 1), ("population", 4), ("neighbours", 3)):
+            object.__setattr__(self, name, _checks.integer(name, getattr(self, name),
+                                                           lo=least))
         if self.generations * self.population < self.neighbours:
             raise ValueError(
                 f"generations × population must be >= neighbours = {self.neighbours} (the "

@@ -167,11 +167,12 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
                 if progress is not None:
                     progress(done, total)
                 for f in finished:
-                    if f.exception() is not None:  # stop the others at once, then re-raise
+                    exc = f.exception()
+                    if exc is not None:  # stop the others at once, then re-raise
                         for other in pending:
                             other.cancel()
                         pool.shutdown(wait=False, cancel_futures=True)
-                        raise f.exception()
+                        raise exc
             runs = {futures[f]: f.result() for f in futures}
     finally:
         manager.shutdown()
@@ -260,9 +261,7 @@ def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = 
             staging.rename(out)
             return out
         for name in written:
-            src = staging / name
-            write_atomic(out / name, lambda tmp, src=src: shutil.copyfile(src, tmp),
-                         overwrite=True)
+            write_atomic(out / name, _copier(staging / name), overwrite=True)
         for name in RALLY_FILES:
             stale = out / name
             if name not in written and (stale.is_symlink() or stale.is_file()):
@@ -270,6 +269,14 @@ def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = 
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return out
+
+
+def _copier(src: Path) -> Callable[[str], None]:
+    """``write(tmp)`` copying ``src`` into ``tmp``."""
+    def write(tmp: str) -> None:
+        shutil.copyfile(src, tmp)
+
+    return write
 
 
 def _write_all(result: RallyResult, folder: Path) -> None:
