@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from eomotion.badminton.shots import SHOT_TYPES, Y_AIM, Z_RANGE, draw_shot
-from eomotion.badminton.shuttle import G, TERMINAL_SPEED, crossing, fly
+from eomotion.badminton.shuttle import TERMINAL_SPEED, G, crossing, fly
 from eomotion.badminton.vision import estimate, measure, predict_crossing
 
 U = TERMINAL_SPEED

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from eomotion.axis import Axis
-from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator, Status, build, NAMES
+from eomotion.generators import EOMPC, NAMES, PEOS, PTOS, TOMPC, RuckigGenerator, Status, build
 from eomotion.generators.base import admissible_input, stop_distance, stoppable
 from eomotion.sim import simulate
 

@@ -8,6 +8,14 @@ from eomotion.energy import PowerModel
 from eomotion.metrics import MoveMetrics, move_metrics
 from eomotion.sim import Loop, Plant, Trace, simulate
 
-__all__ = ["Axis", "PowerModel", "Loop", "Plant", "Trace", "simulate", "MoveMetrics",
-           "move_metrics"]
+__all__ = [
+           "Axis",
+           "Loop",
+           "MoveMetrics",
+           "Plant",
+           "PowerModel",
+           "Trace",
+           "move_metrics",
+           "simulate",
+]
 __version__ = "0.1.0"

@@ -82,7 +82,8 @@ class Axis:
         """
         b = np.asarray(blocks)
         if b.ndim != 1 or b.size == 0 or not np.issubdtype(b.dtype, np.integer) or np.any(b < 1):
-            raise ValueError(f"blocks must be a non-empty sequence of integers >= 1, got {blocks!r}")
+            raise ValueError(
+                f"blocks must be a non-empty sequence of integers >= 1, got {blocks!r}")
         a1, b1 = cls.discrete(ts)
         a_out = np.empty((b.size, 2, 2))
         b_out = np.empty((b.size, 2))

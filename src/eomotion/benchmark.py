@@ -132,8 +132,8 @@ def to_dict(rows: list[Latency]) -> dict:
 
 def format_table(rows: list[Latency]) -> str:
     """A markdown table, then the backend ratios."""
-    lines = ["| generator | backend | Nmax | Ts | steps | median | p99 | max | QPs/step (mean, max) "
-             "| share of Ts |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| generator | backend | Nmax | Ts | steps | median | p99 | max "
+             "| QPs/step (mean, max) | share of Ts |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r.generator} | {r.backend} | {r.n_max} | {r.ts * 1e3:g} ms | {r.steps} "
                      f"| {r.median_us:.1f} µs | {r.p99_us:.1f} µs | {r.max_us:.0f} µs "

@@ -232,7 +232,7 @@ def fit(log: Log, *, terms: tuple[str, ...] = TERMS, p_drop: float = P_DROP,
 
 def model_energy(model: PowerModel, log: Log) -> tuple[np.ndarray, np.ndarray]:
     """Cumulative energy [kJ] of a log, model-based and measured (trapezoid in time)."""
-    p_model = model.power(log.v, log.a)
+    p_model = np.asarray(model.power(log.v, log.a), dtype=float)
     dt = np.diff(log.t)
     e_model = np.concatenate(([0.0], np.cumsum(0.5 * (p_model[1:] + p_model[:-1]) * dt)))
     e_meas = np.concatenate(([0.0], np.cumsum(0.5 * (log.P[1:] + log.P[:-1]) * dt)))

@@ -319,6 +319,7 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
             y, v = y_new, v_new
         uu[k], acc[k] = u, a
     tau = (j + 1) * dt
+    assert sp is not None  # steps >= 1: the generator stepped at least once
     if j + 1 == n_sub:
         y_ref, v_ref = sp.y, sp.v
     else:

@@ -202,7 +202,7 @@ def write_log(log: SyntheticLog, path: str | os.PathLike, *, overwrite: bool = F
     """Write ``t, y, P`` (or ``t, v, a, P``) as CSV, atomically."""
     if with_va:
         cols, header = np.column_stack([log.t, log.v, log.a, log.P]), "t,v,a,P"
-        fmt = ("%.3f", "%.9f", "%.9f", "%.9f")
+        fmt: tuple[str, ...] = ("%.3f", "%.9f", "%.9f", "%.9f")
     else:
         cols, header = np.column_stack([log.t, log.y, log.P]), "t,y,P"
         fmt = ("%.3f", "%.7f", "%.9f")

@@ -62,12 +62,15 @@ def fly(state0: np.ndarray, t_end: float, *, u_inf: float = TERMINAL_SPEED,
     def floor(t, s):
         return s[2]
 
-    floor.terminal, floor.direction = True, -1
+    # solve_ivp reads its event settings from attributes of the event function
+    setattr(floor, "terminal", True)  # noqa: B010
+    setattr(floor, "direction", -1)  # noqa: B010
 
     def plane(t, s):
         return s[0]
 
-    plane.terminal, plane.direction = False, -1
+    setattr(plane, "terminal", False)  # noqa: B010
+    setattr(plane, "direction", -1)  # noqa: B010
     return solve_ivp(lambda t, s: derivative(s, u_inf), (0.0, t_end), np.asarray(state0, float),
                      method="DOP853", rtol=1e-9, atol=1e-10, events=(floor, plane),
                      dense_output=True,

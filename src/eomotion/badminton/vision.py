@@ -21,11 +21,12 @@ centimetres to decimetres; they converge as the shuttle approaches and the noise
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
-from eomotion.badminton.shuttle import G, TERMINAL_SPEED, fly
+from eomotion.badminton.shuttle import TERMINAL_SPEED, G, fly
 
 FRAME_DT = 0.01
 """Frame period [s] (100 Hz)."""
@@ -82,7 +83,9 @@ def _acc(vx, vy, vz, k):
     return -k * s * vx, -k * s * vy, -k * s * vz - G
 
 
-def _rk4(x, y, z, vx, vy, vz, h, k):
+def _rk4(s: Iterable[float], h: float, k: float) -> list[float]:
+    """One RK4 step of the drag flight for the state ``s = (x, y, z, vx, vy, vz)``."""
+    x, y, z, vx, vy, vz = (float(e) for e in s)
     a1 = _acc(vx, vy, vz, k)
     b = (vx + 0.5 * h * a1[0], vy + 0.5 * h * a1[1], vz + 0.5 * h * a1[2])
     a2 = _acc(*b, k)
@@ -96,19 +99,19 @@ def _rk4(x, y, z, vx, vy, vz, h, k):
     vx += h / 6 * (a1[0] + 2 * a2[0] + 2 * a3[0] + a4[0])
     vy += h / 6 * (a1[1] + 2 * a2[1] + 2 * a3[1] + a4[1])
     vz += h / 6 * (a1[2] + 2 * a2[2] + 2 * a3[2] + a4[2])
-    return x, y, z, vx, vy, vz
+    return [x, y, z, vx, vy, vz]
 
 
 def predict_crossing(state: np.ndarray, *, h: float = 0.01, t_max: float = 3.0,
                      u_inf: float = TERMINAL_SPEED) -> tuple[float, float] | None:
     """Fly a state forward to ``x = 0``: ``(time from now, y)``, or None (floor or too far)."""
     k = G / (u_inf * u_inf)
-    s = tuple(float(v) for v in state)
+    s = [float(v) for v in state]
     if s[0] <= 0.0:
         return 0.0, s[1]
     t = 0.0
     while t < t_max:
-        n = _rk4(*s, h, k)
+        n = _rk4(s, h, k)
         if n[0] <= 0.0:
             w = s[0] / (s[0] - n[0])  # linear interpolation inside the step
             return t + w * h, s[1] + w * (n[1] - s[1])
@@ -123,7 +126,9 @@ def estimate(frames: np.ndarray, meas: np.ndarray, *, u_inf: float = TERMINAL_SP
     """Run the EKF over the frames and publish an interception estimate per frame."""
     k = G / (u_inf * u_inf)
     n = frames.size
-    ts, ys, ths = [], [], []
+    ts: list[float] = []
+    ys: list[float] = []
+    ths: list[float] = []
     if n < 3:
         return Estimates(np.zeros(0), np.zeros(0), np.zeros(0))
     sig = NOISE_BASE + NOISE_PER_M * np.linalg.norm(meas - CAMERA, axis=1)
@@ -141,7 +146,7 @@ def estimate(frames: np.ndarray, meas: np.ndarray, *, u_inf: float = TERMINAL_SP
         f[:3, 3:] = np.eye(3)
         f[3:, 3:] = jac_v
         phi = np.eye(6) + f * dt + 0.5 * (f @ f) * dt * dt
-        x = np.array(_rk4(*x, dt, k))
+        x = np.array(_rk4(x, dt, k))
         q = np.zeros((6, 6))
         q[:3, :3] = np.eye(3) * dt**4 / 4
         q[:3, 3:] = q[3:, :3] = np.eye(3) * dt**3 / 2

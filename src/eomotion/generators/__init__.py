@@ -7,4 +7,18 @@ from eomotion.generators.ptos import PTOS, PTOSLaw
 from eomotion.generators.registry import NAMES, build
 from eomotion.generators.ruckig_gen import RuckigGenerator
 
-__all__ = ["NAMES", "build", "RuckigGenerator", "PEOS", "PTOS", "PTOSLaw", "EOMPC", "TOMPC", "Blocking", "Plan", "Generator", "Setpoint", "Status"]
+__all__ = [
+    "EOMPC",
+    "NAMES",
+    "PEOS",
+    "PTOS",
+    "TOMPC",
+    "Blocking",
+    "Generator",
+    "PTOSLaw",
+    "Plan",
+    "RuckigGenerator",
+    "Setpoint",
+    "Status",
+    "build",
+]

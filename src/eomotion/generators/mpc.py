@@ -45,8 +45,15 @@ import numpy as np
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-from eomotion.generators.base import (ReferenceModel, Setpoint, Status, admissible_input,
-                                      advance, check_command, stoppable)
+from eomotion.generators.base import (
+    ReferenceModel,
+    Setpoint,
+    Status,
+    admissible_input,
+    advance,
+    check_command,
+    stoppable,
+)
 from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
 
@@ -232,7 +239,7 @@ class _TwoLayerMPC(ReferenceModel):
         u = admissible_input(self._axis, u, y, v, ts)
         y, v = advance(self._axis, y, v, u, ts)
         self._y, self._v = y, v
-        status = plan.status
+        status: Status = plan.status
         if abs(target - y) <= self.settle_tol and abs(v) <= self.settle_tol:
             status = Status.SETTLED
         return Setpoint(y, v, u, status)

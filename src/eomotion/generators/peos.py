@@ -94,7 +94,8 @@ class PEOS(PTOS):
         cmd = self._command
         if cmd is None or abs(cmd[0] - target) > self.retarget_tol or (
                 (cmd[1] is None) != (deadline is None)
-                or (deadline is not None and abs(deadline - cmd[1]) > self.retime_tol)):
+                or (deadline is not None and cmd[1] is not None
+                    and abs(deadline - cmd[1]) > self.retime_tol)):
             self._active = self._lookup(target, ttg)
             self._command = (target, deadline)
             self.limits = (self._active.amax, self._active.vmax)

@@ -17,8 +17,14 @@ from dataclasses import dataclass, field
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import (ReferenceModel, Setpoint, Status, admissible_input,
-                                      advance, check_command)
+from eomotion.generators.base import (
+    ReferenceModel,
+    Setpoint,
+    Status,
+    admissible_input,
+    advance,
+    check_command,
+)
 
 
 @dataclass(frozen=True)

@@ -40,12 +40,12 @@ import enum
 import io
 import os
 import sys
+from typing import Any
 
 import numpy as np
 
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-
 
 FAST_EFFORT_WEIGHT = 1e-6
 """Weight ε [s⁴] of the input regularisation in the time-optimal objective."""
@@ -264,7 +264,7 @@ class _QPOases:
         n = h.shape[0]
         self.n = n
         self.h, self.a, self.g = casadi.DM(h), casadi.DM(a), casadi.DM.zeros(n)
-        opts = {"printLevel": "none", "error_on_fail": False}
+        opts: dict[str, Any] = {"printLevel": "none", "error_on_fail": False}
         with _quiet_c_output():
             self.solver = casadi.conic("qp", "qpoases",
                                        {"h": self.h.sparsity(), "a": self.a.sparsity()}, opts)

@@ -23,8 +23,15 @@ import math
 
 from eomotion import _checks
 from eomotion.axis import Axis
-from eomotion.generators.base import (ReferenceModel, Setpoint, Status, admissible_input,
-                                      advance, check_command, deadbeat_input)
+from eomotion.generators.base import (
+    ReferenceModel,
+    Setpoint,
+    Status,
+    admissible_input,
+    advance,
+    check_command,
+    deadbeat_input,
+)
 from eomotion.generators.ptos import sampled_ptos
 
 
