@@ -175,17 +175,28 @@ def test_typeerror_from_the_library_is_one_line(capsys, monkeypatch):
     one_line_exit_2(*run(capsys, "move", "--to", "1"))
 
 
-@pytest.mark.xfail(strict=False, reason="eomotion/__init__.py (not cli.py) imports numpy and "
-                   "scipy.signal before eomotion.cli.main runs: an interrupt then is Python's "
-                   "own traceback; needs lazy exports in the package __init__")
+def test_importing_the_command_line_loads_nothing_heavy():
+    # the window before main()'s guard is this import: it must stay short
+    code = ("import sys, eomotion.cli; heavy = [m for m in ('numpy', 'scipy', 'matplotlib', "
+            "'daqp') if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]", out
+
+
 def test_ctrl_c_during_start_up_is_one_line():
-    proc = subprocess.Popen([sys.executable, "-c", "from eomotion.cli import main; "
-                             "import sys; sys.exit(main(['move', '--to', '1']))"],
+    # interrupted while main() loads the library and builds the generator
+    proc = subprocess.Popen([sys.executable, "-c", "from eomotion.cli import main; import sys; "
+                             "print('ready', file=sys.stderr, flush=True); "
+                             "sys.exit(main(['move', '--to', '1']))"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(0.15)
+    assert proc.stderr is not None
+    assert proc.stderr.readline().strip() == "ready"
+    time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode in (2, 130) and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
 
 
 # -- item 11: nothing lost, nothing half-done ----------------------------------------------

@@ -111,3 +111,15 @@ def _tables_for(ax):
 
     t = PEOSTables.default()
     return PEOSTables(t.t_grid, t.y_grid, np.minimum(t.amax, ax.amax), np.minimum(t.vmax, ax.vmax))
+
+
+def test_one_registry_names_every_generator_everywhere():
+    from eomotion.badminton.play import GENERATOR_NAMES
+    from eomotion.cli import GENERATOR_CHOICES
+
+    assert set(GENERATOR_CHOICES) == set(NAMES)
+    assert {n.lower() for n in GENERATOR_NAMES} == set(NAMES)
+    for name in NAMES:
+        assert build(name).dt > 0
+    with pytest.raises(ValueError, match="generator"):
+        build("nope")

@@ -1,21 +1,37 @@
 """eomotion: time- and energy-optimal point-to-point motion of servo axes.
 
 Energies are in kJ and powers in kW throughout (the paper's Table 1 read in kW).
+
+The names below are imported on first use, so that ``import eomotion`` (and the command line,
+whose Ctrl-C handling starts in ``eomotion.cli.main``) is quick.
 """
 
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
-from eomotion.metrics import MoveMetrics, move_metrics
-from eomotion.sim import Loop, Plant, Trace, simulate
+from __future__ import annotations
 
-__all__ = [
-           "Axis",
-           "Loop",
-           "MoveMetrics",
-           "Plant",
-           "PowerModel",
-           "Trace",
-           "move_metrics",
-           "simulate",
-]
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from eomotion.axis import Axis
+    from eomotion.energy import PowerModel
+    from eomotion.metrics import MoveMetrics, move_metrics
+    from eomotion.sim import Loop, Plant, Trace, simulate
+
+__all__ = ["Axis", "Loop", "MoveMetrics", "Plant", "PowerModel", "Trace", "move_metrics",
+           "simulate"]
 __version__ = "0.1.0"
+
+_HOME = {"Axis": "eomotion.axis", "PowerModel": "eomotion.energy",
+         "MoveMetrics": "eomotion.metrics", "move_metrics": "eomotion.metrics",
+         "Loop": "eomotion.sim", "Plant": "eomotion.sim", "Trace": "eomotion.sim",
+         "simulate": "eomotion.sim"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _HOME:
+        return getattr(importlib.import_module(_HOME[name]), name)
+    raise AttributeError(f"module 'eomotion' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])

@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import cont2discrete
 
 from eomotion import _checks
 
@@ -57,6 +56,8 @@ class Axis:
         Computed by :func:`scipy.signal.cont2discrete`; at ``dt = 0.01`` this gives
         ``A = [[1, 0], [0.01, 1]]`` and ``B = [0.01, 5e-5]``.
         """
+        from scipy.signal import cont2discrete  # on use: keeps ``import eomotion`` light
+
         dt = _checks.positive("dt", dt)
         a, b = cls.continuous()
         ad, bd, *_ = cont2discrete((a, b[:, None], np.eye(2), np.zeros((2, 1))), dt, method="zoh")

@@ -19,22 +19,16 @@ SETTLE_MARGIN_S = 0.5
 MAX_WINDOW_S = 600.0
 """Longest single move simulated [s] (600 000 loop steps)."""
 GENERATOR_CHOICES = ("eompc", "peos", "ptos", "ruckig", "ruckig-jit", "tompc")
-"""``move --generator`` names."""
+"""``move --generator`` names: the registry's (``eomotion.generators.NAMES``; a test keeps them
+equal), written out so that this module imports nothing heavy."""
 
 
 def _generator(name: str, axis: Any, power: Any, args: argparse.Namespace) -> Any:
     """A fresh generator of ``move``."""
-    from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator
+    from eomotion.generators import build
 
-    builders: dict[str, Callable[[], Any]] = {
-        "ptos": lambda: PTOS(axis),
-        "peos": lambda: PEOS(axis, tables=_tables(args.tables, "--tables")),
-        "tompc": lambda: TOMPC(axis, backend=args.backend),
-        "eompc": lambda: EOMPC(axis, power=power, backend=args.backend),
-        "ruckig": lambda: RuckigGenerator(axis, jmax=args.jmax),
-        "ruckig-jit": lambda: RuckigGenerator(axis, jmax=args.jmax, just_in_time=True),
-    }
-    return builders[name]()
+    tables = _tables(args.tables, "--tables") if name == "peos" else None
+    return build(name, axis, power=power, tables=tables, jmax=args.jmax, backend=args.backend)
 
 
 def _tables(path: str | None, option: str) -> Any:

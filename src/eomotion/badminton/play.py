@@ -31,10 +31,12 @@ from eomotion.badminton.rally import (
     run_generator,
     summary,
 )
+from eomotion.generators.registry import NAMES
 
 PAPER_GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS")
 """The paper's four, in its Table 3 order."""
-GENERATOR_NAMES = PAPER_GENERATORS + ("RUCKIG", "RUCKIG-JIT")
+GENERATOR_NAMES = PAPER_GENERATORS + tuple(
+    n.upper() for n in NAMES if n.upper() not in PAPER_GENERATORS)
 """Every generator the rally can play: the paper's four and the Ruckig peers."""
 
 

@@ -204,16 +204,13 @@ class GeneratorRun:
 
 
 def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=math.inf):
-    """A fresh generator by its rally name."""
-    from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator
+    """A fresh generator by its rally name (the registry's name in upper case)."""
+    from eomotion.generators import NAMES, build
 
-    factories = {"PTOS": lambda: PTOS(axis), "PEOS": lambda: PEOS(axis, tables=tables),
-                 "TOMPC": lambda: TOMPC(axis), "EOMPC": lambda: EOMPC(axis, power=power),
-                 "RUCKIG": lambda: RuckigGenerator(axis, jmax=jmax),
-                 "RUCKIG-JIT": lambda: RuckigGenerator(axis, jmax=jmax, just_in_time=True)}
-    if name not in factories:
-        raise ValueError(f"generator must be one of {', '.join(factories)}, got {name!r}")
-    return factories[name]()
+    if not isinstance(name, str) or name != name.upper() or name.lower() not in NAMES:
+        raise ValueError(f"generator must be one of {', '.join(n.upper() for n in NAMES)}, "
+                         f"got {name!r}")
+    return build(name, axis, power=power, tables=tables, jmax=jmax)
 
 
 def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
