@@ -153,6 +153,7 @@ def _check_rally(settings: RallySettings) -> float:
     margin = math.inf
     for name in GENERATOR_NAMES:
         run = run_generator(name, hits, settings)
+        assert run.limit_violations == 0, name  # every setpoint of the rally within the limits
         missed = sum(h.error_ref > MISS_TOL for h in run.hits)
         assert b_missed <= missed, name
         prev_settled = True

@@ -123,3 +123,20 @@ def test_one_registry_names_every_generator_everywhere():
         assert build(name).dt > 0
     with pytest.raises(ValueError, match="generator"):
         build("nope")
+
+
+def test_the_rally_counts_every_setpoint_outside_the_limits():
+    from types import SimpleNamespace
+
+    from eomotion.badminton.rally import setpoint_violations
+
+    n = 6
+    ok = SimpleNamespace(y_ref=np.full(n, AX.ymax), v_ref=np.full(n, -AX.vmax),
+                         u_ff=np.full(n, AX.amax))
+    assert setpoint_violations(ok, AX) == 0
+    bad = SimpleNamespace(y_ref=ok.y_ref.copy(), v_ref=ok.v_ref.copy(), u_ff=ok.u_ff.copy())
+    bad.y_ref[1] = AX.ymax * (1 + 1e-8)
+    bad.v_ref[2] = -AX.vmax * (1 + 1e-8)
+    bad.u_ff[3] = -AX.amax * (1 + 1e-8)
+    bad.u_ff[-1] = 1e9  # the last entry repeats the one before: not a step of its own
+    assert setpoint_violations(bad, AX) == 3

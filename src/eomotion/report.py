@@ -199,9 +199,10 @@ img {{ max-width: 100%; }}
 of play, simulated in {run['run_time_s']:.1f} s (eomotion {html.escape(str(run['eomotion']))}).
 Energy is integrated from the plant over the whole rally, standby included (kJ; the paper's
 Table 1 read in kW). A hit is missed when the position error at the hit time, against the
-final interception reference, exceeds {tol * 100:g} cm. BOUND is the least loss any motion
-could have under the same limits, knowing each hit from its first estimate and homing on the
-same schedule, plus standby.{violations_note}</p>
+final interception reference, exceeds {tol * 100:g} cm. BOUND is a lower bound of the loss
+of any motion within the same limits in each window, as the rally scores it (within
+{tol * 100:g} cm of that reference at the hit time, at any speed; at rest at home at the
+window's end), plus standby; it misses only the hits no motion can make.{violations_note}</p>
 <table>
 <tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr>
 {chr(10).join(rows)}

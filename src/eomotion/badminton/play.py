@@ -127,7 +127,8 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
          progress: Callable[[int, int], None] | None = None) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
 
-    With ``with_bound`` the clairvoyant ``BOUND`` row is added (:func:`bound_run`).
+    With ``with_bound`` the ``BOUND`` row, a lower bound of every generator's loss, is added
+    (:func:`~eomotion.badminton.rally.bound_run`).
 
     ``progress(done, total)`` is called in this process as hits complete (scenario flights
     count as one unit each, generator hits as one each). Arguments are checked first
@@ -190,7 +191,7 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
 HITS_COLUMNS = ("generator", "hit", "kind", "t_launch_s", "t_first_estimate_s", "t_hit_s",
                 "time_to_go_first_s", "y_true_m", "y_final_ref_m", "y_robot_m", "error_ref_m",
                 "error_true_m", "missed", "window_energy_kJ", "window_loss_kJ", "window_s",
-                "fallback_steps", "late_steps", "settled")
+                "fallback_steps", "late_steps", "limit_violations", "settled")
 
 
 def new_output_folder(base: str | os.PathLike = "eomotion-out") -> Path:
@@ -294,7 +295,8 @@ def _write_all(result: RallyResult, folder: Path) -> None:
                             f"{h.y_final:.6f}", f"{r.y_robot:.6f}", f"{r.error_ref:.6f}",
                             f"{r.error_true:.6f}", int(r.error_ref > MISS_TOL),
                             f"{r.energy_kJ:.9f}", f"{r.loss_kJ:.9f}", f"{r.window_s:.6f}",
-                            r.fallback_steps, r.late_steps, int(r.settled)])
+                            r.fallback_steps, r.late_steps, r.limit_violations,
+                            int(r.settled)])
     # NaN/Infinity are not JSON: refused with the key named, before anything is installed
     (folder / "summary.json").write_text(dumps_json(result.summary, indent=2) + "\n",
                                          encoding="utf-8")
@@ -363,8 +365,9 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
     if run_time_s is not None:
         lines += ["", f"run time {run_time_s:.1f} s"]
     if "BOUND" in summary["generators"]:
-        lines += [("BOUND: the least loss any motion could have, knowing each hit from its first "
-                  "estimate; loss vs bound = loss / bound loss.")]
+        lines += [("BOUND: a lower bound of the loss of any motion within the limits, per window "
+                   "as scored (within 3 cm at the hit time, at any speed); it misses only the "
+                   "hits no motion can make. loss vs bound = loss / bound loss.")]
     return "\n".join(lines)
 
 
