@@ -5,15 +5,16 @@ is simulated in the 1 kHz closed loop; the loss is compared with the 2 ms refere
 The gap is relative to the part of the loss a generator controls (loss + c2·v0²/2; the c2 term
 of any rest-ending motion is the constant −c2·v0²/2). Prints a markdown table.
 
-    python bench/sweep_blocking.py [--quick]
+    python bench/sweep_blocking.py [--quick] [--out PATH [--force]]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import time
+from collections.abc import Sequence
 
+from _common import add_out_options, begin, finish, median, step_times
 from eomotion import Axis, PowerModel, move_metrics, simulate
 from eomotion.generators import EOMPC, Blocking
 from eomotion.reference import reference_optimum
@@ -49,7 +50,7 @@ def candidates(quick: bool):
             yield f"aligned n_max={n_max} fine=10 growth=1.0", Blocking(n_max=n_max, fine=10)
 
 
-def evaluate(blocking: Blocking, table, refs, axis, power):
+def evaluate(blocking: Blocking, table, refs, axis, power) -> dict[str, float]:
     gen = EOMPC(axis, blocking=blocking, power=power)
     gaps, plan_gaps, errors, lat = [], [], [], []
     for (y0, v0, yt, t), ref in zip(table, refs):
@@ -62,30 +63,36 @@ def evaluate(blocking: Blocking, table, refs, axis, power):
         m = move_metrics(trace, axis, yt, t)
         gaps.append((m.loss_kJ - ref.loss_kJ) / scale)
         errors.append(m.error_at_deadline_m)
-        gen.reset(y0, v0)  # latency of the same moves, generator alone
-        for k in range(int(round(t / gen.dt))):
-            t0 = time.perf_counter()
-            gen.step(yt, t - k * gen.dt)
-            lat.append(time.perf_counter() - t0)
-    return (max(gaps), statistics.mean(gaps), max(plan_gaps), max(errors),
-            statistics.median(lat) * 1e6)
+        lat += step_times(gen, y0, yt, t, v0)  # latency of the same moves, generator alone
+    return {"worst_gap": max(gaps), "mean_gap": statistics.mean(gaps),
+            "worst_first_plan_gap": max(plan_gaps), "worst_error_at_deadline_m": max(errors),
+            "step_median_us": median(lat, 1e6), "steps": len(lat)}
 
 
-def main() -> None:
+def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a few moves and candidates")
-    args = ap.parse_args()
+    add_out_options(ap)
+    run = begin(ap, argv)
     axis, power = Axis(), PowerModel.table1()
-    table = moves(axis, args.quick)
+    table = moves(axis, run.args.quick)
     refs = [reference_optimum(axis, power, *mv) for mv in table]
     print(f"{len(table)} moves: distance x deadline x start velocity; reference: 2 ms grid QP\n")
     print("| blocking | worst gap | mean gap | worst first-plan gap | worst error at deadline "
           "| step median |")
     print("|---|---|---|---|---|---|")
-    for name, blk in candidates(args.quick):
-        worst, mean, plan_worst, err, med = evaluate(blk, table, refs, axis, power)
-        print(f"| {name} | {worst * 100:.3f} % | {mean * 100:.3f} % | {plan_worst * 100:.2f} % "
-              f"| {err * 1e3:.3f} mm | {med:.1f} µs |", flush=True)
+    rows = []
+    for name, blk in candidates(run.args.quick):
+        r = {"blocking": name, **evaluate(blk, table, refs, axis, power)}
+        rows.append(r)
+        print(f"| {name} | {r['worst_gap'] * 100:.3f} % | {r['mean_gap'] * 100:.3f} % "
+              f"| {r['worst_first_plan_gap'] * 100:.2f} % "
+              f"| {r['worst_error_at_deadline_m'] * 1e3:.3f} mm | {r['step_median_us']:.1f} µs |",
+              flush=True)
+    settings = {"moves_y0_v0_target_deadline": [list(mv) for mv in table],
+                "reference": "2 ms grid QP", "window": "deadline + 0.3 s, 1 kHz closed loop",
+                "gap": "(loss - reference loss) / (reference loss + c2 v0^2 / 2)"}
+    finish(run, "sweep_blocking.py", settings, {"rows": rows})
 
 
 if __name__ == "__main__":
