@@ -139,8 +139,11 @@ def test_rejects_negative_coefficients():
 def test_move_bound_below_the_cosh_optimum_and_none_when_unreachable():
     b = move_bound(AX, P, -0.6, 0.0, 0.6, 1.5, 1.0)
     assert b is not None and b <= cosh_bound(P, 1.2, 1.0)[0]
-    # 1 mm short of 1 m at 0.4 s is reachable at speed (1.05 m at most): scored as met
-    assert move_bound(AX, P, 0.0, 0.0, 1.0, 0.9, 0.4) is not None
+    # arrived (within 1 mm from then on) by 0.44 s: possible (at rest by 0.433 s); the bound
+    # is then below the time-optimal move's loss (1.119 kJ, NOTES.md), and grows as the
+    # deadline shortens
+    b44, b43 = (move_bound(AX, P, 0.0, 0.0, 1.0, 0.9, t) for t in (0.44, 0.43))
+    assert b44 is not None and b43 is not None and b44 < b43 < 1.1187
     assert move_bound(AX, P, 0.0, 0.0, 1.0, 0.9, 0.3) is None  # 0.75 m at most
     assert move_bound(AX, P, 0.0, 0.0, 1.0, 0.5, 1e-8) is None
 

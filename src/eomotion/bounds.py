@@ -244,7 +244,11 @@ def interval_form(h: float, c1: float, c3: float) -> np.ndarray:
 
 def node_grid(duration: float, marks: list[float], step: float) -> np.ndarray:
     """Nodes from 0 to ``duration`` [s], with one at every mark, at most ``step`` apart."""
-    pts = sorted({0.0, duration, *(m for m in marks if 0.0 < m < duration)})
+    pts = [0.0]
+    for m in sorted(m for m in marks if 1e-9 < m < duration - 1e-9):
+        if m - pts[-1] > 1e-9:  # marks closer than a nanosecond are one node
+            pts.append(m)
+    pts.append(duration)
     nodes = [0.0]
     for a, b in itertools.pairwise(pts):
         n = max(1, math.ceil((b - a) / step - 1e-9))
@@ -316,7 +320,8 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
                  band: tuple[float, float, float] | None = None,
                  end: tuple[float, float, float, float] | None = None,
                  step: float = DEFAULT_STEP, refine: int = 3,
-                 min_step: float = MIN_STEP) -> WindowBound:
+                 min_step: float = MIN_STEP, hold: bool = False,
+                 hold_grid: float | None = None) -> WindowBound:
     """Lower bound of the loss of any motion over a window, under the axis limits.
 
     The grid starts at ``step`` (coarser if the window has more than :data:`MAX_INTERVALS`
@@ -347,6 +352,14 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
         Refinement rounds, >= 0.
     min_step : float
         Smallest node spacing of a refinement [s].
+    hold : bool
+        The band holds from ``t_s`` to the window's end (at every node from ``t_s`` on, which
+        are then at most ``min_step`` apart: a necessary condition of staying in it), not only
+        at ``t_s``.
+    hold_grid : float or None
+        With ``hold``: the band is scored on this sample grid only (the loop's period; the
+        motion between samples may leave it), so the nodes that carry it lie on that grid,
+        ``t_s + k·q·hold_grid`` with ``q·hold_grid ≈ min_step``. None: anywhere.
 
     Returns
     -------
@@ -373,11 +386,19 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
         else:
             band = (t_s, b_lo, b_hi)
             marks.append(t_s)
+            if hold:  # nodes close enough that leaving the band between them costs
+                if hold_grid is None:
+                    n_hold = math.ceil((duration - t_s) / min_step - 1e-9)
+                    marks.extend(t_s + (duration - t_s) * np.arange(1, n_hold) / n_hold)
+                else:
+                    gap = max(1, round(min_step / hold_grid)) * hold_grid
+                    ks = np.arange(1, math.floor((duration - t_s) / gap + 1e-9) + 1)
+                    marks.extend(t_s + ks * gap)
     # long windows: a coarser grid keeps the dense QP small (any grid is a valid bound)
     t = node_grid(duration, marks, max(step, duration / MAX_INTERVALS))
     best = None
     for rnd in range(refine + 1):
-        res, z = _solve(axis, power, y0, v0, t, band, end)
+        res, z = _solve(axis, power, y0, v0, t, band, end, hold, hold_grid)
         if not res.feasible:
             return res  # a finer grid cannot make it feasible
         best = res if best is None or res.loss_kJ > best.loss_kJ else best
@@ -402,7 +423,9 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
 
 def _solve(axis: Axis, power: PowerModel, y0: float, v0: float, t: np.ndarray,
            band: tuple[float, float, float] | None,
-           end: tuple[float, float, float, float] | None) -> tuple[WindowBound, np.ndarray]:
+           end: tuple[float, float, float, float] | None,
+           hold: bool = False, hold_grid: float | None = None
+           ) -> tuple[WindowBound, np.ndarray]:
     """The relaxation's QP on the nodes ``t``; returns the bound and ``z = (y_0, v_0, …)``."""
     c1, c2, c3 = power.c1, power.c2, power.c3
     infeasible = WindowBound(False, math.inf, np.zeros(0), np.zeros(0), np.zeros(0))
@@ -431,8 +454,14 @@ def _solve(axis: Axis, power: PowerModel, y0: float, v0: float, t: np.ndarray,
     lbx[0::2], ubx[0::2] = -axis.ymax, axis.ymax
     lbx[1::2], ubx[1::2] = -axis.vmax, axis.vmax
     if band is not None:
-        i = 2 * (int(np.argmin(np.abs(t - band[0]))) - 1)
-        lbx[i], ubx[i] = max(lbx[i], band[1]), min(ubx[i], band[2])
+        first = int(np.argmin(np.abs(t - band[0])))
+        for j in range(first, t.size if hold else first + 1):
+            if j > first and hold_grid is not None:
+                q = (t[j] - t[first]) / hold_grid
+                if abs(q - round(q)) > 1e-6:
+                    continue  # a refinement node between samples: the band is not scored there
+            i = 2 * (j - 1)
+            lbx[i], ubx[i] = max(lbx[i], band[1]), min(ubx[i], band[2])
     if end is not None:
         lbx[-2], ubx[-2] = max(lbx[-2], end[0]), min(ubx[-2], end[1])
         lbx[-1], ubx[-1] = max(lbx[-1], end[2]), min(ubx[-1], end[3])
@@ -476,10 +505,12 @@ def move_bound(axis: Axis, power: PowerModel, y0: float, v0: float, target: floa
                sample_dt: float | None = 1e-3, step: float = DEFAULT_STEP) -> float | None:
     """Least loss [kJ] any admissible motion could have on what ``move`` scores.
 
-    From ``(y0, v0)``: within ``tol`` of ``target`` at the deadline (at any velocity: the
-    "error at deadline" of :func:`eomotion.metrics.move_metrics`, read at the loop sample
-    nearest the deadline), and at rest at the target at the window's end (within ``tol`` and
-    :data:`REST_TOL_V`). A lower bound by construction (:func:`window_bound`).
+    From ``(y0, v0)``: arrived by the deadline — within ``tol`` of ``target`` from the loop
+    sample nearest the deadline to the window's end, at any velocity (the ``arrival_s`` of
+    :func:`eomotion.metrics.move_metrics` no later than the deadline) — and at rest at the
+    target at the window's end (within ``tol`` and :data:`REST_TOL_V`). A lower bound of the
+    loss of every motion within the limits that arrives by the deadline, by construction
+    (:func:`window_bound` with ``hold``).
 
     Parameters
     ----------
@@ -520,5 +551,6 @@ def move_bound(axis: Axis, power: PowerModel, y0: float, v0: float, target: floa
             return None
         band = (t_s, target - tol, target + tol)
     end = (target - tol, target + tol, -REST_TOL_V, REST_TOL_V)
-    res = window_bound(axis, power, y0, v0, window, band=band, end=end, step=step)
+    res = window_bound(axis, power, y0, v0, window, band=band, end=end, step=step, hold=True,
+                       hold_grid=sample_dt)
     return res.loss_kJ if res.feasible else None

@@ -282,15 +282,19 @@ def _cmd_move(args: argparse.Namespace) -> int:
 
         plot_move(trace, args.plot, overwrite=args.force,
                   title=f"{args.generator.upper()}: {y0:g} → {y1:g} m")
-    # a lower bound of any admissible motion's loss over this window: within 1 mm of the
-    # target at the deadline (without one: when this generator arrived), at rest there at the end
+    # a lower bound of the loss of any admissible motion that arrives by the deadline (within
+    # 1 mm from then on; without a deadline: by when this generator arrived) and rests at the
+    # target at the window's end; the gap only for a generator that met that itself
     horizon = deadline if deadline is not None else metrics.arrival_s
     bound = None if horizon is None else _bound(axis, power, y0, v0, y1, horizon,
                                                 metrics.window_s, loop.dt)
+    met = metrics.arrival_s is not None and horizon is not None \
+        and metrics.arrival_s <= horizon + 1e-9
     out = {"generator": args.generator, "from_m": y0, "to_m": y1, "v0": v0,
            "deadline_s": deadline, **metrics.to_dict(),
            "bound_kJ": bound,
-           "gap": None if bound is None or bound <= 0 else metrics.loss_kJ / bound - 1,
+           "gap": None if bound is None or bound <= 0 or not met
+           else metrics.loss_kJ / bound - 1,
            "limits": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax}}
     text = dumps_json(out, indent=None)  # refuses NaN/Infinity, naming the key
     if args.json:
@@ -307,7 +311,7 @@ def _bound(axis: Any, power: Any, y0: float, v0: float, y1: float,
 
     try:
         bound = move_bound(axis, power, y0, v0, y1, window, horizon, sample_dt=dt)
-    except (ArithmeticError, ValueError) as exc:  # e.g. overflow of cosh for a long horizon
+    except (ArithmeticError, ValueError, RuntimeError) as exc:  # an overflow, a QP failure
         print(f"eomotion: note: no energy bound for this move ({type(exc).__name__}: {exc})",
               file=sys.stderr)
         return None
