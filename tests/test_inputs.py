@@ -417,3 +417,24 @@ def test_plant_is_valid_or_refused(noise, mass):
     else:
         assert 0.5 <= p.mass_ratio <= 5 and 0 <= p.noise <= 0.01
 
+
+
+def test_rally_and_identify_refuse_what_cannot_be_run(capsys, tmp_path):
+    # found by an attack on the trust fixes: runaway workers, a huge --hits, a temporary
+    # folder named instead of --out, logs that overflow the regressors or step by 1e-300 s
+    for args, needle in ((["rally", "--hits", "2", "--workers", "100000"], "workers"),
+                         (["rally", "--hits", "99999999999999999999"], "hits"),
+                         (["rally", "--hits", "2", "--out", "/proc/eomotion-x"],
+                          "/proc/eomotion-x")):
+        code, out, err = run(capsys, *args)
+        one_line_exit_2(code, out, err)
+        assert needle in err and ".tmp" not in err, err
+    n = 300
+    i = np.arange(n)
+    for name, cols, needle in (("ov.csv", [i * 1e-3, 1e300 * (i % 2), np.full(n, 1e300)], "y"),
+                               ("tiny.csv", [i * 1e-300, i * 1e-300, np.ones(n)], "time steps")):
+        path = tmp_path / name
+        np.savetxt(path, np.column_stack(cols), delimiter=",", header="t,y,P", comments="")
+        code, out, err = run(capsys, "identify", str(path))
+        one_line_exit_2(code, out, err)
+        assert needle in err, err

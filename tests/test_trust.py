@@ -140,3 +140,38 @@ def test_the_rally_counts_every_setpoint_outside_the_limits():
     bad.u_ff[3] = -AX.amax * (1 + 1e-8)
     bad.u_ff[-1] = 1e9  # the last entry repeats the one before: not a step of its own
     assert setpoint_violations(bad, AX) == 3
+
+
+@pytest.mark.parametrize("gen", [TOMPC, EOMPC])
+def test_reset_makes_an_mpc_exactly_a_fresh_one(gen):
+    # the solver's warm start is part of the state: a reset clears it too
+    used = gen()
+    used.reset(0.0, 0.0)
+    for _ in range(100):
+        used.step(1.0, None)
+    used.reset(0.0, 0.0)
+    fresh = gen()
+    fresh.reset(0.0, 0.0)
+    for k in range(100):
+        left = max(0.8 - k * 0.01, 0.0)
+        assert used.step(0.5, left) == fresh.step(0.5, left)
+
+
+def test_simulate_checks_its_arguments_by_name():
+    from eomotion import Loop, Plant, PowerModel
+
+    with pytest.raises(TypeError, match="generator"):
+        simulate(1.0, 0.5, duration=0.1)
+    for kw, name in (({"power": "x"}, "power"), ({"loop": 1.0}, "loop"),
+                     ({"plant": []}, "plant"), ({"rng": True}, "rng"), ({"rng": "3"}, "rng")):
+        with pytest.raises(TypeError, match=name):
+            simulate(PTOS(), 0.5, duration=0.1, **kw)
+    with pytest.raises(ValueError, match="y0"):
+        simulate(PTOS(), 0.5, duration=0.1, y0=3.0)
+    with pytest.raises(ValueError, match="duration"):
+        simulate(PTOS(), 0.5, duration=1e9)  # was a MemoryError (7 TiB)
+    trace = simulate(PTOS(), 0.5, duration=0.1, loop=Loop(), plant=Plant(),
+                     power=PowerModel.table1(), rng=np.random.default_rng(1))
+    assert trace.t.size == 101
+    with pytest.raises(TypeError, match="jmax"):
+        RuckigGenerator(jmax=True)

@@ -57,11 +57,13 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
             raise ValueError(f"{_shown(path)} exists already; refusing to overwrite it "
                              f"(use --force)")
     parent = real.parent
+    # the folder written into: the link's target's for a symbolic link
+    shown_parent = str(parent) if Path(path).is_symlink() else str(Path(path).parent)
+    via = f" (the target of the link {_shown(path)})" if Path(path).is_symlink() else ""
     if not parent.is_dir():
-        raise ValueError(f"folder {str(Path(path).parent)!r} of {_shown(path)} does not exist")
+        raise ValueError(f"folder {shown_parent!r} of {_shown(path)} does not exist{via}")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"folder {str(Path(path).parent)!r} of {_shown(path)} is not "
-                         f"writable")
+        raise ValueError(f"folder {shown_parent!r} of {_shown(path)} is not writable{via}")
     return real
 
 

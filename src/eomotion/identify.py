@@ -37,6 +37,14 @@ from eomotion.energy import PowerModel
 TERMS = ("1", "v", "a", "|v|", "v^2", "a^2", "a*v", "a*|v|", "v*|v|")
 """Candidate monomials, named as in the JSON output."""
 SG_WINDOW, SG_ORDER = 5, 2
+MIN_STEP_S = 1e-6
+"""Shortest time step of a log [s]."""
+LOG_RANGES = {"t": 1e7, "y": 1e3, "v": 1e3, "a": 1e6, "P": 1e6}
+"""Largest magnitude of each log column (time [s], position [m], velocity [m/s],
+acceleration [m/s²], power [kW]): far beyond any servo axis, well inside the range where the
+regressors (squares and products) stay finite."""
+LOG_UNITS = {"t": "time [s]", "y": "position [m]", "v": "velocity [m/s]",
+             "a": "acceleration [m/s²]", "P": "power [kW]"}
 P_DROP = 0.01
 SHARE_DROP = 0.01
 MIN_SAMPLES = 50
@@ -149,7 +157,16 @@ def read_log(path: str | os.PathLike) -> Log:
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
         what = "duplicate" if dt[k] == 0 else "decreasing"
-        raise ValueError(f"{name}: time is {what} at row {k + 3} (t = {t[k + 1]!r})")
+        raise ValueError(f"{name}: time is {what} at row {k + 3} (t = {float(t[k + 1])!r})")
+    if dt.min() < MIN_STEP_S:
+        k = int(np.argmin(dt))
+        raise ValueError(f"{name}: time steps must be >= {MIN_STEP_S:g} s (a meter's sampling), "
+                         f"got {float(dt[k]):g} s at row {k + 3}")
+    for h, hi in LOG_RANGES.items():
+        if h in col and np.max(np.abs(col[h])) > hi:
+            k = int(np.argmax(np.abs(col[h])))
+            raise ValueError(f"{name}: column {h} must be within ±{hi:g} (a servo axis' "
+                             f"{LOG_UNITS[h]}), got {float(col[h][k]):g} at row {k + 2}")
     if has_va:
         v, a = col["v"], col["a"]
     else:

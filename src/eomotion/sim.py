@@ -28,6 +28,8 @@ Command = Callable[[float], tuple[float, float | None]]
 """A schedule of targets: ``command(t) -> (target [m], time_to_go [s] or None)``."""
 
 
+MAX_STEPS = 20_000_000
+"""Most loop steps of one simulation (5.5 h at 1 kHz; a trace of them takes ~2 GB)."""
 DT_RANGE = (1e-5, 0.1)
 """Allowed loop period [s]: 100 kHz to 10 Hz."""
 PLANT_RANGES: dict[str, tuple[float, float, str]] = {
@@ -236,11 +238,18 @@ def simulate(
     rng : numpy Generator, int or None
         Source of the encoder noise.
     """
-    loop = loop if loop is not None else Loop()
-    plant = plant if plant is not None else Plant()
-    power = power if power is not None else PowerModel.table1()
+    if not isinstance(generator, Generator):
+        raise TypeError(f"generator must follow the Generator protocol (dt, axis, reset, "
+                        f"step), got {type(generator).__name__}")
+    loop = _checks.instance("loop", loop, Loop, optional=True) or Loop()
+    plant = _checks.instance("plant", plant, Plant, optional=True) or Plant()
+    power = _checks.instance("power", power, PowerModel, optional=True) or PowerModel.table1()
+    rng = _check_rng(rng)
     duration = _checks.positive("duration", duration)
     dt = loop.dt
+    if duration / dt > MAX_STEPS:
+        raise ValueError(f"duration must be <= {MAX_STEPS * dt:g} s ({MAX_STEPS:g} loop steps "
+                         f"of {dt:g} s), got {duration!r}")
     ratio = generator.dt / dt
     n_sub = round(ratio)
     if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * ratio:
@@ -256,10 +265,20 @@ def simulate(
         if deadline is not None:
             deadline = _checks.nonnegative("deadline", deadline)
         command = fixed_target(_checks.finite("target", target), deadline)
-    generator.reset(y0, v0)  # validates y0, v0 against the generator's axis
+    ax = generator.axis
+    y0 = _checks.within("y0", y0, -ax.ymax, ax.ymax, "m")
+    v0 = _checks.within("v0", v0, -ax.vmax, ax.vmax, "m/s")
+    generator.reset(y0, v0)
     steps = max(1, round(duration / dt))
     noise = _encoder_noise(plant, steps, rng)
     return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power, noise)
+
+
+def _check_rng(rng: object) -> np.random.Generator | int | None:
+    """``rng`` if it is a numpy Generator, a non-negative integer or None."""
+    if rng is None or isinstance(rng, np.random.Generator):
+        return rng
+    return _checks.integer("rng", rng, lo=0)  # type: ignore[arg-type]
 
 
 def _encoder_noise(plant: Plant, steps: int, rng) -> np.ndarray | None:

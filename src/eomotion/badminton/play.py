@@ -33,6 +33,8 @@ from eomotion.badminton.rally import (
 )
 from eomotion.generators.registry import NAMES
 
+MAX_WORKERS = 4 * (os.cpu_count() or 1)
+"""Most worker processes a rally starts [-]: four per core."""
 PAPER_GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS")
 """The paper's four, in its Table 3 order."""
 GENERATOR_NAMES = PAPER_GENERATORS + tuple(
@@ -105,10 +107,13 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
     if not names or bad:
         raise ValueError(f"generators must be some of {', '.join(GENERATOR_NAMES)}, "
                          f"got {names!r}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"generators must name each generator once, got {names!r}")
     tables_path = _checks.path("tables_path", tables_path, optional=True)
     power_path = _checks.path("power_path", power_path, optional=True)
     if workers is not None:
-        _checks.integer("workers", workers, lo=1)
+        # more processes than cores only queue up (and a typo must not start thousands)
+        _checks.integer("workers", workers, lo=1, hi=MAX_WORKERS)
     jmax = _checks._real("jmax", jmax)
     if not jmax > 0:
         raise ValueError(f"jmax must be > 0 (or inf) [m/s³], got {jmax!r}")
@@ -245,11 +250,15 @@ def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = 
     """
     out = check_output_folder(out, force=force)
     existing = out.is_dir()
-    if existing:
-        staging = Path(tempfile.mkdtemp(dir=out, prefix=".rally-tmp-"))
-    else:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+    try:
+        if existing:
+            staging = Path(tempfile.mkdtemp(dir=out, prefix=".rally-tmp-"))
+        else:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+    except OSError as exc:  # name the user's folder, not the temporary one
+        raise OSError(exc.errno, f"cannot write the rally into {str(out)!r}: "
+                                 f"{exc.strerror or exc}") from None
     try:
         _write_all(result, staging)
         if report:

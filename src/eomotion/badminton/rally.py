@@ -42,6 +42,8 @@ REST_Y, REST_V = 1e-4, 1e-3
 """A window ends settled when the axis is within these of home [m] and of rest [m/s]."""
 LIMIT_RTOL = 1e-9
 """Relative tolerance of the setpoint limit check."""
+MAX_HITS = 100_000
+"""Longest rally [hits] (about 200 hours of play)."""
 PAPER_TABLE3 = {"EOMPC": (130.0, 2), "PEOS": (137.0, 7), "TOMPC": (238.0, 2),
                 "PTOS": (233.0, 2)}
 """The paper's Table 3: energy [kJ], missed hits of 84."""
@@ -74,8 +76,9 @@ class RallySettings:
     home: float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.hits, bool) or not isinstance(self.hits, int) or self.hits < 1:
-            raise ValueError(f"hits must be an integer >= 1, got {self.hits!r}")
+        if isinstance(self.hits, bool) or not isinstance(self.hits, int) or \
+                not 1 <= self.hits <= MAX_HITS:
+            raise ValueError(f"hits must be an integer in [1, {MAX_HITS}], got {self.hits!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         _checks.within("homing_time", self.homing_time, 0.2, 10.0, "s")

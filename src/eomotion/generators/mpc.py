@@ -208,6 +208,11 @@ class _TwoLayerMPC(ReferenceModel):
         """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
         super().reset(y, v)
         self._prev_samples = 0
+        # the solvers' warm starts too: after reset the generator is exactly a fresh one
+        for family in (self._fast, self._energy):
+            if family is not None:
+                for qp in family.qps:
+                    qp.cold_start()
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""

@@ -171,6 +171,11 @@ class CondensedQP:
         status, x = self._solver.solve(bl, bu)
         return status, x + self._uc.dot((target, y0, v0))
 
+    def cold_start(self) -> None:
+        """Forget the solver's warm start (the active set of the last solve): the next solve
+        is exactly that of a fresh workspace."""
+        self._solver.cold_start(self.sense)
+
     def planned_loss(self, u: np.ndarray, v0: float) -> float:
         """Exact loss [kJ] of the planned blocked motion (c2 term included), for the energy QP."""
         if self.power is None:
@@ -213,9 +218,18 @@ class _DAQP:
         exitflag, _ = self.model.setup(h, np.zeros(h.shape[0]), a, bu.copy(), bl.copy(), sense)
         if exitflag < 0:
             raise RuntimeError(f"DAQP setup failed with exit flag {exitflag}")
+        self._sense: np.ndarray | None = None
+
+    def cold_start(self, sense: np.ndarray) -> None:
+        self._sense = sense.copy()
 
     def solve(self, bl, bu):
-        if self.model.update(bupper=bu, blower=bl) < 0:
+        if self._sense is not None:  # passing sense overrides the warm start
+            flag = self.model.update(bupper=bu, blower=bl, sense=self._sense)
+            self._sense = None
+        else:
+            flag = self.model.update(bupper=bu, blower=bl)
+        if flag < 0:
             return QPStatus.FAILED, np.zeros(len(bl) // 3)
         x, _, exitflag, _ = self.model.solve()
         if exitflag == 1:
@@ -268,6 +282,9 @@ class _QPOases:
         with _quiet_c_output():
             self.solver = casadi.conic("qp", "qpoases",
                                        {"h": self.h.sparsity(), "a": self.a.sparsity()}, opts)
+
+    def cold_start(self, sense: np.ndarray) -> None:
+        pass  # every call through CasADi starts afresh
 
     def solve(self, bl, bu):
         n = self.n

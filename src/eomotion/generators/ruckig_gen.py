@@ -59,7 +59,10 @@ class RuckigGenerator(ReferenceModel):
         except ImportError:  # pragma: no cover - ruckig is a dependency
             raise ValueError("the Ruckig generators need the ruckig package") from None
         super().__init__(axis, dt)
-        if not (isinstance(jmax, (int, float)) and jmax > 0 and not math.isnan(jmax)):
+        if isinstance(jmax, bool) or not isinstance(jmax, (int, float)):
+            raise TypeError(f"jmax must be a number (math.inf for none), got "
+                            f"{type(jmax).__name__} {jmax!r}")
+        if not (jmax > 0 and not math.isnan(jmax)):
             raise ValueError(f"jmax must be > 0 (math.inf for none), got {jmax!r}")
         self.jmax = float(jmax)
         self.just_in_time = bool(just_in_time)
