@@ -149,7 +149,18 @@ def _drive_loop(name: str, case: Case) -> None:
         t += duration
     _, target, ttg = case.segments[-1]
     starts.append((t, target, ttg))
-    total = t + _settle_time(case.axis, case.y0, case.v0, target, ttg) + 2.0 * len(starts)
+    # the reference state where the last command starts (the plant follows it exactly): the
+    # generator driven directly through the earlier commands first (simulate's reset then
+    # makes it a fresh one again: part of the protocol)
+    twin = gen
+    twin.reset(case.y0, case.v0)
+    y, v = case.y0, case.v0
+    for t0, tgt, left in starts[:-1]:
+        t1 = next(s[0] for s in starts if s[0] > t0)
+        for k in range(round(t1 / twin.dt) - round(t0 / twin.dt)):
+            sp = twin.step(tgt, None if left is None else max(left - k * twin.dt, 0.0))
+            y, v = sp.y, sp.v
+    total = t + _settle_time(case.axis, y, v, target, ttg) + 0.1
 
     def command(t_now: float) -> tuple[float, float | None]:
         i = max(j for j, s in enumerate(starts) if s[0] <= t_now + 1e-12)
