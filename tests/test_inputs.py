@@ -438,3 +438,12 @@ def test_rally_and_identify_refuse_what_cannot_be_run(capsys, tmp_path):
         code, out, err = run(capsys, "identify", str(path))
         one_line_exit_2(code, out, err)
         assert needle in err, err
+
+
+def test_range_errors_name_the_option_given(capsys, tmp_path):
+    for args, option in ((["simulate-log", "--duration", "-1", "--out", str(tmp_path / "l.csv")],
+                          "--duration"), (["rally", "--homing", "1e308", "--hits", "2"],
+                                          "--homing")):
+        code, out, err = run(capsys, *args)
+        one_line_exit_2(code, out, err)
+        assert f"error: {option} must" in err, err

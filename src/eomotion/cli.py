@@ -600,6 +600,22 @@ def main(argv: list[str] | None = None) -> int:
         return _interrupted()
 
 
+_OPTIONS = {
+    "_cmd_rally": {"hits": "--hits", "seed": "--seed", "homing_time": "--homing",
+                   "workers": "--workers"},
+    "_cmd_simulate_log": {"duration": "--duration", "seed": "--seed"},
+}
+"""Library argument names the sub-commands pass an option to, by the option's name."""
+
+
+def _as_option(message: str, command: str) -> str:
+    """``message`` with a leading library argument name replaced by the option the user gave."""
+    for name, option in _OPTIONS.get(command, {}).items():
+        if message.startswith(f"{name} must"):
+            return option + message[len(name):]
+    return message
+
+
 def _interrupted() -> int:
     try:
         print("eomotion: interrupted", file=sys.stderr)
@@ -620,7 +636,7 @@ def _main(argv: list[str] | None) -> int:
     try:
         return int(args.func(args))
     except (ValueError, TypeError) as exc:  # bad input: the message names it
-        return _fail(str(exc))
+        return _fail(_as_option(str(exc), getattr(args.func, "__name__", "")))
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         return _fail(f"{where}{exc.strerror or exc}")
