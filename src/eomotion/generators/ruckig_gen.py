@@ -113,7 +113,9 @@ class RuckigGenerator(ReferenceModel):
                 # target at rest (the mean acceleration of a step whose profile switches
                 # inside it would stop µm past the target and stay there)
                 u_end = deadbeat_input(y - target, v, dt)
-                if abs(u_end) <= self._axis.amax and abs(v + u_end * dt) <= self._axis.amax * dt:
+                # within â, the second input too, and within the jerk limit if there is one
+                if abs(u_end) <= self._axis.amax and abs(v + u_end * dt) <= self._axis.amax * dt \
+                        and abs(u_end - inp.current_acceleration[0]) <= self.jmax * dt:
                     u, self._a = u_end, 0.0
         else:
             u = self._fallback.accel(target - y, v)
