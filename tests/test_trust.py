@@ -143,12 +143,13 @@ def test_the_rally_counts_every_setpoint_outside_the_limits():
 
 
 @pytest.mark.parametrize("gen", [TOMPC, EOMPC])
-def test_reset_makes_an_mpc_exactly_a_fresh_one(gen):
-    # the solver's warm start is part of the state: a reset clears it too
+def test_cold_start_and_reset_make_an_mpc_exactly_a_fresh_one(gen):
+    # the solvers' warm starts are part of the state: cold_start clears them
     used = gen()
     used.reset(0.0, 0.0)
     for _ in range(100):
         used.step(1.0, None)
+    used.cold_start()
     used.reset(0.0, 0.0)
     fresh = gen()
     fresh.reset(0.0, 0.0)
