@@ -156,7 +156,7 @@ def test_force_replaces_the_rally_output_and_keeps_other_files(capsys, tmp_path)
     (["rally", "--seed", "-1"], "seed"),
     (["rally", "--generators", "ptos,foo"], "--generators"),
     (["rally", "--workers", "0"], "--workers"),
-    (["rally", "--homing", "0"], "homing_time"),
+    (["rally", "--homing", "0"], "--homing"),
     (["rally", "--tables", "/nonexistent.json"], "nonexistent.json"),
     (["rally", "--out", "."], "current folder"),
 ])

@@ -285,11 +285,16 @@ def _cmd_move(args: argparse.Namespace) -> int:
     # a lower bound of the loss of any admissible motion that arrives by the deadline (within
     # 1 mm from then on; without a deadline: by when this generator arrived) and rests at the
     # target at the window's end; the gap only for a generator that met that itself
+    # (the nominal plant only: the bound's loss is that of the reference's own motion, while a
+    # heavier or lighter plant, friction or noise change what the meter sees)
     horizon = deadline if deadline is not None else metrics.arrival_s
-    bound = None if horizon is None else _bound(axis, power, y0, v0, y1, horizon,
-                                                metrics.window_s, loop.dt)
+    bound = None if horizon is None or not plant.nominal else _bound(
+        axis, power, y0, v0, y1, horizon, metrics.window_s, loop.dt)
+    from eomotion.bounds import REST_TOL_V
+
     met = metrics.arrival_s is not None and horizon is not None \
-        and metrics.arrival_s <= horizon + 1e-9
+        and metrics.arrival_s <= horizon + 1e-9 and abs(float(trace.v[-1])) <= REST_TOL_V \
+        and abs(float(trace.y[-1]) - y1) <= 1e-3
     out = {"generator": args.generator, "from_m": y0, "to_m": y1, "v0": v0,
            "deadline_s": deadline, **metrics.to_dict(),
            "bound_kJ": bound,
