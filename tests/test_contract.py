@@ -46,7 +46,7 @@ class Case:
 
 
 @st.composite
-def cases(draw: st.DrawFn) -> Case:
+def cases(draw: st.DrawFn, dt: float = 0.01) -> Case:
     kind = draw(st.sampled_from(["default", "small", "random"]))
     if kind == "default":
         axis = Axis()
@@ -73,7 +73,11 @@ def cases(draw: st.DrawFn) -> Case:
     v0 = draw(st.floats(-axis.vmax, axis.vmax))
     if draw(st.integers(0, 2)) == 0 and v0 != 0.0:  # near the end it moves toward
         side = 1.0 if v0 > 0 else -1.0
-        room = draw(st.floats(0.0, 1.2)) * stop_distance(v0, axis.amax, 0.01)
+        # room in units of the sampled stop distance at the generator's period, often right
+        # at the edge of what can stop inside the stroke
+        share = draw(st.one_of(st.floats(0.0, 1.2), st.just(1.0),
+                               st.floats(1.0 - 1e-6, 1.0 + 1e-6)))
+        room = share * stop_distance(v0, axis.amax, dt)
         y0 = side * max(0.0, axis.ymax - room)
     else:
         y0 = draw(st.floats(-axis.ymax, axis.ymax))
@@ -177,8 +181,9 @@ def _drive_loop(name: str, case: Case) -> None:
 @pytest.mark.parametrize("name", NAMES)
 @settings(max_examples=CASES, deadline=None, derandomize=os.environ.get("CI") is not None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(case=cases(), in_loop=st.booleans())
-def test_every_generator_keeps_its_promises_random(name, case, in_loop):
+@given(data=st.data(), in_loop=st.booleans())
+def test_every_generator_keeps_its_promises_random(name, data, in_loop):
+    case = data.draw(cases(dt=0.01 if name in MPCS else 0.001), label="case")
     if in_loop:
         _drive_loop(name, case)
     else:

@@ -452,11 +452,11 @@ def test_range_errors_name_the_option_given(capsys, tmp_path):
 def test_move_gives_no_bound_for_a_plant_it_does_not_bound(capsys):
     # the bound is of the reference's motion on the nominal plant: a lighter plant's meter
     # (copper loss of the smaller force) could beat it (gap −0.26 at mass ratio 0.5)
-    code, out, err = run(capsys, "move", "--generator", "eompc", "--to", "1", "--time", "1",
+    code, out, _err = run(capsys, "move", "--generator", "eompc", "--to", "1", "--time", "1",
                          "--mass-ratio", "0.5", "--json")
     data = json.loads(out)
     assert code == 0 and data["bound_kJ"] is None and data["gap"] is None
-    code, out, err = run(capsys, "move", "--generator", "eompc", "--to", "1", "--time", "1",
+    code, out, _err = run(capsys, "move", "--generator", "eompc", "--to", "1", "--time", "1",
                          "--json")
     data = json.loads(out)
     assert code == 0 and 0.0 < data["gap"] < 0.1

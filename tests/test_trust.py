@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 
 from eomotion.axis import Axis
 from eomotion.generators import EOMPC, NAMES, PEOS, PTOS, TOMPC, RuckigGenerator, Status, build
@@ -176,3 +178,49 @@ def test_simulate_checks_its_arguments_by_name():
     assert trace.t.size == 101
     with pytest.raises(TypeError, match="jmax"):
         RuckigGenerator(jmax=True)
+
+
+def _greedy_stop(v: float, amax: float, dt: float) -> float:
+    """Distance of braking at amax in held steps, the last one ending at rest (brute force)."""
+    s, y = abs(v), 0.0
+    while s > 0.0:
+        u = min(amax, s / dt)
+        y += s * dt - 0.5 * u * dt * dt
+        s -= u * dt
+        if s < 1e-15:
+            break
+    return y
+
+
+@given(v=st.floats(0.0, 6.0), amax=st.floats(0.5, 300.0), dt=st.sampled_from([1e-3, 1e-2]))
+def test_stop_distance_is_greedy_sampled_braking_random(v, amax, dt):
+    ref = _greedy_stop(v, amax, dt)
+    assert stop_distance(v, amax, dt) == pytest.approx(ref, rel=1e-9, abs=1e-15)
+    assert v * v / (2 * amax) <= stop_distance(v, amax, dt) <= v * v / (2 * amax) \
+        + amax * dt * dt / 8 + 1e-15
+
+
+@given(amax=st.floats(1.0, 200.0), vmax=st.floats(0.1, 6.0), ymax=st.floats(0.05, 2.5),
+       dt=st.sampled_from([1e-3, 1e-2]), vfrac=st.floats(-1.0, 1.0), edge=st.floats(0.0, 3.0),
+       u=st.floats(-1.0, 1.0), far=st.booleans())
+def test_admissible_input_keeps_a_stoppable_state_stoppable_random(amax, vmax, ymax, dt, vfrac,
+                                                                  edge, u, far):
+    """Brute force, from states at or near the edge of what can stop: the chosen input holds
+    â and v̂, the held step stays in the stroke (dense samples and the apex) and the state
+    after it can still stop inside (greedy braking, simulated)."""
+    ax = Axis(amax, vmax, ymax)
+    v = vfrac * vmax
+    side = 1.0 if v >= 0 else -1.0
+    room = _greedy_stop(v, amax, dt) + edge * amax * dt * dt
+    y = side * (ymax - room) if not far else side * (ymax - room) * 0.5
+    assume(abs(y) <= ymax)
+    w = admissible_input(ax, u * amax, y, v, dt)
+    assert abs(w) <= amax
+    v1 = v + w * dt
+    assert abs(v1) <= vmax * (1 + 1e-12)
+    tau = np.linspace(0.0, dt, 201)
+    path = y + v * tau + 0.5 * w * tau * tau
+    assert np.max(np.abs(path)) <= ymax * (1 + 1e-12)
+    y1 = y + v * dt + 0.5 * w * dt * dt
+    assert abs(y1) + _greedy_stop(v1, amax, dt) * (1.0 if y1 * v1 >= 0 else 0.0) \
+        <= ymax * (1 + 1e-12) + 1e-15
