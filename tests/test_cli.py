@@ -52,10 +52,10 @@ def test_interrupt_while_building_the_parser_is_one_line(capsys, monkeypatch):
     """Ctrl-C while the library loads (the parser imports it) is one line, exit 130."""
     import eomotion.cli as cli
 
-    def interrupted():
+    def interrupted(commands):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_parser", interrupted)
+    monkeypatch.setattr(cli, "build_parser", interrupted)
     code, out, err = run(capsys, "move", "--to", "1")
     assert code == 130 and err.strip() == "eomotion: interrupted" and out == ""
 

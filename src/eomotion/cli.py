@@ -10,17 +10,10 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-SETTLE_MARGIN_S = 0.5
-"""Default window past the deadline (or past the time-optimal time) [s]."""
-MAX_WINDOW_S = 600.0
-"""Longest single move simulated [s] (600 000 loop steps)."""
-GENERATOR_CHOICES = ("eompc", "peos", "ptos", "ruckig", "ruckig-jit", "tompc")
-"""``move --generator`` names: the registry's (``eomotion.generators.NAMES``; a test keeps them
-equal), written out so that this module imports nothing heavy."""
+from eomotion._cli_args import MAX_WINDOW_S, SETTLE_MARGIN_S, build_parser
 
 
 def _generator(name: str, axis: Any, power: Any, args: argparse.Namespace) -> Any:
@@ -41,189 +34,6 @@ def _power(path: str | None) -> Any:
     from eomotion.energy import PowerModel
 
     return PowerModel.load(path) if path is not None else PowerModel.table1()
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and exit status 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _finite(text: str) -> float:
-    """argparse type: a finite float."""
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(x):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return x
-
-
-def _path(text: str) -> str:
-    """argparse type: a non-empty path (an empty string is an error, never "not given")."""
-    if text == "" or text.isspace():
-        raise argparse.ArgumentTypeError(f"must be a file or folder path, got the empty "
-                                         f"string {text!r}")
-    return text
-
-
-def _int_at_least(lo: int) -> Callable[[str], int]:
-    """argparse type: an integer >= ``lo``."""
-    def parse(text: str) -> int:
-        try:
-            n = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}"
-                                             ) from None
-        if n < lo:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}")
-        return n
-
-    parse.__name__ = f"integer >= {lo}"
-    return parse
-
-
-def _finite_or_inf(text: str) -> float:
-    """argparse type: a positive float, ``inf`` allowed."""
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if math.isnan(x) or x <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 (or inf), got {text!r}")
-    return x
-
-
-def _parser() -> argparse.ArgumentParser:
-    from eomotion.axis import Axis
-    from eomotion.badminton.play import GENERATOR_NAMES
-    from eomotion.badminton.rally import RallySettings
-    from eomotion.sim import Loop
-    from eomotion.tuning import TuneSettings
-
-    p = _Parser(prog="eomotion", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    m = sub.add_parser("move", help="simulate one point-to-point motion in closed loop")
-    m.add_argument("--generator", default="ptos", choices=GENERATOR_CHOICES,
-                   help="reference generator (default: ptos)")
-    m.add_argument("--from", dest="y0", type=_finite, default=0.0, metavar="Y0",
-                   help="start position [m] (default 0)")
-    m.add_argument("--to", dest="y1", type=_finite, required=True, metavar="Y1",
-                   help="target position [m]")
-    m.add_argument("--v0", type=_finite, default=0.0, help="start velocity [m/s] (default 0)")
-    m.add_argument("--time", type=_finite, default=None, metavar="T",
-                   help="interception time (deadline) [s]; default: as fast as possible")
-    m.add_argument("--window", type=_finite, default=None, metavar="S",
-                   help=f"simulated window [s] (default: deadline or time-optimal time "
-                        f"+ {SETTLE_MARGIN_S} s)")
-    m.add_argument("--amax", type=_finite, default=Axis.amax, help="acceleration limit [m/s²]")
-    m.add_argument("--vmax", type=_finite, default=Axis.vmax, help="velocity limit [m/s]")
-    m.add_argument("--ymax", type=_finite, default=Axis.ymax, help="stroke limit ±[m]")
-    m.add_argument("--backend", default="daqp", choices=("daqp", "qpoases"),
-                   help="QP solver of tompc/eompc (qpoases needs CasADi; default daqp)")
-    m.add_argument("--tables", type=_path, default=None, metavar="FILE",
-                   help="PEOS lookup tables (default: the shipped ones)")
-    m.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
-                   help="jerk limit of the Ruckig generators [m/s³] (default: none)")
-    m.add_argument("--power-model", type=_path, default=None, metavar="FILE",
-                   help="power model JSON (default: the paper's Table 1, in kW)")
-    g = m.add_argument_group("plant (unmodelled effects; default: ideal)")
-    g.add_argument("--mass-ratio", type=_finite, default=1.0, help="true / nominal mass")
-    g.add_argument("--viscous", type=_finite, default=0.0, help="viscous friction [1/s]")
-    g.add_argument("--coulomb", type=_finite, default=0.0, help="Coulomb friction [m/s²]")
-    g.add_argument("--quantisation", type=_finite, default=0.0, help="encoder resolution [m]")
-    g.add_argument("--noise", type=_finite, default=0.0, help="encoder noise std [m]")
-    g.add_argument("--seed", type=_int_at_least(0), default=None,
-                   help="seed of the encoder noise (an integer >= 0)")
-    g.add_argument("--bandwidth", type=_finite, default=Loop.bandwidth_hz,
-                   help=f"tracking bandwidth [Hz] (default {Loop.bandwidth_hz:g})")
-    m.add_argument("--json", action="store_true", help="print one JSON object")
-    m.add_argument("--plot", type=_path, default=None, metavar="FILE.png",
-                   help="draw position, velocity, acceleration and power")
-    m.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
-    m.set_defaults(func=_cmd_move)
-
-    t = sub.add_parser("tune-peos", help="NSGA-II tuning of PTOS limits → PEOS lookup tables")
-    t.add_argument("--generations", type=_int_at_least(1), default=TuneSettings.generations,
-                   help=f"NSGA-II generations (default {TuneSettings.generations})")
-    t.add_argument("--population", type=_int_at_least(4), default=TuneSettings.population,
-                   help=f"individuals per generation (default {TuneSettings.population})")
-    t.add_argument("--seed", type=_int_at_least(0), default=0, help="random seed (default 0)")
-    t.add_argument("--out", type=_path, required=True, metavar="FILE.json", help="tables to write")
-    t.add_argument("--force", action="store_true", help="overwrite an existing --out file")
-    t.add_argument("--plot", type=_path, default=None, metavar="DIR",
-                   help="also draw the â and v̂ maps and the Pareto front into DIR")
-    t.add_argument("--power-model", type=_path, default=None, metavar="FILE",
-                   help="power model JSON (default: Table 1)")
-    t.set_defaults(func=_cmd_tune)
-
-    tb = sub.add_parser("tables", help="inspect PEOS lookup tables")
-    tsub = tb.add_subparsers(dest="tables_command", required=True, parser_class=_Parser)
-    show = tsub.add_parser("show", help="print a table file readably")
-    show.add_argument("file", nargs="?", type=_path, default=None,
-                      help="table file (default: the shipped tables)")
-    show.add_argument("--plot", type=_path, default=None, metavar="DIR",
-                      help="draw the maps and the Pareto front into DIR")
-    show.add_argument("--force", action="store_true", help="overwrite existing figures")
-    show.set_defaults(func=_cmd_tables_show)
-
-    sl = sub.add_parser("simulate-log", help="a synthetic power log of point-to-point moves")
-    sl.add_argument("--out", type=_path, required=True, metavar="LOG.csv", help="log to write")
-    sl.add_argument("--duration", type=_finite, default=500.0, help="seconds of log (500)")
-    sl.add_argument("--seed", type=_int_at_least(0), default=0, help="random seed (0)")
-    sl.add_argument("--generators", default="ptos,peos", metavar="LIST",
-                    help="moves made by these, in turn (ptos, peos; default both)")
-    sl.add_argument("--with-va", action="store_true",
-                    help="write t, v, a, P (true velocity and acceleration) instead of t, y, P")
-    sl.add_argument("--force", action="store_true", help="overwrite an existing --out")
-    sl.set_defaults(func=_cmd_simulate_log)
-
-    idf = sub.add_parser("identify", help="fit a power model to a log (least squares, term "
-                                          "selection)")
-    idf.add_argument("log", type=_path, help="CSV with t, y, P or t, v, a, P")
-    idf.add_argument("--json", action="store_true", help="print one JSON object")
-    idf.add_argument("--out", type=_path, default=None, metavar="MODEL.json",
-                     help="write the PowerModel (for --power-model)")
-    idf.add_argument("--validate", type=_path, nargs="+", default=(), metavar="LOG",
-                     help="logs to compare model-based with measured energy on")
-    idf.add_argument("--plot", type=_path, default=None, metavar="FILE.png",
-                     help="draw model-based against measured cumulative energy")
-    idf.add_argument("--force", action="store_true", help="overwrite --out / --plot")
-    idf.set_defaults(func=_cmd_identify)
-
-    b = sub.add_parser("bench", help="per-step latency of EOMPC and TOMPC, DAQP vs qpOASES")
-    b.add_argument("--json", action="store_true", help="print one JSON object")
-    b.add_argument("--quick", action="store_true", help="Nmax 35 only, no 1 kHz row")
-    b.set_defaults(func=_cmd_bench)
-
-    r = sub.add_parser("rally", help="the badminton rally of the paper: Table 3, figures, report")
-    r.add_argument("--seed", type=_int_at_least(0), default=0,
-                   help="seed of shots and measurements (0)")
-    r.add_argument("--hits", type=_int_at_least(1), default=84,
-                   help="shuttles to intercept (84)")
-    r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
-                   help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} "
-                        f"(default: all)")
-    r.add_argument("--tables", type=_path, default=None, metavar="FILE",
-                   help="PEOS lookup tables")
-    r.add_argument("--power-model", type=_path, default=None, metavar="FILE",
-                   help="power model JSON for EOMPC and the energies (default: Table 1)")
-    r.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
-                   help="jerk limit of the Ruckig generators [m/s³] (default: none)")
-    r.add_argument("--no-bound", action="store_true", help="leave out the BOUND row")
-    r.add_argument("--homing", type=_finite, default=RallySettings.homing_time, metavar="S",
-                   help=f"homing time after a hit [s] (default {RallySettings.homing_time:g})")
-    r.add_argument("--out", type=_path, default=None, metavar="DIR",
-                   help="output folder (default: a new eomotion-out/rally-<time>)")
-    r.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    r.add_argument("--json", action="store_true", help="print the JSON summary")
-    r.add_argument("--workers", type=_int_at_least(1), default=None,
-                   help="parallel processes (default: one per core)")
-    r.set_defaults(func=_cmd_rally)
-    return p
 
 
 def _cmd_move(args: argparse.Namespace) -> int:
@@ -631,7 +441,10 @@ def _interrupted() -> int:
 
 def _main(argv: list[str] | None) -> int:
     try:
-        parser = _parser()
+        parser = build_parser({"move": _cmd_move, "tune": _cmd_tune,
+                               "tables_show": _cmd_tables_show,
+                               "simulate_log": _cmd_simulate_log, "identify": _cmd_identify,
+                               "bench": _cmd_bench, "rally": _cmd_rally})
     except ImportError as exc:  # an installation problem, not an input one
         return _fail(f"cannot load eomotion: {exc}")
     try:
