@@ -116,8 +116,8 @@ def _tables_for(ax):
 
 
 def test_one_registry_names_every_generator_everywhere():
-    from eomotion.badminton.play import GENERATOR_NAMES
     from eomotion._cli_args import GENERATOR_CHOICES
+    from eomotion.badminton.play import GENERATOR_NAMES
 
     assert set(GENERATOR_CHOICES) == set(NAMES)
     assert {n.lower() for n in GENERATOR_NAMES} == set(NAMES)
