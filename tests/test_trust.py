@@ -8,6 +8,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from eomotion.axis import Axis
+from eomotion.energy import PowerModel
 from eomotion.generators import EOMPC, NAMES, PEOS, PTOS, TOMPC, RuckigGenerator, Status, build
 from eomotion.generators.base import admissible_input, stop_distance, stoppable
 from eomotion.sim import simulate
@@ -224,3 +225,16 @@ def test_admissible_input_keeps_a_stoppable_state_stoppable_random(amax, vmax, y
     y1 = y + v * dt + 0.5 * w * dt * dt
     assert abs(y1) + _greedy_stop(v1, amax, dt) * (1.0 if y1 * v1 >= 0 else 0.0) \
         <= ymax * (1 + 1e-12) + 1e-15
+
+
+def test_a_move_to_the_stroke_end_does_not_round_out_of_it():
+    # found by the long contract run: the last step ended one ulp past ŷ, which looked like a
+    # start that cannot stop inside the stroke, and EOMPC braked 19 mm back at the deadline
+    ax = Axis(amax=3.743830932724736, vmax=1.0, ymax=0.25320419030482216)
+    g = build("eompc", ax, power=PowerModel(0.0, 0.5435863989076366, 0.0, 0.0001))
+    target = 0.2532041903048221
+    g.reset(0.0, 0.0)
+    ys = [g.step(target, max(1.375 - k * 0.01, 0.0)).y for k in range(160)]
+    assert max(ys) <= ax.ymax
+    assert abs(ys[137] - target) <= 1e-9  # at the deadline (1.38 s sample), and after
+    assert all(abs(y - target) <= 1e-9 for y in ys[137:])

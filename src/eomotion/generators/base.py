@@ -254,8 +254,8 @@ def _largest(ok: Callable[[float], bool], lo: float, hi: float) -> float:
 def advance(axis: Axis, y: float, v: float, u: float, dt: float) -> tuple[float, float]:
     """The reference state after ``dt`` with ``u`` held (the ZOH step of the double integrator).
 
-    The velocity is kept within ±v̂ exactly: an input that lands on the limit can round one
-    ulp past it.
+    The velocity is kept within ±v̂ and the position within ±ŷ exactly: an input that lands
+    on a limit can round an ulp or two past it.
     """
     y1 = y + (v + 0.5 * u * dt) * dt
     v1 = v + u * dt
@@ -264,6 +264,13 @@ def advance(axis: Axis, y: float, v: float, u: float, dt: float) -> tuple[float,
         v1 = vm
     elif v1 < -vm:
         v1 = -vm
+    # likewise the stroke: an input chosen to end on ±ŷ can round a few ulps past it, and a
+    # state outside the stroke would be taken for one that cannot stop inside it
+    ym = axis.ymax
+    if ym < y1 <= ym * (1.0 + 1e-12):
+        y1 = ym
+    elif -ym * (1.0 + 1e-12) <= y1 < -ym:
+        y1 = -ym
     return y1, v1
 
 
