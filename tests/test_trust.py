@@ -238,3 +238,14 @@ def test_a_move_to_the_stroke_end_does_not_round_out_of_it():
     assert max(ys) <= ax.ymax
     assert abs(ys[137] - target) <= 1e-9  # at the deadline (1.38 s sample), and after
     assert all(abs(y - target) <= 1e-9 for y in ys[137:])
+
+
+def test_a_settling_mpc_comes_to_rest_without_a_jump():
+    # found by a long contract run: SETTLED snapped v (7e-7 m/s) to 0 without a held input, and
+    # the loop's interpolation of the next step drifted 2.8 nm past ŷ
+    ax = Axis(amax=150.0, vmax=2.0, ymax=1.9514341953313126)
+    power = PowerModel(0.0, 1.0, 0.0, 0.03125)
+    trace = simulate(build("eompc", ax, power=power), lambda t: (1.9514341953313123, None),
+                     duration=0.5, y0=1.9439341882762007, v0=1.5, power=power)
+    assert trace.y_ref.max() <= ax.ymax
+    assert trace.status[-1] == Status.SETTLED.value

@@ -241,8 +241,14 @@ class _TwoLayerMPC(ReferenceModel):
             plan = self.plan(y, v, target, ttg)
         self.last_plan = plan
         if plan.status is Status.SETTLED:
-            self._v = 0.0  # at most settle_tol: snap to rest so the reference cannot drift
-            return Setpoint(y, 0.0, 0.0, Status.SETTLED)
+            # at most settle_tol from rest: come to rest over this step (a held input, so the
+            # loop's interpolation of the step is the generator's own motion; snapping v to 0
+            # made the loop drift by v·Ts past the state, out of the stroke at its end)
+            u = admissible_input(self._axis, -v / ts, y, v, ts)
+            y, v = advance(self._axis, y, v, u, ts)
+            v = 0.0 if abs(v) <= 1e-15 else v
+            self._y, self._v = y, v
+            return Setpoint(y, v, u, Status.SETTLED)
         if plan.status is Status.FALLBACK and plan.u.size == 0:
             u = self._fallback.accel(target - y, v)
         else:
