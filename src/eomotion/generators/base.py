@@ -16,10 +16,13 @@ import math
 import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from eomotion import _checks
 from eomotion.axis import Axis
+
+if TYPE_CHECKING:
+    from eomotion.models import AxisModel
 
 
 class Status(enum.Enum):
@@ -50,12 +53,24 @@ class Setpoint:
         Acceleration held over the step [m/s²]: the feed-forward.
     status : Status
         What produced the step.
+    state : tuple of float
+        The generator's full model state at the end of the step (an
+        :class:`~eomotion.models.AxisModel` other than the rigid one); empty for the rigid
+        axis, whose state is ``(y, v)``.
+    u : float
+        The model's input held over the step (the jerk of a jerk-limited model, the force per
+        mass of a two-mass one); 0 for the rigid axis, whose input is ``a``.
+
+    For a model other than the rigid one, ``y`` is its position of interest, ``v`` the rate of
+    that position and ``a`` the equivalent acceleration at the end of the step.
     """
 
     y: float
     v: float
     a: float
     status: Status
+    state: tuple[float, ...] = ()
+    u: float = 0.0
 
 
 @runtime_checkable
@@ -87,12 +102,29 @@ class ReferenceModel:
     Subclasses implement ``step``; ``reset`` may be extended (call ``super().reset``).
     """
 
-    def __init__(self, axis: Axis | None, dt: float) -> None:
-        if axis is not None and not isinstance(axis, Axis):
-            raise TypeError(f"axis must be an Axis or None, got {type(axis).__name__} {axis!r}")
-        self._axis = axis if axis is not None else Axis()
+    kinds: tuple[str, ...] = ("rigid",)
+    """The :class:`~eomotion.models.AxisModel` kinds the generator plans on."""
+
+    def __init__(self, axis: Axis | AxisModel | None, dt: float) -> None:
+        from eomotion.models import AxisModel, as_model
+
+        if axis is not None and not isinstance(axis, Axis | AxisModel):
+            raise TypeError(f"axis must be an Axis, an AxisModel or None, got "
+                            f"{type(axis).__name__} {axis!r}")
+        model = as_model(axis)
+        if model.kind not in self.kinds:
+            raise ValueError(f"axis: {type(self).__name__} plans on {' or '.join(self.kinds)} "
+                             f"axis models only, got a {model.kind} model (TOMPC and EOMPC "
+                             f"plan on any model)")
+        self._model = model
+        self._axis = axis if isinstance(axis, Axis) else model.axis()
         self._dt = _checks.positive("dt", dt)
         self._y = self._v = 0.0
+
+    @property
+    def model(self) -> AxisModel:
+        """The model the generator plans on."""
+        return self._model
 
     @property
     def dt(self) -> float:

@@ -54,8 +54,10 @@ from eomotion.generators.base import (
     check_command,
     stoppable,
 )
+from eomotion.generators.model_qp import ModelQP
 from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
+from eomotion.models import KINDS, AxisModel
 
 
 @dataclass(frozen=True)
@@ -161,8 +163,12 @@ _EMPTY_INT = np.zeros(0, dtype=int)
 class _Family:
     """Condensed Problem-A QPs for every horizon of a blocking, by settling time."""
 
-    def __init__(self, axis, ts, blocking, objective, backend):
-        self.qps = [CondensedQP(axis, ts, b, objective, backend) for b in blocking.horizons()]
+    def __init__(self, model: AxisModel, axis: Axis, ts, blocking, objective, backend):
+        self.qps: list[CondensedQP] | list[ModelQP]
+        if model.is_rigid:  # the closed-form condensing of the double integrator
+            self.qps = [CondensedQP(axis, ts, b, objective, backend) for b in blocking.horizons()]
+        else:
+            self.qps = [ModelQP(model, ts, b, objective, backend) for b in blocking.horizons()]
         self.samples = [qp.samples for qp in self.qps]  # ascending; bisect on a list is cheap
 
     def first_at_least(self, k: int) -> int:
@@ -177,15 +183,20 @@ class _Family:
 class _TwoLayerMPC(ReferenceModel):
     """Problem B over families of condensed Problem-A QPs; the machinery TOMPC and EOMPC share."""
 
-    def __init__(self, axis: Axis | None, *, ts: float, blocking: Blocking | None,
+    kinds = KINDS
+
+    def __init__(self, axis: Axis | AxisModel | None, *, ts: float, blocking: Blocking | None,
                  power: PowerModel | None, backend: str, settle_tol: float) -> None:
         super().__init__(axis, _checks.positive("ts", ts))
         self.blocking = blocking if blocking is not None else Blocking()
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
         self.backend = backend
-        self._fast = _Family(self._axis, self._dt, self.blocking, "fast", backend)
+        model = self._model
+        self._fast = _Family(model, self._axis, self._dt, self.blocking, "fast", backend)
         self._energy = (None if power is None else
-                        _Family(self._axis, self._dt, self.blocking, power, backend))
+                        _Family(model, self._axis, self._dt, self.blocking, power, backend))
+        self._x = model.state(0.0)  # the full state (models other than the rigid one)
+        self._tail = _EMPTY  # the last plan's inputs after its first sample, per sample
         self._fallback = sampled_ptos(self._axis, self._dt)
         self._prev_samples = 0
         self.last_plan = Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
@@ -195,7 +206,7 @@ class _TwoLayerMPC(ReferenceModel):
         """Longest settling time the family can plan [s]."""
         return float(self._fast.samples[-1] * self._dt)
 
-    def qp_for(self, samples: int, *, energy: bool = True) -> CondensedQP:
+    def qp_for(self, samples: int, *, energy: bool = True) -> CondensedQP | ModelQP:
         """The condensed Problem A (energy or time-optimal) settling after ``samples``."""
         family = self._energy if energy and self._energy is not None else self._fast
         j = family.first_at_least(samples)
@@ -208,6 +219,8 @@ class _TwoLayerMPC(ReferenceModel):
         """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
         super().reset(y, v)
         self._prev_samples = 0
+        self._x = self._model.state(self._y, self._v)
+        self._tail = _EMPTY
 
     def cold_start(self) -> None:
         """Forget the QP solvers' warm starts, so that after ``reset`` the generator computes
@@ -226,13 +239,15 @@ class _TwoLayerMPC(ReferenceModel):
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""
         ttg = check_command(self._axis, target, time_to_go)
+        if not self._model.is_rigid:
+            return self._step_model(target, ttg)
         y, v, ts = self._y, self._v, self._dt
         ym = self._axis.ymax
         if abs(y) > ym and y * v <= 0.0:
             # outside the stroke after a start that could not stop inside it, at rest or on
             # the way back: time-optimally back, no excursion beyond the present one
             k_lb = math.ceil(self._axis.min_time(y, v, target) / ts - 1e-9)
-            plan = self._fastest(y, v, target, k_lb, Status.FALLBACK, 0, stroke=abs(y))
+            plan = self._fastest((y, v), target, k_lb, Status.FALLBACK, 0, stroke=abs(y))
         elif not stoppable(self._axis, y, v, ts):
             # a start that cannot stop inside the stroke: brake at once at â (the QPs' stroke
             # limits cannot hold from here), as every generator does
@@ -264,6 +279,56 @@ class _TwoLayerMPC(ReferenceModel):
             status = Status.SETTLED
         return Setpoint(y, v, u, status)
 
+    def _step_model(self, target: float, ttg: float | None) -> Setpoint:
+        """``step`` on a model other than the rigid one: the state is the model's own."""
+        m, x, ts = self._model, self._x, self._dt
+        plan = self.plan_state(x, target, ttg)
+        self.last_plan = plan
+        if plan.status is Status.SETTLED:  # within settle_tol of rest: at rest at the target
+            self._x, self._tail = m.rest_state(target), _EMPTY
+            return self._setpoint(0.0, Status.SETTLED)
+        status: Status = plan.status
+        if plan.u.size:
+            u = float(plan.u[0])
+            self._prev_samples = plan.samples
+            self._tail = np.repeat(plan.u, plan.blocks)[1:]
+        else:
+            u, status = self._model_fallback(x, target), Status.FALLBACK
+        umax = m.input_max
+        u = umax if u > umax else (-umax if u < -umax else u)
+        x = m.step(x, u, ts)
+        box = np.asarray(m.state_max)
+        over = np.abs(x) > box
+        if over.any() and np.all(np.abs(x[over]) <= box[over] * (1.0 + 1e-12)):
+            x = np.clip(x, -box, box)  # an input that lands on a box can round an ulp past it
+        self._x = x
+        if m.settled(x, target, self.settle_tol):
+            status = Status.SETTLED
+        return self._setpoint(u, status)
+
+    def _setpoint(self, u: float, status: Status) -> Setpoint:
+        m, x = self._model, self._x
+        a = u if m.acceleration is None else float(x[m.acceleration])
+        rate = float(m.A[m.position] @ x)
+        self._y, self._v = float(x[m.position]), float(x[m.velocity])
+        return Setpoint(float(x[m.position]), rate, a, status, tuple(float(c) for c in x), u)
+
+    def _model_fallback(self, x: np.ndarray, target: float) -> float:
+        """No horizon reaches the target: the last plan's next input (it keeps every box and
+        ends at rest at its own target); without one, the time-optimal motion to a target
+        nearer by halves, down to braking where the axis is; failing all, hold."""
+        if self._tail.size:
+            u, self._tail = float(self._tail[0]), self._tail[1:]
+            return u
+        y = float(x[self._model.position])
+        for lam in (0.5, 0.25, 0.125, 0.0):
+            nearer = y + lam * (target - y)
+            plan = self._fastest(x, nearer, 0, Status.FALLBACK, 0)
+            if plan.u.size:
+                self._tail = np.repeat(plan.u, plan.blocks)[1:]
+                return float(plan.u[0])
+        return 0.0
+
     # -- Problem B -------------------------------------------------------------------------
 
     def plan(self, y: float, v: float, target: float, time_to_go: float | None) -> Plan:
@@ -273,24 +338,35 @@ class _TwoLayerMPC(ReferenceModel):
             return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
         vm = self._axis.vmax  # |v| <= v̂ holds; the clip only keeps min_time's check of it exact
         k_lb = math.ceil(self._axis.min_time(y, max(-vm, min(vm, v)), target) / self._dt - 1e-9)
+        return self._plan((y, v), target, time_to_go, k_lb)
+
+    def plan_state(self, x: np.ndarray, target: float, time_to_go: float | None) -> Plan:
+        """Solve Problem B from the model state ``x`` (any model); reads but does not change
+        the generator's state."""
+        if self._model.settled(x, target, self.settle_tol):
+            return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
+        k_lb = math.ceil(self._model.min_time_bound(x, target) / self._dt - 1e-9)
+        return self._plan(x, target, time_to_go, k_lb)
+
+    def _plan(self, state, target: float, time_to_go: float | None, k_lb: int) -> Plan:
         if self._energy is None or time_to_go is None:
-            return self._fastest(y, v, target, k_lb, Status.MOVING, 0)
+            return self._fastest(state, target, k_lb, Status.MOVING, 0)
         k_star = math.floor(time_to_go / self._dt + 1e-9)  # settle no later than the deadline
         if k_star >= k_lb:
             fam = self._energy
             j = min(fam.last_at_most(k_star), len(fam.qps) - 1)
             if j >= fam.first_at_least(k_lb):
-                status, u = fam.qps[j].solve(y, v, target)
+                status, u = fam.qps[j].solve_state(state, target)
                 if status is QPStatus.OPTIMAL:
                     return Plan(Status.MOVING, fam.samples[j], u, fam.qps[j].blocks, 1)
                 if status is QPStatus.FAILED:  # the time-optimal QPs may still solve
-                    plan = self._fastest(y, v, target, k_lb, Status.FALLBACK, 1)
+                    plan = self._fastest(state, target, k_lb, Status.FALLBACK, 1)
                     return Plan(Status.FALLBACK, plan.samples, plan.u, plan.blocks, plan.qps)
                 k_lb = max(k_lb, fam.samples[j] + 1)  # known infeasible up to there
-                return self._fastest(y, v, target, k_lb, Status.LATE, 1)
-        return self._fastest(y, v, target, k_lb, Status.LATE, 0)
+                return self._fastest(state, target, k_lb, Status.LATE, 1)
+        return self._fastest(state, target, k_lb, Status.LATE, 0)
 
-    def _fastest(self, y: float, v: float, target: float, k_lb: int, status: Status, qps: int,
+    def _fastest(self, state, target: float, k_lb: int, status: Status, qps: int,
                  stroke: float | None = None) -> Plan:
         """Time-optimal search (Table 2): from last settling time − 1, down while feasible,
         up while infeasible, never below ``k_lb``."""
@@ -300,11 +376,11 @@ class _TwoLayerMPC(ReferenceModel):
         if j_lb > last:
             return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
         j = max(j_lb, fam.last_at_most(self._prev_samples - 1))
-        result, u = fam.qps[j].solve(y, v, target, stroke)
+        result, u = fam.qps[j].solve_state(state, target, stroke)
         qps += 1
         if result is QPStatus.OPTIMAL:
             while j > j_lb:
-                r2, u2 = fam.qps[j - 1].solve(y, v, target, stroke)
+                r2, u2 = fam.qps[j - 1].solve_state(state, target, stroke)
                 qps += 1
                 if r2 is not QPStatus.OPTIMAL:
                     break
@@ -312,7 +388,7 @@ class _TwoLayerMPC(ReferenceModel):
         else:
             while result is QPStatus.INFEASIBLE and j < last:
                 j += 1
-                result, u = fam.qps[j].solve(y, v, target, stroke)
+                result, u = fam.qps[j].solve_state(state, target, stroke)
                 qps += 1
             if result is not QPStatus.OPTIMAL:
                 return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)

@@ -171,6 +171,11 @@ class CondensedQP:
         status, x = self._solver.solve(bl, bu)
         return status, x + self._uc.dot((target, y0, v0))
 
+    def solve_state(self, state: tuple[float, float], target: float,
+                    stroke: float | None = None) -> tuple[QPStatus, np.ndarray]:
+        """:meth:`solve` from ``state = (y0, v0)`` (the form Problem B calls on any model)."""
+        return self.solve(state[0], state[1], target, stroke)
+
     def cold_start(self) -> None:
         """Forget the solver's warm start (the active set of the last solve): the next solve
         is exactly that of a fresh workspace."""
@@ -209,6 +214,7 @@ class _DAQP:
     def __init__(self, h, a, bu, bl, sense):
         import daqp
 
+        self._n = h.shape[0]
         self.model = daqp.Model()
         # 1e-7: tight enough that the generator's exact clipping of the applied input changes
         # it by at most that much, loose enough for the degenerate vertices of bang-bang plans
@@ -230,7 +236,7 @@ class _DAQP:
         else:
             flag = self.model.update(bupper=bu, blower=bl)
         if flag < 0:
-            return QPStatus.FAILED, np.zeros(len(bl) // 3)
+            return QPStatus.FAILED, np.zeros(self._n)
         x, _, exitflag, _ = self.model.solve()
         if exitflag == 1:
             return QPStatus.OPTIMAL, x

@@ -1,0 +1,159 @@
+"""Problem A on any :class:`~eomotion.models.AxisModel`, condensed from its blocked matrices.
+
+For a blocking of ``m`` blocks (``K`` samples of ``Ts``) the decision is the block inputs ``u``
+(held over each block). The model gives the state after every sample,
+``x_s = Φ_s x0 + Γ_s u`` (:meth:`AxisModel.sample_maps`). Constraints:
+
+- the input box ``|u_k| <= û``;
+- every state box at *every sample* ``s = 1 … K``, not only at block ends (a state that moves
+  affinely in time over a held step, :meth:`AxisModel.affine_states`, needs only the block ends);
+  the boxes are narrowed by :data:`BOX_MARGIN` so that the solver's tolerance never carries an
+  applied step past them;
+- at rest at the target at the end: ``x_K = y_des·r`` (every velocity, acceleration and spring
+  deflection zero, the position of interest at the target).
+
+Objectives: the exact loss ``Σ_k z_kᵀ Q(τ_k) z_k`` with ``z_k = [x at the start of block k; u_k]``
+and ``Q`` from :meth:`AxisModel.step_cost` (EOMPC), or the time-optimal
+``Σ_k τ_k (y_k − y_des)² + ε Σ_k τ_k u_k²`` on the position of interest at the block ends
+(TOMPC; :data:`~eomotion.generators.qp.FAST_EFFORT_WEIGHT`). The parameter is
+``p = (y_des, x0)``; as in :class:`~eomotion.generators.qp.CondensedQP` the linear term is
+folded into the bounds by a change of variable, so a solve forms two bound vectors only.
+
+The energy Hessian is kept as its parts ``H = c1·H1 + c2·H2 + c3·H3`` (:attr:`ModelQP.parts`),
+linear in the coefficients.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eomotion.energy import PowerModel
+from eomotion.generators.qp import FAST_EFFORT_WEIGHT, QPStatus, _make_backend
+from eomotion.models import AxisModel
+
+BOX_MARGIN = 1e-6
+"""Relative narrowing of the state boxes in the QP (at least 5e-7 in the box's unit): more than
+the solver's primal tolerance (1e-7), so the applied steps keep the true boxes."""
+
+
+class ModelQP:
+    """Problem A for one blocking on a model, with its solver workspace.
+
+    Parameters
+    ----------
+    model : AxisModel
+        Dynamics and boxes.
+    ts : float
+        Base sample time [s].
+    blocks : ndarray of int, shape (m,)
+        Block lengths [samples]; the axis settles at the end of the last block.
+    objective : PowerModel or "fast"
+        The exact loss (EOMPC) or the time-optimal objective (TOMPC).
+    backend : str
+        ``"daqp"`` or ``"qpoases"``.
+    """
+
+    def __init__(self, model: AxisModel, ts: float, blocks: np.ndarray,
+                 objective: PowerModel | str, backend: str = "daqp") -> None:
+        b = np.asarray(blocks, dtype=int)
+        m, n = b.size, model.n
+        tau = b * ts
+        self.model, self.ts, self.blocks, self.n = model, ts, b, m
+        self.tau = tau
+        self.samples = int(b.sum())
+        self.settle_time = self.samples * ts
+        phi, gam = model.sample_maps(ts, b)
+        ends = np.cumsum(b) - 1  # sample index of each block end
+        self._phi_end, self._gam_end = phi[ends], gam[ends]
+
+        # state rows: every sample for non-affine boxed states, block ends for affine ones
+        box = np.asarray(model.state_max)
+        affine = model.affine_states()
+        is_end = np.zeros(self.samples, dtype=bool)
+        is_end[ends] = True
+        rows_g, rows_p, hi = [], [], []
+        for s in range(self.samples - 1):  # the last sample is the terminal equality
+            for i in range(n):
+                if np.isfinite(box[i]) and (is_end[s] or not affine[i]):
+                    rows_g.append(gam[s, i])
+                    rows_p.append(np.concatenate(([0.0], phi[s, i])))
+                    hi.append(box[i] - max(BOX_MARGIN * box[i], 5e-7))
+        n_box = len(rows_g)
+        for i in range(n):  # x_K − y_des·r = 0
+            rows_g.append(gam[-1, i])
+            rows_p.append(np.concatenate(([-model.rest[i]], phi[-1, i])))
+            hi.append(0.0)
+        a_mat = np.array(rows_g).reshape(-1, m)
+        p_mat = np.array(rows_p).reshape(-1, n + 1)
+        hi_arr = np.array(hi)
+
+        # objective ½uᵀHu + (F p)ᵀu
+        f = np.zeros((m, n + 1))
+        self.parts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        if isinstance(objective, PowerModel):
+            start_phi = np.concatenate([np.eye(n)[None], phi[ends[:-1]]])  # x at block starts
+            start_gam = np.concatenate([np.zeros((1, n, m)), gam[ends[:-1]]])
+            z_u = np.concatenate([start_gam, np.zeros((m, 1, m))], axis=1)  # (m, n+1, m)
+            z_u[np.arange(m), n, np.arange(m)] = 1.0
+            z_x = np.concatenate([start_phi, np.zeros((m, 1, n))], axis=1)  # (m, n+1, n)
+            parts_h, parts_f = [], []
+            for c in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
+                unit = PowerModel(0.0, c[0], c[1], c[2])
+                q = np.stack([model.step_cost(unit, float(t)) for t in tau])
+                parts_h.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_u))
+                parts_f.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_x))
+            c1, c2, c3 = objective.c1, objective.c2, objective.c3
+            h = c1 * parts_h[0] + c2 * parts_h[1] + c3 * parts_h[2]
+            f[:, 1:] = c1 * parts_f[0] + c2 * parts_f[1] + c3 * parts_f[2]
+            self.parts = (parts_h[0], parts_h[1], parts_h[2])
+            # a tie-breaker far below the loss (a motion the loss cannot tell apart)
+            h = h + 1e-9 * np.trace(h) / m * np.eye(m)
+        elif objective == "fast":
+            gy = self._gam_end[:, model.position, :]  # (m, m)
+            py = self._phi_end[:, model.position, :]  # (m, n)
+            wt = gy.T * tau[None, :]
+            h = 2.0 * (wt @ gy + FAST_EFFORT_WEIGHT * np.diag(tau))
+            f[:, 0] = -2.0 * wt.sum(axis=1)
+            f[:, 1:] = 2.0 * wt @ py
+        else:
+            raise ValueError(f"objective must be a PowerModel or 'fast', got {objective!r}")
+        self.h = 0.5 * (h + h.T)
+        self.power = objective if isinstance(objective, PowerModel) else None
+
+        uc = -np.linalg.solve(self.h, f)
+        umax = model.input_max
+        self._bu0 = np.concatenate([np.full(m, umax), hi_arr])
+        self._bl0 = -self._bu0
+        # [ũ; rows]: ũ + Uc p within ±û; A(ũ + Uc p) + P p within the boxes
+        self._g = -np.vstack([uc, a_mat @ uc + p_mat])
+        self._uc = uc
+        self.a_mat = a_mat
+        self._bl, self._bu = np.empty(m + len(hi)), np.empty(m + len(hi))
+        sense = np.zeros(m + len(hi), dtype=np.intc)
+        sense[m + n_box:] = 5  # equalities
+        self.sense = sense
+        self._n_box = n_box
+        self._solver = _make_backend(backend, self.h, a_mat, self._bu0, self._bl0, sense)
+
+    def solve_state(self, x0: np.ndarray, target: float, stroke: float | None = None
+                    ) -> tuple[QPStatus, np.ndarray]:
+        """Least-loss (or time-optimal) block inputs from ``x0`` to rest at ``target``.
+
+        ``stroke`` is not used (a model's start is inside its boxes).
+        """
+        p = np.empty(self.model.n + 1)
+        p[0] = target
+        p[1:] = x0
+        shift = self._g @ p
+        np.add(self._bl0, shift, out=self._bl)
+        np.add(self._bu0, shift, out=self._bu)
+        status, x = self._solver.solve(self._bl, self._bu)
+        return status, x + self._uc @ p
+
+    def cold_start(self) -> None:
+        """Forget the solver's warm start."""
+        self._solver.cold_start(self.sense)
+
+    def states(self, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Planned states at the block ends, shape (m, n)."""
+        return self._phi_end @ x0 + self._gam_end @ u
