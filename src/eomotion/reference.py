@@ -8,6 +8,11 @@ acceleration of step ``k`` is ``(v_{k+1} − v_k)/dt`` and the position the trap
 velocities. The loss ``Σ dt [c1 (v_k² + v_k v_{k+1} + v_{k+1}²)/3 + c3 a_k²]`` is then
 quadratic in ``w``; the ``c2`` term integrates to ``−c2 v_0²/2`` and is added as a constant.
 Limits: ``|a_k| <= â``, ``|v_k| <= v̂``, ``|y_k| <= ŷ`` at every grid point, ``y_n = target``.
+
+On any other :class:`~eomotion.models.AxisModel` the decision is the model's input held over
+each grid step, the states follow from its exact ZOH model and the loss is the exact integral
+of every step (:meth:`AxisModel.step_cost`); every box holds at every grid point and the axis
+is at rest at the target at the end (the tests check it against a formulation of their own).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import numpy as np
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
+from eomotion.models import AxisModel, as_model
 
 
 @dataclass(frozen=True)
@@ -37,7 +43,12 @@ class ReferenceOptimum:
     t, y, v : ndarray, shape (n+1,)
         Grid times [s], positions [m] and velocities [m/s]; empty if infeasible.
     a : ndarray, shape (n,)
-        Accelerations of the steps [m/s²]; empty if infeasible.
+        Accelerations of the steps [m/s²] (of a model other than the rigid one: the
+        equivalent acceleration at the grid points, shape (n+1,)); empty if infeasible.
+    states : ndarray, shape (n+1, n_x), or None
+        A model's full states at the grid points (None for the rigid axis).
+    u : ndarray, shape (n,), or None
+        A model's inputs held over the grid steps (None for the rigid axis).
     """
 
     feasible: bool
@@ -47,16 +58,18 @@ class ReferenceOptimum:
     y: np.ndarray
     v: np.ndarray
     a: np.ndarray
+    states: np.ndarray | None = None
+    u: np.ndarray | None = None
 
 
-def reference_optimum(axis: Axis, power: PowerModel, y0: float, v0: float, target: float,
-                      duration: float, *, dt: float = 2e-3) -> ReferenceOptimum:
+def reference_optimum(axis: Axis | AxisModel, power: PowerModel, y0: float, v0: float,
+                      target: float, duration: float, *, dt: float = 2e-3) -> ReferenceOptimum:
     """Least-loss rest-at-target motion from ``(y0, v0)`` in ``duration`` seconds.
 
     Parameters
     ----------
-    axis : Axis
-        Limits.
+    axis : Axis or AxisModel
+        Limits, or a model (its boxes; the start is its glide state ``model.state(y0, v0)``).
     power : PowerModel
         Loss model.
     y0, v0 : float
@@ -69,6 +82,9 @@ def reference_optimum(axis: Axis, power: PowerModel, y0: float, v0: float, targe
         Largest grid step [s]; the step used is ``duration / ceil(duration / dt)``.
         Default 2 ms.
     """
+    if isinstance(axis, AxisModel) and not axis.is_rigid:
+        return _model_optimum(axis, power, y0, v0, target, duration, dt)
+    axis = as_model(axis).axis() if isinstance(axis, AxisModel) else axis
     y0 = _checks.within("y0", y0, -axis.ymax, axis.ymax, "m")
     v0 = _checks.within("v0", v0, -axis.vmax, axis.vmax, "m/s")
     target = _checks.within("target", target, -axis.ymax, axis.ymax, "m")
@@ -126,3 +142,63 @@ def reference_optimum(axis: Axis, power: PowerModel, y0: float, v0: float, targe
     a = d @ w + d0 * v0
     y = np.concatenate(([y0], trap @ w + trap0))
     return ReferenceOptimum(True, float(fval + const), duration, t, y, v, a)
+
+
+def _model_optimum(model: AxisModel, power: PowerModel, y0: float, v0: float, target: float,
+                   duration: float, dt: float) -> ReferenceOptimum:
+    """:func:`reference_optimum` on a model other than the rigid one (see the module)."""
+    y0 = _checks.within("y0", y0, -model.ymax, model.ymax, "m")
+    v0 = _checks.within("v0", v0, -model.vmax, model.vmax, "m/s")
+    target = _checks.within("target", target, -model.ymax, model.ymax, "m")
+    dt = _checks.positive("dt", dt)
+    duration = _checks.positive("duration", duration)
+    n = max(2, math.ceil(duration / dt * (1.0 - 1e-12)))
+    dt = duration / n
+    nx = model.n
+    x0 = model.state(y0, v0)
+    phi, gam = model.sample_maps(dt, np.ones(n, dtype=int))  # x_1 … x_n
+    q = model.step_cost(power, dt)
+    # z_k = [x_k; u_k] = Zu_k u + Zx_k x0, k = 0 … n-1
+    zu = np.zeros((n, nx + 1, n))
+    zu[1:, :nx, :] = gam[:-1]
+    zu[np.arange(n), nx, np.arange(n)] = 1.0
+    zx = np.zeros((n, nx + 1))
+    zx[0, :nx] = x0
+    zx[1:, :nx] = phi[:-1] @ x0
+    h = 2.0 * np.einsum("kai,ab,kbj->ij", zu, q, zu, optimize=True)
+    f = 2.0 * np.einsum("kai,ab,kb->i", zu, q, zx, optimize=True)
+    box = np.asarray(model.state_max)
+    finite = np.isfinite(box)
+    free = phi @ x0  # (n, nx)
+    rows = gam[:-1][:, finite, :].reshape(-1, n)
+    hi = (box[finite][None, :] - free[:-1][:, finite]).ravel()
+    lo = (-box[finite][None, :] - free[:-1][:, finite]).ravel()
+    end = target * model.rest - free[-1]
+    # solved for w = u/û (a jerk of thousands of m/s³ against metres: scaled, DAQP's absolute
+    # tolerances mean the same on every row)
+    sc = model.input_max
+    h, f = h * sc * sc, f * sc
+    a_rows = np.vstack([rows, gam[-1]]) * sc
+    bu = np.concatenate([np.ones(n), hi, end])
+    bl = np.concatenate([-np.ones(n), lo, end])
+    sense = np.zeros(bu.size, dtype=np.intc)
+    sense[bu.size - nx:] = 5
+
+    import daqp
+
+    w, _, exitflag, _ = daqp.solve(h, f, a_rows, bu, bl, sense, primal_tol=1e-9,
+                                   iter_limit=20000)
+    u = w * sc
+    t = np.arange(n + 1) * dt
+    t[-1] = duration
+    empty = np.zeros(0)
+    if exitflag != 1:
+        if exitflag == -1:
+            return ReferenceOptimum(False, math.inf, duration, empty, empty, empty, empty)
+        raise RuntimeError(f"reference QP failed (DAQP exit flag {exitflag})")
+    states = np.vstack([x0, phi @ x0 + gam @ u])
+    z = np.column_stack([states[:-1], u])
+    loss = float(np.einsum("ki,ij,kj->", z, q, z))
+    acc = u if model.acceleration is None else states[:, model.acceleration]
+    return ReferenceOptimum(True, loss, duration, t, states[:, model.position],
+                            states[:, model.velocity], np.asarray(acc), states, u)

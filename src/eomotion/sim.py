@@ -14,6 +14,7 @@ acceleration on the nominal plant.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ import numpy as np
 from eomotion import _checks
 from eomotion.energy import PowerModel
 from eomotion.generators.base import Generator
+from eomotion.models import AxisModel, as_model
 
 Command = Callable[[float], tuple[float, float | None]]
 """A schedule of targets: ``command(t) -> (target [m], time_to_go [s] or None)``."""
@@ -123,15 +125,34 @@ class Plant:
     coulomb: float = 0.0
     quantisation: float = 0.0
     noise: float = 0.0
+    model: AxisModel | None = None
+    """The plant's dynamics (force per total mass in, like the rigid axis): None (default) is
+    the rigid axis of the generator's limits; a two-mass model makes the loop drive the motor
+    side of a compliant load. Only a force-driven model (``acceleration is None``) is a plant;
+    with one other than the rigid, viscous and Coulomb friction and the mass error must stay
+    at their defaults (their place in a multi-body plant is not defined)."""
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in PLANT_RANGES.items():
             _checks.within(name, getattr(self, name), lo, hi, unit)
+        if self.model is not None:
+            _checks.instance("model", self.model, AxisModel)
+            if self.model.acceleration is not None:
+                raise ValueError(f"model: a plant is driven by force; a {self.model.kind} model "
+                                 f"(input {self.model.input_name!r}) is a planning model, not "
+                                 f"a plant (use its rigid axis)")
+            if not self.model.is_rigid and (self.viscous or self.coulomb
+                                            or self.mass_ratio != 1.0):
+                raise ValueError(f"model: a {self.model.kind} plant takes no viscous or Coulomb "
+                                 f"friction and no mass error (got viscous = {self.viscous!r}, "
+                                 f"coulomb = {self.coulomb!r}, mass_ratio = "
+                                 f"{self.mass_ratio!r})")
 
     @property
     def nominal(self) -> bool:
         """True when the plant is the ideal double integrator with a perfect encoder."""
-        return self == Plant()
+        rigid = self.model is None or self.model.is_rigid
+        return rigid and dataclasses.replace(self, model=None) == Plant()
 
 
 def _array(x: np.ndarray) -> np.ndarray:
@@ -271,7 +292,16 @@ def simulate(
     generator.reset(y0, v0)
     steps = max(1, round(duration / dt))
     noise = _encoder_noise(plant, steps, rng)
-    return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power, noise)
+    ref_model = getattr(generator, "model", None)
+    if not isinstance(ref_model, AxisModel):
+        ref_model = as_model(ax)
+    if ref_model.is_rigid and (plant.model is None or plant.model.is_rigid):
+        return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power,
+                    noise)
+    from eomotion._loop_model import run_model
+
+    return run_model(generator, ref_model, command, steps, n_sub, float(y0), float(v0), loop,
+                     plant, power, noise)
 
 
 def _check_rng(rng: object) -> np.random.Generator | int | None:

@@ -120,20 +120,23 @@ class ModelQP:
         self.h = 0.5 * (h + h.T)
         self.power = objective if isinstance(objective, PowerModel) else None
 
-        uc = -np.linalg.solve(self.h, f)
-        umax = model.input_max
-        self._bu0 = np.concatenate([np.full(m, umax), hi_arr])
+        # the solver works on w = u/û (a jerk of thousands of m/s³ beside states of metres:
+        # scaled, its absolute tolerances mean the same on every row)
+        sc = self._scale = model.input_max
+        h_w, f_w, a_mat = self.h * sc * sc, f * sc, a_mat * sc
+        uc = -np.linalg.solve(h_w, f_w)
+        self._bu0 = np.concatenate([np.ones(m), hi_arr])
         self._bl0 = -self._bu0
         # [ũ; rows]: ũ + Uc p within ±û; A(ũ + Uc p) + P p within the boxes
         self._g = -np.vstack([uc, a_mat @ uc + p_mat])
         self._uc = uc
-        self.a_mat = a_mat
+        self.a_mat = a_mat / sc
         self._bl, self._bu = np.empty(m + len(hi)), np.empty(m + len(hi))
         sense = np.zeros(m + len(hi), dtype=np.intc)
         sense[m + n_box:] = 5  # equalities
         self.sense = sense
         self._n_box = n_box
-        self._solver = _make_backend(backend, self.h, a_mat, self._bu0, self._bl0, sense)
+        self._solver = _make_backend(backend, h_w, a_mat, self._bu0, self._bl0, sense)
 
     def solve_state(self, x0: np.ndarray, target: float, stroke: float | None = None
                     ) -> tuple[QPStatus, np.ndarray]:
@@ -147,8 +150,8 @@ class ModelQP:
         shift = self._g @ p
         np.add(self._bl0, shift, out=self._bl)
         np.add(self._bu0, shift, out=self._bu)
-        status, x = self._solver.solve(self._bl, self._bu)
-        return status, x + self._uc @ p
+        status, w = self._solver.solve(self._bl, self._bu)
+        return status, (w + self._uc @ p) * self._scale
 
     def cold_start(self) -> None:
         """Forget the solver's warm start."""
