@@ -360,8 +360,8 @@ def test_wrong_types_raise_typeerror_naming_the_argument(make, name):
 
 
 @pytest.mark.parametrize("kw,name,exc", [
-    ({"tables_path": 5}, "tables_path", TypeError),
-    ({"power_path": ""}, "power_path", ValueError),
+    ({"tables": "tables.json"}, "tables", TypeError),
+    ({"power": {"c0": 1.0}}, "power", TypeError),
     ({"workers": 0}, "workers", ValueError),
     ({"workers": 1.5}, "workers", TypeError),
     ({"with_bound": "yes"}, "with_bound", TypeError),

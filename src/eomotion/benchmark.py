@@ -75,9 +75,9 @@ def time_generator(gen, moves) -> tuple[np.ndarray, np.ndarray]:
             tgt = target if k < steps // 2 else after
             ttg = max(deadline - k * gen.dt, 0.0)
             t0 = time.perf_counter()
-            gen.step(tgt, ttg)
+            _, plan = gen.step_plan(tgt, ttg)
             lat.append(time.perf_counter() - t0)
-            qps.append(gen.last_plan.qps)
+            qps.append(plan.qps)
     return np.array(lat), np.array(qps)
 
 
@@ -92,8 +92,9 @@ def _summary(name, gen, backend, n_max, lat, qps) -> Latency:
 
 
 def run(*, n_max_list: tuple[int, ...] = (35, 70, 140), with_1khz: bool = True,
-        backends: tuple[str, ...] | None = None) -> list[Latency]:
-    """Time EOMPC and TOMPC for each backend and Nmax; optionally EOMPC at Ts = 1 ms."""
+        backends: tuple[str, ...] | None = None, with_models: bool = True) -> list[Latency]:
+    """Time EOMPC and TOMPC for each backend and Nmax; optionally EOMPC at Ts = 1 ms and both
+    on the jerk-limited axis (Nmax 35)."""
     axis = Axis()
     moves = standard_moves(axis)
     if backends is None:
@@ -106,6 +107,14 @@ def run(*, n_max_list: tuple[int, ...] = (35, 70, 140), with_1khz: bool = True,
                 gen = cls(axis, blocking=blocking, backend=backend)
                 lat, qps = time_generator(gen, moves)
                 rows.append(_summary(cls.__name__, gen, backend, n_max, lat, qps))
+    if with_models:  # Nmax 35 on the jerk-limited axis (ĵ = 2000 m/s³), DAQP
+        from eomotion.models import AxisModel
+
+        model = AxisModel.jerk_limited(axis.amax, axis.vmax, axis.ymax, 2000.0)
+        for cls in (EOMPC, TOMPC):
+            gen = cls(model)
+            lat, qps = time_generator(gen, moves)
+            rows.append(_summary(f"{cls.__name__} jerk-limited", gen, "daqp", 35, lat, qps))
     if with_1khz:
         gen = EOMPC(axis, ts=1e-3, blocking=Blocking(k_max=1500))
         lat, qps = time_generator(gen, moves)

@@ -377,7 +377,8 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         bar.refresh()
 
     try:
-        result = play(settings, names, tables_path=args.tables, power_path=args.power_model,
+        result = play(settings, names, tables=None if args.tables is None
+                      else _tables(args.tables, "--tables"), power=_power(args.power_model),
                       workers=args.workers, jmax=args.jmax, with_bound=not args.no_bound,
                       progress=progress)
     except KeyboardInterrupt:

@@ -154,8 +154,34 @@ def _model_optimum(model: AxisModel, power: PowerModel, y0: float, v0: float, ta
     duration = _checks.positive("duration", duration)
     n = max(2, math.ceil(duration / dt * (1.0 - 1e-12)))
     dt = duration / n
-    nx = model.n
     x0 = model.state(y0, v0)
+    box = np.asarray(model.state_max)
+    lo = np.broadcast_to(-box, (n, model.n)).copy()
+    hi = -lo
+    lo[-1] = hi[-1] = target * model.rest  # at rest at the target at the end
+    exitflag, u, states, loss = fine_qp(model, power, x0, dt, lo, hi)
+    t = np.arange(n + 1) * dt
+    t[-1] = duration
+    empty = np.zeros(0)
+    if exitflag != 1:
+        if exitflag == -1:
+            return ReferenceOptimum(False, math.inf, duration, empty, empty, empty, empty)
+        raise RuntimeError(f"reference QP failed (DAQP exit flag {exitflag})")
+    acc = u if model.acceleration is None else states[:, model.acceleration]
+    return ReferenceOptimum(True, loss, duration, t, states[:, model.position],
+                            states[:, model.velocity], np.asarray(acc), states, u)
+
+
+def fine_qp(model: AxisModel, power: PowerModel, x0: np.ndarray, dt: float, lo: np.ndarray,
+            hi: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, float]:
+    """Least loss of ``n`` held inputs of ``dt`` [s] from ``x0`` with ``lo <= x_s <= hi``.
+
+    ``lo, hi`` have shape (n, n_x), for the states after samples ``1 … n`` (``±inf``: free;
+    ``lo == hi``: an equality); the input keeps ``|u| <= û``. Returns DAQP's exit flag (1:
+    optimal, -1: infeasible), the inputs, the states at samples ``0 … n`` and the exact loss
+    [kJ] (:meth:`AxisModel.step_cost`).
+    """
+    n, nx = lo.shape
     phi, gam = model.sample_maps(dt, np.ones(n, dtype=int))  # x_1 … x_n
     q = model.step_cost(power, dt)
     # z_k = [x_k; u_k] = Zu_k u + Zx_k x0, k = 0 … n-1
@@ -167,38 +193,63 @@ def _model_optimum(model: AxisModel, power: PowerModel, y0: float, v0: float, ta
     zx[1:, :nx] = phi[:-1] @ x0
     h = 2.0 * np.einsum("kai,ab,kbj->ij", zu, q, zu, optimize=True)
     f = 2.0 * np.einsum("kai,ab,kb->i", zu, q, zx, optimize=True)
-    box = np.asarray(model.state_max)
-    finite = np.isfinite(box)
     free = phi @ x0  # (n, nx)
-    rows = gam[:-1][:, finite, :].reshape(-1, n)
-    hi = (box[finite][None, :] - free[:-1][:, finite]).ravel()
-    lo = (-box[finite][None, :] - free[:-1][:, finite]).ravel()
-    end = target * model.rest - free[-1]
+    keep = (np.isfinite(lo) | np.isfinite(hi)).ravel()
+    rows = gam.reshape(n * nx, n)[keep]
+    r_hi = (hi - free).ravel()[keep]
+    r_lo = (lo - free).ravel()[keep]
     # solved for w = u/û (a jerk of thousands of m/s³ against metres: scaled, DAQP's absolute
     # tolerances mean the same on every row)
     sc = model.input_max
-    h, f = h * sc * sc, f * sc
-    a_rows = np.vstack([rows, gam[-1]]) * sc
-    bu = np.concatenate([np.ones(n), hi, end])
-    bl = np.concatenate([-np.ones(n), lo, end])
+    bu = np.concatenate([np.ones(n), np.minimum(r_hi, 1e30)])
+    bl = np.concatenate([-np.ones(n), np.maximum(r_lo, -1e30)])
     sense = np.zeros(bu.size, dtype=np.intc)
-    sense[bu.size - nx:] = 5
+    sense[n:][(lo == hi).ravel()[keep]] = 5
 
     import daqp
 
-    w, _, exitflag, _ = daqp.solve(h, f, a_rows, bu, bl, sense, primal_tol=1e-9,
-                                   iter_limit=20000)
+    w, _, exitflag, _ = daqp.solve(h * sc * sc, f * sc, rows * sc, bu, bl, sense,
+                                   primal_tol=1e-9, iter_limit=50000)
     u = w * sc
-    t = np.arange(n + 1) * dt
-    t[-1] = duration
-    empty = np.zeros(0)
-    if exitflag != 1:
-        if exitflag == -1:
-            return ReferenceOptimum(False, math.inf, duration, empty, empty, empty, empty)
-        raise RuntimeError(f"reference QP failed (DAQP exit flag {exitflag})")
-    states = np.vstack([x0, phi @ x0 + gam @ u])
+    states = np.vstack([x0, free + gam @ u])
     z = np.column_stack([states[:-1], u])
-    loss = float(np.einsum("ki,ij,kj->", z, q, z))
-    acc = u if model.acceleration is None else states[:, model.acceleration]
-    return ReferenceOptimum(True, loss, duration, t, states[:, model.position],
-                            states[:, model.velocity], np.asarray(acc), states, u)
+    return int(exitflag), u, states, float(np.einsum("ki,ij,kj->", z, q, z))
+
+
+def model_move_bound(model: AxisModel, power: PowerModel, y0: float, v0: float, target: float,
+                     window: float, deadline: float | None = None, *, tol: float = 1e-3,
+                     rest_tol: float = 1e-3, sample_dt: float = 1e-3) -> float | None:
+    """Least loss [kJ] of any motion of a force-driven model on what ``move`` scores.
+
+    The motions are those of the loop's plant: the force held over each loop step of
+    ``sample_dt`` [s], within every box at every sample. From the glide state of ``(y0, v0)``:
+    the position of interest within ``tol`` [m] of ``target`` from the sample nearest the
+    deadline to the window's end, and at the window's end at rest at the target (positions
+    within ``tol``, every other state within ``rest_tol``). None if no such motion exists.
+    """
+    if model.acceleration is not None:
+        raise ValueError(f"model must be force-driven (a plant); a {model.kind} model is not")
+    window = _checks.positive("window", window)
+    sample_dt = _checks.positive("sample_dt", sample_dt)
+    tol = _checks.nonnegative("tol", tol)
+    n = max(1, round(window / sample_dt))
+    x0 = model.state(_checks.within("y0", y0, -model.ymax, model.ymax, "m"),
+                     _checks.within("v0", v0, -model.vmax, model.vmax, "m/s"))
+    box = np.asarray(model.state_max)
+    lo = np.broadcast_to(-box, (n, model.n)).copy()
+    hi = -lo
+    if deadline is not None:
+        k = min(max(round(_checks.nonnegative("deadline", deadline) / sample_dt), 1), n)
+        p = model.position
+        lo[k - 1:, p] = np.maximum(lo[k - 1:, p], target - tol)
+        hi[k - 1:, p] = np.minimum(hi[k - 1:, p], target + tol)
+    end = target * model.rest
+    slack = np.where(model.rest != 0.0, tol, rest_tol)
+    lo[-1] = np.maximum(lo[-1], end - slack)
+    hi[-1] = np.minimum(hi[-1], end + slack)
+    flag, _, _, loss = fine_qp(model, power, x0, sample_dt, lo, hi)
+    if flag == -1:
+        return None
+    if flag != 1:
+        raise RuntimeError(f"bound QP failed (DAQP exit flag {flag})")
+    return loss

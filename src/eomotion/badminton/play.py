@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from eomotion import _checks
 from eomotion._io import dumps_json, write_atomic
@@ -31,7 +32,11 @@ from eomotion.badminton.rally import (
     run_generator,
     summary,
 )
-from eomotion.generators.registry import NAMES
+from eomotion.generators.registry import NAMES, GeneratorSpec
+
+if TYPE_CHECKING:
+    from eomotion.energy import PowerModel
+    from eomotion.tables import PEOSTables
 
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
 """Most worker processes a rally starts [-]: four per core."""
@@ -75,25 +80,17 @@ def _tick() -> None:
         _QUEUE.put(1)
 
 
-def _run_one(name, hits, settings, tables_path, power_path, zoom_hit, jmax):
-    from eomotion.energy import PowerModel
-    from eomotion.tables import PEOSTables
-
-    tables = PEOSTables.load(tables_path) if tables_path else None
-    power = PowerModel.load(power_path) if power_path else None
-    return run_generator(name, hits, settings, tables=tables, power=power, zoom_hit=zoom_hit,
-                         jmax=jmax, progress=_tick)
+def _run_one(spec: GeneratorSpec, hits, settings, power, zoom_hit):
+    return run_generator(spec, hits, settings, power=power, zoom_hit=zoom_hit, progress=_tick)
 
 
 def check_play_arguments(settings: RallySettings, generators: Sequence[str],
-                         tables_path: str | os.PathLike | None,
-                         power_path: str | os.PathLike | None, workers: int | None,
-                         jmax: float, with_bound: bool) -> list[str]:
+                         tables: PEOSTables | None, power: PowerModel | None,
+                         workers: int | None, jmax: float, with_bound: bool) -> list[str]:
     """Check :func:`play`'s arguments before any process starts; return the generator list.
 
     A wrong type raises ``TypeError`` naming the argument, a bad value ``ValueError``; the
-    table and power-model files are read (a missing or bad file fails here, not in a
-    worker) and the power model must spend energy (:meth:`PowerModel.check_spends`).
+    power model must spend energy (:meth:`PowerModel.check_spends`).
     """
     from eomotion.energy import PowerModel
     from eomotion.tables import PEOSTables
@@ -109,8 +106,8 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
                          f"got {names!r}")
     if len(set(names)) != len(names):
         raise ValueError(f"generators must name each generator once, got {names!r}")
-    tables_path = _checks.path("tables_path", tables_path, optional=True)
-    power_path = _checks.path("power_path", power_path, optional=True)
+    _checks.instance("tables", tables, PEOSTables, optional=True)
+    _checks.instance("power", power, PowerModel, optional=True)
     if workers is not None:
         # more processes than cores only queue up (and a typo must not start thousands)
         _checks.integer("workers", workers, lo=1, hi=MAX_WORKERS)
@@ -118,16 +115,13 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
     if not jmax > 0:
         raise ValueError(f"jmax must be > 0 (or inf) [m/s³], got {jmax!r}")
     _checks.instance("with_bound", with_bound, bool)
-    if tables_path is not None:
-        PEOSTables.load(tables_path)
-    power = PowerModel.load(power_path) if power_path is not None else PowerModel.table1()
-    power.check_spends("the default power model" if power_path is None
-                       else f"power model file {power_path!r}")
+    (power or PowerModel.table1()).check_spends(
+        "the default power model" if power is None else "power")
     return names
 
 
 def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *,
-         tables_path: str | None = None, power_path: str | None = None,
+         tables: PEOSTables | None = None, power: PowerModel | None = None,
          workers: int | None = None, jmax: float = math.inf, with_bound: bool = True,
          progress: Callable[[int, int], None] | None = None) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
@@ -141,8 +135,10 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
     """
     import multiprocessing as mp
 
-    generators = check_play_arguments(settings, generators, tables_path, power_path, workers,
-                                      jmax, with_bound)
+    generators = check_play_arguments(settings, generators, tables, power, workers, jmax,
+                                      with_bound)
+    specs = {name: GeneratorSpec(name, power=power, tables=tables, jmax=jmax)
+             for name in generators}
     t_start = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, max(1, len(generators)))
     total = settings.hits * (1 + len(generators))
@@ -157,15 +153,11 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
             if progress is not None:
                 progress(done, total)
             zoom = choose_zoom_hit(hits)
-            futures = {pool.submit(_run_one, name, hits, settings, tables_path, power_path,
-                                   zoom, jmax): name
+            futures = {pool.submit(_run_one, specs[name], hits, settings, power, zoom): name
                        for name in generators}
             bound = None
             if with_bound:
-                from eomotion.energy import PowerModel
-
-                bound = bound_run(hits, settings, power=PowerModel.load(power_path)
-                                  if power_path else None)
+                bound = bound_run(hits, settings, power=power)
             pending = set(futures)
             while pending:
                 finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)

@@ -34,6 +34,8 @@ from eomotion.badminton.shots import draw_shot
 from eomotion.badminton.vision import Estimates, estimate, measure
 from eomotion.bounds import WindowBound, band_distance, band_reachable, window_bound
 from eomotion.energy import PowerModel
+from eomotion.generators.registry import GeneratorSpec
+from eomotion.models import as_model
 from eomotion.sim import simulate
 
 MISS_TOL = 0.03
@@ -208,21 +210,29 @@ class GeneratorRun:
 
 def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=math.inf):
     """A fresh generator by its rally name (the registry's name in upper case)."""
-    from eomotion.generators import NAMES, build
+    from eomotion.generators import NAMES, GeneratorSpec
 
     if not isinstance(name, str) or name != name.upper() or name.lower() not in NAMES:
         raise ValueError(f"generator must be one of {', '.join(n.upper() for n in NAMES)}, "
                          f"got {name!r}")
-    return build(name, axis, power=power, tables=tables, jmax=jmax)
+    return GeneratorSpec(name, as_model(axis), power=power, tables=tables, jmax=jmax).build()
 
 
-def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
-                  power: PowerModel | None = None, tables=None, zoom_hit: int | None = None,
-                  jmax: float = math.inf, progress=None) -> GeneratorRun:
-    """Play the rally with one generator."""
-    axis = axis if axis is not None else Axis()
+def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySettings, *,
+                  axis: Axis | None = None, power: PowerModel | None = None, tables=None,
+                  zoom_hit: int | None = None, jmax: float = math.inf,
+                  progress=None) -> GeneratorRun:
+    """Play the rally with one generator: a spec, or a rally name with ``axis``, ``tables``
+    and ``jmax`` (``power`` meters the energies, and is EOMPC's objective by name)."""
     power = power if power is not None else PowerModel.table1()
-    gen = _Timed(make_generator(name, axis, power, tables, jmax))
+    if isinstance(name, GeneratorSpec):
+        spec = name
+        axis = spec.axis.axis()
+        gen = _Timed(spec.build())
+        name = spec.label
+    else:
+        axis = axis if axis is not None else Axis()
+        gen = _Timed(make_generator(name, axis, power, tables, jmax))
     home, homing = settings.home, settings.homing_time
     results, curve_t, curve_e = [], [0.0], [0.0]
     energy, loss, t_now = 0.0, 0.0, 0.0

@@ -4,7 +4,7 @@ from eomotion.generators.base import Generator, Setpoint, Status
 from eomotion.generators.mpc import EOMPC, TOMPC, Blocking, Plan
 from eomotion.generators.peos import PEOS
 from eomotion.generators.ptos import PTOS, PTOSLaw
-from eomotion.generators.registry import NAMES, build
+from eomotion.generators.registry import NAMES, GeneratorSpec, build
 from eomotion.generators.ruckig_gen import RuckigGenerator
 
 __all__ = [
@@ -15,6 +15,7 @@ __all__ = [
     "TOMPC",
     "Blocking",
     "Generator",
+    "GeneratorSpec",
     "PTOSLaw",
     "Plan",
     "RuckigGenerator",

@@ -199,7 +199,6 @@ class _TwoLayerMPC(ReferenceModel):
         self._tail = _EMPTY  # the last plan's inputs after its first sample, per sample
         self._fallback = sampled_ptos(self._axis, self._dt)
         self._prev_samples = 0
-        self.last_plan = Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
 
     @property
     def horizon_s(self) -> float:
@@ -238,6 +237,12 @@ class _TwoLayerMPC(ReferenceModel):
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""
+        return self.step_plan(target, time_to_go)[0]
+
+    def step_plan(self, target: float, time_to_go: float | None = None
+                  ) -> tuple[Setpoint, Plan]:
+        """:meth:`step`, and the plan it applied (Problem B's outcome: the horizon, the QPs
+        solved) as a value."""
         ttg = check_command(self._axis, target, time_to_go)
         if not self._model.is_rigid:
             return self._step_model(target, ttg)
@@ -254,7 +259,6 @@ class _TwoLayerMPC(ReferenceModel):
             plan = Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 0)
         else:
             plan = self.plan(y, v, target, ttg)
-        self.last_plan = plan
         if plan.status is Status.SETTLED:
             # at most settle_tol from rest: come to rest over this step (a held input, so the
             # loop's interpolation of the step is the generator's own motion; snapping v to 0
@@ -263,7 +267,7 @@ class _TwoLayerMPC(ReferenceModel):
             y, v = advance(self._axis, y, v, u, ts)
             v = 0.0 if abs(v) <= 1e-15 else v
             self._y, self._v = y, v
-            return Setpoint(y, v, u, Status.SETTLED)
+            return Setpoint(y, v, u, Status.SETTLED), plan
         if plan.status is Status.FALLBACK and plan.u.size == 0:
             u = self._fallback.accel(target - y, v)
         else:
@@ -277,16 +281,15 @@ class _TwoLayerMPC(ReferenceModel):
         status: Status = plan.status
         if abs(target - y) <= self.settle_tol and abs(v) <= self.settle_tol:
             status = Status.SETTLED
-        return Setpoint(y, v, u, status)
+        return Setpoint(y, v, u, status), plan
 
-    def _step_model(self, target: float, ttg: float | None) -> Setpoint:
+    def _step_model(self, target: float, ttg: float | None) -> tuple[Setpoint, Plan]:
         """``step`` on a model other than the rigid one: the state is the model's own."""
         m, x, ts = self._model, self._x, self._dt
         plan = self.plan_state(x, target, ttg)
-        self.last_plan = plan
         if plan.status is Status.SETTLED:  # within settle_tol of rest: at rest at the target
             self._x, self._tail = m.rest_state(target), _EMPTY
-            return self._setpoint(0.0, Status.SETTLED)
+            return self._setpoint(0.0, Status.SETTLED), plan
         status: Status = plan.status
         if plan.u.size:
             u = float(plan.u[0])
@@ -304,7 +307,7 @@ class _TwoLayerMPC(ReferenceModel):
         self._x = x
         if m.settled(x, target, self.settle_tol):
             status = Status.SETTLED
-        return self._setpoint(u, status)
+        return self._setpoint(u, status), plan
 
     def _setpoint(self, u: float, status: Status) -> Setpoint:
         m, x = self._model, self._x
@@ -400,8 +403,8 @@ class EOMPC(_TwoLayerMPC):
 
     Parameters
     ----------
-    axis : Axis
-        Limits. Default ``Axis()``.
+    axis : Axis or AxisModel
+        Limits (the rigid axis), or any model to plan on. Default ``Axis()``.
     ts : float
         Sample time and update period [s]. Default 0.01 (the paper's 100 Hz).
     blocking : Blocking
@@ -416,7 +419,7 @@ class EOMPC(_TwoLayerMPC):
     With ``time_to_go=None``, or a deadline that cannot be met, EOMPC moves exactly as TOMPC.
     """
 
-    def __init__(self, axis: Axis | None = None, *, ts: float = 0.01,
+    def __init__(self, axis: Axis | AxisModel | None = None, *, ts: float = 0.01,
                  blocking: Blocking | None = None, power: PowerModel | None = None,
                  backend: str = "daqp", settle_tol: float = 1e-6) -> None:
         if power is not None and not isinstance(power, PowerModel):
@@ -438,7 +441,7 @@ class TOMPC(_TwoLayerMPC):
     the distance earliest.
     """
 
-    def __init__(self, axis: Axis | None = None, *, ts: float = 0.01,
+    def __init__(self, axis: Axis | AxisModel | None = None, *, ts: float = 0.01,
                  blocking: Blocking | None = None, backend: str = "daqp",
                  settle_tol: float = 1e-6) -> None:
         super().__init__(axis, ts=ts, blocking=blocking, power=None, backend=backend,

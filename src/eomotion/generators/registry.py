@@ -1,59 +1,137 @@
-"""Every generator eomotion ships, by name: the one list the tests, the CLI and the rally read.
+"""Every generator eomotion ships, by name, and the value that builds one.
 
-:func:`build` constructs a fresh generator from its name and the values that shape it. A
-generator added to eomotion is added here, and the contract test
-(``tests/test_contract.py``) then holds it to the protocol's promises.
+:class:`GeneratorSpec` is a frozen, serialisable description of a generator (its name and the
+values that shape it: the axis model it plans on, EOMPC's power model, PEOS's tables, Ruckig's
+jerk limit, the QP backend); :meth:`GeneratorSpec.build` constructs a fresh one. The CLI, the
+rally and its worker processes, ``simulate-log`` and the bench all build from it. A generator
+added to eomotion is added here, and the contract test (``tests/test_contract.py``) then holds
+it to the protocol's promises.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import Any
 
+from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
 from eomotion.generators.base import ReferenceModel
+from eomotion.models import AxisModel, as_model
 from eomotion.tables import PEOSTables
 
 NAMES = ("ptos", "peos", "tompc", "eompc", "ruckig", "ruckig-jit")
-"""The generators, by their CLI names (the rally writes them in upper case)."""
+"""The generators, by their names (case-insensitive; reports write them in upper case)."""
+
+BACKENDS = ("daqp", "qpoases")
+"""QP solvers of TOMPC and EOMPC."""
 
 
-def build(name: str, axis: Axis | None = None, *, power: PowerModel | None = None,
-          tables: PEOSTables | None = None, jmax: float = math.inf,
-          backend: str = "daqp") -> ReferenceModel:
-    """A fresh generator.
+@dataclass(frozen=True)
+class GeneratorSpec:
+    """A generator as a value: what :meth:`build` needs to construct a fresh one.
 
     Parameters
     ----------
     name : str
-        One of :data:`NAMES` (case-insensitive).
-    axis : Axis
-        Limits. Default ``Axis()``.
-    power : PowerModel
-        EOMPC's objective. Default ``PowerModel.table1()``.
-    tables : PEOSTables
-        PEOS's tables. Default the shipped ones.
+        One of :data:`NAMES` (case-insensitive; stored in lower case).
+    axis : AxisModel
+        The model it plans on (an ``Axis`` is taken as its rigid model). Default the rigid
+        axis. PTOS and PEOS plan on the rigid axis only, Ruckig on the rigid or jerk-limited
+        one (whose ĵ it takes); TOMPC and EOMPC on any.
+    power : PowerModel or None
+        EOMPC's objective (default ``PowerModel.table1()``); not used by the others.
+    tables : PEOSTables or None
+        PEOS's tables (default the shipped ones); not used by the others.
     jmax : float
-        Jerk limit of the Ruckig generators [m/s³]. Default none.
+        Ruckig's jerk limit [m/s³] on the rigid axis (``inf``: none).
     backend : str
-        QP solver of TOMPC/EOMPC: ``"daqp"`` or ``"qpoases"``.
+        QP solver of TOMPC and EOMPC, one of :data:`BACKENDS`.
     """
-    from eomotion.generators.mpc import EOMPC, TOMPC
-    from eomotion.generators.peos import PEOS
-    from eomotion.generators.ptos import PTOS
-    from eomotion.generators.ruckig_gen import RuckigGenerator
 
-    if not isinstance(name, str) or name.lower() not in NAMES:
-        raise ValueError(f"generator must be one of {', '.join(NAMES)}, got {name!r}")
-    if axis is not None and not isinstance(axis, Axis):
-        raise TypeError(f"axis must be an Axis, got {type(axis).__name__}")
-    key = name.lower()
-    if key == "ptos":
-        return PTOS(axis)
-    if key == "peos":
-        return PEOS(axis, tables=tables)
-    if key == "tompc":
-        return TOMPC(axis, backend=backend)
-    if key == "eompc":
-        return EOMPC(axis, power=power, backend=backend)
-    return RuckigGenerator(axis, jmax=jmax, just_in_time=key == "ruckig-jit")
+    name: str
+    axis: AxisModel = field(default_factory=AxisModel.rigid)
+    power: PowerModel | None = None
+    tables: PEOSTables | None = None
+    jmax: float = math.inf
+    backend: str = "daqp"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or self.name.lower() not in NAMES:
+            raise ValueError(f"generator must be one of {', '.join(NAMES)}, got {self.name!r}")
+        object.__setattr__(self, "name", self.name.lower())
+        if self.axis is not None and not isinstance(self.axis, Axis | AxisModel):
+            raise TypeError(f"axis must be an Axis or an AxisModel, got "
+                            f"{type(self.axis).__name__}")
+        object.__setattr__(self, "axis", as_model(self.axis))
+        _checks.instance("power", self.power, PowerModel, optional=True)
+        _checks.instance("tables", self.tables, PEOSTables, optional=True)
+        jmax = _checks._real("jmax", self.jmax)
+        if not jmax > 0:
+            raise ValueError(f"jmax must be > 0 (or inf) [m/s³], got {self.jmax!r}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, "
+                             f"got {self.backend!r}")
+
+    @property
+    def label(self) -> str:
+        """The name as reports write it (upper case)."""
+        return self.name.upper()
+
+    def build(self) -> ReferenceModel:
+        """A fresh generator."""
+        from eomotion.generators.mpc import EOMPC, TOMPC
+        from eomotion.generators.peos import PEOS
+        from eomotion.generators.ptos import PTOS
+        from eomotion.generators.ruckig_gen import RuckigGenerator
+
+        axis: Axis | AxisModel = self.axis
+        if self.axis.is_rigid:
+            axis = self.axis.axis()  # the rigid generators' own value of the same limits
+        elif self.name in ("ptos", "peos"):
+            raise ValueError(f"axis: {self.label} plans on the rigid axis only, got a "
+                             f"{self.axis.kind} model (TOMPC and EOMPC plan on any model)")
+        if self.name == "ptos":
+            return PTOS(self.axis.axis())
+        if self.name == "peos":
+            return PEOS(self.axis.axis(), tables=self.tables)
+        if self.name == "tompc":
+            return TOMPC(axis, backend=self.backend)
+        if self.name == "eompc":
+            return EOMPC(axis, power=self.power, backend=self.backend)
+        return RuckigGenerator(axis, jmax=self.jmax, just_in_time=self.name == "ruckig-jit")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as a JSON-able dict (tables and power model inline)."""
+        return {"name": self.name, "axis": self.axis.to_dict(),
+                "power": None if self.power is None else self.power.to_dict(),
+                "tables": None if self.tables is None else self.tables.to_dict(),
+                "jmax": None if math.isinf(self.jmax) else self.jmax,
+                "backend": self.backend}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> GeneratorSpec:
+        """The spec of :meth:`to_dict`."""
+        if not isinstance(data, dict) or "name" not in data:
+            raise ValueError(f"a generator spec must be a dict with a 'name', got {data!r}")
+        unknown = set(data) - {"name", "axis", "power", "tables", "jmax", "backend"}
+        if unknown:
+            raise ValueError(f"generator spec: unknown keys {sorted(unknown)}")
+        power = data.get("power")
+        tables = data.get("tables")
+        return cls(data["name"],
+                   AxisModel.from_dict(data["axis"]) if data.get("axis") else AxisModel.rigid(),
+                   None if power is None else PowerModel(
+                       **{k: power[k] for k in ("c0", "c1", "c2", "c3")}),
+                   None if tables is None else PEOSTables.from_dict(tables),
+                   math.inf if data.get("jmax") is None else data["jmax"],
+                   data.get("backend", "daqp"))
+
+
+def build(name: str, axis: Axis | AxisModel | None = None, *, power: PowerModel | None = None,
+          tables: PEOSTables | None = None, jmax: float = math.inf,
+          backend: str = "daqp") -> ReferenceModel:
+    """A fresh generator: ``GeneratorSpec(name, axis, …).build()`` (see :class:`GeneratorSpec`).
+    """
+    return GeneratorSpec(name, as_model(axis), power, tables, jmax, backend).build()

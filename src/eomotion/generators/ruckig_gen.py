@@ -33,6 +33,7 @@ from eomotion.generators.base import (
     deadbeat_input,
 )
 from eomotion.generators.ptos import sampled_ptos
+from eomotion.models import AxisModel
 
 
 class RuckigGenerator(ReferenceModel):
@@ -40,8 +41,9 @@ class RuckigGenerator(ReferenceModel):
 
     Parameters
     ----------
-    axis : Axis
-        Limits (v̂, â; the stroke is not passed to Ruckig).
+    axis : Axis or AxisModel
+        Limits (v̂, â; the stroke is not passed to Ruckig): an ``Axis``, the rigid model or a
+        jerk-limited one (whose ĵ Ruckig then keeps).
     dt : float
         Update period [s]. Default 1 ms (Ruckig runs at the loop rate).
     jmax : float
@@ -52,7 +54,10 @@ class RuckigGenerator(ReferenceModel):
         Position and velocity tolerance of ``Status.SETTLED``. Default 1e-6.
     """
 
-    def __init__(self, axis: Axis | None = None, *, dt: float = 1e-3, jmax: float = math.inf,
+    kinds = ("rigid", "jerk_limited")
+
+    def __init__(self, axis: Axis | AxisModel | None = None, *, dt: float = 1e-3,
+                 jmax: float = math.inf,
                  just_in_time: bool = False, settle_tol: float = 1e-6) -> None:
         try:
             from ruckig import InputParameter, OutputParameter, Result, Ruckig, RuckigError
@@ -64,6 +69,8 @@ class RuckigGenerator(ReferenceModel):
                             f"{type(jmax).__name__} {jmax!r}")
         if not (jmax > 0 and not math.isnan(jmax)):
             raise ValueError(f"jmax must be > 0 (math.inf for none), got {jmax!r}")
+        if self._model.kind == "jerk_limited":  # the model's ĵ, unless a lower one is given
+            jmax = min(float(jmax), self._model.jmax)
         self.jmax = float(jmax)
         self.just_in_time = bool(just_in_time)
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
