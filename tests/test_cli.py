@@ -38,12 +38,12 @@ def test_move_without_deadline_has_a_bound_for_every_generator(capsys):
 
 
 def test_interrupt_is_one_line_and_exit_130(capsys, monkeypatch):
-    import eomotion.sim
+    import eomotion.moves
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(eomotion.sim, "simulate", interrupted)
+    monkeypatch.setattr(eomotion.moves, "simulate", interrupted)
     code, _, err = run(capsys, "move", "--to", "1")
     assert code == 130 and err.strip() == "eomotion: interrupted"
 

@@ -10,10 +10,6 @@ import argparse
 import math
 from collections.abc import Callable
 
-SETTLE_MARGIN_S = 0.5
-"""Default window past the deadline (or past the time-optimal time) [s]."""
-MAX_WINDOW_S = 600.0
-"""Longest single move simulated [s] (600 000 loop steps)."""
 GENERATOR_CHOICES = ("eompc", "peos", "ptos", "ruckig", "ruckig-jit", "tompc")
 """``move --generator`` names: the registry's (``eomotion.generators.NAMES``; a test keeps them
 equal), written out so that this module imports nothing heavy."""
@@ -77,6 +73,7 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     from eomotion.axis import Axis
     from eomotion.badminton.play import GENERATOR_NAMES
     from eomotion.badminton.rally import RallySettings
+    from eomotion.moves import SETTLE_MARGIN_S
     from eomotion.sim import Loop
     from eomotion.tuning import TuneSettings
 
@@ -96,15 +93,27 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     m.add_argument("--window", type=_finite, default=None, metavar="S",
                    help=f"simulated window [s] (default: deadline or time-optimal time "
                         f"+ {SETTLE_MARGIN_S} s)")
-    m.add_argument("--amax", type=_finite, default=Axis.amax, help="acceleration limit [m/s²]")
-    m.add_argument("--vmax", type=_finite, default=Axis.vmax, help="velocity limit [m/s]")
-    m.add_argument("--ymax", type=_finite, default=Axis.ymax, help="stroke limit ±[m]")
+    m.add_argument("--amax", type=_finite, default=None,
+                   help=f"acceleration limit [m/s²] (default {Axis.amax:g})")
+    m.add_argument("--vmax", type=_finite, default=None,
+                   help=f"velocity limit [m/s] (default {Axis.vmax:g})")
+    m.add_argument("--ymax", type=_finite, default=None,
+                   help=f"stroke limit ±[m] (default {Axis.ymax:g})")
+    m.add_argument("--axis", type=_path, default=None, metavar="FILE.json",
+                   help='the model the generator plans on, e.g. {"kind": "jerk_limited", '
+                        '"amax": 30, "vmax": 3, "ymax": 1.9, "jmax": 2000} or {"kind": '
+                        '"two_mass", …, "frequency_hz": 8, "damping": 0.02, "load_share": '
+                        '0.3} (default: the rigid axis of --amax/--vmax/--ymax)')
+    m.add_argument("--plant", type=_path, default=None, metavar="FILE.json",
+                   help="the model it drives (default: the --axis model; a jerk-limited "
+                        "one drives its rigid axis)")
     m.add_argument("--backend", default="daqp", choices=("daqp", "qpoases"),
                    help="QP solver of tompc/eompc (qpoases needs CasADi; default daqp)")
     m.add_argument("--tables", type=_path, default=None, metavar="FILE",
                    help="PEOS lookup tables (default: the shipped ones)")
     m.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
-                   help="jerk limit of the Ruckig generators [m/s³] (default: none)")
+                   help="jerk limit [m/s³]: Ruckig's, or a jerk-limited axis for tompc and "
+                        "eompc (default: none)")
     m.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON (default: the paper's Table 1, in kW)")
     g = m.add_argument_group("plant (unmodelled effects; default: ideal)")

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from eomotion._cli_args import MAX_WINDOW_S, SETTLE_MARGIN_S, build_parser
+from eomotion._cli_args import build_parser
 
 
 def _generator(name: str, axis: Any, power: Any, args: argparse.Namespace) -> Any:
@@ -37,80 +37,37 @@ def _power(path: str | None) -> Any:
 
 
 def _cmd_move(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from eomotion import _checks
     from eomotion._io import dumps_json
-    from eomotion.axis import Axis
-    from eomotion.metrics import move_metrics
-    from eomotion.sim import Loop, Plant, simulate
+    from eomotion.generators import GeneratorSpec
+    from eomotion.moves import run_move
+    from eomotion.sim import Loop, Plant
 
-    axis = Axis(amax=args.amax, vmax=args.vmax, ymax=args.ymax)
-    power = _power(args.power_model)
-    plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
-                  quantisation=args.quantisation, noise=args.noise)
-    loop = Loop(bandwidth_hz=args.bandwidth)
-    y0 = _checks.within("--from", args.y0, -axis.ymax, axis.ymax, "m")
-    y1 = _checks.within("--to", args.y1, -axis.ymax, axis.ymax, "m")
-    v0 = _checks.within("--v0", args.v0, -axis.vmax, axis.vmax, "m/s")
+    args.plant_model = None
+    model = _move_model(args)
+    plant_model = args.plant_model if args.plant is None else _model_file(args.plant, "--plant")
     if args.plot is not None:
         from eomotion.plots import check_figure_path
 
         check_figure_path(args.plot, overwrite=args.force, option="--plot")
-    gen = _generator(args.generator, axis, power, args)
-    # a deadline shorter than one period of the generator is no deadline it can act on
-    t_min = max(gen.dt, loop.dt)
-    deadline = None if args.time is None else _checks.within(
-        f"--time (at least one {gen.dt * 1e3:g} ms period of {args.generator})", args.time,
-        t_min, MAX_WINDOW_S, "s")
-    t_opt = axis.min_time(y0, v0, y1)
-    if args.window is not None:
-        window = _checks.within("--window", args.window, 1e-3, MAX_WINDOW_S, "s")
-        if deadline is not None and window < deadline:
-            raise ValueError(f"--window must be >= --time ({deadline:g} s) so that the error "
-                             f"at the deadline is measured, got {window:g}")
-    else:
-        window = max(deadline or 0.0, t_opt) + SETTLE_MARGIN_S
-        if window > MAX_WINDOW_S:
-            raise ValueError(
-                f"the time-optimal move from {y0:g} to {y1:g} m takes {t_opt:.4g} s with "
-                f"--amax {axis.amax:g} m/s² and --vmax {axis.vmax:g} m/s, longer than the "
-                f"{MAX_WINDOW_S:g} s a move may simulate: raise --amax or --vmax, or give "
-                f"--window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
-    with np.errstate(all="ignore"):  # a diverging loop is reported below, in one line
-        trace = simulate(gen, y1, duration=window, y0=y0, v0=v0, deadline=deadline, loop=loop,
-                         plant=plant, power=power, rng=args.seed)
-    if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
-            and np.all(np.abs(trace.y) < 1e6)):
-        raise ValueError(
-            f"the closed loop diverged: --mass-ratio {args.mass_ratio:g} with --bandwidth "
-            f"{args.bandwidth:g} Hz is unstable at the {1 / loop.dt:g} Hz loop rate (a light "
-            f"plant needs a lower --bandwidth)")
-    metrics = move_metrics(trace, axis, y1, deadline)
+    power = _power(args.power_model)
+    tables = _tables(args.tables, "--tables") if args.generator == "peos" else None
+    jmax = args.jmax if args.generator.startswith("ruckig") and model.is_rigid else math.inf
+    spec = GeneratorSpec(args.generator, model, power=power, tables=tables, jmax=jmax,
+                         backend=args.backend)
+    plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
+                  quantisation=args.quantisation, noise=args.noise, model=plant_model)
+    report, trace = run_move(spec, args.y1, y0=args.y0, v0=args.v0, deadline=args.time,
+                             window=args.window, plant=plant,
+                             loop=Loop(bandwidth_hz=args.bandwidth), power=power,
+                             rng=args.seed)
+    for note in report.notes:
+        print(f"eomotion: note: {note}", file=sys.stderr)
     if args.plot is not None:
         from eomotion.plots import plot_move
 
         plot_move(trace, args.plot, overwrite=args.force,
-                  title=f"{args.generator.upper()}: {y0:g} → {y1:g} m")
-    # a lower bound of the loss of any admissible motion that arrives by the deadline (within
-    # 1 mm from then on; without a deadline: by when this generator arrived) and rests at the
-    # target at the window's end; the gap only for a generator that met that itself
-    # (the nominal plant only: the bound's loss is that of the reference's own motion, while a
-    # heavier or lighter plant, friction or noise change what the meter sees)
-    horizon = deadline if deadline is not None else metrics.arrival_s
-    bound = None if horizon is None or not plant.nominal else _bound(
-        axis, power, y0, v0, y1, horizon, metrics.window_s, loop.dt)
-    from eomotion.bounds import REST_TOL_V
-
-    met = metrics.arrival_s is not None and horizon is not None \
-        and metrics.arrival_s <= horizon + 1e-9 and abs(float(trace.v[-1])) <= REST_TOL_V \
-        and abs(float(trace.y[-1]) - y1) <= 1e-3
-    out = {"generator": args.generator, "from_m": y0, "to_m": y1, "v0": v0,
-           "deadline_s": deadline, **metrics.to_dict(),
-           "bound_kJ": bound,
-           "gap": None if bound is None or bound <= 0 or not met
-           else metrics.loss_kJ / bound - 1,
-           "limits": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax}}
+                  title=f"{args.generator.upper()}: {args.y0:g} → {args.y1:g} m")
+    out = report.to_dict()
     text = dumps_json(out, indent=None)  # refuses NaN/Infinity, naming the key
     if args.json:
         print(text)
@@ -119,22 +76,48 @@ def _cmd_move(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bound(axis: Any, power: Any, y0: float, v0: float, y1: float,
-           horizon: float, window: float, dt: float) -> float | None:
-    """``move_bound``, or None with a one-line note on stderr if it cannot be computed."""
-    from eomotion.bounds import move_bound
+def _model_file(path: str, option: str) -> Any:
+    from eomotion.models import AxisModel
 
     try:
-        bound = move_bound(axis, power, y0, v0, y1, window, horizon, sample_dt=dt)
-    except (ArithmeticError, ValueError, RuntimeError) as exc:  # an overflow, a QP failure
-        print(f"eomotion: note: no energy bound for this move ({type(exc).__name__}: {exc})",
-              file=sys.stderr)
-        return None
-    if bound is not None and not math.isfinite(bound):
-        print(f"eomotion: note: no energy bound for this move (it came out as {bound!r})",
-              file=sys.stderr)
-        return None
-    return bound
+        return AxisModel.load(path)
+    except ValueError as exc:
+        raise ValueError(f"{option}: {exc}") from None
+
+
+def _move_model(args: argparse.Namespace) -> Any:
+    """The model ``move`` plans on: ``--axis``, or the rigid axis of ``--amax/--vmax/--ymax``
+    (jerk-limited with ``--jmax`` for TOMPC and EOMPC)."""
+    from eomotion.axis import Axis
+    from eomotion.models import AxisModel
+
+    given = [o for o, v in (("--amax", args.amax), ("--vmax", args.vmax), ("--ymax", args.ymax))
+             if v is not None]
+    if args.axis is not None:
+        if given:
+            raise ValueError(f"{', '.join(given)}: give the limits in the --axis file, "
+                             f"not beside it")
+        model = _model_file(args.axis, "--axis")
+    else:
+        model = AxisModel.rigid(Axis.amax if args.amax is None else args.amax,
+                                Axis.vmax if args.vmax is None else args.vmax,
+                                Axis.ymax if args.ymax is None else args.ymax)
+    if not math.isinf(args.jmax):
+        if args.generator in ("ptos", "peos"):
+            raise ValueError(f"--jmax: {args.generator.upper()} plans on the rigid axis, without "
+                             f"a jerk limit (tompc, eompc and ruckig take one)")
+        if args.generator in ("tompc", "eompc"):
+            if not model.is_rigid:
+                raise ValueError(f"--jmax: the --axis file is a {model.kind} model; a "
+                                 f"jerk-limited axis is its own kind of file")
+            model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, args.jmax)
+    if model.acceleration is None and not model.is_rigid and args.generator in (
+            "ptos", "peos", "ruckig", "ruckig-jit"):
+        # these plan on the rigid axis of the limits, and drive the model as the plant
+        if args.plant is None:
+            args.plant_model = model
+        model = AxisModel.rigid(model.amax, model.vmax, model.ymax)
+    return model
 
 
 def _print_move(out: dict) -> None:
@@ -151,7 +134,10 @@ def _print_move(out: dict) -> None:
         ("least possible", "—" if out["bound_kJ"] is None else
          f"{out['bound_kJ']:.4f} kJ" + ("" if out["gap"] is None else
                                         f" (loss is {out['gap'] * 100:+.1f} % above)")),
-        ("peaks", f"{out['peak_velocity']:.3f} m/s, {out['peak_acceleration']:.2f} m/s²"),
+        ("peaks", f"{out['peak_velocity']:.3f} m/s, {out['peak_acceleration']:.2f} m/s², "
+                  f"{out['peak_jerk']:.4g} m/s³"),
+        ("residual vibration", "—" if out["residual_vibration_m"] is None
+         else f"{out['residual_vibration_m'] * 1e3:.4f} mm peak to peak"),
         ("limits", "respected" if out["limits_ok"] else "EXCEEDED"),
     ]
     width = max(len(k) for k, _ in rows)
@@ -417,6 +403,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 _OPTIONS = {
+    "_cmd_move": {"y0": "--from", "target": "--to", "v0": "--v0", "deadline": "--time",
+                  "window": "--window", "mass_ratio": "--mass-ratio",
+                  "bandwidth_hz": "--bandwidth", "viscous": "--viscous", "coulomb": "--coulomb",
+                  "quantisation": "--quantisation", "noise": "--noise", "amax": "--amax",
+                  "vmax": "--vmax", "ymax": "--ymax"},
     "_cmd_rally": {"hits": "--hits", "seed": "--seed", "homing_time": "--homing",
                    "workers": "--workers"},
     "_cmd_simulate_log": {"duration": "--duration", "seed": "--seed"},
@@ -427,7 +418,7 @@ _OPTIONS = {
 def _as_option(message: str, command: str) -> str:
     """``message`` with a leading library argument name replaced by the option the user gave."""
     for name, option in _OPTIONS.get(command, {}).items():
-        if message.startswith(f"{name} must"):
+        if message.startswith((f"{name} must", f"{name} (")):
             return option + message[len(name):]
     return message
 

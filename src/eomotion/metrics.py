@@ -13,6 +13,8 @@ ARRIVAL_TOL = 1e-3
 """Arrival tolerance [m]: arrived once the plant is within 1 mm of the target for good."""
 
 _REL = 1e-9  # relative slack on the limit checks (floating point only)
+VIBRATION_WINDOW_S = 0.5
+"""Window after the deadline (or arrival) over which residual vibration is measured [s]."""
 
 
 @dataclass(frozen=True)
@@ -31,6 +33,11 @@ class MoveMetrics:
     peak_velocity : max |v| of the plant [m/s]
     peak_acceleration : max |a| of the plant [m/s²]
     limits_ok : plant position, velocity and acceleration within the axis limits
+    peak_jerk : max |Δu_ff|/dt of the feed-forward at the loop rate [m/s³] (of a jerk-limited
+        reference at most its ĵ; of a held-acceleration reference the steps divided by dt)
+    residual_vibration_m : peak-to-peak deviation [m] of the position of interest from the
+        target over the :data:`VIBRATION_WINDOW_S` after the deadline (or after arrival without
+        one; the window's end if shorter); None without a deadline and no arrival
     """
 
     energy_kJ: float
@@ -41,6 +48,8 @@ class MoveMetrics:
     peak_velocity: float
     peak_acceleration: float
     limits_ok: bool
+    peak_jerk: float = 0.0
+    residual_vibration_m: float | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready dict."""
@@ -75,6 +84,14 @@ def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None
         and peak_a <= axis.amax * (1 + _REL)
         and float(np.max(np.abs(trace.y))) <= axis.ymax * (1 + _REL)
     )
+    start = deadline if deadline is not None else arrival
+    vibration = None
+    if start is not None:
+        k0 = min(int(round(start / trace.dt)), trace.t.size - 1)
+        k1 = min(int(round((start + VIBRATION_WINDOW_S) / trace.dt)), trace.t.size - 1)
+        seg = trace.y[k0:k1 + 1] - target
+        vibration = float(seg.max() - seg.min())
+    jerk = float(np.max(np.abs(np.diff(trace.u_ff)))) / trace.dt if trace.t.size > 1 else 0.0
     return MoveMetrics(
         energy_kJ=trace.energy_kJ,
         loss_kJ=trace.loss_kJ,
@@ -84,4 +101,6 @@ def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None
         peak_velocity=peak_v,
         peak_acceleration=peak_a,
         limits_ok=bool(ok),
+        peak_jerk=jerk,
+        residual_vibration_m=vibration,
     )

@@ -139,8 +139,8 @@ class AxisModel:
         """
         amax, vmax, ymax = (_checks.positive(n, x) for n, x in
                             (("amax", amax), ("vmax", vmax), ("ymax", ymax)))
-        f = _checks.within("frequency_hz", frequency_hz, 0.0, 1000.0, "Hz")
-        if f <= 0.0:
+        f = _checks.finite("frequency_hz", frequency_hz)
+        if not 0.0 < f <= 1000.0:
             raise ValueError(f"frequency_hz must be in (0, 1000] Hz, got {frequency_hz!r}")
         zeta = _checks.within("damping", damping, 0.0, 10.0)
         s = _checks.within("load_share", load_share, 0.0, 1.0)
@@ -363,17 +363,21 @@ class AxisModel:
         """
         b = _check_blocks(blocks)
         ad, bd = self.discrete(ts)
-        k_all = int(b.sum())
-        phi = np.empty((k_all, self.n, self.n))
-        gam = np.zeros((k_all, self.n, b.size))
-        x_phi, x_gam = np.eye(self.n), np.zeros((self.n, b.size))
-        block_of = np.repeat(np.arange(b.size), b)
+        k_all, n = int(b.sum()), self.n
+        powers = np.empty((k_all + 1, n, n))  # Ad^0 … Ad^K
+        powers[0] = np.eye(n)
         for s in range(k_all):
-            x_phi = ad @ x_phi
-            x_gam = ad @ x_gam
-            x_gam[:, block_of[s]] += bd
-            phi[s], gam[s] = x_phi, x_gam
-        return phi, gam
+            powers[s + 1] = ad @ powers[s]
+        # input held at sample t reaches sample s > t as Ad^(s−1−t) Bd; a block's column is
+        # a difference of the prefix sums C[j] = Σ_{i<j} Ad^i Bd
+        prefix = np.concatenate([np.zeros((1, n)), np.cumsum(powers[:-1] @ bd, axis=0)])
+        start = np.concatenate(([0], np.cumsum(b)[:-1]))
+        s_idx = np.arange(1, k_all + 1)[:, None]
+        hi = np.clip(s_idx - start[None, :], 0, None)
+        lo = s_idx - np.minimum((start + b)[None, :], s_idx)
+        lo = np.where(hi == 0, 0, lo)
+        gam = np.transpose(prefix[hi] - prefix[lo], (0, 2, 1))
+        return powers[1:], gam
 
     def affine_states(self) -> np.ndarray:
         """Which states move affinely in time over a held step (``c A² = 0``, ``c A B = 0``):

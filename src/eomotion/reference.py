@@ -222,10 +222,11 @@ def model_move_bound(model: AxisModel, power: PowerModel, y0: float, v0: float, 
     """Least loss [kJ] of any motion of a force-driven model on what ``move`` scores.
 
     The motions are those of the loop's plant: the force held over each loop step of
-    ``sample_dt`` [s], within every box at every sample. From the glide state of ``(y0, v0)``:
-    the position of interest within ``tol`` [m] of ``target`` from the sample nearest the
-    deadline to the window's end, and at the window's end at rest at the target (positions
-    within ``tol``, every other state within ``rest_tol``). None if no such motion exists.
+    ``sample_dt`` [s] within ``|u| <= û`` (the state boxes are relaxed away). From the glide
+    state of ``(y0, v0)``: the position of interest within ``tol`` [m] of ``target`` from the
+    sample nearest the deadline to the window's end, and at the window's end at rest at the
+    target (positions within ``tol``, every other state within ``rest_tol``). None if no such
+    motion exists.
     """
     if model.acceleration is not None:
         raise ValueError(f"model must be force-driven (a plant); a {model.kind} model is not")
@@ -235,8 +236,9 @@ def model_move_bound(model: AxisModel, power: PowerModel, y0: float, v0: float, 
     n = max(1, round(window / sample_dt))
     x0 = model.state(_checks.within("y0", y0, -model.ymax, model.ymax, "m"),
                      _checks.within("v0", v0, -model.vmax, model.vmax, "m/s"))
-    box = np.asarray(model.state_max)
-    lo = np.broadcast_to(-box, (n, model.n)).copy()
+    # the state boxes are left out: a relaxation, so still a lower bound (they do not bind on
+    # the moves scored, and their thousands of rows would make the QP slow)
+    lo = np.full((n, model.n), -np.inf)
     hi = -lo
     if deadline is not None:
         k = min(max(round(_checks.nonnegative("deadline", deadline) / sample_dt), 1), n)

@@ -71,21 +71,16 @@ class ModelQP:
         affine = model.affine_states()
         is_end = np.zeros(self.samples, dtype=bool)
         is_end[ends] = True
-        rows_g, rows_p, hi = [], [], []
-        for s in range(self.samples - 1):  # the last sample is the terminal equality
-            for i in range(n):
-                if np.isfinite(box[i]) and (is_end[s] or not affine[i]):
-                    rows_g.append(gam[s, i])
-                    rows_p.append(np.concatenate(([0.0], phi[s, i])))
-                    hi.append(box[i] - max(BOX_MARGIN * box[i], 5e-7))
-        n_box = len(rows_g)
-        for i in range(n):  # x_K − y_des·r = 0
-            rows_g.append(gam[-1, i])
-            rows_p.append(np.concatenate(([-model.rest[i]], phi[-1, i])))
-            hi.append(0.0)
-        a_mat = np.array(rows_g).reshape(-1, m)
-        p_mat = np.array(rows_p).reshape(-1, n + 1)
-        hi_arr = np.array(hi)
+        keep = np.isfinite(box)[None, :] & (is_end[:-1, None] | ~affine[None, :])  # (K-1, n)
+        margin = np.maximum(BOX_MARGIN * box, 5e-7)
+        rows_g = gam[:-1][keep]  # row order: by sample, then by state
+        rows_p = np.concatenate([np.zeros((int(keep.sum()), 1)), phi[:-1][keep]], axis=1)
+        hi_box = np.broadcast_to(box - margin, keep.shape)[keep]
+        n_box = rows_g.shape[0]
+        # x_K − y_des·r = 0 (the last sample is the terminal equality)
+        a_mat = np.vstack([rows_g, gam[-1]])
+        p_mat = np.vstack([rows_p, np.column_stack([-model.rest, phi[-1]])])
+        hi_arr = np.concatenate([hi_box, np.zeros(n)])
 
         # objective ½uᵀHu + (F p)ᵀu
         f = np.zeros((m, n + 1))
@@ -100,8 +95,8 @@ class ModelQP:
             for c in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
                 unit = PowerModel(0.0, c[0], c[1], c[2])
                 q = np.stack([model.step_cost(unit, float(t)) for t in tau])
-                parts_h.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_u))
-                parts_f.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_x))
+                parts_h.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_u, optimize=True))
+                parts_f.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_x, optimize=True))
             c1, c2, c3 = objective.c1, objective.c2, objective.c3
             h = c1 * parts_h[0] + c2 * parts_h[1] + c3 * parts_h[2]
             f[:, 1:] = c1 * parts_f[0] + c2 * parts_f[1] + c3 * parts_f[2]
@@ -131,8 +126,8 @@ class ModelQP:
         self._g = -np.vstack([uc, a_mat @ uc + p_mat])
         self._uc = uc
         self.a_mat = a_mat / sc
-        self._bl, self._bu = np.empty(m + len(hi)), np.empty(m + len(hi))
-        sense = np.zeros(m + len(hi), dtype=np.intc)
+        self._bl, self._bu = np.empty(m + hi_arr.size), np.empty(m + hi_arr.size)
+        sense = np.zeros(m + hi_arr.size, dtype=np.intc)
         sense[m + n_box:] = 5  # equalities
         self.sense = sense
         self._n_box = n_box

@@ -17,7 +17,7 @@ from typing import Any
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
-from eomotion.generators.base import ReferenceModel
+from eomotion.generators.base import Generator
 from eomotion.models import AxisModel, as_model
 from eomotion.tables import PEOSTables
 
@@ -79,7 +79,7 @@ class GeneratorSpec:
         """The name as reports write it (upper case)."""
         return self.name.upper()
 
-    def build(self) -> ReferenceModel:
+    def build(self) -> Generator:
         """A fresh generator."""
         from eomotion.generators.mpc import EOMPC, TOMPC
         from eomotion.generators.peos import PEOS
@@ -131,7 +131,7 @@ class GeneratorSpec:
 
 def build(name: str, axis: Axis | AxisModel | None = None, *, power: PowerModel | None = None,
           tables: PEOSTables | None = None, jmax: float = math.inf,
-          backend: str = "daqp") -> ReferenceModel:
+          backend: str = "daqp") -> Generator:
     """A fresh generator: ``GeneratorSpec(name, axis, …).build()`` (see :class:`GeneratorSpec`).
     """
     return GeneratorSpec(name, as_model(axis), power, tables, jmax, backend).build()
