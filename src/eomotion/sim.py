@@ -292,7 +292,7 @@ def simulate(
     generator.reset(y0, v0)
     steps = max(1, round(duration / dt))
     noise = _encoder_noise(plant, steps, rng)
-    ref_model = getattr(generator, "model", None)
+    ref_model = getattr(generator, "reference_model", None)
     if not isinstance(ref_model, AxisModel):
         ref_model = as_model(ax)
     if ref_model.is_rigid and (plant.model is None or plant.model.is_rigid):

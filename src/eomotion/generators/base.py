@@ -127,6 +127,14 @@ class ReferenceModel:
         return self._model
 
     @property
+    def reference_model(self) -> AxisModel:
+        """The model whose state and input its setpoints carry (the loop interpolates the
+        reference with it): the rigid axis, unless the generator steps a model's own state."""
+        from eomotion.models import as_model
+
+        return as_model(self._axis)
+
+    @property
     def dt(self) -> float:
         """Update period [s]."""
         return self._dt

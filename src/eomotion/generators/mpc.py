@@ -201,6 +201,11 @@ class _TwoLayerMPC(ReferenceModel):
         self._prev_samples = 0
 
     @property
+    def reference_model(self) -> AxisModel:
+        """The model the MPC steps: its setpoints carry that model's state."""
+        return self._model
+
+    @property
     def horizon_s(self) -> float:
         """Longest settling time the family can plan [s]."""
         return float(self._fast.samples[-1] * self._dt)
