@@ -125,7 +125,7 @@ def _plot(traces, folder: Path) -> None:
     fig.tight_layout()
     fig.savefig(folder / "jerk_limited.png", dpi=110)
     plt.close(fig)
-    fig, ax = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5.5))
     for (kind, label, _), tr in traces.items():
         if kind != "two":
             continue
@@ -134,6 +134,7 @@ def _plot(traces, folder: Path) -> None:
     ax[1].set_xlim(0.7, 1.3)
     ax[1].set_ylim(-25, 25)
     ax[0].set_ylabel("load position [m]")
+    ax[0].set_xlabel("time [s]")
     ax[1].set_ylabel("load − target [mm]")
     ax[1].set_xlabel("time [s]")
     ax[0].legend(fontsize=8)
