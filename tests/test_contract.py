@@ -25,6 +25,7 @@ from eomotion.axis import Axis
 from eomotion.energy import PowerModel
 from eomotion.generators import NAMES, Status, build
 from eomotion.generators.base import stop_distance, stoppable
+from eomotion.models import AxisModel
 from eomotion.sim import simulate
 from eomotion.tables import PEOSTables
 
@@ -188,3 +189,84 @@ def test_every_generator_keeps_its_promises_random(name, data, in_loop):
         _drive_loop(name, case)
     else:
         _drive_direct(name, case)
+
+
+# -- the same promises on the axis models other than the rigid one --------------------------
+
+MODELS = {
+    "jerk": AxisModel.jerk_limited(30.0, 3.0, 1.9, 2000.0),
+    "jerk-small": AxisModel.jerk_limited(8.0, 0.8, 0.4, 300.0),
+    "two-mass": AxisModel.two_mass(30.0, 3.0, 1.9, 8.0, 0.02, 0.3),
+    "two-mass-stiff": AxisModel.two_mass(20.0, 2.0, 1.0, 20.0, 0.1, 0.5),
+}
+MODEL_PAIRS = [(g, m) for m in MODELS for g in NAMES
+               if g in MPCS or (g.startswith("ruckig") and MODELS[m].kind == "jerk_limited")]
+MODEL_CASES = 1000 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 20
+MODEL_CASES = int(os.environ.get("EOMOTION_MODEL_CASES", MODEL_CASES))  # a longer run by hand
+_BUILT: dict[tuple[str, str], object] = {}
+
+
+def _built(name: str, model_key: str):
+    """One generator per (name, model), built once: an MPC on a model takes seconds to build,
+    and ``reset`` must make it a fresh one anyway (part of the protocol)."""
+    if (name, model_key) not in _BUILT:
+        _BUILT[name, model_key] = build(name, MODELS[model_key])
+    return _BUILT[name, model_key]
+
+
+@st.composite
+def model_cases(draw: st.DrawFn, model: AxisModel):
+    """A start from which the model can surely stop inside its boxes (conservatively: the
+    rigid stop at half of â, the jerk ramp and the spring's deflection as margins), then 1-4
+    targets with deadlines or none."""
+    amax, vmax, ymax = model.amax, model.vmax, model.ymax
+    v0 = draw(st.floats(-vmax, vmax))
+    margin = v0 * v0 / amax + abs(v0) * (amax / model.jmax if math.isfinite(model.jmax)
+                                         else 0.05) + 0.05 * ymax
+    room = max(0.0, ymax - margin)
+    if room == 0.0:
+        v0 = 0.0
+        room = 0.9 * ymax
+    y0 = draw(st.floats(-room, room))
+    segments = []
+    n = draw(st.integers(1, 4))
+    for i in range(n):
+        target = draw(st.floats(-ymax, ymax))
+        ttg = draw(st.one_of(st.none(), st.floats(0.0, 2.0)))
+        duration = draw(st.floats(0.02, 0.6)) if i < n - 1 else 0.0
+        segments.append((duration, target, ttg))
+    return y0, v0, tuple(segments)
+
+
+@pytest.mark.parametrize("name,model_key", MODEL_PAIRS)
+@settings(max_examples=MODEL_CASES, deadline=None,
+          derandomize=os.environ.get("CI") is not None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(data=st.data())
+def test_every_generator_keeps_its_promises_on_models(name, model_key, data):
+    model = MODELS[model_key]
+    gen = _built(name, model_key)
+    y0, v0, segments = data.draw(model_cases(model), label="case")
+    gen.reset(y0, v0)
+    box = np.asarray(model.state_max)
+    statuses, last = [], len(segments) - 1
+    y, v = y0, v0
+    for i, (duration, target, ttg) in enumerate(segments):
+        if i == last:  # generous: the jerk ramps and the time to go on top of the bang-bang
+            t_min = model.axis().min_time(y, max(-model.vmax, min(model.vmax, v)), target)
+            duration = max((ttg or 0.0) + 0.5, 1.5 * t_min + 3 * model.amax / model.jmax
+                           if math.isfinite(model.jmax) else 1.5 * t_min + 0.6) + 0.6
+        for k in range(max(1, math.ceil(duration / gen.dt - 1e-9))):
+            sp = gen.step(target, None if ttg is None else max(ttg - k * gen.dt, 0.0))
+            values = [sp.y, sp.v, sp.a, sp.u, *sp.state]
+            assert all(math.isfinite(x) for x in values), (name, sp)
+            if sp.state:  # the model's own state: every box, on every step
+                x = np.abs(np.asarray(sp.state))
+                assert np.all(x <= box * (1 + REL)), (name, model_key, sp.state)
+                assert abs(sp.u) <= model.input_max * (1 + REL), (name, sp.u)
+            else:  # Ruckig on a jerk-limited axis: the rigid limits of its steps
+                assert abs(sp.a) <= model.amax * (1 + REL) and abs(sp.v) <= model.vmax \
+                    * (1 + REL) and abs(sp.y) <= model.ymax * (1 + REL), (name, sp)
+            statuses.append(sp.status)
+            y, v = sp.y, sp.v
+    assert statuses[-1] is Status.SETTLED, (name, model_key, statuses[-1], y - target, v)

@@ -31,9 +31,11 @@ from eomotion.energy import PowerModel
 from eomotion.generators.qp import FAST_EFFORT_WEIGHT, QPStatus, _make_backend
 from eomotion.models import AxisModel
 
-BOX_MARGIN = 1e-6
-"""Relative narrowing of the state boxes in the QP (at least 5e-7 in the box's unit): more than
-the solver's primal tolerance (1e-7), so the applied steps keep the true boxes."""
+BOX_MARGIN = 4e-7
+"""Narrowing of the state boxes in the QP [the box's unit]: more than the solver's primal
+tolerance (1e-7), so that the applied steps keep the true boxes, and less than half the MPC's
+settling tolerance (1e-6), so that a target on a box's edge is still reached (within the
+tolerance, then at rest exactly)."""
 
 
 class ModelQP:
@@ -72,7 +74,7 @@ class ModelQP:
         is_end = np.zeros(self.samples, dtype=bool)
         is_end[ends] = True
         keep = np.isfinite(box)[None, :] & (is_end[:-1, None] | ~affine[None, :])  # (K-1, n)
-        margin = np.maximum(BOX_MARGIN * box, 5e-7)
+        margin = BOX_MARGIN
         rows_g = gam[:-1][keep]  # row order: by sample, then by state
         rows_p = np.concatenate([np.zeros((int(keep.sum()), 1)), phi[:-1][keep]], axis=1)
         hi_box = np.broadcast_to(box - margin, keep.shape)[keep]

@@ -54,7 +54,7 @@ from eomotion.generators.base import (
     check_command,
     stoppable,
 )
-from eomotion.generators.model_qp import ModelQP
+from eomotion.generators.model_qp import BOX_MARGIN, ModelQP
 from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
 from eomotion.models import KINDS, AxisModel
@@ -168,7 +168,9 @@ class _Family:
         if model.is_rigid:  # the closed-form condensing of the double integrator
             self.qps = [CondensedQP(axis, ts, b, objective, backend) for b in blocking.horizons()]
         else:
-            self.qps = [ModelQP(model, ts, b, objective, backend) for b in blocking.horizons()]
+            # fewer blocks than states cannot bring every state to rest: left out
+            self.qps = [ModelQP(model, ts, b, objective, backend) for b in blocking.horizons()
+                        if b.size >= model.n]
         self.samples = [qp.samples for qp in self.qps]  # ascending; bisect on a list is cheap
 
     def first_at_least(self, k: int) -> int:
@@ -291,7 +293,14 @@ class _TwoLayerMPC(ReferenceModel):
     def _step_model(self, target: float, ttg: float | None) -> tuple[Setpoint, Plan]:
         """``step`` on a model other than the rigid one: the state is the model's own."""
         m, x, ts = self._model, self._x, self._dt
-        plan = self.plan_state(x, target, ttg)
+        if m.settled(x, target, self.settle_tol):
+            self._x, self._tail = m.rest_state(target), _EMPTY
+            return self._setpoint(0.0, Status.SETTLED), Plan(Status.SETTLED, 0, _EMPTY,
+                                                             _EMPTY_INT, 0)
+        # a target on the stroke's edge is planned a hair inside it, where the QP's narrowed
+        # boxes let the axis come to rest (then within settle_tol: at rest on the target)
+        edge = m.ymax - 2.0 * BOX_MARGIN
+        plan = self.plan_state(x, max(-edge, min(edge, target)), ttg)
         if plan.status is Status.SETTLED:  # within settle_tol of rest: at rest at the target
             self._x, self._tail = m.rest_state(target), _EMPTY
             return self._setpoint(0.0, Status.SETTLED), plan
