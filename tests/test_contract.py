@@ -176,7 +176,7 @@ def _drive_loop(name: str, case: Case) -> None:
                      power=case.power)
     _check_setpoints(name, case, trace.y_ref, trace.v_ref, trace.u_ff, gen.dt)
     assert np.all(np.isfinite(trace.energy))
-    assert trace.status[-1] == Status.SETTLED.value, (name, trace.status[-1])
+    assert trace.status[-1] is Status.SETTLED, (name, trace.status[-1])
 
 
 @pytest.mark.parametrize("name", NAMES)

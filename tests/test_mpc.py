@@ -87,7 +87,7 @@ def test_tompc_arrives_at_the_analytic_time_optimal_time(tompc, y0, v0, target):
     t_opt = AX.min_time(y0, v0, target)
     trace = simulate(tompc, target, duration=t_opt + 0.3, y0=y0, v0=v0)
     # a step's status describes the state at its end, one generator period later
-    t_rest = trace.t[np.flatnonzero(trace.status == "settled")[0]] + tompc.dt
+    t_rest = trace.t[np.flatnonzero(trace.status == Status.SETTLED)[0]] + tompc.dt
     assert t_opt - 1e-9 <= t_rest <= t_opt + 0.01 + 1e-9
     assert move_metrics(trace, AX, target, None).limits_ok
 
@@ -98,8 +98,8 @@ def test_eompc_with_an_infeasible_deadline_arrives_within_one_sample_of_time_opt
         eompc, y0, v0, target, deadline):
     t_opt = AX.min_time(y0, v0, target)
     trace = simulate(eompc, target, duration=t_opt + 0.3, y0=y0, v0=v0, deadline=deadline)
-    assert "late" in set(trace.status)
-    t_rest = trace.t[np.flatnonzero(trace.status == "settled")[0]] + eompc.dt
+    assert Status.LATE in set(trace.status)
+    t_rest = trace.t[np.flatnonzero(trace.status == Status.SETTLED)[0]] + eompc.dt
     assert t_rest <= t_opt + 0.01 + 1e-9
     assert move_metrics(trace, AX, target, deadline).limits_ok
 

@@ -162,7 +162,7 @@ def test_trace_is_frozen():
     with pytest.raises(ValueError):
         trace.y[0] = 1.0
     assert trace.t.shape == trace.power.shape == trace.status.shape == (501,)
-    assert trace.status[0] == "moving" and trace.status[-1] == "settled"
+    assert trace.status[0] is Status.MOVING and trace.status[-1] is Status.SETTLED
 
 
 def test_metrics_of_a_ptos_move():

@@ -248,4 +248,4 @@ def test_a_settling_mpc_comes_to_rest_without_a_jump():
     trace = simulate(build("eompc", ax, power=power), lambda t: (1.9514341953313123, None),
                      duration=0.5, y0=1.9439341882762007, v0=1.5, power=power)
     assert trace.y_ref.max() <= ax.ymax
-    assert trace.status[-1] == Status.SETTLED.value
+    assert trace.status[-1] is Status.SETTLED

@@ -31,7 +31,7 @@ def run_model(gen, ref_model: AxisModel, command, steps, n_sub, y0, v0, loop, pl
     ys, vs, acc = np.empty(n), np.empty(n), np.empty(n)
     yr, vr, uff, uu = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     tg = np.empty(n)
-    status = np.empty(n, dtype="<U8")
+    status = np.empty(n, dtype=object)
 
     pm = plant.model if plant.model is not None else AxisModel.rigid(
         gen.axis.amax, gen.axis.vmax, gen.axis.ymax)
@@ -60,7 +60,7 @@ def run_model(gen, ref_model: AxisModel, command, steps, n_sub, y0, v0, loop, pl
             tgt, ttg = command(k * dt)
             sp = gen.step(tgt, ttg)
             held = sp.u if generic_ref else sp.a
-            stat = sp.status.value
+            stat = sp.status
         x_next = ad_r @ xr + bd_r * held
         if generic_ref and rm.acceleration is not None:
             ff = (x_next[rm.velocity] - xr[rm.velocity]) / dt

@@ -178,7 +178,8 @@ class Trace:
     u_ff : acceleration feed-forward [m/s²]
     u : controller output, feed-forward plus feedback [m/s²]
     target : the target commanded at that instant [m]
-    status : generator status of the step being held (``Status.value`` strings)
+    status : generator status of the step being held (:class:`~eomotion.generators.Status`
+        values, an object array)
     power : power ``P(v, u)`` of the plant's velocity and the drive's force [kW]
     energy : cumulative energy, integrated exactly per step [kJ]
     """
@@ -325,7 +326,7 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
     ys, vs, acc = np.empty(n), np.empty(n), np.empty(n)
     yr, vr, uff, uu = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     tg = np.empty(n)
-    status = np.empty(n, dtype="<U8")
+    status = np.empty(n, dtype=object)
 
     q, m, visc, coul = plant.quantisation, plant.mass_ratio, plant.viscous, plant.coulomb
     ideal = plant.nominal
@@ -346,7 +347,7 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
             tgt, ttg = command(k * dt)
             sp = gen.step(tgt, ttg)
             a_ff = sp.a
-            stat = sp.status.value
+            stat = sp.status
         tau = j * dt
         y_ref = yb + (vb + 0.5 * a_ff * tau) * tau
         v_ref = vb + a_ff * tau

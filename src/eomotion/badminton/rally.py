@@ -22,6 +22,7 @@ added analytically as ``c0·duration``.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from time import perf_counter
@@ -34,6 +35,7 @@ from eomotion.badminton.shots import draw_shot
 from eomotion.badminton.vision import Estimates, estimate, measure
 from eomotion.bounds import WindowBound, band_distance, band_reachable, window_bound
 from eomotion.energy import PowerModel
+from eomotion.generators.base import Status
 from eomotion.generators.registry import GeneratorSpec
 from eomotion.models import as_model
 from eomotion.sim import simulate
@@ -245,8 +247,8 @@ def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySet
         curve_e.append(energy)
         # until at rest at home again, well before the next shot (the BOUND's window too)
         duration = min(hit.t_hit + homing + 0.6, hit.t_next - 0.05) - t0
-        trace = simulate(gen, _command(hit, axis, home, homing), duration=duration, y0=y_state,
-                         v0=v_state, power=power)
+        trace = simulate(gen, HitSchedule.of(hit, axis, home, homing), duration=duration,
+                         y0=y_state, v0=v_state, power=power)
         k_hit = min(round((hit.t_hit - t0) / trace.dt), trace.t.size - 1)
         y_robot = float(trace.y[k_hit])
         n_sub = max(1, round(gen.dt / trace.dt))
@@ -256,8 +258,8 @@ def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySet
             index=hit.index, y_robot=y_robot, error_ref=abs(y_robot - hit.y_final),
             error_true=abs(y_robot - hit.y_true), energy_kJ=trace.energy_kJ,
             loss_kJ=trace.loss_kJ, window_s=float(trace.t[-1]),
-            fallback_steps=int(np.sum(statuses == "fallback")) // n_sub,
-            late_steps=int(np.sum(statuses == "late")) // n_sub, settled=rest,
+            fallback_steps=int(np.sum(statuses == Status.FALLBACK)) // n_sub,
+            late_steps=int(np.sum(statuses == Status.LATE)) // n_sub, settled=rest,
             limit_violations=setpoint_violations(trace, axis)))
         idx = np.arange(0, trace.t.size, 50)
         curve_t.extend((t0 + trace.t[idx]).tolist())
@@ -422,26 +424,46 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
                         np.array(curve_e), {})
 
 
-def _command(hit: Hit, axis: Axis, home: float, homing: float):
-    """The interception logic: latest estimate until the hit, then home."""
-    est_t, est_y, est_th = hit.est_t.tolist(), hit.est_y.tolist(), hit.est_t_hit.tolist()
-    t0, t_hit, ymax = est_t[0], hit.t_hit, axis.ymax
-    t_home = t_hit + homing
-    state = {"i": 0}
-    n = len(est_t)
+@dataclass(frozen=True)
+class HitSchedule:
+    """The interception logic of one hit's window, as a value: the latest estimate until the
+    hit, then home. ``schedule(t) -> (target [m], time to go [s])`` with ``t`` from the first
+    estimate [s] (a :data:`eomotion.sim.Command`); the same ``t`` gives the same command,
+    whatever was asked before.
 
-    def command(t_rel: float) -> tuple[float, float | None]:
-        t = t0 + t_rel
-        if t >= t_hit:
-            return home, max(t_home - t, 0.0)
-        i = state["i"]
-        while i + 1 < n and est_t[i + 1] <= t + 1e-9:
-            i += 1
-        state["i"] = i
-        y = min(max(est_y[i], -ymax), ymax)
-        return y, max(est_th[i] - t, 0.0)
+    Attributes
+    ----------
+    est_t, est_y, est_t_hit : tuple of float
+        Times of the estimates [s], the estimated interception positions [m] and times [s].
+    t_hit : float
+        The shuttle's true interception time [s].
+    home, homing : float
+        Home position [m] and the time allowed to get there after the hit [s].
+    ymax : float
+        The stroke: estimates outside it are clipped to it [m].
+    """
 
-    return command
+    est_t: tuple[float, ...]
+    est_y: tuple[float, ...]
+    est_t_hit: tuple[float, ...]
+    t_hit: float
+    home: float
+    homing: float
+    ymax: float
+
+    @classmethod
+    def of(cls, hit: Hit, axis: Axis, home: float, homing: float) -> HitSchedule:
+        """The schedule of ``hit``."""
+        return cls(tuple(hit.est_t.tolist()), tuple(hit.est_y.tolist()),
+                   tuple(hit.est_t_hit.tolist()), hit.t_hit, home, homing, axis.ymax)
+
+    def __call__(self, t_rel: float) -> tuple[float, float | None]:
+        t = self.est_t[0] + t_rel
+        if t >= self.t_hit:
+            return self.home, max(self.t_hit + self.homing - t, 0.0)
+        i = max(0, bisect.bisect_right(self.est_t, t + 1e-9) - 1)  # the latest estimate
+        y = min(max(self.est_y[i], -self.ymax), self.ymax)
+        return y, max(self.est_t_hit[i] - t, 0.0)
 
 
 def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
