@@ -55,7 +55,7 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
                              f"FIFO or socket); refusing to write to it")
         if not overwrite:
             raise ValueError(f"{_shown(path)} exists already; refusing to overwrite it "
-                             f"(use --force)")
+                             f"(pass overwrite=True)")
     parent = real.parent
     # the folder written into: the link's target's for a symbolic link
     shown_parent = str(parent) if Path(path).is_symlink() else str(Path(path).parent)

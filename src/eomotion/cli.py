@@ -409,16 +409,20 @@ _OPTIONS = {
                   "quantisation": "--quantisation", "noise": "--noise", "amax": "--amax",
                   "vmax": "--vmax", "ymax": "--ymax"},
     "_cmd_rally": {"hits": "--hits", "seed": "--seed", "homing_time": "--homing",
-                   "workers": "--workers"},
+                   "workers": "--workers", "out": "--out"},
     "_cmd_simulate_log": {"duration": "--duration", "seed": "--seed"},
 }
 """Library argument names the sub-commands pass an option to, by the option's name."""
+_FLAGS = (("(pass overwrite=True)", "(use --force)"), ("(pass force=True)", "(use --force)"))
+"""What the library's messages tell a caller to pass, as the command line's options."""
 
 
 def _as_option(message: str, command: str) -> str:
     """``message`` with a leading library argument name replaced by the option the user gave."""
+    for lib, cli in _FLAGS:
+        message = message.replace(lib, cli)
     for name, option in _OPTIONS.get(command, {}).items():
-        if message.startswith((f"{name} must", f"{name} (")):
+        if message.startswith((f"{name} must", f"{name} (", f"{name} '")):
             return option + message[len(name):]
     return message
 

@@ -207,27 +207,27 @@ def check_output_folder(out: str | os.PathLike, *, force: bool) -> Path:
     """Raise unless ``out`` may be written: new, empty, or ``force``; checked before a run."""
     p = Path(out).resolve()
     if p.exists() and not p.is_dir():
-        raise ValueError(f"--out {str(out)!r} is a file, expected a folder")
+        raise ValueError(f"out {str(out)!r} is a file, expected a folder")
     cwd = Path.cwd().resolve()
     if p == cwd or p in cwd.parents:
-        raise ValueError(f"--out {str(out)!r} is the current folder or holds it; name a folder "
+        raise ValueError(f"out {str(out)!r} is the current folder or holds it; name a folder "
                          f"for the results")
     if p.is_dir() and any(p.iterdir()) and not force:
-        raise ValueError(f"--out {str(out)!r} is not empty; refusing to overwrite earlier "
-                         f"results (use --force)")
+        raise ValueError(f"out {str(out)!r} is not empty; refusing to overwrite earlier "
+                         f"results (pass force=True)")
     ancestor = p.parent
     while not ancestor.exists():
         ancestor = ancestor.parent
     if not ancestor.is_dir() or not os.access(ancestor, os.W_OK):
-        raise ValueError(f"folder {str(ancestor)!r} is not writable: cannot create --out "
-                         f"{str(out)!r}")
+        raise ValueError(f"folder {str(ancestor)!r} is not writable: cannot create the output "
+                         f"folder {str(out)!r}")
     return p
 
 
 RALLY_FILES = ("hits.csv", "summary.json", "run.json", "energy.csv", "zoom.csv",
                "zoom_estimates.csv", "energy.png", "errors.png", "zoom_mpc.png",
                "zoom_peos.png", "zoom_ruckig.png", "report.html")
-"""Every file a rally writes into its folder: ``--force`` replaces or removes these only."""
+"""Every file a rally writes into its folder: ``force`` replaces or removes these only."""
 
 
 def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = False,
