@@ -234,15 +234,19 @@ class AxisModel:
         """Number of states."""
         return len(self.states)
 
-    @property
+    @functools.cached_property
     def A(self) -> np.ndarray:
-        """Continuous ``A``, shape (n, n)."""
-        return np.array(self.a_c)
+        """Continuous ``A``, shape (n, n) (read-only)."""
+        a = np.array(self.a_c)
+        a.setflags(write=False)
+        return a
 
-    @property
+    @functools.cached_property
     def B(self) -> np.ndarray:
-        """Continuous ``B``, shape (n,)."""
-        return np.array(self.b_c)
+        """Continuous ``B``, shape (n,) (read-only)."""
+        b = np.array(self.b_c)
+        b.setflags(write=False)
+        return b
 
     @property
     def is_rigid(self) -> bool:
@@ -271,9 +275,21 @@ class AxisModel:
 
     def axis(self) -> Any:
         """The limits as an :class:`~eomotion.axis.Axis` (â, v̂, ŷ)."""
+        return self._axis
+
+    @functools.cached_property
+    def _axis(self) -> Any:
         from eomotion.axis import Axis
 
         return Axis(self.amax, self.vmax, self.ymax)
+
+    @functools.cached_property
+    def _load_share(self) -> float:
+        return float(dict(self.params).get("load_share", 0.0))
+
+    @functools.cached_property
+    def _rest_list(self) -> list[float]:
+        return [float(r) for r in self.rest]
 
     @functools.cached_property
     def rest(self) -> np.ndarray:
@@ -309,7 +325,10 @@ class AxisModel:
 
     def settled(self, x: np.ndarray, target: float, tol: float) -> bool:
         """Whether ``x`` is within ``tol`` (every component) of rest at ``target``."""
-        return bool(np.all(np.abs(np.asarray(x) - target * self.rest) <= tol))
+        for xi, ri in zip(x.tolist() if isinstance(x, np.ndarray) else x, self._rest_list):
+            if abs(xi - target * ri) > tol:
+                return False
+        return True
 
     def min_time_bound(self, x: np.ndarray, target: float) -> float:
         """A lower bound [s] on the time to rest at ``target`` from ``x``.
@@ -318,18 +337,16 @@ class AxisModel:
         slows). Two-mass: that of the centre of mass, a double integrator under |u| <= â and
         |v| <= v̂ that must come to rest at the target too. A user's model: 0.
         """
-        from eomotion.axis import Axis
-
         vm = self.vmax
         if self.kind in ("rigid", "jerk_limited"):
             y, v = float(x[self.position]), float(x[self.velocity])
         elif self.kind == "two_mass":
-            s = dict(self.params)["load_share"]
+            s = self._load_share
             y = (1.0 - s) * float(x[0]) + s * float(x[2])
             v = (1.0 - s) * float(x[1]) + s * float(x[3])
         else:
             return 0.0
-        return Axis(self.amax, vm, self.ymax).min_time(y, max(-vm, min(vm, v)), target)
+        return self._axis.min_time(y, max(-vm, min(vm, v)), target)
 
     # -- discretisation ----------------------------------------------------------------------
 

@@ -198,6 +198,9 @@ class _TwoLayerMPC(ReferenceModel):
         self._energy = (None if power is None else
                         _Family(model, self._axis, self._dt, self.blocking, power, backend))
         self._x = model.state(0.0)  # the full state (models other than the rigid one)
+        self._ad, self._bd = model.discrete(self._dt)
+        self._rate = model.A[model.position]  # d(position of interest)/dt = rate · x
+        self._box = np.asarray(model.state_max)
         self._tail = _EMPTY  # the last plan's inputs after its first sample, per sample
         self._fallback = sampled_ptos(self._axis, self._dt)
         self._prev_samples = 0
@@ -292,7 +295,7 @@ class _TwoLayerMPC(ReferenceModel):
 
     def _step_model(self, target: float, ttg: float | None) -> tuple[Setpoint, Plan]:
         """``step`` on a model other than the rigid one: the state is the model's own."""
-        m, x, ts = self._model, self._x, self._dt
+        m, x = self._model, self._x
         if m.settled(x, target, self.settle_tol):
             self._x, self._tail = m.rest_state(target), _EMPTY
             return self._setpoint(0.0, Status.SETTLED), Plan(Status.SETTLED, 0, _EMPTY,
@@ -300,7 +303,9 @@ class _TwoLayerMPC(ReferenceModel):
         # a target on the stroke's edge is planned a hair inside it, where the QP's narrowed
         # boxes let the axis come to rest (then within settle_tol: at rest on the target)
         edge = m.ymax - 2.0 * BOX_MARGIN
-        plan = self.plan_state(x, max(-edge, min(edge, target)), ttg)
+        aim = max(-edge, min(edge, target))
+        k_lb = math.ceil(m.min_time_bound(x, aim) / self._dt - 1e-9)
+        plan = self._plan(x, aim, ttg, k_lb)
         if plan.status is Status.SETTLED:  # within settle_tol of rest: at rest at the target
             self._x, self._tail = m.rest_state(target), _EMPTY
             return self._setpoint(0.0, Status.SETTLED), plan
@@ -313,8 +318,8 @@ class _TwoLayerMPC(ReferenceModel):
             u, status = self._model_fallback(x, target), Status.FALLBACK
         umax = m.input_max
         u = umax if u > umax else (-umax if u < -umax else u)
-        x = m.step(x, u, ts)
-        box = np.asarray(m.state_max)
+        x = self._ad @ x + self._bd * u
+        box = self._box
         over = np.abs(x) > box
         if over.any() and np.all(np.abs(x[over]) <= box[over] * (1.0 + 1e-12)):
             x = np.clip(x, -box, box)  # an input that lands on a box can round an ulp past it
@@ -326,7 +331,7 @@ class _TwoLayerMPC(ReferenceModel):
     def _setpoint(self, u: float, status: Status) -> Setpoint:
         m, x = self._model, self._x
         a = u if m.acceleration is None else float(x[m.acceleration])
-        rate = float(m.A[m.position] @ x)
+        rate = float(self._rate @ x)
         self._y, self._v = float(x[m.position]), float(x[m.velocity])
         return Setpoint(float(x[m.position]), rate, a, status, tuple(float(c) for c in x), u)
 
