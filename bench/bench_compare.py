@@ -16,12 +16,10 @@ from collections.abc import Sequence
 from _common import add_out_options, begin, finish, latency_us, step_times
 from eomotion import Axis, PowerModel, move_metrics, simulate
 from eomotion.bounds import move_bound
-from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator
+from eomotion.generators import NAMES, GeneratorSpec
 
 AXIS, POWER = Axis(), PowerModel.table1()
-MAKERS = {"PTOS": lambda: PTOS(AXIS), "PEOS": lambda: PEOS(AXIS), "TOMPC": lambda: TOMPC(AXIS),
-          "EOMPC": lambda: EOMPC(AXIS), "RUCKIG": lambda: RuckigGenerator(AXIS),
-          "RUCKIG-JIT": lambda: RuckigGenerator(AXIS, just_in_time=True)}
+MAKERS = {name.upper(): GeneratorSpec(name, power=POWER).build for name in NAMES}
 MOVES = [(d, t) for d in (0.4, 1.0, 1.8) for t in (0.75, 1.0, 1.5)]
 BASELINE = "PTOS"
 

@@ -322,7 +322,6 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from eomotion._io import dumps_json
-    from eomotion.axis import Axis
     from eomotion.badminton.play import (
         GENERATOR_NAMES,
         check_output_folder,
@@ -332,7 +331,7 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         write_results,
     )
     from eomotion.badminton.rally import RallySettings
-    from eomotion.generators import PEOS
+    from eomotion.generators import GeneratorSpec
 
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing)
     names = list(dict.fromkeys(n.strip().upper() for n in args.generators.split(",")
@@ -342,17 +341,16 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)}, "
                          f"got {args.generators!r}")
     # everything a worker would read is checked here, before any simulation
-    if "PEOS" in names:
-        PEOS(Axis(), tables=_tables(args.tables, "--tables"))  # the file, and the axis
+    if "PEOS" in names:  # the file, and the axis
+        GeneratorSpec("peos", tables=_tables(args.tables, "--tables")).build()
     elif args.tables is not None:
         _tables(args.tables, "--tables")
     _power(args.power_model).check_spends(
         "the default power model" if args.power_model is None
         else f"--power-model {args.power_model!r}")
     if "EOMPC" in names and args.power_model is not None:
-        from eomotion.generators import EOMPC
-
-        EOMPC(Axis(), power=_power(args.power_model))  # a model EOMPC refuses fails now
+        # a model EOMPC refuses fails now
+        GeneratorSpec("eompc", power=_power(args.power_model)).build()
     out = Path(args.out) if args.out is not None else new_output_folder()
     check_output_folder(out, force=args.force)
     bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",
