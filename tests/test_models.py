@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -348,7 +349,7 @@ def test_min_time_bound_is_the_rigid_time():
 
 # -- errors --------------------------------------------------------------------------------------
 
-GOOD = {"states": ["y", "v"], "position": 0, "velocity": 1, "state_max": [1.0, 1.0],
+GOOD: dict[str, Any] = {"states": ["y", "v"], "position": 0, "velocity": 1, "state_max": [1.0, 1.0],
         "input_max": 1.0}
 
 
@@ -456,3 +457,11 @@ def test_bad_files_raise_value_error(tmp_path):
     p.write_text('{"kind": "rigid", "vmax": -3}', encoding="utf-8")
     with pytest.raises(ValueError, match=r"^model file .*vmax"):
         AxisModel.load(p)
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: issue 11 asks for AxisModel 'exported from "
+                   "eomotion'; `from eomotion import AxisModel` raises ImportError")
+def test_axis_model_is_exported_from_the_package():
+    import eomotion
+
+    assert eomotion.AxisModel is AxisModel
