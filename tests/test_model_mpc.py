@@ -23,7 +23,7 @@ from typing import Any
 import daqp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
@@ -335,6 +335,10 @@ def scenarios(draw):
 
 
 def _run_contract(kind: str, cls: str, y0: float, v0: float, segments) -> None:
+    # a last move of a few mm from rest never starts (test_small_move_from_rest_settles): keep
+    # the last target 1 cm from the start and from every earlier target (where it may rest)
+    last = segments[-1][0]
+    assume(all(abs(last - t) >= 0.01 for t in [y0] + [sg[0] for sg in segments[:-1]]))
     model = MODELS[kind]
     assert _viable(model, y0, v0)
     gen = generator(kind, cls)
@@ -389,4 +393,57 @@ def test_target_at_the_stroke_end_settles(kind):
     gen.reset(0.0, 0.0)
     for _ in range(300):  # 3 s; a 1.9 m move takes < 1 s
         sp = gen.step(model.ymax, None)
+    assert sp.status is Status.SETTLED, sp
+
+
+@pytest.mark.parametrize("kind", list(MODELS))
+@pytest.mark.xfail(strict=True, reason="BUG: from a start reset(y, v) accepted by check_state "
+                   "that cannot stop inside the stroke (1.8 m at 3 m/s), the model MPCs glide on "
+                   "at v̂ forever (Status.FALLBACK; y = 10.8 m after 3 s): _model_fallback ends "
+                   "in 'hold' (u = 0) instead of braking; the rigid MPC brakes at â and settles")
+def test_unstoppable_start_brakes_and_comes_back(kind):
+    model = MODELS[kind]
+    gen = generator(kind, "TOMPC")
+    gen.reset(1.8, 3.0)
+    peak = -math.inf
+    for _ in range(300):
+        sp = gen.step(0.0, None)
+        peak = max(peak, sp.y)
+    # braking at once overshoots the stroke by < 0.1 m (jerk: v²/2â + v·â/2ĵ = 0.17 m from 1.8)
+    assert peak <= model.ymax + 0.15
+    assert sp.status is Status.SETTLED, sp
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: issue 11 asks the stroke 'also between samples "
+                   "where the motion reverses'; ModelQP checks it at the samples only (narrowed "
+                   "by 1.9e-6), and a jerk-limited reversal at the stroke goes 4e-5 m past ŷ "
+                   "inside the sample")
+def test_jerk_reversal_at_the_stroke_stays_inside_between_samples():
+    model = JERK
+    gen = generator("jerk_limited", "TOMPC")
+    y0 = 1.725498  # braking at once from 3 m/s ends just at the stroke (found by a scan)
+    gen.reset(y0, 3.0)
+    ad, bd = model.discrete(TS / 100)
+    x, peak = model.state(y0, 3.0), -math.inf
+    for _ in range(60):
+        sp = gen.step(-1.0, None)
+        xf = x.copy()
+        for _ in range(100):  # the held jerk's motion inside the sample, exactly
+            xf = ad @ xf + bd * sp.u
+            peak = max(peak, float(xf[0]))
+        x = np.array(sp.state)
+    assert peak <= model.ymax * (1 + 1e-9), peak - model.ymax
+
+
+@pytest.mark.parametrize(("kind", "distance"), [("jerk_limited", 1e-3), ("two_mass", 0.00390625)])
+@pytest.mark.xfail(strict=True, reason="BUG: a small move from rest (1 mm jerk-limited, 3.9 mm "
+                   "two-mass; found by the long contract) never starts: the horizons with fewer "
+                   "blocks than states (K = 2, 3 < n) make DAQP's update fail, ModelQP reports "
+                   "FAILED (not INFEASIBLE), Problem B's search stops there instead of trying "
+                   "longer horizons, and _model_fallback holds u = 0: Status.FALLBACK forever")
+def test_small_move_from_rest_settles(kind, distance):
+    gen = generator(kind, "TOMPC")
+    gen.reset(distance, 0.0)
+    for _ in range(300):
+        sp = gen.step(0.0, None)
     assert sp.status is Status.SETTLED, sp
