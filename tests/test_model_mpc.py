@@ -278,6 +278,36 @@ def test_two_mass_eompc_loss_is_near_the_model_optimum(two_mass_run):
     np.testing.assert_allclose(ref.states[-1], TWO_MASS.rest_state(1.0), rtol=0, atol=3e-14)
 
 
+def test_two_mass_plant_energy_and_load_follow_the_continuous_model(two_mass_run):
+    # the loop's plant and its exact (Van Loan) energy against solve_ivp of the continuous
+    # model with the energy as an extra state, dE/dt = c1 v_m² + c2 u v_m + c3 u², u held
+    _, trace = two_mass_run
+    a, b, p = TWO_MASS.A, TWO_MASS.B, POWER
+    z = np.concatenate([TWO_MASS.state(0.0, 0.0), [0.0]])
+    worst = 0.0
+    for k in range(len(trace.t) - 1):
+        u = float(trace.u[k])
+
+        def rhs(t, z, u=u):
+            x = z[:4]
+            return np.concatenate([a @ x + b * u,
+                                   [p.c1 * x[1] ** 2 + p.c2 * u * x[1] + p.c3 * u * u]])
+
+        z = solve_ivp(rhs, (0.0, trace.dt), z, method="DOP853", rtol=1e-12, atol=1e-14).y[:, -1]
+        worst = max(worst, abs(z[2] - trace.y[k + 1]), abs(z[1] - trace.v[k + 1]))
+    assert worst <= 3e-12  # load position and motor velocity: achieved 1e-13
+    assert trace.loss_kJ == pytest.approx(z[4], rel=1e-12)  # achieved 3e-14
+
+
+def test_plant_models():
+    with pytest.raises(ValueError, match=r"^model: a plant is driven by force"):
+        Plant(model=JERK)
+    with pytest.raises(ValueError, match=r"^model: a two_mass plant takes no viscous"):
+        Plant(model=TWO_MASS, viscous=1.0)
+    with pytest.raises(ValueError, match=r"^model: a two_mass plant takes no viscous"):
+        Plant(model=TWO_MASS, mass_ratio=1.2)
+
+
 def test_two_mass_generator_states_follow_the_continuous_model(two_mass_run):
     rec, _ = two_mass_run
     sps = rec.setpoints
