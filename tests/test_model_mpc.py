@@ -31,7 +31,7 @@ from eomotion.axis import Axis
 from eomotion.energy import PowerModel
 from eomotion.generators.base import Setpoint, Status
 from eomotion.generators.model_qp import BOX_MARGIN, ModelQP
-from eomotion.generators.mpc import EOMPC, TOMPC
+from eomotion.generators.mpc import EOMPC, TOMPC, Blocking
 from eomotion.generators.qp import CondensedQP, QPStatus
 from eomotion.models import AxisModel
 from eomotion.reference import reference_optimum
@@ -476,4 +476,21 @@ def test_small_move_from_rest_settles(kind, distance):
     gen.reset(distance, 0.0)
     for _ in range(300):
         sp = gen.step(0.0, None)
+    assert sp.status is Status.SETTLED, sp
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: TOMPC on a user's model never moves: "
+                   "min_time_bound is 0 for kind 'matrices', so Problem B starts at the 2-sample "
+                   "horizon, whose QP (fewer blocks than the 3 terminal equalities) comes back "
+                   "FAILED, and the search stops there: Status.FALLBACK, y = 0 forever")
+def test_tompc_on_a_user_model_moves():
+    chain = AxisModel.from_matrices([[0, 1, 0], [0, 0, 1], [0, 0, 0]], [0, 0, 1],
+                                    states=("y", "v", "a"), position=0, velocity=1,
+                                    acceleration=2, state_max=[1.9, 3.0, 30.0],
+                                    input_max=2000.0)  # the jerk-limited axis, as matrices
+    m: Any = chain
+    gen = TOMPC(m, blocking=Blocking(k_max=60))
+    gen.reset(0.0, 0.0)
+    for _ in range(150):
+        sp = gen.step(1.0, None)
     assert sp.status is Status.SETTLED, sp
