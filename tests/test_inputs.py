@@ -55,7 +55,7 @@ def one_line_exit_2(code: int, out: str, err: str) -> None:
 @pytest.mark.parametrize("argv,needles,absent", [
     (["move", "--to", "1", "--time", "1e-8"], ["--time", "period"], []),
     (["move", "--to", "1", "--noise", "1e308"], ["noise", "0.01"], []),
-    (["move", "--to", "1", "--mass-ratio", "1e-300"], ["mass_ratio", "[0.5, 5]"], []),
+    (["move", "--to", "1", "--mass-ratio", "1e-300"], ["--mass-ratio", "[0.5, 5]"], []),
     (["move", "--to", "1", "--amax", "1e-6"], ["--amax", "600 s"], []),
     (["move", "--to", "1", "--vmax", "1e-6"], ["--vmax", "600 s"], ["--time"]),
     (["move", "--to", "1", "--seed", "-1", "--noise", "1e-6"], ["--seed"], []),
@@ -141,7 +141,7 @@ def test_move_with_a_six_minute_deadline(capsys):
 
 
 def test_json_output_never_holds_nan(capsys, monkeypatch):
-    import eomotion.metrics
+    import eomotion.moves
     from eomotion.metrics import move_metrics
 
     class NaNEnergy:
@@ -159,19 +159,19 @@ def test_json_output_never_holds_nan(capsys, monkeypatch):
     def nan_metrics(*args, **kwargs):
         return NaNEnergy(move_metrics(*args, **kwargs))
 
-    monkeypatch.setattr(eomotion.metrics, "move_metrics", nan_metrics)
+    monkeypatch.setattr(eomotion.moves, "move_metrics", nan_metrics)
     code, out, err = run(capsys, "move", "--to", "1", "--json")
     one_line_exit_2(code, out, err)
     assert "energy_kJ" in err
 
 
 def test_typeerror_from_the_library_is_one_line(capsys, monkeypatch):
-    import eomotion.sim
+    import eomotion.moves
 
     def typed(*args, **kwargs):
         raise TypeError("target must be a real number, got str '1.0'")
 
-    monkeypatch.setattr(eomotion.sim, "simulate", typed)
+    monkeypatch.setattr(eomotion.moves, "simulate", typed)
     one_line_exit_2(*run(capsys, "move", "--to", "1"))
 
 

@@ -413,11 +413,16 @@ _OPTIONS = {
 """Library argument names the sub-commands pass an option to, by the option's name."""
 _FLAGS = (("(pass overwrite=True)", "(use --force)"), ("(pass force=True)", "(use --force)"))
 """What the library's messages tell a caller to pass, as the command line's options."""
+_PHRASES = {"_cmd_move": (("with amax", "with --amax"), ("and vmax", "and --vmax"),
+                          ("raise amax or vmax", "raise --amax or --vmax"),
+                          ("give a window", "give --window"),
+                          ("mass_ratio ", "--mass-ratio "), ("bandwidth_hz ", "--bandwidth "))}
+"""Library words inside a sub-command's messages, as its options."""
 
 
 def _as_option(message: str, command: str) -> str:
     """``message`` with a leading library argument name replaced by the option the user gave."""
-    for lib, cli in _FLAGS:
+    for lib, cli in _FLAGS + _PHRASES.get(command, ()):
         message = message.replace(lib, cli)
     for name, option in _OPTIONS.get(command, {}).items():
         if message.startswith((f"{name} must", f"{name} (", f"{name} '")):
