@@ -23,7 +23,7 @@ from typing import Any
 import daqp
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
@@ -58,6 +58,7 @@ class Recorder:
     def __init__(self, gen: EOMPC | TOMPC) -> None:
         self.gen, self.setpoints = gen, []  # type: ignore[var-annotated]
         self.dt, self.axis, self.model = gen.dt, gen.axis, gen.model
+        self.reference_model = gen.reference_model
 
     def reset(self, y: float, v: float = 0.0) -> None:
         self.gen.reset(y, v)
@@ -81,7 +82,7 @@ def test_model_qp_on_the_rigid_model_is_the_condensed_qp(seed, y0, v0, target, f
     model = AxisModel.rigid()
     objective = "fast" if fast else POWER
     # ModelQP narrows the state boxes by BOX_MARGIN; the closed form gets the same narrowing
-    ax = Axis(30.0, 3.0 - max(BOX_MARGIN * 3.0, 5e-7), 1.9 - max(BOX_MARGIN * 1.9, 5e-7))
+    ax = Axis(30.0, 3.0 - BOX_MARGIN, 1.9 - BOX_MARGIN)
     mq = ModelQP(model, TS, blocks, objective)
     cq = CondensedQP(ax, TS, blocks, objective)
     s_m, u_m = mq.solve_state(model.state(y0, v0), target)
@@ -102,10 +103,10 @@ def test_model_qp_on_the_rigid_model_is_the_condensed_qp(seed, y0, v0, target, f
                                    [target, 0.0], rtol=0, atol=1e-7)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: a negative c2 (allowed by PowerModel) makes the "
-                   "jerk-limited energy QP non-convex in DAQP's eyes: RuntimeError 'DAQP setup "
-                   "failed with exit flag -5', though ∫a·v dt = Δ(v²/2) is a constant of a "
-                   "rest-to-rest move (CondensedQP drops it; the rigid EOMPC works)")
+# regression (found by this test, now fixed): a negative c2 (allowed by PowerModel) makes the
+#  jerk-limited energy QP non-convex in DAQP's eyes: RuntimeError 'DAQP setup failed with exit
+#  flag -5', though ∫a·v dt = Δ(v²/2) is a constant of a rest-to-rest move (CondensedQP drops it;
+#  the rigid EOMPC works)
 def test_negative_c2_on_the_jerk_limited_model():
     p = PowerModel(0.12, 0.081, -0.062, 0.005)
     ModelQP(JERK, TS, np.ones(40, dtype=int), p)
@@ -357,18 +358,17 @@ def scenarios(draw):
     elif v0 < 0:
         lo = lo + stop
     y0 = draw(st.floats(lo, hi)) if lo < hi else 0.0
-    # targets 1 mm inside the stroke: a target at ±ŷ itself is never reached (the xfail below)
-    segments = draw(st.lists(st.tuples(st.floats(-1.899, 1.899),
+    # targets anywhere in the stroke, its ends included (once never reached: the regression
+    # test_target_at_the_stroke_end_settles)
+    segments = draw(st.lists(st.tuples(st.floats(-1.9, 1.9),
                                        st.none() | st.floats(0.05, 1.5),
                                        st.integers(1, 120)), min_size=1, max_size=4))
     return y0, v0, segments
 
 
 def _run_contract(kind: str, cls: str, y0: float, v0: float, segments) -> None:
-    # a last move of a few mm from rest never starts (test_small_move_from_rest_settles): keep
-    # the last target 1 cm from the start and from every earlier target (where it may rest)
-    last = segments[-1][0]
-    assume(all(abs(last - t) >= 0.01 for t in [y0] + [sg[0] for sg in segments[:-1]]))
+    # (a last move of a few mm from rest once never started: the regression
+    # test_small_move_from_rest_settles; such moves are drawn here too)
     model = MODELS[kind]
     assert _viable(model, y0, v0)
     gen = generator(kind, cls)
@@ -412,11 +412,10 @@ def test_random_contract_on_models_long(kind, cls, case):
 
 
 @pytest.mark.parametrize("kind", list(MODELS))
-@pytest.mark.xfail(strict=True, reason="BUG: a target at the stroke end (|target| = ŷ, accepted "
-                   "by check_command) is never reached on a non-rigid model: ModelQP narrows the "
-                   "boxes of the samples before the end by BOX_MARGIN (ŷ − 1.9e-6) while the "
-                   "terminal equality asks x_K = ŷ·r; the generator hovers at ŷ − 1.9e-6 "
-                   "(two-mass: load 0.16 mm short) with Status.MOVING forever")
+# regression (found by this test, now fixed): a target at the stroke end (|target| = ŷ, accepted
+#  by check_command) is never reached on a non-rigid model: ModelQP narrows the boxes of the
+#  samples before the end by BOX_MARGIN (ŷ − 1.9e-6) while the terminal equality asks x_K = ŷ·r;
+#  the generator hovers at ŷ − 1.9e-6 (two-mass: load 0.16 mm short) with Status.MOVING forever
 def test_target_at_the_stroke_end_settles(kind):
     model = MODELS[kind]
     gen = generator(kind, "TOMPC")
@@ -427,10 +426,10 @@ def test_target_at_the_stroke_end_settles(kind):
 
 
 @pytest.mark.parametrize("kind", list(MODELS))
-@pytest.mark.xfail(strict=True, reason="BUG: from a start reset(y, v) accepted by check_state "
-                   "that cannot stop inside the stroke (1.8 m at 3 m/s), the model MPCs glide on "
-                   "at v̂ forever (Status.FALLBACK; y = 10.8 m after 3 s): _model_fallback ends "
-                   "in 'hold' (u = 0) instead of braking; the rigid MPC brakes at â and settles")
+# regression (found by this test, now fixed): from a start reset(y, v) accepted by check_state
+#  that cannot stop inside the stroke (1.8 m at 3 m/s), the model MPCs glide on at v̂ forever
+#  (Status.FALLBACK; y = 10.8 m after 3 s): _model_fallback ends in 'hold' (u = 0) instead of
+#  braking; the rigid MPC brakes at â and settles
 def test_unstoppable_start_brakes_and_comes_back(kind):
     model = MODELS[kind]
     gen = generator(kind, "TOMPC")
@@ -444,10 +443,9 @@ def test_unstoppable_start_brakes_and_comes_back(kind):
     assert sp.status is Status.SETTLED, sp
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: issue 11 asks the stroke 'also between samples "
-                   "where the motion reverses'; ModelQP checks it at the samples only (narrowed "
-                   "by 1.9e-6), and a jerk-limited reversal at the stroke goes 4e-5 m past ŷ "
-                   "inside the sample")
+# regression (found by this test, now fixed): issue 11 asks the stroke 'also between samples where
+#  the motion reverses'; ModelQP checks it at the samples only (narrowed by 1.9e-6), and a
+#  jerk-limited reversal at the stroke goes 4e-5 m past ŷ inside the sample
 def test_jerk_reversal_at_the_stroke_stays_inside_between_samples():
     model = JERK
     gen = generator("jerk_limited", "TOMPC")
@@ -466,11 +464,11 @@ def test_jerk_reversal_at_the_stroke_stays_inside_between_samples():
 
 
 @pytest.mark.parametrize(("kind", "distance"), [("jerk_limited", 1e-3), ("two_mass", 0.00390625)])
-@pytest.mark.xfail(strict=True, reason="BUG: a small move from rest (1 mm jerk-limited, 3.9 mm "
-                   "two-mass; found by the long contract) never starts: the horizons with fewer "
-                   "blocks than states (K = 2, 3 < n) make DAQP's update fail, ModelQP reports "
-                   "FAILED (not INFEASIBLE), Problem B's search stops there instead of trying "
-                   "longer horizons, and _model_fallback holds u = 0: Status.FALLBACK forever")
+# regression (found by this test, now fixed): a small move from rest (1 mm jerk-limited, 3.9 mm
+#  two-mass; found by the long contract) never starts: the horizons with fewer blocks than states
+#  (K = 2, 3 < n) make DAQP's update fail, ModelQP reports FAILED (not INFEASIBLE), Problem B's
+#  search stops there instead of trying longer horizons, and _model_fallback holds u = 0:
+#  Status.FALLBACK forever
 def test_small_move_from_rest_settles(kind, distance):
     gen = generator(kind, "TOMPC")
     gen.reset(distance, 0.0)
@@ -479,10 +477,10 @@ def test_small_move_from_rest_settles(kind, distance):
     assert sp.status is Status.SETTLED, sp
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: TOMPC on a user's model never moves: "
-                   "min_time_bound is 0 for kind 'matrices', so Problem B starts at the 2-sample "
-                   "horizon, whose QP (fewer blocks than the 3 terminal equalities) comes back "
-                   "FAILED, and the search stops there: Status.FALLBACK, y = 0 forever")
+# regression (found by this test, now fixed): TOMPC on a user's model never moves: min_time_bound
+#  is 0 for kind 'matrices', so Problem B starts at the 2-sample horizon, whose QP (fewer blocks
+#  than the 3 terminal equalities) comes back FAILED, and the search stops there: Status.FALLBACK,
+#  y = 0 forever
 def test_tompc_on_a_user_model_moves():
     chain = AxisModel.from_matrices([[0, 1, 0], [0, 0, 1], [0, 0, 0]], [0, 0, 1],
                                     states=("y", "v", "a"), position=0, velocity=1,

@@ -459,8 +459,8 @@ def test_bad_files_raise_value_error(tmp_path):
         AxisModel.load(p)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: issue 11 asks for AxisModel 'exported from "
-                   "eomotion'; `from eomotion import AxisModel` raises ImportError")
+# regression (found by this test, now fixed): issue 11 asks for AxisModel 'exported from
+#  eomotion'; `from eomotion import AxisModel` raises ImportError
 def test_axis_model_is_exported_from_the_package():
     import eomotion
 

@@ -396,6 +396,22 @@ class AxisModel:
         gam = np.transpose(prefix[hi] - prefix[lo], (0, 2, 1))
         return powers[1:], gam
 
+    @functools.cached_property
+    def work_is_kinetic(self) -> bool:
+        """Whether ``∫ a·v_m dt`` is the change of ``v_m²/2`` (``v̇_m = a`` exactly: the rigid
+        and the jerk-limited axis): the ``c2`` term is then fixed by the start and the end of a
+        move, and left out of the QPs' objectives (with it, the loss need not be convex)."""
+        a, b, n = self.A, self.B, self.n
+        target = np.zeros(n)
+        if self.acceleration is None:
+            return bool(np.all(a[self.velocity] == 0.0) and b[self.velocity] == 1.0)
+        target[self.acceleration] = 1.0
+        return bool(np.all(a[self.velocity] == target) and b[self.velocity] == 0.0)
+
+    def position_states(self) -> np.ndarray:
+        """Which states are positions (their rest component is not zero), shape (n,)."""
+        return self.rest != 0.0
+
     def affine_states(self) -> np.ndarray:
         """Which states move affinely in time over a held step (``c A² = 0``, ``c A B = 0``):
         their box holds between samples whenever it holds at the block ends."""
@@ -437,6 +453,8 @@ class AxisModel:
         for name, value in self.params:
             out[name] = [list(r) for r in value] if name == "a" else (
                 list(value) if isinstance(value, tuple) else value)
+        if "state_max" in out:  # no box: null (JSON has no infinity)
+            out["state_max"] = [None if math.isinf(x) else x for x in out["state_max"]]
         return out
 
     @classmethod
@@ -451,6 +469,8 @@ class AxisModel:
         if kind not in makers:
             raise ValueError(f"{source}: 'kind' must be one of {', '.join(KINDS)}, got {kind!r}")
         args = {k: v for k, v in data.items() if k != "kind"}
+        if isinstance(args.get("state_max"), list):
+            args["state_max"] = [math.inf if x is None else x for x in args["state_max"]]
         try:
             return makers[kind](**args)  # type: ignore[operator]
         except TypeError as exc:

@@ -184,6 +184,10 @@ def fine_qp(model: AxisModel, power: PowerModel, x0: np.ndarray, dt: float, lo: 
     n, nx = lo.shape
     phi, gam = model.sample_maps(dt, np.ones(n, dtype=int))  # x_1 … x_n
     q = model.step_cost(power, dt)
+    # ∫a·v = Δ(v²/2) on the rigid and jerk-limited axes: fixed by the ends, left out of the
+    # objective (it would make it non-convex for some c2) and kept in the loss reported
+    q_obj = model.step_cost(PowerModel(power.c0, power.c1, 0.0, power.c3), dt) \
+        if model.work_is_kinetic else q
     # z_k = [x_k; u_k] = Zu_k u + Zx_k x0, k = 0 … n-1
     zu = np.zeros((n, nx + 1, n))
     zu[1:, :nx, :] = gam[:-1]
@@ -191,8 +195,8 @@ def fine_qp(model: AxisModel, power: PowerModel, x0: np.ndarray, dt: float, lo: 
     zx = np.zeros((n, nx + 1))
     zx[0, :nx] = x0
     zx[1:, :nx] = phi[:-1] @ x0
-    h = 2.0 * np.einsum("kai,ab,kbj->ij", zu, q, zu, optimize=True)
-    f = 2.0 * np.einsum("kai,ab,kb->i", zu, q, zx, optimize=True)
+    h = 2.0 * np.einsum("kai,ab,kbj->ij", zu, q_obj, zu, optimize=True)
+    f = 2.0 * np.einsum("kai,ab,kb->i", zu, q_obj, zx, optimize=True)
     free = phi @ x0  # (n, nx)
     keep = (np.isfinite(lo) | np.isfinite(hi)).ravel()
     rows = gam.reshape(n * nx, n)[keep]

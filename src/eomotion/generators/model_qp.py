@@ -78,6 +78,8 @@ class ModelQP:
         rows_g = gam[:-1][keep]  # row order: by sample, then by state
         rows_p = np.concatenate([np.zeros((int(keep.sum()), 1)), phi[:-1][keep]], axis=1)
         hi_box = np.broadcast_to(box - margin, keep.shape)[keep]
+        is_pos = np.broadcast_to(model.position_states(), keep.shape)[keep]
+        self._pos_rows = np.flatnonzero(is_pos)
         n_box = rows_g.shape[0]
         # x_K − y_des·r = 0 (the last sample is the terminal equality)
         a_mat = np.vstack([rows_g, gam[-1]])
@@ -100,11 +102,17 @@ class ModelQP:
                 parts_h.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_u, optimize=True))
                 parts_f.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_x, optimize=True))
             c1, c2, c3 = objective.c1, objective.c2, objective.c3
+            if model.work_is_kinetic:
+                c2 = 0.0  # ∫a·v = Δ(v²/2): fixed by the start and the rest at the end
             h = c1 * parts_h[0] + c2 * parts_h[1] + c3 * parts_h[2]
             f[:, 1:] = c1 * parts_f[0] + c2 * parts_f[1] + c3 * parts_f[2]
             self.parts = (parts_h[0], parts_h[1], parts_h[2])
             # a tie-breaker far below the loss (a motion the loss cannot tell apart)
             h = h + 1e-9 * np.trace(h) / m * np.eye(m)
+            if np.linalg.eigvalsh(0.5 * (h + h.T))[0] <= 0.0:
+                raise ValueError(f"power: c2 = {objective.c2!r} makes the loss non-convex on "
+                                 f"this {model.kind} model (|c2| must stay below about "
+                                 f"2·√(c1·c3) = {2 * (objective.c1 * objective.c3) ** 0.5:.3g})")
         elif objective == "fast":
             gy = self._gam_end[:, model.position, :]  # (m, m)
             py = self._phi_end[:, model.position, :]  # (m, n)
@@ -139,7 +147,8 @@ class ModelQP:
                     ) -> tuple[QPStatus, np.ndarray]:
         """Least-loss (or time-optimal) block inputs from ``x0`` to rest at ``target``.
 
-        ``stroke`` is not used (a model's start is inside its boxes).
+        ``stroke`` [m], if wider than the model's ŷ, widens every position box to ±stroke (the
+        way back from a start that could not stop inside the stroke).
         """
         p = np.empty(self.model.n + 1)
         p[0] = target
@@ -147,6 +156,10 @@ class ModelQP:
         shift = self._g @ p
         np.add(self._bl0, shift, out=self._bl)
         np.add(self._bu0, shift, out=self._bu)
+        if stroke is not None and stroke > self.model.ymax:
+            rows = self.n + self._pos_rows
+            self._bu[rows] += stroke - self.model.ymax
+            self._bl[rows] -= stroke - self.model.ymax
         status, w = self._solver.solve(self._bl, self._bu)
         return status, (w + self._uc @ p) * self._scale
 

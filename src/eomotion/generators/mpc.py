@@ -59,6 +59,11 @@ from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
 from eomotion.models import KINDS, AxisModel
 
+SUBSTEPS = 100
+"""Points per step at which a model's MPC keeps the position boxes inside a step too (the QP
+keeps them at the samples): between them a reversal can cross by at most â·(Ts/200)²/2
+(38 nm at the defaults)."""
+
 
 @dataclass(frozen=True)
 class Blocking:
@@ -201,6 +206,12 @@ class _TwoLayerMPC(ReferenceModel):
         self._ad, self._bd = model.discrete(self._dt)
         self._rate = model.A[model.position]  # d(position of interest)/dt = rate · x
         self._box = np.asarray(model.state_max)
+        if not model.is_rigid:  # the positions inside a step, at SUBSTEPS points
+            pos = np.flatnonzero(model.position_states() & np.isfinite(self._box))
+            sub_phi, sub_gam = model.sample_maps(self._dt / SUBSTEPS, [SUBSTEPS - 1])
+            self._sub_x = sub_phi[:, pos, :].reshape(-1, model.n)
+            self._sub_u = sub_gam[:, pos, 0].reshape(-1)
+            self._sub_box = np.tile(self._box[pos], SUBSTEPS - 1)
         self._tail = _EMPTY  # the last plan's inputs after its first sample, per sample
         self._fallback = sampled_ptos(self._axis, self._dt)
         self._prev_samples = 0
@@ -318,6 +329,7 @@ class _TwoLayerMPC(ReferenceModel):
             u, status = self._model_fallback(x, target), Status.FALLBACK
         umax = m.input_max
         u = umax if u > umax else (-umax if u < -umax else u)
+        u = self._inside_between_samples(x, u)
         x = self._ad @ x + self._bd * u
         box = self._box
         over = np.abs(x) > box
@@ -335,6 +347,27 @@ class _TwoLayerMPC(ReferenceModel):
         self._y, self._v = float(x[m.position]), float(x[m.velocity])
         return Setpoint(float(x[m.position]), rate, a, status, tuple(float(c) for c in x), u)
 
+    def _inside_between_samples(self, x: np.ndarray, u: float) -> float:
+        """``u``, or the input nearest it that keeps every position box at the step's inner
+        points too (the QP holds them at the samples: a reversal inside a step could cross)."""
+        c = self._sub_x @ x
+        s = self._sub_u
+        over = np.abs(c + s * u) > self._sub_box
+        if not over.any():
+            return u
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = (self._sub_box - c) / s
+            b = (-self._sub_box - c) / s
+        up = s > 0.0
+        down = s < 0.0
+        umax = self._model.input_max
+        hi = min(np.min(a[up], initial=umax), np.min(b[down], initial=umax), umax)
+        lo = max(np.max(b[up], initial=-umax), np.max(a[down], initial=-umax), -umax)
+        if lo > hi or np.any(np.abs(c[s == 0.0]) > self._sub_box[s == 0.0]):
+            return u  # no input keeps them (a start that cannot stop inside): the plan's
+        self._tail = _EMPTY  # the plan is left: replan from where the step ends
+        return float(min(max(u, lo), hi))
+
     def _model_fallback(self, x: np.ndarray, target: float) -> float:
         """No horizon reaches the target: the last plan's next input (it keeps every box and
         ends at rest at its own target); without one, the time-optimal motion to a target
@@ -342,10 +375,23 @@ class _TwoLayerMPC(ReferenceModel):
         if self._tail.size:
             u, self._tail = float(self._tail[0]), self._tail[1:]
             return u
-        y = float(x[self._model.position])
+        m = self._model
+        y = float(x[m.position])
         for lam in (0.5, 0.25, 0.125, 0.0):
             nearer = y + lam * (target - y)
             plan = self._fastest(x, nearer, 0, Status.FALLBACK, 0)
+            if plan.u.size:
+                self._tail = np.repeat(plan.u, plan.blocks)[1:]
+                return float(plan.u[0])
+        # a start that cannot stop inside the stroke: brake and come back time-optimally,
+        # the position boxes widened to what braking needs (as the rigid MPC does)
+        excursion = max(float(np.max(np.abs(x[m.position_states()]))), m.ymax)
+        v = min(max(abs(float(x[m.velocity])), abs(float(self._rate @ x))), m.vmax)
+        room = v * v / m.amax + v * (m.amax / m.jmax if math.isfinite(m.jmax) else 0.0)
+        room += 0.01 * m.ymax
+        for grow in (1.0, 2.0, 4.0):
+            plan = self._fastest(x, max(-m.ymax, min(m.ymax, target)), 0, Status.FALLBACK, 0,
+                                 stroke=excursion + grow * room)
             if plan.u.size:
                 self._tail = np.repeat(plan.u, plan.blocks)[1:]
                 return float(plan.u[0])
