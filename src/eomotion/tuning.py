@@ -36,6 +36,7 @@ from eomotion import _checks
 from eomotion._io import read_json, write_json
 from eomotion.axis import Axis
 from eomotion.energy import PowerModel
+from eomotion.generators.ptos import ptos_accel, ptos_constants
 from eomotion.metrics import ARRIVAL_TOL
 from eomotion.tables import PEOSTables
 
@@ -125,32 +126,50 @@ class BatchResult:
         Energy over ``[0, T]`` [kJ], standby included; ``inf`` if not arrived.
     loss_kJ : ndarray
         Energy without standby over ``[0, T]`` [kJ].
+    dissipative_kJ : ndarray
+        ``loss_kJ + c2·v0²/2`` [kJ]: the loss without the kinetic energy the start brought
+        (``∫c2·a·v dt`` telescopes to ``c2·(v_T² − v0²)/2``, negative on braking moves). Equal
+        to ``loss_kJ`` from rest. What the tuning minimises.
     """
 
     arrival_s: np.ndarray
     energy_kJ: np.ndarray
     loss_kJ: np.ndarray
+    dissipative_kJ: np.ndarray
 
 
-def simulate_ptos_batch(amax, vmax, ydes, *, power: PowerModel, y_l: float = 0.002,
+def simulate_ptos_batch(amax, vmax, ydes, v0=0.0, *, power: PowerModel, y_l: float = 0.002,
                         xi: float = 1.0, alpha: float = 0.95, dt: float = 1e-3,
                         t_max: float = 2.5) -> BatchResult:
     """Simulate many PTOS moves ``0 → ydes`` with limits ``(amax, vmax)`` at once.
 
-    The same law, sampling and exact energy as ``simulate(PTOS(Axis(amax, vmax)), ...)``
-    with the nominal plant (which then follows the reference exactly), over arrays.
+    The law is :func:`~eomotion.generators.ptos.ptos_accel` (the generator's own, over
+    arrays), with the velocity limit made exact over each step as the generators' limits rule
+    does; sampling and the exact step energy are those of ``simulate(PTOS(Axis(amax, vmax)),
+    ...)`` on the nominal plant (which then follows the reference exactly).
+
+    Parameters
+    ----------
+    amax, vmax, ydes : array_like
+        Limits of the law [m/s²], [m/s] and distances [m] (broadcast together).
+    v0 : array_like
+        Start velocity [m/s], positive toward the target (the tables' third axis). Default 0:
+        from rest. A start faster than ``vmax`` is brought down to it at ``amax`` (the
+        limits rule).
+    power : PowerModel
+    y_l, xi, alpha : float
+        PTOS design parameters.
+    dt, t_max : float
+        Step [s] and longest move [s].
     """
     a = np.asarray(amax, dtype=float)
     vm = np.asarray(vmax, dtype=float)
     yd = np.asarray(ydes, dtype=float)
-    a, vm, yd = np.broadcast_arrays(a, vm, yd)
-    k1 = 2.0 * alpha * xi * xi / y_l
-    k2 = 2.0 * xi * xi * np.sqrt(2.0 * alpha / (a * y_l))
-    jj = np.sqrt(a * alpha * y_l / 2.0)
-    slope = k1 / k2
-    root = 2.0 * a * alpha
+    a, vm, yd, v = (np.array(x, dtype=float) for x in np.broadcast_arrays(
+        a, vm, yd, np.asarray(v0, dtype=float)))
+    v_start = v.copy()
+    k2, jj, slope, root = ptos_constants(a, y_l, xi, alpha)
     y = np.zeros(a.shape)
-    v = np.zeros(a.shape)
     loss = np.zeros(a.shape)
     loss_at_t = np.zeros(a.shape)
     first_in = np.zeros(a.shape, dtype=int)  # sample after the last one outside the tolerance
@@ -158,12 +177,12 @@ def simulate_ptos_batch(amax, vmax, ydes, *, power: PowerModel, y_l: float = 0.0
     c1, c2, c3 = power.c1, power.c2, power.c3
     steps = int(round(t_max / dt))
     for k in range(steps):
-        e = yd - y
-        ae = np.abs(e)
-        f = np.where(ae > y_l, np.sign(e) * (np.sqrt(root * ae) - jj), slope * e)
-        vd = np.clip(f, -vm, vm)
-        u = a * np.clip(k2 * (vd - v), -1.0, 1.0)
-        u = np.clip(u, (-vm - v) / dt, (vm - v) / dt)
+        u = ptos_accel(yd - y, v, a, vm, k2, jj, slope, root, y_l)
+        # the limits rule of the generators (admissible_input, without the stroke)
+        lo = np.maximum((-vm - v) / dt, -a)
+        hi = np.minimum((vm - v) / dt, a)
+        out = lo > hi  # faster than v̂ (a moving start): back into the band at â
+        u = np.where(out, np.where(v > 0.0, -a, a), np.clip(u, lo, hi))
         v1 = v + u * dt
         loss += dt * (c1 * (v * v + v * v1 + v1 * v1) / 3.0 + c2 * u * (v + v1) / 2.0
                       + c3 * u * u)
@@ -179,8 +198,9 @@ def simulate_ptos_batch(amax, vmax, ydes, *, power: PowerModel, y_l: float = 0.0
     arrived = ~was_out
     t_arr = np.where(arrived, first_in * dt, np.inf)
     energy = np.where(arrived, loss_at_t + power.c0 * t_arr, np.inf)
-    return BatchResult(arrival_s=t_arr, energy_kJ=energy,
-                       loss_kJ=np.where(arrived, loss_at_t, np.inf))
+    loss_out = np.where(arrived, loss_at_t, np.inf)
+    return BatchResult(arrival_s=t_arr, energy_kJ=energy, loss_kJ=loss_out,
+                       dissipative_kJ=loss_out + c2 * v_start * v_start / 2.0)
 
 
 # -- NSGA-II -------------------------------------------------------------------------------

@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.generators.base import (
@@ -27,9 +29,75 @@ from eomotion.generators.base import (
 )
 
 
+class _Scalar:
+    """The few operations of the PTOS law on Python floats (fast for one axis, one step)."""
+
+    sqrt = staticmethod(math.sqrt)
+    copysign = staticmethod(math.copysign)
+
+    @staticmethod
+    def where(cond, a, b):  # noqa: ANN001, ANN205 - float or ndarray
+        return a if cond else b
+
+    @staticmethod
+    def clip(x, lo, hi):  # noqa: ANN001, ANN205
+        return lo if x < lo else (hi if x > hi else x)
+
+
+class _Array:
+    """The same operations on numpy arrays (elementwise; the tuner's batches)."""
+
+    sqrt = staticmethod(np.sqrt)
+    copysign = staticmethod(np.copysign)
+    where = staticmethod(np.where)
+    clip = staticmethod(np.clip)
+
+
+def ptos_constants(amax, y_l: float, xi: float, alpha: float, xp=_Array):  # noqa: ANN001, ANN201
+    """``(k2, J, k1/k2, 2âα)`` of the law for limits ``amax`` [m/s²] (float or array)."""
+    k1 = 2.0 * alpha * xi * xi / y_l
+    k2 = 2.0 * xi * xi * xp.sqrt(2.0 * alpha / (amax * y_l))
+    return k2, xp.sqrt(amax * alpha * y_l / 2.0), k1 / k2, 2.0 * amax * alpha
+
+
+def ptos_demand(e, jj, slope, root, y_l: float, xp=_Array):  # noqa: ANN001, ANN201
+    """The velocity demand ``f(e)`` of Eq. 6a [m/s] (constants as for :func:`ptos_accel`)."""
+    ae = abs(e)
+    return xp.where(ae > y_l, xp.copysign(xp.sqrt(root * ae), e) - xp.copysign(jj, e),
+                    slope * e)
+
+
+def ptos_accel(e, v, amax, vmax, k2, jj, slope, root, y_l: float, xp=_Array):  # noqa: ANN001, ANN201
+    """The PTOS law (Eq. 5-6), written once for floats and arrays alike.
+
+    Parameters
+    ----------
+    e, v : float or ndarray
+        Position error ``y_des − y`` [m] and velocity [m/s].
+    amax, vmax : float or ndarray
+        Limits â [m/s²], v̂ [m/s] of the law.
+    k2, jj, slope, root : float or ndarray
+        The constants of :func:`ptos_constants` for ``amax``.
+    y_l : float
+        Linear zone [m].
+    xp : namespace
+        ``sqrt``, ``copysign``, ``where``, ``clip``: numpy's (default, elementwise over
+        broadcast arrays) or the scalar ones :class:`PTOSLaw` uses.
+
+    Returns
+    -------
+    float or ndarray
+        Acceleration [m/s²], within ±amax (before the limits rule of the generators).
+    """
+    vd = xp.clip(ptos_demand(e, jj, slope, root, y_l, xp), -vmax, vmax)
+    return amax * xp.clip(k2 * (vd - v), -1.0, 1.0)
+
+
 @dataclass(frozen=True)
 class PTOSLaw:
     """The PTOS feedback law for one set of limits (precomputed constants).
+
+    The law itself is :func:`ptos_accel`, shared with the tuner's vectorised simulator.
 
     Parameters
     ----------
@@ -63,31 +131,22 @@ class PTOSLaw:
         _checks.positive("xi", self.xi)
         if not 0.0 < _checks.finite("alpha", self.alpha) <= 1.0:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
-        a, al, yl, xi = self.amax, self.alpha, self.y_l, self.xi
-        k1 = 2.0 * al * xi * xi / yl
-        k2 = 2.0 * xi * xi * math.sqrt(2.0 * al / (a * yl))
-        object.__setattr__(self, "k1", k1)
+        k2, jj, slope, root = ptos_constants(float(self.amax), self.y_l, self.xi, self.alpha,
+                                             _Scalar)
+        object.__setattr__(self, "k1", 2.0 * self.alpha * self.xi * self.xi / self.y_l)
         object.__setattr__(self, "k2", k2)
-        object.__setattr__(self, "J", math.sqrt(a * al * yl / 2.0))
-        object.__setattr__(self, "_slope", k1 / k2)
-        object.__setattr__(self, "_root", 2.0 * a * al)
+        object.__setattr__(self, "J", jj)
+        object.__setattr__(self, "_slope", slope)
+        object.__setattr__(self, "_root", root)
 
     def f(self, e: float) -> float:
-        """Velocity demand [m/s] for the position error ``e`` [m] (Eq. 6a)."""
-        if e > self.y_l:
-            return math.sqrt(self._root * e) - self.J
-        if e < -self.y_l:
-            return self.J - math.sqrt(-self._root * e)
-        return self._slope * e
+        """Velocity demand [m/s] for the position error ``e`` [m] (Eq. 6a), unsaturated."""
+        return ptos_demand(e, self.J, self._slope, self._root, self.y_l, _Scalar)
 
     def accel(self, e: float, v: float) -> float:
         """Acceleration [m/s²] for position error ``e`` [m] and velocity ``v`` [m/s] (Eq. 5a)."""
-        vd = self.f(e)
-        vm = self.vmax
-        vd = vm if vd > vm else (-vm if vd < -vm else vd)
-        s = self.k2 * (vd - v)
-        s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-        return self.amax * s
+        return ptos_accel(e, v, self.amax, self.vmax, self.k2, self.J, self._slope, self._root,
+                          self.y_l, _Scalar)
 
 
 class PTOS(ReferenceModel):
