@@ -36,11 +36,11 @@ class _Scalar:
     copysign = staticmethod(math.copysign)
 
     @staticmethod
-    def where(cond, a, b):  # noqa: ANN001, ANN205 - float or ndarray
+    def where(cond, a, b):
         return a if cond else b
 
     @staticmethod
-    def clip(x, lo, hi):  # noqa: ANN001, ANN205
+    def clip(x, lo, hi):
         return lo if x < lo else (hi if x > hi else x)
 
 
@@ -53,21 +53,21 @@ class _Array:
     clip = staticmethod(np.clip)
 
 
-def ptos_constants(amax, y_l: float, xi: float, alpha: float, xp=_Array):  # noqa: ANN001, ANN201
+def ptos_constants(amax, y_l: float, xi: float, alpha: float, xp=_Array):
     """``(k2, J, k1/k2, 2âα)`` of the law for limits ``amax`` [m/s²] (float or array)."""
     k1 = 2.0 * alpha * xi * xi / y_l
     k2 = 2.0 * xi * xi * xp.sqrt(2.0 * alpha / (amax * y_l))
     return k2, xp.sqrt(amax * alpha * y_l / 2.0), k1 / k2, 2.0 * amax * alpha
 
 
-def ptos_demand(e, jj, slope, root, y_l: float, xp=_Array):  # noqa: ANN001, ANN201
+def ptos_demand(e, jj, slope, root, y_l: float, xp=_Array):
     """The velocity demand ``f(e)`` of Eq. 6a [m/s] (constants as for :func:`ptos_accel`)."""
     ae = abs(e)
     return xp.where(ae > y_l, xp.copysign(xp.sqrt(root * ae), e) - xp.copysign(jj, e),
                     slope * e)
 
 
-def ptos_accel(e, v, amax, vmax, k2, jj, slope, root, y_l: float, xp=_Array):  # noqa: ANN001, ANN201
+def ptos_accel(e, v, amax, vmax, k2, jj, slope, root, y_l: float, xp=_Array):
     """The PTOS law (Eq. 5-6), written once for floats and arrays alike.
 
     Parameters
