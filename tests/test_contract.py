@@ -69,7 +69,8 @@ def cases(draw: st.DrawFn, dt: float = 0.01) -> Case:
         shape = DEFAULT_TABLES.amax.shape
         tables = PEOSTables(DEFAULT_TABLES.t_grid, DEFAULT_TABLES.y_grid,
                             axis.amax * rng.uniform(0.05, 1.0, shape),
-                            axis.vmax * rng.uniform(0.05, 1.0, shape))
+                            axis.vmax * rng.uniform(0.05, 1.0, shape),
+                            v_grid=DEFAULT_TABLES.v_grid)
     v0 = draw(st.floats(-axis.vmax, axis.vmax))
     if draw(st.integers(0, 2)) == 0 and v0 != 0.0:  # near the end it moves toward
         side = 1.0 if v0 > 0 else -1.0

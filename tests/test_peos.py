@@ -1,10 +1,13 @@
 """PEOS on grid moves, against PTOS; its limits; the from-rest caveat."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from eomotion import Axis, PowerModel, move_metrics, simulate
 from eomotion.generators import EOMPC, PEOS, PTOS
+from eomotion.reference import reference_optimum
 from eomotion.tables import PEOSTables
 
 AX = Axis()
@@ -48,19 +51,41 @@ def test_limits_follow_the_tables_and_change_only_with_the_command():
     assert gen.limits != first
 
 
-def test_caveat_tables_assume_a_start_at_rest():
-    """Moving away from the target at the start, the tables' limits miss; EOMPC does not.
+REST_TABLES = PEOSTables.load(Path(__file__).parent / "data" / "peos_tables_v1.json")
+"""The tables shipped before the start-velocity axis (format version 1, tuned from rest)."""
 
-    The guard sees that those limits cannot make it and takes the axis limits instead: on
-    time, at a price."""
-    _, rest = run(PEOS(AX, guard=False), 1.0, 1.0)
-    _, moving = run(PEOS(AX, guard=False), 1.0, 1.0, v0=-1.5)
-    _, guarded = run(PEOS(AX), 1.0, 1.0, v0=-1.5)
+
+def test_rest_tables_miss_from_a_moving_start_the_velocity_tables_do_not():
+    """Moving away from the target at the start, the rest tables' limits miss; the guard then
+    takes the axis limits (on time, at more than twice EOMPC's loss). The shipped tables, with
+    the start velocity, are on time without the guard."""
+    assert REST_TABLES.assumes_rest and not PEOSTables.default().assumes_rest
+    _, rest = run(PEOS(AX, tables=REST_TABLES, guard=False), 1.0, 1.0)
+    _, moving = run(PEOS(AX, tables=REST_TABLES, guard=False), 1.0, 1.0, v0=-1.5)
+    _, guarded = run(PEOS(AX, tables=REST_TABLES), 1.0, 1.0, v0=-1.5)
     _, mpc = run(EOMPC(AX), 1.0, 1.0, v0=-1.5)
+    _, new = run(PEOS(AX, guard=False), 1.0, 1.0, v0=-1.5)
     assert rest.error_at_deadline_m < 1e-3
     assert moving.error_at_deadline_m > 0.03
     assert guarded.error_at_deadline_m < 1e-3 and guarded.loss_kJ > 2 * mpc.loss_kJ
     assert mpc.error_at_deadline_m < 1e-3
+    assert new.error_at_deadline_m < 1e-3 and new.loss_kJ < 1.5 * mpc.loss_kJ
+
+
+@pytest.mark.parametrize("y0,v0,y1,t", [(0.0, 2.0, 1.0, 0.8), (0.0, -1.5, 1.0, 1.0),
+                                        (0.5, 1.5, -0.5, 1.2), (-1.0, 2.5, 0.2, 1.0)])
+def test_from_a_moving_start_within_twice_the_optimum(y0, v0, y1, t):
+    """The issue's four moving starts, without the guard: on time, and the dissipative loss
+    (loss + c2·v0²/2) within 2× that of the fine-grid optimum (an independent QP)."""
+    power = PowerModel.table1()
+    gen = PEOS(AX, guard=False)
+    trace = simulate(gen, y1, y0=y0, v0=v0, duration=t + 0.5, deadline=t)
+    m = move_metrics(trace, AX, y1, t)
+    ref = reference_optimum(AX, power, y0, v0, y1, t)
+    kinetic = power.c2 * v0 * v0 / 2.0
+    assert m.error_at_deadline_m < 1e-3 and m.limits_ok
+    assert m.loss_kJ + kinetic <= 2.0 * (ref.loss_kJ + kinetic)
+    assert m.loss_kJ + kinetic >= ref.loss_kJ + kinetic - 1e-6  # nothing beats the optimum
 
 
 def test_short_deadline_below_the_grid_gets_the_edge_limits_unless_they_are_late():

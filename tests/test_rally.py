@@ -171,7 +171,7 @@ def test_tables_beyond_the_axis_fail_before_the_rally(capsys, tmp_path):
     from eomotion.tables import PEOSTables
 
     t = PEOSTables.default()
-    big = PEOSTables(t.t_grid, t.y_grid, t.amax * 2, t.vmax, t.meta)
+    big = PEOSTables(t.t_grid, t.y_grid, t.amax * 2, t.vmax, t.meta, v_grid=t.v_grid)
     path = big.save(tmp_path / "big.json")
     code, _, err = run_cli(capsys, "rally", "--hits", "2", "--tables", str(path), "--out",
                            str(tmp_path / "x"))

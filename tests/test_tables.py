@@ -1,6 +1,8 @@
-"""PEOS tables: bilinear lookup (against SciPy), clamping outside the grid, files."""
+"""PEOS tables: bi- and trilinear lookup (against SciPy), clamping outside the grid, files,
+the format versions."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,11 +10,67 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.interpolate import RegularGridInterpolator
 
-from eomotion.tables import PEOSTables
+from eomotion.tables import REST_NOTE, PEOSTables
 
 RNG = np.random.default_rng(2)
 TABLES = PEOSTables(t_grid=[0.75, 1.0, 1.25, 1.5], y_grid=[0.4, 0.6, 0.8, 1.0, 1.25],
                     amax=RNG.uniform(1, 30, (4, 5)), vmax=RNG.uniform(0.3, 3, (4, 5)))
+
+
+TABLES3 = PEOSTables(t_grid=[0.75, 1.0, 1.25, 1.5], y_grid=[0.4, 0.6, 0.8, 1.0, 1.25],
+                     amax=RNG.uniform(1, 30, (4, 5, 3)), vmax=RNG.uniform(0.3, 3, (4, 5, 3)),
+                     v_grid=[-3.0, 0.0, 2.0])
+V1_FILE = Path(__file__).parent / "data" / "peos_tables_v1.json"
+
+
+@given(st.floats(0.75, 1.5), st.floats(0.4, 1.25), st.floats(-3.0, 2.0))
+def test_lookup_is_trilinear_inside_the_grid(t, d, v):
+    for name, k in (("amax", 0), ("vmax", 1)):
+        ref = RegularGridInterpolator((TABLES3.t_grid, TABLES3.y_grid, TABLES3.v_grid),
+                                      getattr(TABLES3, name))
+        assert TABLES3.lookup(t, d, v)[k] == pytest.approx(float(ref([[t, d, v]])[0]),
+                                                           rel=1e-12)
+
+
+@given(st.floats(0.0, 5.0), st.floats(0.0, 5.0), st.floats(-9.0, 9.0))
+def test_trilinear_lookup_clamps_outside_the_grid(t, d, v):
+    tc, dc, vc = min(max(t, 0.75), 1.5), min(max(d, 0.4), 1.25), min(max(v, -3.0), 2.0)
+    assert TABLES3.lookup(t, d, v) == pytest.approx(TABLES3.lookup(tc, dc, vc), rel=1e-12)
+
+
+def test_version_2_round_trip_and_version_1_files_still_load(tmp_path):
+    back = PEOSTables.load(TABLES3.save(tmp_path / "t3.json"))
+    assert json.loads((tmp_path / "t3.json").read_text())["version"] == 2
+    np.testing.assert_array_equal(back.amax, TABLES3.amax)
+    np.testing.assert_array_equal(back.v_grid, TABLES3.v_grid)
+    old = PEOSTables.load(V1_FILE)
+    assert json.loads(V1_FILE.read_text())["version"] == 1
+    assert old.assumes_rest and old.v_grid is None and "from rest" in REST_NOTE
+    # a rest table ignores the start velocity
+    assert old.lookup(1.0, 1.0, 2.5) == old.lookup(1.0, 1.0, 0.0) == old.lookup(1.0, 1.0)
+    again = PEOSTables.load(old.save(tmp_path / "t1.json"))  # saved as version 1 again
+    assert again.assumes_rest
+    np.testing.assert_array_equal(again.amax, old.amax)
+
+
+def test_rest_maps_are_the_zero_velocity_slice():
+    a, v = TABLES3.rest_maps()
+    np.testing.assert_array_equal(a, TABLES3.amax[:, :, 1])
+    assert TABLES3.lookup(1.0, 0.6, 0.0) == pytest.approx((a[1, 1], v[1, 1]))
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda d: d.update(version=3), "version"),
+    (lambda d: d.pop("v_grid"), "v_grid"),
+    (lambda d: d.update(v_grid=[1.0, 0.0, 2.0]), "v_grid"),
+    (lambda d: d.update(amax=[[1.0]]), "amax")])
+def test_bad_version_2_files_name_the_problem(tmp_path, mutate, match):
+    data = TABLES3.to_dict()
+    mutate(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match=match):
+        PEOSTables.load(path)
 
 
 @given(st.floats(0.75, 1.5), st.floats(0.4, 1.25))
@@ -47,7 +105,8 @@ def test_shipped_tables():
     assert t.t_grid.tolist() == [0.75, 1.0, 1.25, 1.5]
     assert t.y_grid.tolist() == [0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25]
     assert t.meta["seed"] == 0 and t.meta["settings"]["generations"] == 50
-    assert t.meta["settings"]["population"] == 200 and t.pareto.shape[1] == 6
+    assert t.meta["settings"]["population"] == 200 and t.pareto.shape[1] == 7
+    assert t.v_grid.tolist() == [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0]
     assert t.amax.max() <= 30.0 and t.vmax.max() <= 3.0
 
 

@@ -113,7 +113,8 @@ def _tables_for(ax):
     from eomotion.tables import PEOSTables
 
     t = PEOSTables.default()
-    return PEOSTables(t.t_grid, t.y_grid, np.minimum(t.amax, ax.amax), np.minimum(t.vmax, ax.vmax))
+    return PEOSTables(t.t_grid, t.y_grid, np.minimum(t.amax, ax.amax), np.minimum(t.vmax, ax.vmax),
+                      v_grid=t.v_grid)
 
 
 def test_one_registry_names_every_generator_everywhere():

@@ -131,14 +131,15 @@ def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         tune(settings, rng=3, checkpoint=ck, progress=stop_after_two)
     data = json.loads(ck.read_text())
-    assert data["generation"] == 2 and len(data["population"]["X"]) == 24
+    assert data["generation"] == 2 and len(data["slices"]) == 7
+    assert all(len(part["population"]["X"]) == 24 for part in data["slices"])
     archived = len(data["archive_X"])
     seen = []
     tables = tune(settings, rng=3, checkpoint=ck, progress=lambda g, n: seen.append(g))
     assert seen == [3, 4]  # only the generations still to do
     after = json.loads(ck.read_text())
     # two more generations of offspring archived, the resumed population not a second time
-    assert after["generation"] == 4 and len(after["archive_X"]) <= archived + 2 * 24
+    assert after["generation"] == 4 and len(after["archive_X"]) <= archived + 2 * 24 * 7
     assert tables.pareto.shape[0] >= 10
     # a checkpoint of a finished evolution goes straight to the averaging
     again = tune(settings, rng=3, checkpoint=ck, progress=lambda g, n: seen.append(g))

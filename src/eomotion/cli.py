@@ -230,18 +230,30 @@ def _cmd_tables_show(args: argparse.Namespace) -> int:
 
 
 def format_tables(tables: Any, name: str) -> str:
-    """The two maps as text, rows = interception time, columns = distance."""
+    """The maps as text, rows = interception time, columns = distance; one block per start
+    velocity for tables that have that axis, a note for tables tuned from rest."""
+    from eomotion.tables import REST_NOTE
+
     meta = tables.meta
     budget = meta.get("settings") or {}
     lines = [f"PEOS tables: {name}",
              (f"  seed {meta.get('seed')}, {meta.get('pareto_points')} Pareto points, "
               f"eomotion {meta.get('eomotion')}, budget "
               f"{budget.get('generations')} x {budget.get('population')}")]
+    if tables.assumes_rest:
+        lines.append(f"  note: {REST_NOTE}")
+        slices = [("", tables.amax, tables.vmax)]
+    else:
+        lines.append("  start velocities v0 [m/s] (toward the target): "
+                     + ", ".join(f"{v:g}" for v in tables.v_grid))
+        slices = [(f", v0 = {v:g} m/s", tables.amax[:, :, k], tables.vmax[:, :, k])
+                  for k, v in enumerate(tables.v_grid)]
     head = "  T [s] \\ d [m] " + "".join(f"{d:>7g}" for d in tables.y_grid)
-    for title, data in (("â [m/s²]", tables.amax), ("v̂ [m/s]", tables.vmax)):
-        lines += ["", f"  {title}", head]
-        for t, row in zip(tables.t_grid, data):
-            lines.append(f"  {t:>13g} " + "".join(f"{x:7.2f}" for x in row))
+    for suffix, amax, vmax in slices:
+        for title, data in (("â [m/s²]", amax), ("v̂ [m/s]", vmax)):
+            lines += ["", f"  {title}{suffix}", head]
+            for t, row in zip(tables.t_grid, data):
+                lines.append(f"  {t:>13g} " + "".join(f"{x:7.2f}" for x in row))
     return "\n".join(lines)
 
 

@@ -87,18 +87,21 @@ def plot_tables(tables: Any, folder: str | os.PathLike, *,
         raise ValueError(f"plot folder {str(out)!r} does not exist")
     tt, yy = np.meshgrid(tables.t_grid, tables.y_grid, indexing="ij")
     paths = []
-    for name, data, label in (("peos_amax.png", tables.amax, "â [m/s²]"),
-                              ("peos_vmax.png", tables.vmax, "v̂ [m/s]")):
+    rest_a, rest_v = tables.rest_maps()  # from rest: the paper's Fig. 5 and Fig. 6
+    for name, data, label in (("peos_amax.png", rest_a, "â [m/s²]"),
+                              ("peos_vmax.png", rest_v, "v̂ [m/s]")):
         fig = Figure(figsize=(6, 5), layout="constrained")
         ax = fig.add_subplot(projection="3d")
         ax.plot_surface(yy, tt, data, cmap="viridis", edgecolor="k", linewidth=0.3)
         ax.set_xlabel("distance y_des [m]")
         ax.set_ylabel("interception time T [s]")
         ax.set_zlabel(label)
-        ax.set_title(f"PEOS lookup table (T, y_des) ↦ {label.split()[0]}")
+        ax.set_title(f"PEOS lookup table (T, y_des, v0 = 0) ↦ {label.split()[0]}")
         paths.append(write_atomic(out / name, _png_writer(fig), overwrite=overwrite))
     if tables.pareto.size:
         p = tables.pareto
+        if p.shape[1] == 7:  # the front from rest, as Fig. 5-6's
+            p = p[p[:, 6] == 0.0]
         fig = Figure(figsize=(6, 5), layout="constrained")
         ax = fig.add_subplot(projection="3d")
         sc = ax.scatter(p[:, 2], p[:, 4], p[:, 3], c=p[:, 0], s=4, cmap="plasma")

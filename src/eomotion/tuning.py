@@ -42,6 +42,9 @@ from eomotion.tables import PEOSTables
 
 T_GRID = (0.75, 1.0, 1.25, 1.5)
 Y_GRID = (0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25)
+V_GRID = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
+"""Start velocities of the tables' third axis [m/s], positive toward the target: ±v̂ of the
+default axis in steps of 1 m/s (``docs/peos.md`` has why)."""
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,10 @@ class TuneSettings:
         Pareto points per grid point in the averaging. Default 50 (the paper's).
     t_grid, y_grid : tuple of float
         The lookup grid [s], [m]. Defaults: the paper's.
+    v_grid : tuple of float or None
+        Start velocities toward the target [m/s], the third lookup axis: one NSGA-II per
+        value, all evaluated in one batch. Default :data:`V_GRID` (−3 … 3 m/s in steps of 1).
+        None: from rest only (the paper's two-axis tables, format version 1).
     y_l, xi, alpha : float
         PTOS design parameters (as in :class:`eomotion.generators.PTOS`).
     """
@@ -78,6 +85,7 @@ class TuneSettings:
     neighbours: int = 50
     t_grid: tuple[float, ...] = T_GRID
     y_grid: tuple[float, ...] = Y_GRID
+    v_grid: tuple[float, ...] | None = V_GRID
     y_l: float = 0.002
     xi: float = 1.0
     alpha: float = 0.95
@@ -101,14 +109,28 @@ class TuneSettings:
             g = getattr(self, name)
             if len(g) < 2 or any(b <= a for a, b in itertools.pairwise(g)):
                 raise ValueError(f"{name} must be at least two increasing values, got {g!r}")
+        if self.v_grid is not None:
+            g = tuple(_checks.finite("v_grid", x) for x in self.v_grid)
+            if len(g) < 2 or any(b <= a for a, b in itertools.pairwise(g)):
+                raise ValueError(f"v_grid must be None or at least two increasing values "
+                                 f"[m/s], got {self.v_grid!r}")
+            object.__setattr__(self, "v_grid", g)
 
     def check_axis(self, axis: Axis) -> None:
-        """Raise if the bounds exceed the axis limits."""
+        """Raise if the bounds or the start velocities exceed the axis limits."""
         if self.amax_bounds[1] > axis.amax or self.vmax_bounds[1] > axis.vmax:
             raise ValueError(
                 f"amax_bounds and vmax_bounds must stay within the axis limits "
                 f"({axis.amax:g} m/s², {axis.vmax:g} m/s), got {self.amax_bounds!r}, "
                 f"{self.vmax_bounds!r}")
+        if self.v_grid is not None and max(abs(v) for v in self.v_grid) > axis.vmax:
+            raise ValueError(f"v_grid must stay within ±{axis.vmax:g} m/s (the axis' v̂), "
+                             f"got {self.v_grid!r}")
+
+    @property
+    def slices(self) -> tuple[float, ...]:
+        """The start velocities tuned [m/s]: ``v_grid``, or ``(0.0,)`` from rest."""
+        return self.v_grid if self.v_grid is not None else (0.0,)
 
 
 # -- the vectorised closed loop ------------------------------------------------------------
@@ -208,8 +230,8 @@ def simulate_ptos_batch(amax, vmax, ydes, v0=0.0, *, power: PowerModel, y_l: flo
 
 @dataclass
 class Archive:
-    """Every feasible individual evaluated: chromosome ``X`` (â, v̂, y_des), cost ``F``
-    (E = loss [kJ], T [s], 1/y_des [1/m])."""
+    """Every feasible individual evaluated: ``X`` (â, v̂, y_des, v0), cost ``F``
+    (E = dissipative loss [kJ], T [s], 1/y_des [1/m])."""
 
     X: list[np.ndarray] = field(default_factory=list)
     F: list[np.ndarray] = field(default_factory=list)
@@ -220,33 +242,30 @@ class Archive:
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         if not self.X:
-            return np.zeros((0, 3)), np.zeros((0, 3))
+            return np.zeros((0, 4)), np.zeros((0, 3))
         return np.concatenate(self.X), np.concatenate(self.F)
 
 
-def _problem(settings: TuneSettings, power: PowerModel) -> Any:
+def _problem(settings: TuneSettings) -> Any:
+    """The search space (â, v̂, y_des) with three objectives and one constraint, for pymoo;
+    evaluated outside it, all slices in one batch (:func:`evaluate`)."""
     from pymoo.core.problem import Problem
 
-    class PTOSTuning(Problem):
-        """(â, v̂, y_des) → (E, T, 1/y_des), constraint: arrived within t_max. Vectorised."""
+    lo = [settings.amax_bounds[0], settings.vmax_bounds[0], settings.ydes_bounds[0]]
+    hi = [settings.amax_bounds[1], settings.vmax_bounds[1], settings.ydes_bounds[1]]
+    return Problem(n_var=3, n_obj=3, n_ieq_constr=1, xl=np.array(lo), xu=np.array(hi))
 
-        def __init__(self) -> None:
-            lo = [settings.amax_bounds[0], settings.vmax_bounds[0], settings.ydes_bounds[0]]
-            hi = [settings.amax_bounds[1], settings.vmax_bounds[1], settings.ydes_bounds[1]]
-            super().__init__(n_var=3, n_obj=3, n_ieq_constr=1, xl=np.array(lo),
-                             xu=np.array(hi))
 
-        def _evaluate(self, x: np.ndarray, out: dict, *args: Any, **kwargs: Any) -> None:
-            r = simulate_ptos_batch(x[:, 0], x[:, 1], x[:, 2], power=power, y_l=settings.y_l,
-                                    xi=settings.xi, alpha=settings.alpha,
-                                    t_max=settings.t_max)
-            arrived = np.isfinite(r.arrival_s)
-            t = np.where(arrived, r.arrival_s, settings.t_max)
-            e = np.where(arrived, r.loss_kJ, 1e6)
-            out["F"] = np.column_stack([e, t, 1.0 / x[:, 2]])
-            out["G"] = np.where(arrived, -1.0, 1.0)[:, None]
-
-    return PTOSTuning()
+def evaluate(x: np.ndarray, v0: np.ndarray, settings: TuneSettings, power: PowerModel
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Costs ``F = (E, T, 1/y_des)`` and constraint ``G`` (≤ 0: arrived) of chromosomes ``x``
+    (rows ``(â, v̂, y_des)``) from start velocities ``v0`` [m/s], one batch."""
+    r = simulate_ptos_batch(x[:, 0], x[:, 1], x[:, 2], v0, power=power, y_l=settings.y_l,
+                            xi=settings.xi, alpha=settings.alpha, t_max=settings.t_max)
+    arrived = np.isfinite(r.arrival_s)
+    t = np.where(arrived, r.arrival_s, settings.t_max)
+    e = np.where(arrived, r.dissipative_kJ, 1e6)
+    return np.column_stack([e, t, 1.0 / x[:, 2]]), np.where(arrived, -1.0, 1.0)[:, None]
 
 
 def pareto_set(x: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -306,7 +325,12 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
     if ck is not None and ck.exists():
         state = _load_checkpoint(ck, settings, seed, archive)
     _evolve(settings, power, archive, seed, state, ck, progress)
-    x, f = pareto_set(*archive.arrays())
+    xa, fa = archive.arrays()
+    fronts = [pareto_set(xa[xa[:, 3] == v0], fa[xa[:, 3] == v0]) for v0 in settings.slices]
+    x = np.concatenate([p[0] for p in fronts])
+    f = np.concatenate([p[1] for p in fronts])
+    if settings.v_grid is None:
+        x = x[:, :3]
     try:
         return spatial_average(x, f, settings, axis=axis, seed=seed, power=power)
     except ValueError as exc:
@@ -318,35 +342,61 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
                          f"generations or a larger population") from None
 
 
+def _slice_seed(seed: int, i: int) -> int:
+    """The seed of slice ``i``'s NSGA-II (slice 0 of rest-only tuning: ``seed`` itself)."""
+    if i == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, i]).generate_state(1)[0] & 0x7FFFFFFF)
+
+
 def _evolve(settings: TuneSettings, power: PowerModel, archive: Archive, seed: int,
             state: dict | None, ck: Path | None,
             progress: Callable[[int, int], None] | None) -> None:
-    """NSGA-II by pymoo's ask → evaluate → tell, from scratch or from a checkpoint's state.
+    """One NSGA-II per start velocity, driven together by pymoo's ask → evaluate → tell.
 
-    ``generations`` counts evaluated populations, the initial one included. A resumed run
-    restores the population (with the costs, constraint values, ranks and crowding distances
-    that NSGA-II's selection reads) and the random generator's exact state, so it continues
-    the very same sequence of offspring.
+    Every generation asks each slice's algorithm for its offspring, simulates all of them as
+    one numpy batch (:func:`evaluate`), hands each slice its costs through pymoo's
+    ``StaticProblem`` and tells it. ``generations`` counts evaluated populations, the
+    initial one included. A resumed run restores every slice's population (with the costs,
+    constraint values, ranks and crowding distances that NSGA-II's selection reads) and its
+    random generator's exact state, so it continues the very same sequence of offspring.
     """
     from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.evaluator import Evaluator
+    from pymoo.problems.static import StaticProblem
 
-    problem = _problem(settings, power)
-    algo = NSGA2(pop_size=settings.population)
-    algo.setup(problem, termination=("n_gen", settings.generations), seed=seed)
+    problem = _problem(settings)
+    velocities = settings.slices
+    algos = []
+    for i in range(len(velocities)):
+        algo = NSGA2(pop_size=settings.population)
+        algo.setup(problem, termination=("n_gen", settings.generations),
+                   seed=_slice_seed(seed, i))
+        algos.append(algo)
     gen = 0
     if state is not None:
-        gen = _restore(algo, state)
-    while gen < settings.generations and algo.has_next():
-        infills = algo.ask()
-        if infills is None or len(infills) == 0:
+        gen = int(state["generation"])
+        for algo, part in zip(algos, state["slices"]):
+            _restore(algo, part)
+    while gen < settings.generations and all(a.has_next() for a in algos):
+        infills = [a.ask() for a in algos]
+        if any(p is None or len(p) == 0 for p in infills):
             break
-        algo.evaluator.eval(problem, infills, algorithm=algo)
-        x, f, cv = infills.get("X", "F", "CV")
-        archive.add(x, f, cv[:, 0] <= 0.0)
-        algo.tell(infills=infills)
+        xs = [p.get("X") for p in infills]
+        x = np.concatenate(xs)
+        v0 = np.concatenate([np.full(len(xi), v) for xi, v in zip(xs, velocities)])
+        f, g = evaluate(x, v0, settings, power)
+        archive.add(np.column_stack([x, v0]), f, g[:, 0] <= 0.0)
+        start = 0
+        for algo, pop in zip(algos, infills):
+            end = start + len(pop)
+            Evaluator().eval(StaticProblem(problem, F=f[start:end], G=g[start:end]), pop)
+            algo.evaluator.n_eval += len(pop)
+            algo.tell(infills=pop)
+            start = end
         gen += 1
         if ck is not None:
-            _save_checkpoint(ck, settings, seed, gen, algo, archive)
+            _save_checkpoint(ck, settings, seed, gen, algos, archive)
         if progress is not None:
             progress(gen, settings.generations)
 
@@ -355,20 +405,20 @@ _POP_KEYS = ("X", "F", "G", "CV", "rank", "crowding")
 """What NSGA-II reads of its population: chromosome, costs, constraints, survival ranks."""
 
 
-def _save_checkpoint(path: Path, settings: TuneSettings, seed: int, gen: int, algo: Any,
+def _save_checkpoint(path: Path, settings: TuneSettings, seed: int, gen: int, algos: list,
                      archive: Archive) -> None:
     x, f = archive.arrays()
-    pop = {k: _encode(algo.pop.get(k)) for k in _POP_KEYS}
+    slices = [{"population": {k: _encode(algo.pop.get(k)) for k in _POP_KEYS},
+               "n_iter": int(algo.n_iter), "n_eval": int(algo.evaluator.n_eval),
+               "rng_state": algo.random_state.bit_generator.state} for algo in algos]
     write_json(path, {"kind": _CHECKPOINT_KIND, "version": _CHECKPOINT_VERSION,
                       "settings": _settings_dict(settings), "seed": seed, "generation": gen,
-                      "n_iter": int(algo.n_iter), "n_eval": int(algo.evaluator.n_eval),
-                      "rng_state": algo.random_state.bit_generator.state,
-                      "population": pop, "archive_X": x.tolist(), "archive_F": f.tolist()},
+                      "slices": slices, "archive_X": x.tolist(), "archive_F": f.tolist()},
                overwrite=True, indent=None)
 
 
-def _restore(algo: Any, state: dict) -> int:
-    """Put a checkpoint's population and random state into a set-up NSGA-II; its generation."""
+def _restore(algo: Any, state: dict) -> None:
+    """Put a slice's saved population and random state into a set-up NSGA-II."""
     from pymoo.core.population import Population
 
     pop = state["population"]
@@ -384,7 +434,6 @@ def _restore(algo: Any, state: dict) -> int:
     algo.evaluator.n_eval = int(state["n_eval"])
     algo.random_state.bit_generator.state = state["rng_state"]
     algo._set_optimum()
-    return int(state["generation"])
 
 
 def _encode(values: np.ndarray) -> list:
@@ -420,7 +469,7 @@ def _decode(values: list) -> np.ndarray:
 
 
 _CHECKPOINT_KIND = "eomotion.tune-checkpoint"
-_CHECKPOINT_VERSION = 2
+_CHECKPOINT_VERSION = 3
 
 
 def _load_checkpoint(path: Path, settings: TuneSettings, seed: int, archive: Archive) -> dict:
@@ -433,12 +482,17 @@ def _load_checkpoint(path: Path, settings: TuneSettings, seed: int, archive: Arc
         raise ValueError(f"checkpoint {str(path)!r} belongs to another run (settings or seed "
                          f"differ); remove it or run with the same arguments")
     try:
-        x = np.array(data["archive_X"], dtype=float).reshape(-1, 3)
+        x = np.array(data["archive_X"], dtype=float).reshape(-1, 4)
         f = np.array(data["archive_F"], dtype=float).reshape(-1, 3)
-        missing = [k for k in ("generation", "n_iter", "n_eval", "rng_state", "population")
-                   if k not in data]
-        missing += [f"population.{k}" for k in _POP_KEYS
-                    if k not in (data.get("population") or {})]
+        missing = [k for k in ("generation", "slices") if k not in data]
+        parts = data.get("slices") or []
+        if len(parts) != len(settings.slices):
+            missing.append("slices")
+        for i, part in enumerate(parts):
+            missing += [f"slices[{i}].{k}" for k in ("n_iter", "n_eval", "rng_state",
+                                                      "population") if k not in part]
+            missing += [f"slices[{i}].population.{k}" for k in _POP_KEYS
+                        if k not in (part.get("population") or {})]
         if missing:
             raise KeyError(", ".join(missing))
     except (KeyError, TypeError, ValueError) as exc:
@@ -458,45 +512,61 @@ def _settings_dict(settings: TuneSettings) -> dict:
 def spatial_average(x: np.ndarray, f: np.ndarray, settings: TuneSettings, *,
                     axis: Axis | None = None, seed: int | None = None,
                     power: PowerModel | None = None) -> PEOSTables:
-    """Lookup tables from a Pareto set (Sect. 3.1.2).
+    """Lookup tables from a Pareto set (Sect. 3.1.2), over two or three axes.
 
     Parameters
     ----------
-    x : ndarray, shape (m, 3)
-        Chromosomes ``(â, v̂, y_des)`` of the Pareto points.
+    x : ndarray, shape (m, 3) or (m, 4)
+        Chromosomes ``(â, v̂, y_des)`` of the Pareto points and, for tables with a
+        start-velocity axis, their start velocity ``v0`` [m/s] (then the grid's third axis is
+        ``settings.v_grid``).
     f : ndarray, shape (m, 3)
         Their costs ``(E, T, 1/y_des)``.
     settings : TuneSettings
         Grid, neighbour count, bounds (the clip range of the tables).
 
-    For each grid point ``(T_g, y_g)`` the ``neighbours`` nearest points in
-    ``((T − T_0)/(T_1 − T_0), (y − y_0)/(y_1 − y_0))`` (each axis scaled by its grid range, so
-    that seconds and metres weigh alike) get a plane ``c0 + c1 T + c2 y`` per map by linear
-    least squares, evaluated at the grid point and clipped to the tuning bounds.
+    For each grid point ``(T_g, y_g[, v_g])`` the ``neighbours`` nearest points, every axis
+    scaled by its grid range (so that seconds, metres and metres per second weigh alike), get
+    one least-squares plane per map — ``p0 + p1 T + p2 y (+ p3 v0)`` — evaluated at the grid
+    point and clipped to the tuning bounds. (Where all neighbours share one ``v0`` the plane's
+    ``v0`` slope is undetermined; the minimum-norm solution leaves the value at the grid point
+    that of the two-axis plane.)
     """
     axis = axis if axis is not None else Axis()
     x = np.asarray(x, dtype=float)
     f = np.asarray(f, dtype=float)
-    if x.ndim != 2 or x.shape[1] != 3 or f.shape != x.shape:
-        raise ValueError(f"x and f must both have shape (m, 3), got {x.shape} and {f.shape}")
+    if x.ndim != 2 or x.shape[1] not in (3, 4) or f.ndim != 2 or f.shape != (x.shape[0], 3):
+        raise ValueError(f"x and f must have shapes (m, 3) or (m, 4) and (m, 3), got {x.shape} "
+                         f"and {f.shape}")
+    three = x.shape[1] == 4
+    if three and settings.v_grid is None:
+        raise ValueError("x has a start-velocity column but settings.v_grid is None")
     k = settings.neighbours
     if x.shape[0] < k:
         raise ValueError(f"the Pareto set must have at least neighbours = {k} points, "
                          f"got {x.shape[0]}")
     tg, yg = np.array(settings.t_grid), np.array(settings.y_grid)
+    vg = np.array(settings.v_grid if three else (0.0,))
     t_pts, y_pts = f[:, 1], x[:, 2]
+    v_pts = x[:, 3] if three else np.zeros_like(t_pts)
     ts, ys = tg[-1] - tg[0], yg[-1] - yg[0]
-    design = np.column_stack([np.ones_like(t_pts), t_pts, y_pts])
-    amax = np.empty((tg.size, yg.size))
-    vmax = np.empty((tg.size, yg.size))
+    vs = vg[-1] - vg[0] if three else 1.0
+    design = np.column_stack([np.ones_like(t_pts), t_pts, y_pts] + ([v_pts] if three else []))
+    amax = np.empty((tg.size, yg.size, vg.size))
+    vmax = np.empty((tg.size, yg.size, vg.size))
     for i, t0 in enumerate(tg):
         for j, y0 in enumerate(yg):
-            d2 = ((t_pts - t0) / ts) ** 2 + ((y_pts - y0) / ys) ** 2
-            near = np.argsort(d2, kind="stable")[:k]
-            coef, *_ = np.linalg.lstsq(design[near], x[near][:, :2], rcond=None)
-            a_hat, v_hat = np.array([1.0, t0, y0]) @ coef
-            amax[i, j] = min(max(a_hat, settings.amax_bounds[0]), settings.amax_bounds[1])
-            vmax[i, j] = min(max(v_hat, settings.vmax_bounds[0]), settings.vmax_bounds[1])
+            for m, w0 in enumerate(vg):
+                d2 = ((t_pts - t0) / ts) ** 2 + ((y_pts - y0) / ys) ** 2 \
+                    + ((v_pts - w0) / vs) ** 2
+                near = np.argsort(d2, kind="stable")[:k]
+                coef, *_ = np.linalg.lstsq(design[near], x[near][:, :2], rcond=None)
+                at = np.array([1.0, t0, y0] + ([w0] if three else []))
+                a_hat, v_hat = at @ coef
+                amax[i, j, m] = min(max(a_hat, settings.amax_bounds[0]),
+                                    settings.amax_bounds[1])
+                vmax[i, j, m] = min(max(v_hat, settings.vmax_bounds[0]),
+                                    settings.vmax_bounds[1])
     from eomotion import __version__
 
     meta = {"settings": _settings_dict(settings), "seed": seed, "pareto_points": int(len(x)),
@@ -504,5 +574,9 @@ def spatial_average(x: np.ndarray, f: np.ndarray, settings: TuneSettings, *,
             "axis": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax},
             "power_model": None if power is None else {
                 k2: getattr(power, k2) for k2 in ("c0", "c1", "c2", "c3")}}
-    return PEOSTables(t_grid=tg, y_grid=yg, amax=amax, vmax=vmax, meta=meta,
-                      pareto=np.column_stack([x, f]))
+    pareto = np.column_stack([x[:, :3], f] + ([x[:, 3]] if three else []))
+    if not three:
+        return PEOSTables(t_grid=tg, y_grid=yg, amax=amax[:, :, 0], vmax=vmax[:, :, 0],
+                          meta=meta, pareto=pareto)
+    return PEOSTables(t_grid=tg, y_grid=yg, amax=amax, vmax=vmax, meta=meta, pareto=pareto,
+                      v_grid=vg)

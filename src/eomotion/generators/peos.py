@@ -17,10 +17,13 @@ ended 151 mm short at the deadline (PTOS with tables from default tuning), becau
 the move the time left drops under the grid's 0.75 s and the edge values are too gentle.
 Looked up once per command, the same move ends within a few mm.
 
-Caveat (the paper's): the tables were tuned on rest-to-rest moves. A command that changes
-while the reference moves (an interception estimate that is revised) is looked up from a
-moving state, and the arrival drifts from the deadline. Outside the grid the tables hold
-their edge values (a deadline shorter than 0.75 s gets the limits of a 0.75 s move).
+The start velocity: tables of format version 2 have a third axis, the velocity toward the
+target at the lookup (``v·sgn(target − y)``, negative when moving away), tuned from such
+moving starts; a command that changes while the reference moves (an interception estimate
+that is revised) is looked up for the move the axis is really making. Tables of version 1
+were tuned on rest-to-rest moves (the paper's caveat): they ignore it, and a moving start
+drifts from the deadline unless the guard steps in. Outside the grid the tables hold their
+edge values (a deadline shorter than 0.75 s gets the limits of a 0.75 s move).
 """
 
 from __future__ import annotations
@@ -81,11 +84,18 @@ class PEOS(PTOS):
         self._active = self.law
         self.limits = (ax.amax, ax.vmax)
         """The ``(â, v̂)`` in use."""
+        self.lookups = 0
+        """Table lookups since construction (one per command change with a deadline)."""
+        self.guard_fired = 0
+        """Lookups since construction whose limits the guard replaced by the axis'."""
+        self.guard_steps = 0
+        """Steps since construction run under limits the guard chose."""
+        self._guarded = False
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state; the next step looks the limits up afresh."""
         super().reset(y, v)
-        self._clock, self._command = 0.0, None
+        self._clock, self._command, self._guarded = 0.0, None, False
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Advance by ``dt`` toward ``target`` [m]; new limits when the command changed."""
@@ -96,9 +106,12 @@ class PEOS(PTOS):
                 (cmd[1] is None) != (deadline is None)
                 or (deadline is not None and cmd[1] is not None
                     and abs(deadline - cmd[1]) > self.retime_tol)):
+            fired = self.guard_fired
             self._active = self._lookup(target, ttg)
+            self._guarded = self.guard_fired > fired
             self._command = (target, deadline)
             self.limits = (self._active.amax, self._active.vmax)
+        self.guard_steps += self._guarded
         self._clock += self.dt
         return self._advance(self._active, target)
 
@@ -106,8 +119,12 @@ class PEOS(PTOS):
         """The lookup table logic: tables, then the guard."""
         if ttg is None:
             return self.law
-        amax, vmax = self.tables.lookup(ttg, abs(target - self._y))
+        e = target - self._y
+        toward = self._v if e >= 0.0 else -self._v  # start velocity toward the target
+        amax, vmax = self.tables.lookup(ttg, abs(e), toward)
+        self.lookups += 1
         if self.guard and self._late(amax, vmax, target, ttg):
+            self.guard_fired += 1
             return self.law  # the tables' limits would be late: as fast as the axis can
         return PTOSLaw(amax, vmax, self._y_l, self._xi, self._alpha)
 
