@@ -19,20 +19,25 @@
    values, because a term like ``a*v`` integrates to nearly nothing over rest-to-rest moves
    yet carries the mechanical power). The standby term ``1`` is always kept. On logs like the
    paper's this keeps exactly ``{1, v^2, a*v, a^2}``.
+
+Online (:class:`OnlineEstimator`): a Kalman filter on the coefficients of the same terms,
+fed at the loop rate from the drive's meter, for a model that drifts while the axis works.
 """
 
 from __future__ import annotations
 
 import csv
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
-from scipy.signal import savgol_filter
+from scipy.signal import lfilter, savgol_filter
 
-from eomotion.energy import PowerModel
+from eomotion import _checks
+from eomotion.energy import COEFF_MAX, PowerModel
 
 TERMS = ("1", "v", "a", "|v|", "v^2", "a^2", "a*v", "a*|v|", "v*|v|")
 """Candidate monomials, named as in the JSON output."""
@@ -254,3 +259,157 @@ def model_energy(model: PowerModel, log: Log) -> tuple[np.ndarray, np.ndarray]:
     e_model = np.concatenate(([0.0], np.cumsum(0.5 * (p_model[1:] + p_model[:-1]) * dt)))
     e_meas = np.concatenate(([0.0], np.cumsum(0.5 * (log.P[1:] + log.P[:-1]) * dt)))
     return e_model, e_meas
+
+
+# -- online estimation ---------------------------------------------------------------------
+
+ONLINE_TERMS = ("1", "v^2", "a*v", "a^2")
+"""The terms of the online estimate: Eq. 4's, named as in the batch fit (c0, c1, c2, c3)."""
+
+
+@dataclass(frozen=True)
+class OnlineSettings:
+    """Tuning of :class:`OnlineEstimator`, relative to the prior model.
+
+    Parameters
+    ----------
+    prior_std : float
+        Initial standard deviation of every coefficient, relative to its prior value [-].
+        Default 0.3.
+    drift_rate : float
+        Random-walk rate of every coefficient, relative to its prior value per √s [1/√s]:
+        the process noise of the Kalman filter. Default 0.004 (over 10 minutes ±10 % one
+        sigma: a warming motor's copper loss or a drifting friction).
+    noise : float
+        Standard deviation of one meter sample as the filter assumes it [kW]. Default 0.01
+        (10 W, twice the synthetic meter's 5 W: the lag and the Coulomb terms the model
+        cannot hold are noise to it).
+    max_std : float
+        Upper bound of every coefficient's standard deviation, relative to its prior [-]: a
+        direction no sample excites (c1, c2, c3 at rest) stops growing there. Default 0.3.
+    lag : float
+        Time constant of the meter's first-order lag [s] (0: none). The regressors are
+        filtered with the same lag, so the meter's filtered power is still linear in the
+        coefficients. Default 0.
+    """
+
+    prior_std: float = 0.3
+    drift_rate: float = 0.004
+    noise: float = 0.01
+    max_std: float = 0.3
+    lag: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("prior_std", "drift_rate", "noise", "max_std"):
+            _checks.positive(name, getattr(self, name))
+        _checks.within("lag", self.lag, 0.0, 10.0, "s")
+        if self.max_std < self.prior_std:
+            raise ValueError(f"max_std must be >= prior_std = {self.prior_std!r}, got "
+                             f"{self.max_std!r}")
+
+
+class OnlineEstimator:
+    """Recursive estimate of (c0, c1, c2, c3) from measured power, velocity and acceleration.
+
+    A Kalman filter on the coefficients (random walk, ``OnlineSettings.drift_rate``) with
+    the meter's power as the measurement of ``c0 + c1 v² + c2 a·v + c3 a²``; the coefficients
+    are scaled by the prior's so that all four are of order one. Samples arrive in blocks
+    (those of one generator step, or a stretch at rest): the process noise of the block's
+    duration is added, then all its samples are taken in at once in information form
+    (``P⁻¹ += ΦᵀΦ/R``), which for a constant coefficient vector is exactly the sequential
+    filter. Regularised in two ways against stretches that excite only some coefficients (at
+    rest only ``c0``): the update moves the estimate only along excited directions (and along
+    their correlations, which such a stretch itself removes), and every coefficient's
+    variance is capped at ``max_std``, so an unexcited one neither drifts nor becomes a
+    hair-trigger. After each block the estimate is projected onto ``c0, c1, c3 >= 0``.
+
+    Parameters
+    ----------
+    prior : PowerModel
+        Starting estimate and scale. Default ``PowerModel.table1()``. Coefficients of 0 are
+        scaled as Table 1's.
+    settings : OnlineSettings
+        Default ``OnlineSettings()``.
+    dt : float
+        Sample period of the meter [s]. Default 1e-3.
+    """
+
+    def __init__(self, prior: PowerModel | None = None, settings: OnlineSettings | None = None,
+                 *, dt: float = 1e-3) -> None:
+        self.prior = _checks.instance("prior", prior, PowerModel, optional=True) \
+            or PowerModel.table1()
+        self.settings = _checks.instance("settings", settings, OnlineSettings, optional=True) \
+            or OnlineSettings()
+        self.dt = _checks.within("dt", dt, 1e-6, 1.0, "s")
+        ref = np.array([getattr(PowerModel.table1(), c) for c in ("c0", "c1", "c2", "c3")])
+        p = np.array([self.prior.c0, self.prior.c1, self.prior.c2, self.prior.c3])
+        self._scale = np.where(np.abs(p) > 0, np.abs(p), ref)
+        self._theta = p / self._scale
+        s = self.settings
+        self._cov = np.eye(4) * s.prior_std**2
+        self._q = s.drift_rate**2  # per second, scaled units
+        self._r = s.noise**2
+        self._beta = 1.0 if s.lag == 0.0 else -math.expm1(-self.dt / s.lag)
+        self._zi: np.ndarray | None = None  # lag filter state of the regressors
+        self.samples = 0
+        self.time_s = 0.0
+
+    def model(self) -> PowerModel:
+        """The current estimate as a :class:`PowerModel` [kW …]."""
+        c = np.clip(self._theta * self._scale, [0.0, 0.0, -COEFF_MAX, 0.0], COEFF_MAX)
+        return PowerModel(c0=float(c[0]), c1=float(c[1]), c2=float(c[2]), c3=float(c[3]))
+
+    def std(self) -> dict[str, float]:
+        """One-sigma uncertainty of each coefficient [its unit], by name c0 … c3."""
+        sd = np.sqrt(np.diag(self._cov)) * self._scale
+        return {f"c{i}": float(x) for i, x in enumerate(sd)}
+
+    def update(self, v: np.ndarray, a: np.ndarray, p: np.ndarray) -> None:
+        """Take in a block of consecutive samples.
+
+        Parameters
+        ----------
+        v, a : ndarray, shape (n,)
+            The axis' velocity [m/s] and acceleration (drive force per nominal mass) [m/s²].
+        p : ndarray, shape (n,)
+            The meter's power [kW] at the same samples.
+        """
+        v = np.asarray(v, dtype=float)
+        a = np.asarray(a, dtype=float)
+        p = np.asarray(p, dtype=float)
+        n = v.size
+        if a.shape != v.shape or p.shape != v.shape or v.ndim != 1:
+            raise ValueError(f"v, a and p must be 1-D arrays of one length, got shapes "
+                             f"{v.shape}, {a.shape}, {p.shape}")
+        if n == 0:
+            return
+        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(a)) and np.all(np.isfinite(p))):
+            raise ValueError("v, a and p must be finite")
+        phi = np.vstack([np.ones(n), v * v, a * v, a * a]) * self._scale[:, None]
+        if self._beta < 1.0:
+            if self._zi is None:  # the meter starts settled: so do the regressors
+                self._zi = (1.0 - self._beta) * phi[:, :1]
+            phi, self._zi = lfilter([self._beta], [1.0, self._beta - 1.0], phi, axis=1,
+                                    zi=self._zi)
+        self._absorb(phi, p, n * self.dt)
+        self.samples += n
+        self.time_s += n * self.dt
+
+    def rest(self, p: np.ndarray) -> None:
+        """Take in meter samples [kW] of a stretch at rest (v = a = 0)."""
+        p = np.asarray(p, dtype=float)
+        self.update(np.zeros(p.size), np.zeros(p.size), p)
+
+    def _absorb(self, phi: np.ndarray, p: np.ndarray, duration: float) -> None:
+        s = self.settings
+        cov = self._cov + np.eye(4) * (self._q * duration)
+        info = np.linalg.inv(cov) + (phi @ phi.T) / self._r
+        cov = np.linalg.inv(info)
+        cov = 0.5 * (cov + cov.T)
+        resid = p - phi.T @ self._theta
+        theta = self._theta + cov @ (phi @ resid) / self._r
+        theta[[0, 1, 3]] = np.maximum(theta[[0, 1, 3]], 0.0)  # physical: c0, c1, c3 >= 0
+        cap = s.max_std**2
+        d = np.sqrt(np.minimum(1.0, cap / np.maximum(np.diag(cov), 1e-300)))
+        self._cov = cov * d[:, None] * d[None, :]
+        self._theta = theta

@@ -216,6 +216,7 @@ def simulate(
     plant: Plant | None = None,
     power: PowerModel | None = None,
     rng: np.random.Generator | int | None = None,
+    observer: object | None = None,
 ) -> Trace:
     """Simulate the closed loop from ``(y0, v0)`` for ``duration`` seconds.
 
@@ -237,6 +238,13 @@ def simulate(
         Defaults: ``Loop()``, ``Plant()``, ``PowerModel.table1()``.
     rng : numpy Generator, int or None
         Source of the encoder noise.
+    observer : object or None
+        Something with ``observe(v, u)`` (e.g. :class:`eomotion.adaptive.MeteredEstimate`):
+        called at every generator instant, before the generator's step, with the loop
+        samples since the previous call — plant velocity ``v`` [m/s] and drive acceleration
+        ``u`` [m/s²] as arrays — and once after the last step with the rest. It sees the
+        past only; what it does with it (an online power estimate that the generator reads)
+        is its own.
     """
     if not isinstance(generator, Generator):
         raise TypeError(f"generator must follow the Generator protocol (dt, axis, reset, "
@@ -271,7 +279,11 @@ def simulate(
     generator.reset(y0, v0)
     steps = max(1, round(duration / dt))
     noise = _encoder_noise(plant, steps, rng)
-    return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power, noise)
+    if observer is not None and not callable(getattr(observer, "observe", None)):
+        raise TypeError(f"observer must have an observe(v, u) method, got "
+                        f"{type(observer).__name__}")
+    return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power, noise,
+                observer)
 
 
 def _check_rng(rng: object) -> np.random.Generator | int | None:
@@ -287,7 +299,7 @@ def _encoder_noise(plant: Plant, steps: int, rng) -> np.ndarray | None:
     return np.random.default_rng(rng).normal(0.0, plant.noise, steps + 1)
 
 
-def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace:
+def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise, observer=None) -> Trace:
     dt = loop.dt
     kp, kd, ki = loop.gains()
     n = steps + 1
@@ -308,9 +320,13 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
     y_m0 = y0 if q == 0.0 else round(y0 / q) * q
     err_prev = y0 - (y_m0 + (noise[0] if noise is not None else 0.0))
     integ = 0.0
+    seen = 0  # loop samples handed to the observer
     for k in range(steps):
         j = k % n_sub
         if j == 0:
+            if observer is not None and k > seen:
+                observer.observe(vs[seen:k].copy(), uu[seen:k].copy())
+                seen = k
             if sp is not None:
                 yb, vb = sp.y, sp.v
             tgt, ttg = command(k * dt)
@@ -346,6 +362,8 @@ def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise) -> Trace
     ys[steps], vs[steps], yr[steps], vr[steps] = y, v, y_ref, v_ref
     uff[steps], tg[steps], status[steps] = a_ff, tgt, stat
     uu[-1], acc[-1] = uu[-2], acc[-2]
+    if observer is not None and steps > seen:
+        observer.observe(vs[seen:steps].copy(), uu[seen:steps].copy())
     step_e = power.step_losses(vs[:-1], acc[:-1], dt, drive=uu[:-1]) + power.c0 * dt
     energy = np.concatenate(([0.0], np.cumsum(step_e)))
     return Trace(t=t, y=ys, v=vs, a=acc, y_ref=yr, v_ref=vr, u_ff=uff, u=uu, target=tg,

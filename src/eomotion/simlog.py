@@ -28,14 +28,17 @@ describe exactly (all off or negligible by default):
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import lfilter
 
 from eomotion import _checks
 from eomotion._io import write_atomic
 from eomotion.axis import Axis
+from eomotion.drift import Drift
 from eomotion.energy import PowerModel
 from eomotion.sim import simulate
 
@@ -72,6 +75,11 @@ class Meter:
         Winding temperature above ambient at the start of the log [K]. Default 0 (cold);
         set it to continue a warm machine (e.g. the end of an earlier log's
         ``temperature_rise``). It decays with τ even when ``thermal_resistance`` is 0.
+    lag : float
+        Time constant of the meter's first-order lag [s] (a power analyser's averaging),
+        applied to the power before the noise. Default 0 (none). Read by :class:`LiveMeter`.
+    power_resolution : float
+        Resolution of the power reading [W] (0: none). Default 0. Read by :class:`LiveMeter`.
     """
 
     mass: float = 62.0
@@ -85,12 +93,15 @@ class Meter:
     thermal_time_constant: float = 120.0
     copper_tempco: float = 0.00393
     initial_rise: float = 0.0
+    lag: float = 0.0
+    power_resolution: float = 0.0
 
     def __post_init__(self) -> None:
         _checks.positive("mass", self.mass)
         _checks.positive("thermal_time_constant", self.thermal_time_constant)
         for name in ("copper", "viscous", "standby", "coulomb", "noise", "resolution",
-                     "thermal_resistance", "copper_tempco", "initial_rise"):
+                     "thermal_resistance", "copper_tempco", "initial_rise", "lag",
+                     "power_resolution"):
             _checks.nonnegative(name, getattr(self, name))
 
     @property
@@ -106,14 +117,17 @@ class Meter:
                           c1=self.viscous / 1e3, c2=self.mass / 1e3,
                           c3=copper * self.mass**2 / 1e3)
 
-    def power_kw(self, v: np.ndarray, a: np.ndarray, rise: float | np.ndarray = 0.0
-                 ) -> np.ndarray:
+    def power_kw(self, v: np.ndarray, a: np.ndarray, rise: float | np.ndarray = 0.0, *,
+                 scales: tuple = (1.0, 1.0, 1.0)) -> np.ndarray:
         """Noise-free meter reading [kW] at velocity ``v``, acceleration ``a`` and winding
-        temperature ``rise`` above ambient [K]."""
+        temperature ``rise`` above ambient [K]; ``scales`` multiply standby, viscous loss and
+        copper loss (floats or arrays like ``v``: a drift)."""
         force = self.mass * a + self.coulomb * np.sign(v)
         copper = self.copper * (1.0 + self.copper_tempco * np.asarray(rise)) if self.thermal \
             else self.copper
-        return (self.standby + copper * force**2 + self.viscous * v * v + force * v) / 1e3
+        s0, s1, s3 = scales
+        return (self.standby * s0 + copper * s3 * force**2 + self.viscous * s1 * v * v
+                + force * v) / 1e3
 
     def temperature_rise(self, v: np.ndarray, a: np.ndarray, dt: float) -> np.ndarray:
         """Winding temperature above ambient [K] at each sample of a motion sampled every
@@ -209,3 +223,75 @@ def write_log(log: SyntheticLog, path: str | os.PathLike, *, overwrite: bool = F
     return write_atomic(path, lambda tmp: np.savetxt(tmp, cols, delimiter=",", header=header,
                                                      comments="", fmt=fmt),
                         overwrite=overwrite)
+
+
+class LiveMeter:
+    """The synthetic meter read online, a block of samples at a time, for the estimator.
+
+    Reads what :class:`Meter` describes — standby, copper and viscous losses, mechanical
+    power, Coulomb friction — through its lag, noise and quantisation, with the losses
+    drifting as a :class:`~eomotion.drift.Drift` says (standby, viscous, copper scaled by the
+    drift's ``c0``, ``c1``, ``c3`` factors). No thermal model (a drift stands for it).
+
+    Parameters
+    ----------
+    meter : Meter
+        Default ``Meter()`` (Table 1 plus 1 N Coulomb friction, 5 W noise).
+    drift : Drift or None
+        Default none.
+    dt : float
+        Sample period [s]. Default 1e-3.
+    rng : numpy Generator, int or None
+        Source of the noise.
+    """
+
+    def __init__(self, meter: Meter | None = None, *, drift: Drift | None = None,
+                 dt: float = 1e-3, rng: np.random.Generator | int | None = None) -> None:
+        self.meter = _checks.instance("meter", meter, Meter, optional=True) or Meter()
+        self.drift = _checks.instance("drift", drift, Drift, optional=True)
+        self.dt = _checks.within("dt", dt, 1e-6, 1.0, "s")
+        self._rng = np.random.default_rng(rng)
+        m = self.meter
+        self._beta = 1.0 if m.lag == 0.0 else -math.expm1(-self.dt / m.lag)
+        self._zi: np.ndarray | None = None
+        self.clock = 0.0
+        """Time of the next sample [s]."""
+
+    def _scales(self, t: float | np.ndarray) -> tuple:
+        d = self.drift
+        if d is None:
+            return (1.0, 1.0, 1.0)
+        return (d.factor("c0", t), d.factor("c1", t), d.factor("c3", t))
+
+    def true_model(self, t: float | None = None) -> PowerModel:
+        """Eq. 4's coefficients the meter amounts to at time ``t`` [s] (default: now),
+        Coulomb terms aside — what an estimate should find."""
+        s0, s1, s3 = (float(x) for x in self._scales(self.clock if t is None else t))
+        m = self.meter
+        copper = m.copper * s3
+        return PowerModel(c0=(m.standby * s0 + copper * m.coulomb**2) / 1e3,
+                          c1=m.viscous * s1 / 1e3, c2=m.mass / 1e3, c3=copper * m.mass**2 / 1e3)
+
+    def read(self, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Readings [kW] at consecutive samples of velocity ``v`` [m/s] and acceleration
+        (drive force per mass) ``a`` [m/s²]; advances the clock."""
+        v = np.asarray(v, dtype=float)
+        a = np.asarray(a, dtype=float)
+        n = v.size
+        t = self.clock + np.arange(n) * self.dt
+        x = self.meter.power_kw(v, a, scales=self._scales(t))
+        if self._beta < 1.0 and n:
+            zi = np.array([(1.0 - self._beta) * x[0]]) if self._zi is None else self._zi
+            x, self._zi = lfilter([self._beta], [1.0, self._beta - 1.0], x, zi=zi)
+        m = self.meter
+        p = x + self._rng.normal(0.0, m.noise / 1e3, n)
+        if m.power_resolution:
+            q = m.power_resolution / 1e3
+            p = np.round(p / q) * q
+        self.clock += n * self.dt
+        return p
+
+    def read_rest(self, duration: float) -> np.ndarray:
+        """Readings [kW] of ``duration`` seconds at rest (whole samples)."""
+        n = max(0, round(_checks.nonnegative("duration", duration) / self.dt))
+        return self.read(np.zeros(n), np.zeros(n))

@@ -39,6 +39,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -56,6 +57,15 @@ from eomotion.generators.base import (
 )
 from eomotion.generators.ptos import sampled_ptos
 from eomotion.generators.qp import CondensedQP, QPStatus
+
+
+@runtime_checkable
+class ModelSource(Protocol):
+    """Where adaptive EOMPC reads its power model before every step."""
+
+    def model(self) -> PowerModel:
+        """The power model to plan with now."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -164,6 +174,20 @@ class _Family:
     def __init__(self, axis, ts, blocking, objective, backend):
         self.qps = [CondensedQP(axis, ts, b, objective, backend) for b in blocking.horizons()]
         self.samples = [qp.samples for qp in self.qps]  # ascending; bisect on a list is cheap
+        self.power = objective if isinstance(objective, PowerModel) else None
+
+    def set_power(self, power: PowerModel) -> None:
+        """Re-weight the energy objective of every horizon, lazily: each QP takes the new
+        model when it is next used (:meth:`fresh`), so a change costs one re-weighting per
+        horizon actually solved, not one per horizon of the family."""
+        self.power = power
+
+    def fresh(self, j: int) -> CondensedQP:
+        """Horizon ``j``'s QP, with the family's current power model."""
+        qp = self.qps[j]
+        if self.power is not None and qp.power is not self.power:
+            qp.set_power(self.power)
+        return qp
 
     def first_at_least(self, k: int) -> int:
         """Index of the shortest horizon settling after >= k samples (len if none)."""
@@ -202,7 +226,7 @@ class _TwoLayerMPC(ReferenceModel):
         if j == len(family.samples) or family.samples[j] != samples:
             raise ValueError(f"samples must be a settling time of the family "
                              f"({family.samples[0]} … {family.samples[-1]}), got {samples!r}")
-        return family.qps[j]
+        return family.fresh(j)
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
@@ -280,7 +304,7 @@ class _TwoLayerMPC(ReferenceModel):
             fam = self._energy
             j = min(fam.last_at_most(k_star), len(fam.qps) - 1)
             if j >= fam.first_at_least(k_lb):
-                status, u = fam.qps[j].solve(y, v, target)
+                status, u = fam.fresh(j).solve(y, v, target)
                 if status is QPStatus.OPTIMAL:
                     return Plan(Status.MOVING, fam.samples[j], u, fam.qps[j].blocks, 1)
                 if status is QPStatus.FAILED:  # the time-optimal QPs may still solve
@@ -336,21 +360,61 @@ class EOMPC(_TwoLayerMPC):
         ``"daqp"`` (default) or ``"qpoases"``.
     settle_tol : float
         Position [m] and velocity [m/s] tolerance of ``Status.SETTLED``. Default 1e-6.
+    adapt : object or None
+        A model source (``model() -> PowerModel``, e.g.
+        :class:`eomotion.adaptive.MeteredEstimate`), read before every step: when its ``c1``
+        or ``c3`` differs from the objective's by more than ``adapt_tol`` (relative), the
+        energy objective is re-weighted (``CondensedQP.set_power``, lazily per horizon) —
+        no horizon is condensed again, the constraints and the deadline logic are those of a
+        fixed model. ``power`` is then the starting model. Default None (fixed).
+    adapt_tol : float
+        Relative change of ``c1`` or ``c3`` that re-weights the objective. Default 1e-3.
 
     With ``time_to_go=None``, or a deadline that cannot be met, EOMPC moves exactly as TOMPC.
     """
 
     def __init__(self, axis: Axis | None = None, *, ts: float = 0.01,
                  blocking: Blocking | None = None, power: PowerModel | None = None,
-                 backend: str = "daqp", settle_tol: float = 1e-6) -> None:
+                 backend: str = "daqp", settle_tol: float = 1e-6,
+                 adapt: ModelSource | None = None,
+                 adapt_tol: float = 1e-3) -> None:
         if power is not None and not isinstance(power, PowerModel):
             raise TypeError(f"power must be a PowerModel or None, got {type(power).__name__}")
         self.power = power if power is not None else PowerModel.table1()
         if self.power.c1 <= 0.0 and self.power.c3 <= 0.0:
             raise ValueError(f"power must have c1 > 0 or c3 > 0 for EOMPC's objective to pick a "
                              f"motion, got c1 = {self.power.c1!r}, c3 = {self.power.c3!r}")
+        if adapt is not None and not isinstance(adapt, ModelSource):
+            raise TypeError(f"adapt must be a model source with a model() method or None, "
+                            f"got {type(adapt).__name__}")
+        self.adapt = adapt
+        self.adapt_tol = _checks.within("adapt_tol", adapt_tol, 0.0, 1.0, "(relative)")
+        self.reweights = 0
+        """Times the objective was re-weighted from ``adapt``."""
         super().__init__(axis, ts=ts, blocking=blocking, power=self.power, backend=backend,
                          settle_tol=settle_tol)
+
+    def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
+        """As the two-layer MPC's step, after reading ``adapt`` (if given)."""
+        if self.adapt is not None:
+            self._follow(self.adapt.model())
+        return super().step(target, time_to_go)
+
+    def _follow(self, model: PowerModel) -> None:
+        """Take ``model`` as the objective if its c1 or c3 moved by more than ``adapt_tol``."""
+        if not isinstance(model, PowerModel):
+            raise TypeError(f"adapt.model() must return a PowerModel, got "
+                            f"{type(model).__name__}")
+        now, tol = self.power, self.adapt_tol
+        if all(abs(new - old) <= tol * abs(old) if old else new == old
+               for new, old in ((model.c1, now.c1), (model.c3, now.c3))):
+            return
+        if model.c1 <= 0.0 and model.c3 <= 0.0:
+            return  # an estimate with no motion cost cannot pick a motion: keep the last
+        self.power = model
+        assert self._energy is not None
+        self._energy.set_power(model)
+        self.reweights += 1
 
 
 class TOMPC(_TwoLayerMPC):

@@ -98,18 +98,24 @@ class CondensedQP:
 
         # The objective is ½uᵀHu + (F·p)ᵀu + const with p = (y_des, y0, v0).
         f = np.zeros((n, 3))
+        self._parts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if isinstance(objective, PowerModel):
             # velocities at all block boundaries: W = (v_0 … v_n) = 1·v0 + M u (v0 in every one)
             m = np.vstack([np.zeros((1, n)), lv])
             s = np.zeros((n + 1, n + 1))
             idx = np.arange(n)
-            w = objective.c1 * tau / 3.0
+            w = tau / 3.0  # the c1 term per unit c1
             s[idx, idx] += w
             s[idx + 1, idx + 1] += w
             s[idx, idx + 1] += w / 2.0
             s[idx + 1, idx] += w / 2.0
-            h = 2.0 * (m.T @ s @ m + objective.c3 * np.diag(tau))
-            f[:, 2] = 2.0 * (m.T @ s.sum(axis=1))
+            # H and F are linear in (c1, c3): H = c1·H1 + c3·H3, F = c1·F1 (kept, for
+            # set_power)
+            h1 = 2.0 * (m.T @ s @ m)
+            f1 = np.zeros((n, 3))
+            f1[:, 2] = 2.0 * (m.T @ s.sum(axis=1))
+            self._parts = (0.5 * (h1 + h1.T), 2.0 * np.diag(tau), f1)
+            h, f = self._combine(objective)
         elif objective == "fast":
             # Σ τ_k (y_k − y_des)² + ε Σ τ_k u_k², y − y_des = (y0 − y_des) + t v0 + Ly u
             wt = ly.T * tau[None, :]
@@ -135,6 +141,7 @@ class CondensedQP:
         g[2 * n:, 1] = -1.0  # y rows: − y0
         g[n:2 * n, 2] = -1.0  # v rows: − v0
         g[2 * n:, 2] = -t_end  # y rows: − t_k v0
+        self._g_base = g.copy()
         g -= np.vstack([uc, self.a_mat @ uc])  # the variable shift
         self._g, self._uc = g, uc
         self._bl, self._bu = np.empty(3 * n), np.empty(3 * n)
@@ -142,6 +149,43 @@ class CondensedQP:
         sense[[2 * n - 1, 3 * n - 1]] = 5  # equalities
         self.sense = sense
         self._solver = _make_backend(backend, self.h, self.a_mat, self._bu0, self._bl0, sense)
+
+    def _combine(self, power: PowerModel) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, F)`` of the energy objective for ``power`` from the kept parts."""
+        assert self._parts is not None
+        h1, h3, f1 = self._parts
+        return power.c1 * h1 + power.c3 * h3, power.c1 * f1
+
+    @property
+    def objective_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(H1, H3, F1)`` with ``H = c1·H1 + c3·H3`` and ``F = c1·F1`` (energy objective
+        only): the objective is linear in the coefficients (``c0`` and ``c2`` are constants
+        of a rest-at-target plan)."""
+        if self._parts is None:
+            raise ValueError("objective_parts needs the energy objective (power model)")
+        return self._parts
+
+    def set_power(self, power: PowerModel) -> None:
+        """Re-weight the energy objective for another power model, without condensing again.
+
+        Combines the kept parts into ``H`` and ``F``, redoes the variable shift (one ``n × n``
+        solve) and hands the solver the new Hessian; the constraints, their matrix and the
+        solver's warm start stay. Solves afterwards equal those of a QP built with ``power``.
+        """
+        if self._parts is None:
+            raise ValueError("set_power needs the energy objective (power model)")
+        if not isinstance(power, PowerModel):
+            raise TypeError(f"power must be a PowerModel, got {type(power).__name__}")
+        if power.c1 <= 0.0 and power.c3 <= 0.0:
+            raise ValueError(f"power must have c1 > 0 or c3 > 0, got c1 = {power.c1!r}, "
+                             f"c3 = {power.c3!r}")
+        h, f = self._combine(power)
+        self.h = 0.5 * (h + h.T)
+        uc = -np.linalg.solve(self.h, f)
+        self._g = self._g_base - np.vstack([uc, self.a_mat @ uc])
+        self._uc = uc
+        self._solver.set_hessian(self.h)
+        self.power = power
 
     def bounds(self, y0: float, v0: float, target: float, stroke: float | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -223,6 +267,11 @@ class _DAQP:
     def cold_start(self, sense: np.ndarray) -> None:
         self._sense = sense.copy()
 
+    def set_hessian(self, h: np.ndarray) -> None:
+        flag = self.model.update(H=h)
+        if flag < 0:
+            raise RuntimeError(f"DAQP update of the Hessian failed with exit flag {flag}")
+
     def solve(self, bl, bu):
         if self._sense is not None:  # passing sense overrides the warm start
             flag = self.model.update(bupper=bu, blower=bl, sense=self._sense)
@@ -285,6 +334,11 @@ class _QPOases:
 
     def cold_start(self, sense: np.ndarray) -> None:
         pass  # every call through CasADi starts afresh
+
+    def set_hessian(self, h: np.ndarray) -> None:
+        import casadi
+
+        self.h = casadi.DM(h)
 
     def solve(self, bl, bu):
         n = self.n
