@@ -107,6 +107,9 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
                    help="jerk limit of the Ruckig generators [m/s³] (default: none)")
     m.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON (default: the paper's Table 1, in kW)")
+    m.add_argument("--adapt", action="store_true",
+                   help="eompc: estimate the power model online from the drive's simulated "
+                        "meter, starting from --power-model")
     g = m.add_argument_group("plant (unmodelled effects; default: ideal)")
     g.add_argument("--mass-ratio", type=_finite, default=1.0, help="true / nominal mass")
     g.add_argument("--viscous", type=_finite, default=0.0, help="viscous friction [1/s]")
@@ -190,6 +193,11 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
                    help="power model JSON for EOMPC and the energies (default: Table 1)")
     r.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
                    help="jerk limit of the Ruckig generators [m/s³] (default: none)")
+    r.add_argument("--drift", default=None, metavar="SPEC",
+                   help="the plant's power model drifts linearly over the rally, e.g. "
+                        "'c3=+50%%,c1=+20%%' (c0, c1, c3); energies use the drifting model")
+    r.add_argument("--adapt", action="store_true",
+                   help="EOMPC estimates its power model online from the drive's meter")
     r.add_argument("--no-bound", action="store_true", help="leave out the BOUND row")
     r.add_argument("--homing", type=_finite, default=RallySettings.homing_time, metavar="S",
                    help=f"homing time after a hit [s] (default {RallySettings.homing_time:g})")

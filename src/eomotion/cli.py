@@ -58,6 +58,16 @@ def _cmd_move(args: argparse.Namespace) -> int:
 
         check_figure_path(args.plot, overwrite=args.force, option="--plot")
     gen = _generator(args.generator, axis, power, args)
+    source = None
+    if args.adapt:
+        if args.generator != "eompc":
+            raise ValueError(f"--adapt needs --generator eompc (the generator with a power "
+                             f"model to adapt), got --generator {args.generator}")
+        from eomotion.badminton.play import adaptive_source
+        from eomotion.generators import EOMPC
+
+        source = adaptive_source(power, None, args.seed)
+        gen = EOMPC(axis, power=power, adapt=source, backend=args.backend)
     # a deadline shorter than one period of the generator is no deadline it can act on
     t_min = max(gen.dt, loop.dt)
     deadline = None if args.time is None else _checks.within(
@@ -79,7 +89,7 @@ def _cmd_move(args: argparse.Namespace) -> int:
                 f"--window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
     with np.errstate(all="ignore"):  # a diverging loop is reported below, in one line
         trace = simulate(gen, y1, duration=window, y0=y0, v0=v0, deadline=deadline, loop=loop,
-                         plant=plant, power=power, rng=args.seed)
+                         plant=plant, power=power, rng=args.seed, observer=source)
     if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
             and np.all(np.abs(trace.y) < 1e6)):
         raise ValueError(
@@ -111,6 +121,10 @@ def _cmd_move(args: argparse.Namespace) -> int:
            "gap": None if bound is None or bound <= 0 or not met
            else metrics.loss_kJ / bound - 1,
            "limits": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax}}
+    if source is not None:
+        est = source.model()
+        out["estimate"] = {c: getattr(est, c) for c in ("c0", "c1", "c2", "c3")}
+        out["reweights"] = gen.reweights
     text = dumps_json(out, indent=None)  # refuses NaN/Infinity, naming the key
     if args.json:
         print(text)
@@ -375,6 +389,10 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     _power(args.power_model).check_spends(
         "the default power model" if args.power_model is None
         else f"--power-model {args.power_model!r}")
+    if args.drift is not None:
+        from eomotion.drift import Drift
+
+        Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
     if "EOMPC" in names and args.power_model is not None:
         from eomotion.generators import EOMPC
 
@@ -391,7 +409,7 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     try:
         result = play(settings, names, tables_path=args.tables, power_path=args.power_model,
                       workers=args.workers, jmax=args.jmax, with_bound=not args.no_bound,
-                      progress=progress)
+                      progress=progress, drift=args.drift, adapt=args.adapt)
     except KeyboardInterrupt:
         bar.close()
         print("eomotion: interrupted; nothing was written", file=sys.stderr)

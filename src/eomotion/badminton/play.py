@@ -75,14 +75,51 @@ def _tick() -> None:
         _QUEUE.put(1)
 
 
-def _run_one(name, hits, settings, tables_path, power_path, zoom_hit, jmax):
+RALLY_METER_LAG, RALLY_METER_RESOLUTION = 0.005, 1.0
+"""The drive's meter that adaptive EOMPC reads in the rally: a 5 ms first-order lag and 1 W
+resolution on top of ``simlog.Meter``'s defaults (5 W noise, 1 N Coulomb friction)."""
+
+
+def rally_drift(spec: str | None, hits: Sequence[Hit]):
+    """The :class:`~eomotion.drift.Drift` of ``spec`` over the whole rally, or None."""
+    from eomotion.drift import Drift
+
+    if spec is None:
+        return None
+    return Drift.parse(spec, hits[-1].t_next if hits else 1.0)
+
+
+def adaptive_source(power, drift, seed: int):
+    """The model source of adaptive EOMPC in the rally: the meter read into the estimator."""
+    from eomotion.adaptive import MeteredEstimate
+    from eomotion.simlog import Meter
+
+    return MeteredEstimate(power, meter=Meter(lag=RALLY_METER_LAG,
+                                              power_resolution=RALLY_METER_RESOLUTION),
+                           drift=drift, rng=seed)
+
+
+def _run_one(name, hits, settings, tables_path, power_path, zoom_hit, jmax, drift_spec=None,
+             adapt=False):
     from eomotion.energy import PowerModel
     from eomotion.tables import PEOSTables
 
     tables = PEOSTables.load(tables_path) if tables_path else None
     power = PowerModel.load(power_path) if power_path else None
+    drift = rally_drift(drift_spec, hits)
+    make = observer = None
+    if adapt and name == "EOMPC":
+        from eomotion.axis import Axis
+        from eomotion.generators import EOMPC
+
+        observer = adaptive_source(power or PowerModel.table1(), drift, settings.seed)
+        source = observer
+
+        def make():
+            return EOMPC(Axis(), power=power, adapt=source)
+
     return run_generator(name, hits, settings, tables=tables, power=power, zoom_hit=zoom_hit,
-                         jmax=jmax, progress=_tick)
+                         jmax=jmax, progress=_tick, make=make, observer=observer, drift=drift)
 
 
 def check_play_arguments(settings: RallySettings, generators: Sequence[str],
@@ -129,8 +166,14 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
 def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *,
          tables_path: str | None = None, power_path: str | None = None,
          workers: int | None = None, jmax: float = math.inf, with_bound: bool = True,
-         progress: Callable[[int, int], None] | None = None) -> RallyResult:
+         progress: Callable[[int, int], None] | None = None, drift: str | None = None,
+         adapt: bool = False) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
+
+    ``drift`` (``"c3=+50%,c1=+20%"``, :meth:`eomotion.drift.Drift.parse`) makes the plant's
+    power model drift linearly over the rally; every energy, the bound's too, is metered with
+    the drifting model. ``adapt`` runs EOMPC with an online estimate of its model from the
+    drive's meter (:func:`adaptive_source`).
 
     With ``with_bound`` the ``BOUND`` row, a lower bound of every generator's loss, is added
     (:func:`~eomotion.badminton.rally.bound_run`).
@@ -143,6 +186,11 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
 
     generators = check_play_arguments(settings, generators, tables_path, power_path, workers,
                                       jmax, with_bound)
+    if drift is not None:
+        from eomotion.drift import Drift
+
+        Drift.parse(drift, 1.0)  # a bad spec fails here, not in a worker
+    _checks.instance("adapt", adapt, bool)
     t_start = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, max(1, len(generators)))
     total = settings.hits * (1 + len(generators))
@@ -158,14 +206,14 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
                 progress(done, total)
             zoom = choose_zoom_hit(hits)
             futures = {pool.submit(_run_one, name, hits, settings, tables_path, power_path,
-                                   zoom, jmax): name
+                                   zoom, jmax, drift, adapt): name
                        for name in generators}
             bound = None
             if with_bound:
                 from eomotion.energy import PowerModel
 
                 bound = bound_run(hits, settings, power=PowerModel.load(power_path)
-                                  if power_path else None)
+                                  if power_path else None, drift=rally_drift(drift, hits))
             pending = set(futures)
             while pending:
                 finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
@@ -187,8 +235,10 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
     runs = {name: runs[name] for name in generators}
     if bound is not None:
         runs["BOUND"] = bound
-    return RallyResult(settings, hits, runs, summary(runs, settings), zoom,
-                       time.perf_counter() - t_start)
+    summ = summary(runs, settings)
+    summ["drift"] = drift
+    summ["adapt"] = adapt
+    return RallyResult(settings, hits, runs, summ, zoom, time.perf_counter() - t_start)
 
 
 # -- persistence ---------------------------------------------------------------------------

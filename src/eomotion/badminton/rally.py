@@ -218,11 +218,20 @@ def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=m
 
 def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
                   power: PowerModel | None = None, tables=None, zoom_hit: int | None = None,
-                  jmax: float = math.inf, progress=None) -> GeneratorRun:
-    """Play the rally with one generator."""
+                  jmax: float = math.inf, progress=None, make=None, observer=None,
+                  drift=None) -> GeneratorRun:
+    """Play the rally with one generator.
+
+    ``make`` (a callable returning a generator) replaces the construction by name (``name``
+    then only labels the run: e.g. PEOS without its guard, EOMPC with ``adapt=``).
+    ``observer`` (``observe(v, u)``, ``rest(duration)``; :mod:`eomotion.adaptive`) is handed
+    the loop's samples of every window (:func:`~eomotion.sim.simulate`) and the idle stretches
+    in between, in time order. ``drift`` (:class:`~eomotion.drift.Drift`) makes the plant's
+    true model drift from ``power``: every energy is then metered with the drifting model.
+    """
     axis = axis if axis is not None else Axis()
     power = power if power is not None else PowerModel.table1()
-    gen = _Timed(make_generator(name, axis, power, tables, jmax))
+    gen = _Timed(make() if make is not None else make_generator(name, axis, power, tables, jmax))
     home, homing = settings.home, settings.homing_time
     results, curve_t, curve_e = [], [0.0], [0.0]
     energy, loss, t_now = 0.0, 0.0, 0.0
@@ -230,13 +239,20 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
     y_state, v_state = home, 0.0
     for hit in hits:
         t0 = float(hit.est_t[0])
-        energy += power.c0 * (t0 - t_now)  # idle at rest since the last window
+        # idle at rest since the last window
+        energy += power.c0 * (t0 - t_now) if drift is None else drift.standby(power, t_now, t0)
+        if observer is not None:
+            observer.rest(t0 - t_now)
         curve_t.append(t0)
         curve_e.append(energy)
         # until at rest at home again, well before the next shot (the BOUND's window too)
         duration = min(hit.t_hit + homing + 0.6, hit.t_next - 0.05) - t0
         trace = simulate(gen, _command(hit, axis, home, homing), duration=duration, y0=y_state,
-                         v0=v_state, power=power)
+                         v0=v_state, power=power, observer=observer)
+        cum = trace.energy if drift is None else drift.trace_energy(power, trace, t0)
+        e_win = float(cum[-1])
+        l_win = trace.loss_kJ if drift is None else \
+            e_win - drift.standby(power, t0, t0 + float(trace.t[-1]))
         k_hit = min(round((hit.t_hit - t0) / trace.dt), trace.t.size - 1)
         y_robot = float(trace.y[k_hit])
         n_sub = max(1, round(gen.dt / trace.dt))
@@ -244,16 +260,16 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
         rest = abs(float(trace.y[-1]) - home) < REST_Y and abs(float(trace.v[-1])) < REST_V
         results.append(HitResult(
             index=hit.index, y_robot=y_robot, error_ref=abs(y_robot - hit.y_final),
-            error_true=abs(y_robot - hit.y_true), energy_kJ=trace.energy_kJ,
-            loss_kJ=trace.loss_kJ, window_s=float(trace.t[-1]),
+            error_true=abs(y_robot - hit.y_true), energy_kJ=e_win,
+            loss_kJ=l_win, window_s=float(trace.t[-1]),
             fallback_steps=int(np.sum(statuses == "fallback")) // n_sub,
             late_steps=int(np.sum(statuses == "late")) // n_sub, settled=rest,
             limit_violations=setpoint_violations(trace, axis)))
         idx = np.arange(0, trace.t.size, 50)
         curve_t.extend((t0 + trace.t[idx]).tolist())
-        curve_e.extend((energy + trace.energy[idx]).tolist())
-        energy += trace.energy_kJ
-        loss += trace.loss_kJ
+        curve_e.extend((energy + cum[idx]).tolist())
+        energy += e_win
+        loss += l_win
         if hit.index == zoom_hit:
             zoom = {"t": t0 + trace.t, "y": trace.y, "y_ref": trace.y_ref, "v": trace.v,
                     "a": trace.a, "power": trace.power, "target": trace.target}
@@ -263,7 +279,10 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
         if progress is not None:
             progress()
     duration = hits[-1].t_next if hits else 0.0
-    energy += power.c0 * (duration - t_now)
+    energy += power.c0 * (duration - t_now) if drift is None else \
+        drift.standby(power, t_now, duration)
+    if observer is not None:
+        observer.rest(duration - t_now)
     curve_t.append(duration)
     curve_e.append(energy)
     times = np.array(gen.times) * 1e6
@@ -373,8 +392,12 @@ def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: Power
 
 
 def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
-              power: PowerModel | None = None) -> GeneratorRun:
+              power: PowerModel | None = None, drift=None) -> GeneratorRun:
     """BOUND: per window, a lower bound of the loss of any motion within the limits.
+
+    With ``drift`` (:class:`~eomotion.drift.Drift`) each window is bounded with the
+    coefficient-wise least model over the window (still a lower bound: the loss grows with
+    c1, c3 >= 0) and the standby is the drifting one.
 
     Each hit's window is the generators' (:func:`window_of`): from at rest at home at the
     first estimate to at rest at home (within the settled tolerance) at the window's end; the
@@ -391,7 +414,8 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
     loss = 0.0
     for hit in hits:
         t0, window, k_hit = window_of(hit, settings)
-        made, res = hit_window_bound(hit, settings, axis, power)
+        made, res = hit_window_bound(hit, settings, axis, power if drift is None
+                                     else drift.lowest(power, t0, t0 + window))
         j = res.loss_kJ
         t_s = k_hit * 1e-3
         y_hit = res.at(t_s)
@@ -399,13 +423,17 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
             err = min(abs(y_hit - hit.y_final), MISS_TOL)
         else:
             err = band_distance(axis, settings.home, 0.0, t_s, hit.y_final)
+        def standby(a: float, b: float) -> float:
+            return power.c0 * (b - a) if drift is None else drift.standby(power, a, b)
+
         results.append(HitResult(hit.index, y_hit, err, abs(y_hit - hit.y_true),
-                                 j + power.c0 * window, j, window, 0, 0, True))
+                                 j + standby(t0, t0 + window), j, window, 0, 0, True))
         curve_t += [t0, t0 + window]
-        curve_e += [power.c0 * t0 + loss, power.c0 * (t0 + window) + loss + j]
+        curve_e += [standby(0.0, t0) + loss, standby(0.0, t0 + window) + loss + j]
         loss += j
     duration = hits[-1].t_next if hits else 0.0
-    energy = loss + power.c0 * duration
+    energy = loss + (power.c0 * duration if drift is None
+                     else drift.standby(power, 0.0, duration))
     curve_t.append(duration)
     curve_e.append(energy)
     return GeneratorRun("BOUND", tuple(results), duration, energy, loss, np.array(curve_t),
