@@ -70,7 +70,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     old = PEOSTables.load(run.args.rest_tables)
     variants = {"rest_tables_guarded": lambda: PEOS(axis, tables=old),
                 "new_tables_unguarded": lambda: PEOS(axis, tables=new, guard=False),
-                "new_tables_guarded": lambda: PEOS(axis, tables=new)}
+                "new_tables_guarded": lambda: PEOS(axis, tables=new),
+                "new_tables_unguarded_no_brake_floor": lambda: PEOS(axis, tables=new, guard=False,
+                                                                    brake_floor=False)}
     issue = [one(m, variants, axis, power) for m in ISSUE_MOVES]
     rand = [one(m, variants, axis, power) for m in random_moves(run.args.random, axis, power)]
     summary = {}

@@ -34,8 +34,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     axis = Axis()
     new = PEOSTables.load(run.args.tables) if run.args.tables else PEOSTables.default()
     old = PEOSTables.load(run.args.rest_tables)
-    variants = {"rest_guarded": (old, True), "rest_unguarded": (old, False),
-                "new_unguarded": (new, False), "new_guarded": (new, True)}
+    variants = {"rest_guarded": (old, True, True), "rest_unguarded": (old, False, True),
+                "new_unguarded": (new, False, True), "new_guarded": (new, True, True),
+                "new_unguarded_no_brake_floor": (new, False, False)}
     rows = []
     for seed in (int(s) for s in run.args.seeds.split(",")):
         settings = RallySettings(seed=seed)
@@ -44,11 +45,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         eompc = run_generator("EOMPC", hits, settings)
         row["EOMPC"] = {"energy_kJ": eompc.energy_kJ,
                         "missed": sum(h.error_ref > MISS_TOL for h in eompc.hits)}
-        for name, (tables, guard) in variants.items():
+        for name, (tables, guard, floor) in variants.items():
             made: list[PEOS] = []
 
-            def make(tables=tables, guard=guard, made=made):
-                made.append(PEOS(axis, tables=tables, guard=guard))
+            def make(tables=tables, guard=guard, floor=floor, made=made):
+                made.append(PEOS(axis, tables=tables, guard=guard, brake_floor=floor))
                 return made[-1]
 
             r = run_generator("PEOS", hits, settings, make=make)

@@ -11,6 +11,8 @@ from eomotion.reference import reference_optimum
 from eomotion.tables import PEOSTables
 
 AX = Axis()
+REST_TABLES = PEOSTables.load(Path(__file__).parent / "data" / "peos_tables_v1.json")
+"""The tables shipped before the start-velocity axis (format version 1, tuned from rest)."""
 
 
 def run(gen, d, t, v0=0.0):
@@ -51,10 +53,6 @@ def test_limits_follow_the_tables_and_change_only_with_the_command():
     assert gen.limits != first
 
 
-REST_TABLES = PEOSTables.load(Path(__file__).parent / "data" / "peos_tables_v1.json")
-"""The tables shipped before the start-velocity axis (format version 1, tuned from rest)."""
-
-
 def test_rest_tables_miss_from_a_moving_start_the_velocity_tables_do_not():
     """Moving away from the target at the start, the rest tables' limits miss; the guard then
     takes the axis limits (on time, at more than twice EOMPC's loss). The shipped tables, with
@@ -89,15 +87,16 @@ def test_from_a_moving_start_within_twice_the_optimum(y0, v0, y1, t):
 
 
 def test_short_deadline_below_the_grid_gets_the_edge_limits_unless_they_are_late():
-    gen = PEOS(AX, guard=False)
+    """On the paper's grid (the rest tables, shortest time 0.75 s)."""
+    gen = PEOS(AX, guard=False, tables=REST_TABLES)
     gen.reset(0.0)
     gen.step(0.5, 0.4)
     assert gen.limits == pytest.approx(gen.tables.lookup(0.75, 0.5))
-    guarded = PEOS(AX)
+    guarded = PEOS(AX, tables=REST_TABLES)
     guarded.reset(0.0)
     guarded.step(0.5, 0.4)  # 0.5 m in 0.4 s: the edge limits need longer
     assert guarded.limits == (AX.amax, AX.vmax)
-    easy = PEOS(AX)
+    easy = PEOS(AX, tables=REST_TABLES)
     easy.reset(0.0)
     easy.step(0.2, 0.7)  # the edge limits of 0.75 s make 0.2 m in 0.7 s
     assert easy.limits == pytest.approx(easy.tables.lookup(0.75, 0.4))

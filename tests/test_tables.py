@@ -102,8 +102,9 @@ def test_round_trip(tmp_path):
 
 def test_shipped_tables():
     t = PEOSTables.default()
-    assert t.t_grid.tolist() == [0.75, 1.0, 1.25, 1.5]
-    assert t.y_grid.tolist() == [0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25]
+    assert t.t_grid.tolist() == [0.15, 0.3, 0.45, 0.6, 0.75, 1.0, 1.25, 1.5]
+    assert t.y_grid.tolist() == [0.2, 0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.75,
+                                 3.25]
     assert t.meta["seed"] == 0 and t.meta["settings"]["generations"] == 50
     assert t.meta["settings"]["population"] == 200 and t.pareto.shape[1] == 7
     assert t.v_grid.tolist() == [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0]

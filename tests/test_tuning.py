@@ -72,7 +72,8 @@ def test_spatial_average_uses_the_nearest_points_only():
     amax = np.where(t < 1, 20.0, 2.0)
     x = np.column_stack([amax, np.full(120, 1.0), y])
     f = np.column_stack([np.ones(120), t, 1 / y])
-    tables = spatial_average(x, f, TuneSettings())
+    tables = spatial_average(x, f, TuneSettings(t_grid=(0.75, 1.0, 1.25, 1.5),
+                                                y_grid=(0.4, 0.8, 1.25, 1.75, 2.25)))
     assert np.allclose(tables.amax[0], 20.0) and np.allclose(tables.amax[-1], 2.0)
 
 

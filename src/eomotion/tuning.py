@@ -40,8 +40,12 @@ from eomotion.generators.ptos import ptos_accel, ptos_constants
 from eomotion.metrics import ARRIVAL_TOL
 from eomotion.tables import PEOSTables
 
-T_GRID = (0.75, 1.0, 1.25, 1.5)
-Y_GRID = (0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25)
+T_GRID = (0.15, 0.3, 0.45, 0.6, 0.75, 1.0, 1.25, 1.5)
+"""Interception times [s]: the paper's 0.75–1.5 s and, below them, 0.15–0.6 s (in the rally
+half the lookups with a deadline ahead have less than 0.75 s to go; ``docs/peos.md``)."""
+Y_GRID = (0.2, 0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.75, 3.25)
+"""Distances [m]: the paper's 0.4–2.25 m, 0.2 m below (re-plans close to the target) and
+2.75, 3.25 m above (across the stroke, as a revised interception can ask)."""
 V_GRID = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
 """Start velocities of the tables' third axis [m/s], positive toward the target: ±v̂ of the
 default axis in steps of 1 m/s (``docs/peos.md`` has why)."""
@@ -60,7 +64,7 @@ class TuneSettings:
     vmax_bounds : (float, float)
         Range of v̂ [m/s]; likewise. Default (0.3, 3).
     ydes_bounds : (float, float)
-        Range of the distance [m]. Default (0.2, 2.5): a little beyond the grid, so the
+        Range of the distance [m]. Default (0.1, 3.5): a little beyond the grid, so the
         averaging near its edges has points on both sides.
     t_max : float
         Longest simulated move [s]; slower ones are infeasible. Default 2.5.
@@ -80,7 +84,7 @@ class TuneSettings:
     population: int = 200
     amax_bounds: tuple[float, float] = (1.0, 30.0)
     vmax_bounds: tuple[float, float] = (0.3, 3.0)
-    ydes_bounds: tuple[float, float] = (0.2, 2.5)
+    ydes_bounds: tuple[float, float] = (0.1, 3.5)
     t_max: float = 2.5
     neighbours: int = 50
     t_grid: tuple[float, ...] = T_GRID
@@ -342,9 +346,11 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
                          f"generations or a larger population") from None
 
 
-def _slice_seed(seed: int, i: int) -> int:
-    """The seed of slice ``i``'s NSGA-II (slice 0 of rest-only tuning: ``seed`` itself)."""
-    if i == 0:
+def _slice_seed(seed: int, i: int, v0: float) -> int:
+    """The seed of the NSGA-II of slice ``i`` (start velocity ``v0``): ``seed`` itself from
+    rest, so that the rest slice is the very run of the two-axis tuning; the others drawn
+    from ``SeedSequence([seed, i])``."""
+    if v0 == 0.0:
         return seed
     return int(np.random.SeedSequence([seed, i]).generate_state(1)[0] & 0x7FFFFFFF)
 
@@ -368,10 +374,10 @@ def _evolve(settings: TuneSettings, power: PowerModel, archive: Archive, seed: i
     problem = _problem(settings)
     velocities = settings.slices
     algos = []
-    for i in range(len(velocities)):
+    for i, start in enumerate(velocities):
         algo = NSGA2(pop_size=settings.population)
         algo.setup(problem, termination=("n_gen", settings.generations),
-                   seed=_slice_seed(seed, i))
+                   seed=_slice_seed(seed, i, start))
         algos.append(algo)
     gen = 0
     if state is not None:

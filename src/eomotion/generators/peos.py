@@ -55,14 +55,18 @@ class PEOS(PTOS):
         If the looked-up limits cannot reach the target by the deadline from the current
         state (analytic time-optimal time under those limits), use the axis limits instead.
         Default True.
+    brake_floor : bool
+        With tables that have the start-velocity axis: raise a looked-up â to what stopping
+        at the target from the present velocity needs (``v²/(2α(d − y_l))``, at most the
+        axis'). Default True.
     dt, y_l, xi, alpha, settle_tol
         As for :class:`PTOS` (and as the tables were tuned with).
     """
 
     def __init__(self, axis: Axis | None = None, *, tables: PEOSTables | None = None,
                  retarget_tol: float = 0.02, retime_tol: float = 0.02, guard: bool = True,
-                 dt: float = 1e-3, y_l: float = 0.002, xi: float = 1.0, alpha: float = 0.95,
-                 settle_tol: float = 1e-5) -> None:
+                 brake_floor: bool = True, dt: float = 1e-3, y_l: float = 0.002,
+                 xi: float = 1.0, alpha: float = 0.95, settle_tol: float = 1e-5) -> None:
         super().__init__(axis, dt=dt, y_l=y_l, xi=xi, alpha=alpha, settle_tol=settle_tol)
         if tables is not None and not isinstance(tables, PEOSTables):
             raise TypeError(f"tables must be PEOSTables or None, got {type(tables).__name__}")
@@ -78,6 +82,7 @@ class PEOS(PTOS):
         self.retarget_tol = _checks.nonnegative("retarget_tol", retarget_tol)
         self.retime_tol = _checks.nonnegative("retime_tol", retime_tol)
         self.guard = bool(guard)
+        self.brake_floor = bool(brake_floor)
         self._xi, self._alpha = xi, alpha
         self._clock = 0.0
         self._command: tuple[float, float | None] | None = None
@@ -105,7 +110,10 @@ class PEOS(PTOS):
         if cmd is None or abs(cmd[0] - target) > self.retarget_tol or (
                 (cmd[1] is None) != (deadline is None)
                 or (deadline is not None and cmd[1] is not None
-                    and abs(deadline - cmd[1]) > self.retime_tol)):
+                    and abs(deadline - cmd[1]) > self.retime_tol
+                    # a deadline that has passed stays passed: not a new command every
+                    # retime_tol while the clock runs on
+                    and not (ttg == 0.0 and cmd[1] <= self._clock))):
             fired = self.guard_fired
             self._active = self._lookup(target, ttg)
             self._guarded = self.guard_fired > fired
@@ -122,6 +130,11 @@ class PEOS(PTOS):
         e = target - self._y
         toward = self._v if e >= 0.0 else -self._v  # start velocity toward the target
         amax, vmax = self.tables.lookup(ttg, abs(e), toward)
+        if self.brake_floor and toward > 0.0 and not self.tables.assumes_rest:
+            # never limits under which the axis cannot stop at the target (it would overshoot
+            # and come back late): the tables' planes cannot follow the v²/d of that corner
+            room = max(abs(e) - self._y_l, 1e-9)
+            amax = max(amax, min(self.axis.amax, toward * toward / (2.0 * self._alpha * room)))
         self.lookups += 1
         if self.guard and self._late(amax, vmax, target, ttg):
             self.guard_fired += 1
