@@ -60,9 +60,12 @@ class TuneSettings:
     generations, population : int
         NSGA-II budget. Default 50 × 200 (the paper's).
     amax_bounds : (float, float)
-        Range of â [m/s²]; the upper end may not exceed the axis limit. Default (1, 30).
+        Range of â [m/s²]; the upper end may not exceed the axis limit. Default (0.3, 30):
+        a 0.2 m move in 1.5 s needs only 0.36 m/s² (with the paper's grid's 0.4 m the earlier
+        lower end of 1 m/s² did not bind; at 0.2–0.4 m and 1.25–1.5 s it did, and the
+        clipped tables were late).
     vmax_bounds : (float, float)
-        Range of v̂ [m/s]; likewise. Default (0.3, 3).
+        Range of v̂ [m/s]; likewise. Default (0.1, 3).
     ydes_bounds : (float, float)
         Range of the distance [m]. Default (0.1, 3.5): a little beyond the grid, so the
         averaging near its edges has points on both sides.
@@ -82,8 +85,8 @@ class TuneSettings:
 
     generations: int = 50
     population: int = 200
-    amax_bounds: tuple[float, float] = (1.0, 30.0)
-    vmax_bounds: tuple[float, float] = (0.3, 3.0)
+    amax_bounds: tuple[float, float] = (0.3, 30.0)
+    vmax_bounds: tuple[float, float] = (0.1, 3.0)
     ydes_bounds: tuple[float, float] = (0.1, 3.5)
     t_max: float = 2.5
     neighbours: int = 50
