@@ -1,4 +1,6 @@
-"""Speed of the PEOS tuning: the full default run (50 generations x 200), and its parts.
+"""Speed of the PEOS tuning: the full default run (7 start velocities x 50 gen. x 200), parts.
+
+The full run evaluates the seven slices' offspring as one batch per generation.
 
 Baselines in the same process: one vectorised batch of 200 PTOS moves, and the same 200
 moves through the scalar closed loop (``simulate`` + metrics), to show what the batch buys.

@@ -191,3 +191,27 @@ def test_console_script_entry_point():
     bad = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "9"],
                          capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_move_adapt_reports_the_estimate_and_needs_eompc(capsys):
+    code, out, err = run(capsys, "move", "--generator", "eompc", "--to", "1", "--time", "0.8",
+                         "--adapt", "--json")
+    assert code == 0 and err == ""
+    data = json.loads(out)
+    est = data["estimate"]
+    assert set(est) == {"c0", "c1", "c2", "c3"} and data["reweights"] >= 1
+    # the meter is Table 1's physics: the estimate stays near it
+    assert est["c3"] == pytest.approx(0.005, rel=0.1) and est["c0"] == pytest.approx(0.12, rel=0.05)
+    assert data["error_at_deadline_m"] < 1e-3
+    code, out, err = run(capsys, "move", "--to", "1", "--adapt")
+    assert code == 2 and out == "" and "--adapt" in err and len(err.strip().splitlines()) == 1
+
+
+def test_tables_show_prints_the_velocity_slices_or_the_rest_note(capsys):
+    from pathlib import Path
+
+    code, out, _ = run(capsys, "tables", "show")
+    assert code == 0 and "v0 = -3 m/s" in out and "v0 = 3 m/s" in out and "note" not in out
+    old = Path(__file__).parent / "data" / "peos_tables_v1.json"
+    code, out, _ = run(capsys, "tables", "show", str(old))
+    assert code == 0 and "tuned on moves from rest" in out and "v0 =" not in out

@@ -123,3 +123,27 @@ def test_energy_of_ptos_with_table_limits_is_lower_than_full_limits():
     _, peos = run(PEOS(AX), 1.25, 1.25)
     assert peos.loss_kJ < 0.3 * run(PTOS(AX), 1.25, 1.25)[1].loss_kJ
     assert peos.energy_kJ == pytest.approx(peos.loss_kJ + power.c0 * peos.window_s)
+
+
+def test_guard_counters_and_a_passed_deadline_is_one_command():
+    gen = PEOS(AX, tables=REST_TABLES)
+    simulate(gen, 1.0, y0=0.0, v0=-1.5, duration=1.5, deadline=1.0)
+    # one lookup for the command, one when the deadline has passed (not one per 20 ms after)
+    assert gen.lookups <= 2 and gen.guard_fired >= 1
+    assert gen.guard_steps >= 0.9 * 1000  # the guard's limits ran the move to the deadline
+    calm = PEOS(AX)
+    simulate(calm, 0.5, y0=-0.5, duration=1.5, deadline=1.0)
+    assert calm.guard_fired == 0 and calm.guard_steps == 0
+
+
+def test_brake_floor_never_looks_up_an_a_that_cannot_stop():
+    """Moving fast toward a near target, the looked-up â is at least v²/(2α(d − y_l))."""
+    gen = PEOS(AX, guard=False)
+    gen.reset(0.0, 2.5)
+    gen.step(0.35, 0.5)
+    need = 2.5**2 / (2 * 0.95 * (0.35 - 0.002))
+    assert gen.limits[0] >= min(need, AX.amax) - 1e-9
+    free = PEOS(AX, guard=False, brake_floor=False)
+    free.reset(0.0, 2.5)
+    free.step(0.35, 0.5)
+    assert free.limits[0] == pytest.approx(free.tables.lookup(0.5, 0.35, 2.5)[0])

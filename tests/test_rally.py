@@ -159,6 +159,8 @@ def test_force_replaces_the_rally_output_and_keeps_other_files(capsys, tmp_path)
     (["rally", "--homing", "0"], "--homing"),
     (["rally", "--tables", "/nonexistent.json"], "nonexistent.json"),
     (["rally", "--out", "."], "current folder"),
+    (["rally", "--drift", "c2=+5%"], "c2"),
+    (["rally", "--drift", "c3=fifty"], "c3=fifty"),
 ])
 def test_bad_rally_arguments(capsys, tmp_path, argv, needle):
     extra = [] if "--out" in argv else ["--out", str(tmp_path / "x")]
@@ -226,3 +228,38 @@ def test_a_miss_is_more_than_3_cm_from_the_last_estimate_before_the_hit():
     assert row["missed_hits"] == 2
     assert row["max_abs_error_m"] == pytest.approx(0.05, abs=1e-12)
     assert row["max_abs_error_true_m"] == pytest.approx(0.05, abs=1e-12)
+
+
+def test_drift_meters_every_energy_with_the_drifting_model():
+    """A standby that doubles linearly over the rally adds exactly c0·D/2 (D its length) to
+    every generator's energy and to the bound's; a drift of nothing changes nothing."""
+    from eomotion.badminton.rally import bound_run
+    from eomotion.drift import Drift
+
+    settings = RallySettings(hits=2, seed=1)
+    hits = make_scenario(settings)
+    length = hits[-1].t_next
+    base = run_generator("PTOS", hits, settings)
+    same = run_generator("PTOS", hits, settings, drift=Drift((), length))
+    up = run_generator("PTOS", hits, settings, drift=Drift((("c0", 1.0),), length))
+    assert same.energy_kJ == pytest.approx(base.energy_kJ, rel=1e-12)
+    # steps use the coefficient at their start: the left-point rule is below the integral by
+    # c0·(window time)·dt/(2D), a few 1e-6 kJ
+    assert up.energy_kJ - base.energy_kJ == pytest.approx(P.c0 * length / 2, abs=1e-4)
+    assert up.loss_kJ == pytest.approx(base.loss_kJ, abs=1e-4)
+    b0 = bound_run(hits, settings)
+    b1 = bound_run(hits, settings, drift=Drift((("c0", 1.0),), length))
+    assert b1.energy_kJ - b0.energy_kJ == pytest.approx(P.c0 * length / 2, rel=1e-9)
+    c3 = bound_run(hits, settings, drift=Drift((("c3", 0.5),), length))
+    assert c3.loss_kJ > b0.loss_kJ  # the copper loss grew: so does the least loss
+
+
+def test_rally_with_drift_and_adapt_through_the_cli(capsys, tmp_path):
+    out = tmp_path / "r"
+    code, text, err = run_cli(capsys, "rally", "--hits", "2", "--seed", "2", "--generators",
+                              "EOMPC", "--no-bound", "--drift", "c3=+50%,c1=+20%", "--adapt",
+                              "--out", str(out), "--json")
+    assert code == 0, err
+    summary_ = json.loads((out / "summary.json").read_text())
+    assert summary_["drift"] == "c3=+50%,c1=+20%" and summary_["adapt"] is True
+    assert np.isfinite(json.loads(text)["generators"]["EOMPC"]["energy_kJ"])

@@ -3,8 +3,9 @@
 The maps of Fig. 5 and Fig. 6 on the grid ``T × y_des``, and (format version 2) a third axis,
 the start velocity ``v0`` toward the target, read by bi- or trilinear interpolation. Outside
 the grid the lookup clamps ``(T, d, v0)`` to the grid's box: the edge values hold (no
-extrapolation). Below the shortest time of the grid that means the limits of a 0.75 s move,
-gentler than a shorter deadline needs — a PEOS property the docs and tests show.
+extrapolation). Below the shortest time of the grid that means the limits of a move of that
+time (0.15 s for the shipped tables, 0.75 s on the paper's grid), gentler than a shorter
+deadline needs — a PEOS property the docs and tests show.
 
 Version 1 files (the paper's two axes) still load: their tables were tuned on moves from
 rest, and :attr:`PEOSTables.assumes_rest` says so (the start velocity is then ignored).

@@ -14,7 +14,8 @@ detail; ``docs/peos.md`` has the rally measured with and without them.
 Why not look up at every step: mid-motion the pair (time left, distance left) describes a
 move *from rest*, which the axis is not making; with every-step lookups a 2 m move in 1 s
 ended 151 mm short at the deadline (PTOS with tables from default tuning), because late in
-the move the time left drops under the grid's 0.75 s and the edge values are too gentle.
+the move the time left dropped under the paper's grid's 0.75 s and the edge values were too
+gentle.
 Looked up once per command, the same move ends within a few mm.
 
 The start velocity: tables of format version 2 have a third axis, the velocity toward the
@@ -23,7 +24,8 @@ moving starts; a command that changes while the reference moves (an interception
 that is revised) is looked up for the move the axis is really making. Tables of version 1
 were tuned on rest-to-rest moves (the paper's caveat): they ignore it, and a moving start
 drifts from the deadline unless the guard steps in. Outside the grid the tables hold their
-edge values (a deadline shorter than 0.75 s gets the limits of a 0.75 s move).
+edge values (a deadline shorter than the grid's shortest time gets the limits of a move of
+that time: 0.15 s for the shipped tables, 0.75 s on the paper's grid).
 """
 
 from __future__ import annotations
