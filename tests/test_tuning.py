@@ -22,21 +22,37 @@ P = PowerModel.table1()
 SMALL = TuneSettings(generations=3, population=24, neighbours=10)
 
 
-@given(st.lists(st.tuples(st.floats(1.0, 30.0), st.floats(0.3, 3.0), st.floats(0.2, 2.5)),
-                min_size=1, max_size=6))
+@given(st.lists(st.tuples(st.floats(1.0, 30.0), st.floats(0.3, 3.0), st.floats(0.2, 2.5),
+                          st.floats(-1.0, 1.0)), min_size=1, max_size=6))
 def test_batch_equals_the_scalar_closed_loop(cases):
-    a, v, y = (np.array(c) for c in zip(*cases))
-    batch = simulate_ptos_batch(a, v, y, power=P, t_max=2.5)
+    """The batch (the law over arrays) against the generator in the loop, from rest and from
+    moving starts (v0 a share of the law's v̂); the dissipative loss adds c2·v0²/2."""
+    a, v, y, share = (np.array(c) for c in zip(*cases))
+    v0 = share * v
+    batch = simulate_ptos_batch(a, v, y, v0, power=P, t_max=2.5)
     for i in range(len(cases)):
-        trace = simulate(PTOS(Axis(amax=a[i], vmax=v[i])), y[i] / 2, y0=-y[i] / 2, duration=2.5)
+        trace = simulate(PTOS(Axis(amax=a[i], vmax=v[i])), y[i] / 2, y0=-y[i] / 2, v0=v0[i],
+                         duration=2.5)
         t_arr = arrival_time(trace, y[i] / 2)
         if t_arr is None:
             assert batch.arrival_s[i] == np.inf
             continue
         assert batch.arrival_s[i] == pytest.approx(t_arr, abs=1e-9)
         k = round(t_arr / trace.dt)
-        assert batch.loss_kJ[i] == pytest.approx(trace.energy[k] - P.c0 * t_arr, rel=1e-9)
+        assert batch.loss_kJ[i] == pytest.approx(trace.energy[k] - P.c0 * t_arr, rel=1e-9,
+                                                 abs=1e-12)
         assert batch.energy_kJ[i] == pytest.approx(trace.energy[k], rel=1e-9)
+        assert batch.dissipative_kJ[i] == pytest.approx(batch.loss_kJ[i] + P.c2 * v0[i] ** 2 / 2)
+
+
+@given(st.floats(-3.0, 3.0), st.floats(-4.0, 4.0), st.floats(0.5, 30.0), st.floats(0.1, 3.0))
+def test_the_law_over_arrays_is_the_generator_s_law(e, v, amax, vmax):
+    from eomotion.generators.ptos import PTOSLaw, ptos_accel, ptos_constants
+
+    law = PTOSLaw(amax, vmax, 0.002, 1.0, 0.95)
+    arr = ptos_accel(np.array([e, -e]), np.array([v, -v]), np.full(2, amax), np.full(2, vmax),
+                     *ptos_constants(np.full(2, amax), 0.002, 1.0, 0.95), 0.002)
+    assert arr.tolist() == [law.accel(e, v), law.accel(-e, -v)]
 
 
 def test_same_seed_same_tables_other_seed_other_tables():
