@@ -215,3 +215,8 @@ def test_tables_show_prints_the_velocity_slices_or_the_rest_note(capsys):
     old = Path(__file__).parent / "data" / "peos_tables_v1.json"
     code, out, _ = run(capsys, "tables", "show", str(old))
     assert code == 0 and "tuned on moves from rest" in out and "v0 =" not in out
+    code, out, err = run(capsys, "move", "--generator", "peos", "--tables", str(old), "--to", "1",
+                         "--time", "1", "--json")
+    assert code == 0 and json.loads(out)["error_at_deadline_m"] < 1e-3
+    assert err.startswith("eomotion: note: --tables") and "from rest" in err
+    assert len(err.strip().splitlines()) == 1

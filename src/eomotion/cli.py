@@ -20,14 +20,17 @@ def _generator(name: str, axis: Any, power: Any, args: argparse.Namespace) -> An
     """A fresh generator of ``move``."""
     from eomotion.generators import build
 
-    tables = _tables(args.tables, "--tables") if name == "peos" else None
+    tables = _tables(args.tables, "--tables", note=True) if name == "peos" else None
     return build(name, axis, power=power, tables=tables, jmax=args.jmax, backend=args.backend)
 
 
-def _tables(path: str | None, option: str) -> Any:
-    from eomotion.tables import PEOSTables
+def _tables(path: str | None, option: str, *, note: bool = False) -> Any:
+    from eomotion.tables import REST_NOTE, PEOSTables
 
-    return PEOSTables.load(path) if path is not None else PEOSTables.default()
+    tables = PEOSTables.load(path) if path is not None else PEOSTables.default()
+    if note and tables.assumes_rest:
+        print(f"eomotion: note: {option} {path}: {REST_NOTE}", file=sys.stderr)
+    return tables
 
 
 def _power(path: str | None) -> Any:
@@ -383,7 +386,7 @@ def _cmd_rally(args: argparse.Namespace) -> int:
                          f"got {args.generators!r}")
     # everything a worker would read is checked here, before any simulation
     if "PEOS" in names:
-        PEOS(Axis(), tables=_tables(args.tables, "--tables"))  # the file, and the axis
+        PEOS(Axis(), tables=_tables(args.tables, "--tables", note=True))  # file and axis
     elif args.tables is not None:
         _tables(args.tables, "--tables")
     _power(args.power_model).check_spends(
