@@ -16,18 +16,13 @@ from typing import Any
 from eomotion._cli_args import build_parser
 
 
-def _generator(name: str, axis: Any, power: Any, args: argparse.Namespace) -> Any:
-    """A fresh generator of ``move``."""
-    from eomotion.generators import build
+def _tables(path: str | None, option: str, *, note: bool = False) -> Any:
+    from eomotion.tables import REST_NOTE, PEOSTables
 
-    tables = _tables(args.tables, "--tables") if name == "peos" else None
-    return build(name, axis, power=power, tables=tables, jmax=args.jmax, backend=args.backend)
-
-
-def _tables(path: str | None, option: str) -> Any:
-    from eomotion.tables import PEOSTables
-
-    return PEOSTables.load(path) if path is not None else PEOSTables.default()
+    tables = PEOSTables.load(path) if path is not None else PEOSTables.default()
+    if note and tables.assumes_rest:
+        print(f"eomotion: note: {option} {path}: {REST_NOTE}", file=sys.stderr)
+    return tables
 
 
 def _power(path: str | None) -> Any:
@@ -50,16 +45,24 @@ def _cmd_move(args: argparse.Namespace) -> int:
 
         check_figure_path(args.plot, overwrite=args.force, option="--plot")
     power = _power(args.power_model)
-    tables = _tables(args.tables, "--tables") if args.generator == "peos" else None
+    tables = _tables(args.tables, "--tables", note=True) if args.generator == "peos" else None
     jmax = args.jmax if args.generator.startswith("ruckig") and model.is_rigid else math.inf
     spec = GeneratorSpec(args.generator, model, power=power, tables=tables, jmax=jmax,
                          backend=args.backend)
     plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
                   quantisation=args.quantisation, noise=args.noise, model=plant_model)
+    source = None
+    if args.adapt:
+        if args.generator != "eompc":
+            raise ValueError(f"--adapt needs --generator eompc (the generator with a power "
+                             f"model to adapt), got --generator {args.generator}")
+        from eomotion.badminton.play import adaptive_source
+
+        source = adaptive_source(power, None, args.seed)
     report, trace = run_move(spec, args.y1, y0=args.y0, v0=args.v0, deadline=args.time,
                              window=args.window, plant=plant,
                              loop=Loop(bandwidth_hz=args.bandwidth), power=power,
-                             rng=args.seed)
+                             rng=args.seed, adapt=source)
     for note in report.notes:
         print(f"eomotion: note: {note}", file=sys.stderr)
     if args.plot is not None:
@@ -216,18 +219,30 @@ def _cmd_tables_show(args: argparse.Namespace) -> int:
 
 
 def format_tables(tables: Any, name: str) -> str:
-    """The two maps as text, rows = interception time, columns = distance."""
+    """The maps as text, rows = interception time, columns = distance; one block per start
+    velocity for tables that have that axis, a note for tables tuned from rest."""
+    from eomotion.tables import REST_NOTE
+
     meta = tables.meta
     budget = meta.get("settings") or {}
     lines = [f"PEOS tables: {name}",
              (f"  seed {meta.get('seed')}, {meta.get('pareto_points')} Pareto points, "
               f"eomotion {meta.get('eomotion')}, budget "
               f"{budget.get('generations')} x {budget.get('population')}")]
+    if tables.assumes_rest:
+        lines.append(f"  note: {REST_NOTE}")
+        slices = [("", tables.amax, tables.vmax)]
+    else:
+        lines.append("  start velocities v0 [m/s] (toward the target): "
+                     + ", ".join(f"{v:g}" for v in tables.v_grid))
+        slices = [(f", v0 = {v:g} m/s", tables.amax[:, :, k], tables.vmax[:, :, k])
+                  for k, v in enumerate(tables.v_grid)]
     head = "  T [s] \\ d [m] " + "".join(f"{d:>7g}" for d in tables.y_grid)
-    for title, data in (("â [m/s²]", tables.amax), ("v̂ [m/s]", tables.vmax)):
-        lines += ["", f"  {title}", head]
-        for t, row in zip(tables.t_grid, data):
-            lines.append(f"  {t:>13g} " + "".join(f"{x:7.2f}" for x in row))
+    for suffix, amax, vmax in slices:
+        for title, data in (("â [m/s²]", amax), ("v̂ [m/s]", vmax)):
+            lines += ["", f"  {title}{suffix}", head]
+            for t, row in zip(tables.t_grid, data):
+                lines.append(f"  {t:>13g} " + "".join(f"{x:7.2f}" for x in row))
     return "\n".join(lines)
 
 
@@ -342,12 +357,16 @@ def _cmd_rally(args: argparse.Namespace) -> int:
                          f"got {args.generators!r}")
     # everything a worker would read is checked here, before any simulation
     if "PEOS" in names:  # the file, and the axis
-        GeneratorSpec("peos", tables=_tables(args.tables, "--tables")).build()
+        GeneratorSpec("peos", tables=_tables(args.tables, "--tables", note=True)).build()
     elif args.tables is not None:
         _tables(args.tables, "--tables")
     _power(args.power_model).check_spends(
         "the default power model" if args.power_model is None
         else f"--power-model {args.power_model!r}")
+    if args.drift is not None:
+        from eomotion.drift import Drift
+
+        Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
     if "EOMPC" in names and args.power_model is not None:
         # a model EOMPC refuses fails now
         GeneratorSpec("eompc", power=_power(args.power_model)).build()
@@ -364,7 +383,7 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         result = play(settings, names, tables=None if args.tables is None
                       else _tables(args.tables, "--tables"), power=_power(args.power_model),
                       workers=args.workers, jmax=args.jmax, with_bound=not args.no_bound,
-                      progress=progress)
+                      progress=progress, drift=args.drift, adapt=args.adapt)
     except KeyboardInterrupt:
         bar.close()
         print("eomotion: interrupted; nothing was written", file=sys.stderr)

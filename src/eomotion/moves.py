@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -50,6 +51,9 @@ class MoveReport:
         The plant's dynamics.
     notes : tuple of str
         Why a figure is missing, in words.
+    estimate, reweights : PowerModel or None, int or None
+        Adaptive EOMPC (``adapt``): the online estimate at the end, and how many times the
+        objective was re-weighted.
     """
 
     spec: GeneratorSpec
@@ -62,6 +66,8 @@ class MoveReport:
     gap: float | None
     plant: AxisModel
     notes: tuple[str, ...] = field(default=())
+    estimate: PowerModel | None = None
+    reweights: int | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready dict (the ``move --json`` object)."""
@@ -73,7 +79,10 @@ class MoveReport:
                            "jmax": None if math.isinf(self.spec.jmax if axis.is_rigid
                                                       else axis.jmax)
                            else (self.spec.jmax if axis.is_rigid else axis.jmax)},
-                "axis": axis.to_dict(), "plant": self.plant.to_dict()}
+                "axis": axis.to_dict(), "plant": self.plant.to_dict(),
+                **({} if self.estimate is None else {
+                    "estimate": {c: getattr(self.estimate, c) for c in ("c0", "c1", "c2", "c3")},
+                    "reweights": self.reweights})}
 
 
 def plant_of(model: AxisModel) -> AxisModel:
@@ -88,7 +97,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
              deadline: float | None = None, window: float | None = None,
              plant: Plant | None = None, loop: Loop | None = None,
              power: PowerModel | None = None, rng: int | None = None,
-             with_bound: bool = True) -> tuple[MoveReport, Trace]:
+             with_bound: bool = True, adapt=None) -> tuple[MoveReport, Trace]:
     """Simulate one move of ``spec``'s generator and score it.
 
     Parameters
@@ -113,6 +122,10 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
         Seed of the encoder noise.
     with_bound : bool
         Compute the bound (a QP; a few seconds on a model other than the rigid one).
+    adapt : model source or None
+        Adaptive EOMPC (the spec must be ``eompc``): its power model is read from ``adapt``
+        before every step (:class:`eomotion.adaptive.MeteredEstimate`, which the loop also
+        feeds its samples).
     """
     _checks.instance("spec", spec, GeneratorSpec)
     power = _checks.instance("power", power, PowerModel, optional=True) or PowerModel.table1()
@@ -127,7 +140,17 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     v0 = _checks.within("v0", v0, -model.vmax, model.vmax, "m/s")
     if spec.name == "eompc" and spec.power is None:
         spec = GeneratorSpec(spec.name, model, power, spec.tables, spec.jmax, spec.backend)
-    gen = spec.build()
+    if adapt is not None:
+        if spec.name != "eompc":
+            raise ValueError(f"adapt needs the eompc generator (the one with a power model "
+                             f"to adapt), got {spec.name}")
+        from eomotion.generators import EOMPC
+
+        gen: Any = EOMPC(model.axis() if model.is_rigid else model, power=spec.power,
+                         adapt=adapt, backend=spec.backend)
+    else:
+        gen = spec.build()
+    observer = adapt if callable(getattr(adapt, "observe", None)) else None
     t_min = max(gen.dt, loop.dt)
     if deadline is not None:
         deadline = _checks.within(f"deadline (at least one {gen.dt * 1e3:g} ms period of "
@@ -148,7 +171,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
                 f"window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
     with np.errstate(all="ignore"):  # a diverging loop is reported below, in one line
         trace = simulate(gen, target, duration=window, y0=y0, v0=v0, deadline=deadline,
-                         loop=loop, plant=plant, power=power, rng=rng)
+                         loop=loop, plant=plant, power=power, rng=rng, observer=observer)
     if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
             and np.all(np.abs(trace.y) < 1e6)):
         raise ValueError(
@@ -172,8 +195,10 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
         and metrics.arrival_s <= horizon + 1e-9 and abs(float(trace.v[-1])) <= REST_TOL_V \
         and abs(float(trace.y[-1]) - target) <= 1e-3
     gap = None if bound is None or bound <= 0 or not met else metrics.loss_kJ / bound - 1
+    estimate = adapt.model() if adapt is not None else None
     return MoveReport(spec, y0, v0, target, deadline, metrics, bound, gap, plant.model,
-                      tuple(notes)), trace
+                      tuple(notes), estimate, getattr(gen, "reweights", None)
+                      if adapt is not None else None), trace
 
 
 def _bound(model: AxisModel, plant: AxisModel, power: PowerModel, y0: float, v0: float,

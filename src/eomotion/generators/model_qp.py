@@ -101,18 +101,9 @@ class ModelQP:
                 q = np.stack([model.step_cost(unit, float(t)) for t in tau])
                 parts_h.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_u, optimize=True))
                 parts_f.append(2.0 * np.einsum("kai,kab,kbj->ij", z_u, q, z_x, optimize=True))
-            c1, c2, c3 = objective.c1, objective.c2, objective.c3
-            if model.work_is_kinetic:
-                c2 = 0.0  # ∫a·v = Δ(v²/2): fixed by the start and the rest at the end
-            h = c1 * parts_h[0] + c2 * parts_h[1] + c3 * parts_h[2]
-            f[:, 1:] = c1 * parts_f[0] + c2 * parts_f[1] + c3 * parts_f[2]
             self.parts = (parts_h[0], parts_h[1], parts_h[2])
-            # a tie-breaker far below the loss (a motion the loss cannot tell apart)
-            h = h + 1e-9 * np.trace(h) / m * np.eye(m)
-            if np.linalg.eigvalsh(0.5 * (h + h.T))[0] <= 0.0:
-                raise ValueError(f"power: c2 = {objective.c2!r} makes the loss non-convex on "
-                                 f"this {model.kind} model (|c2| must stay below about "
-                                 f"2·√(c1·c3) = {2 * (objective.c1 * objective.c3) ** 0.5:.3g})")
+            self._parts_f = (parts_f[0], parts_f[1], parts_f[2])
+            h, f[:, 1:] = self._combine(objective)
         elif objective == "fast":
             gy = self._gam_end[:, model.position, :]  # (m, m)
             py = self._phi_end[:, model.position, :]  # (m, n)
@@ -134,6 +125,7 @@ class ModelQP:
         self._bl0 = -self._bu0
         # [ũ; rows]: ũ + Uc p within ±û; A(ũ + Uc p) + P p within the boxes
         self._g = -np.vstack([uc, a_mat @ uc + p_mat])
+        self._p_mat = p_mat
         self._uc = uc
         self.a_mat = a_mat / sc
         self._bl, self._bu = np.empty(m + hi_arr.size), np.empty(m + hi_arr.size)
@@ -142,6 +134,41 @@ class ModelQP:
         self.sense = sense
         self._n_box = n_box
         self._solver = _make_backend(backend, h_w, a_mat, self._bu0, self._bl0, sense)
+
+    def _combine(self, power: PowerModel) -> tuple[np.ndarray, np.ndarray]:
+        """``H`` and the ``x0`` columns of ``F`` for ``power``, from the kept parts."""
+        assert self.parts is not None
+        c1, c2, c3 = power.c1, power.c2, power.c3
+        if self.model.work_is_kinetic:
+            c2 = 0.0  # ∫a·v = Δ(v²/2): fixed by the start and the rest at the end
+        (h1, h2, h3), (f1, f2, f3) = self.parts, self._parts_f
+        h = c1 * h1 + c2 * h2 + c3 * h3
+        # a tie-breaker far below the loss (a motion the loss cannot tell apart)
+        h = h + 1e-9 * np.trace(h) / self.n * np.eye(self.n)
+        if np.linalg.eigvalsh(0.5 * (h + h.T))[0] <= 0.0:
+            raise ValueError(f"power: c2 = {power.c2!r} makes the loss non-convex on this "
+                             f"{self.model.kind} model (|c2| must stay below about "
+                             f"2·√(c1·c3) = {2 * (power.c1 * power.c3) ** 0.5:.3g})")
+        return h, c1 * f1 + c2 * f2 + c3 * f3
+
+    def set_power(self, power: PowerModel) -> None:
+        """Re-weight the energy objective for another power model without condensing again
+        (the Hessian is linear in the coefficients: the kept parts are recombined, the
+        variable shift redone); the constraints and the solver's warm start stay."""
+        if self.parts is None:
+            raise ValueError("set_power needs the energy objective (power model)")
+        if not isinstance(power, PowerModel):
+            raise TypeError(f"power must be a PowerModel, got {type(power).__name__}")
+        h, fx = self._combine(power)
+        f = np.zeros((self.n, self.model.n + 1))
+        f[:, 1:] = fx
+        self.h = 0.5 * (h + h.T)
+        sc = self._scale
+        uc = -np.linalg.solve(self.h * sc * sc, f * sc)
+        self._g = -np.vstack([uc, self.a_mat * sc @ uc + self._p_mat])
+        self._uc = uc
+        self._solver.set_hessian(self.h * sc * sc)
+        self.power = power
 
     def solve_state(self, x0: np.ndarray, target: float, stroke: float | None = None
                     ) -> tuple[QPStatus, np.ndarray]:

@@ -14,13 +14,18 @@ detail; ``docs/peos.md`` has the rally measured with and without them.
 Why not look up at every step: mid-motion the pair (time left, distance left) describes a
 move *from rest*, which the axis is not making; with every-step lookups a 2 m move in 1 s
 ended 151 mm short at the deadline (PTOS with tables from default tuning), because late in
-the move the time left drops under the grid's 0.75 s and the edge values are too gentle.
+the move the time left dropped under the paper's grid's 0.75 s and the edge values were too
+gentle.
 Looked up once per command, the same move ends within a few mm.
 
-Caveat (the paper's): the tables were tuned on rest-to-rest moves. A command that changes
-while the reference moves (an interception estimate that is revised) is looked up from a
-moving state, and the arrival drifts from the deadline. Outside the grid the tables hold
-their edge values (a deadline shorter than 0.75 s gets the limits of a 0.75 s move).
+The start velocity: tables of format version 2 have a third axis, the velocity toward the
+target at the lookup (``v·sgn(target − y)``, negative when moving away), tuned from such
+moving starts; a command that changes while the reference moves (an interception estimate
+that is revised) is looked up for the move the axis is really making. Tables of version 1
+were tuned on rest-to-rest moves (the paper's caveat): they ignore it, and a moving start
+drifts from the deadline unless the guard steps in. Outside the grid the tables hold their
+edge values (a deadline shorter than the grid's shortest time gets the limits of a move of
+that time: 0.15 s for the shipped tables, 0.75 s on the paper's grid).
 """
 
 from __future__ import annotations
@@ -52,14 +57,18 @@ class PEOS(PTOS):
         If the looked-up limits cannot reach the target by the deadline from the current
         state (analytic time-optimal time under those limits), use the axis limits instead.
         Default True.
+    brake_floor : bool
+        With tables that have the start-velocity axis: raise a looked-up â to what stopping
+        at the target from the present velocity needs (``v²/(2α(d − y_l))``, at most the
+        axis'). Default True.
     dt, y_l, xi, alpha, settle_tol
         As for :class:`PTOS` (and as the tables were tuned with).
     """
 
     def __init__(self, axis: Axis | None = None, *, tables: PEOSTables | None = None,
                  retarget_tol: float = 0.02, retime_tol: float = 0.02, guard: bool = True,
-                 dt: float = 1e-3, y_l: float = 0.002, xi: float = 1.0, alpha: float = 0.95,
-                 settle_tol: float = 1e-5) -> None:
+                 brake_floor: bool = True, dt: float = 1e-3, y_l: float = 0.002,
+                 xi: float = 1.0, alpha: float = 0.95, settle_tol: float = 1e-5) -> None:
         super().__init__(axis, dt=dt, y_l=y_l, xi=xi, alpha=alpha, settle_tol=settle_tol)
         if tables is not None and not isinstance(tables, PEOSTables):
             raise TypeError(f"tables must be PEOSTables or None, got {type(tables).__name__}")
@@ -75,17 +84,25 @@ class PEOS(PTOS):
         self.retarget_tol = _checks.nonnegative("retarget_tol", retarget_tol)
         self.retime_tol = _checks.nonnegative("retime_tol", retime_tol)
         self.guard = bool(guard)
+        self.brake_floor = bool(brake_floor)
         self._xi, self._alpha = xi, alpha
         self._clock = 0.0
         self._command: tuple[float, float | None] | None = None
         self._active = self.law
         self.limits = (ax.amax, ax.vmax)
         """The ``(â, v̂)`` in use."""
+        self.lookups = 0
+        """Table lookups since construction (one per command change with a deadline)."""
+        self.guard_fired = 0
+        """Lookups since construction whose limits the guard replaced by the axis'."""
+        self.guard_steps = 0
+        """Steps since construction run under limits the guard chose."""
+        self._guarded = False
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state; the next step looks the limits up afresh."""
         super().reset(y, v)
-        self._clock, self._command = 0.0, None
+        self._clock, self._command, self._guarded = 0.0, None, False
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Advance by ``dt`` toward ``target`` [m]; new limits when the command changed."""
@@ -95,10 +112,16 @@ class PEOS(PTOS):
         if cmd is None or abs(cmd[0] - target) > self.retarget_tol or (
                 (cmd[1] is None) != (deadline is None)
                 or (deadline is not None and cmd[1] is not None
-                    and abs(deadline - cmd[1]) > self.retime_tol)):
+                    and abs(deadline - cmd[1]) > self.retime_tol
+                    # a deadline that has passed stays passed: not a new command every
+                    # retime_tol while the clock runs on
+                    and not (ttg == 0.0 and cmd[1] <= self._clock))):
+            fired = self.guard_fired
             self._active = self._lookup(target, ttg)
+            self._guarded = self.guard_fired > fired
             self._command = (target, deadline)
             self.limits = (self._active.amax, self._active.vmax)
+        self.guard_steps += self._guarded
         self._clock += self.dt
         return self._advance(self._active, target)
 
@@ -106,8 +129,17 @@ class PEOS(PTOS):
         """The lookup table logic: tables, then the guard."""
         if ttg is None:
             return self.law
-        amax, vmax = self.tables.lookup(ttg, abs(target - self._y))
+        e = target - self._y
+        toward = self._v if e >= 0.0 else -self._v  # start velocity toward the target
+        amax, vmax = self.tables.lookup(ttg, abs(e), toward)
+        if self.brake_floor and toward > 0.0 and not self.tables.assumes_rest:
+            # never limits under which the axis cannot stop at the target (it would overshoot
+            # and come back late): the tables' planes cannot follow the v²/d of that corner
+            room = max(abs(e) - self._y_l, 1e-9)
+            amax = max(amax, min(self.axis.amax, toward * toward / (2.0 * self._alpha * room)))
+        self.lookups += 1
         if self.guard and self._late(amax, vmax, target, ttg):
+            self.guard_fired += 1
             return self.law  # the tables' limits would be late: as fast as the axis can
         return PTOSLaw(amax, vmax, self._y_l, self._xi, self._alpha)
 
