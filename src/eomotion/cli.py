@@ -209,41 +209,13 @@ def _cmd_tables_show(args: argparse.Namespace) -> int:
     tables = _tables(args.file, "file")
     if args.plot is not None:
         _check_folder(args.plot)
-    print(format_tables(tables, args.file or "shipped tables"))
+    print(tables.format(args.file or "shipped tables"))
     if args.plot is not None:
         from eomotion.plots import plot_tables
 
         for path in plot_tables(tables, args.plot, overwrite=args.force):
             print(f"wrote {path}")
     return 0
-
-
-def format_tables(tables: Any, name: str) -> str:
-    """The maps as text, rows = interception time, columns = distance; one block per start
-    velocity for tables that have that axis, a note for tables tuned from rest."""
-    from eomotion.tables import REST_NOTE
-
-    meta = tables.meta
-    budget = meta.get("settings") or {}
-    lines = [f"PEOS tables: {name}",
-             (f"  seed {meta.get('seed')}, {meta.get('pareto_points')} Pareto points, "
-              f"eomotion {meta.get('eomotion')}, budget "
-              f"{budget.get('generations')} x {budget.get('population')}")]
-    if tables.assumes_rest:
-        lines.append(f"  note: {REST_NOTE}")
-        slices = [("", tables.amax, tables.vmax)]
-    else:
-        lines.append("  start velocities v0 [m/s] (toward the target): "
-                     + ", ".join(f"{v:g}" for v in tables.v_grid))
-        slices = [(f", v0 = {v:g} m/s", tables.amax[:, :, k], tables.vmax[:, :, k])
-                  for k, v in enumerate(tables.v_grid)]
-    head = "  T [s] \\ d [m] " + "".join(f"{d:>7g}" for d in tables.y_grid)
-    for suffix, amax, vmax in slices:
-        for title, data in (("â [m/s²]", amax), ("v̂ [m/s]", vmax)):
-            lines += ["", f"  {title}{suffix}", head]
-            for t, row in zip(tables.t_grid, data):
-                lines.append(f"  {t:>13g} " + "".join(f"{x:7.2f}" for x in row))
-    return "\n".join(lines)
 
 
 def _cmd_simulate_log(args: argparse.Namespace) -> int:
@@ -262,7 +234,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     import os
 
     from eomotion._io import check_writable, dumps_json
-    from eomotion.identify import fit, model_energy, read_log
+    from eomotion.identify import fit, read_log, validate
 
     # every output is checked before anything is read, fitted or written: all or nothing
     if args.out is not None:
@@ -282,16 +254,11 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     model = None
     if validation or args.plot is not None or args.out is not None:
         model = result.power_model()
-        out["validation"] = []
-        for path, vlog in zip(args.validate, validation):
-            e_model, e_meas = model_energy(model, vlog)
-            curves.append((Path(path).name, vlog.t, e_model, e_meas))
-            out["validation"].append({"log": path, "model_kJ": float(e_model[-1]),
-                                      "measured_kJ": float(e_meas[-1]),
-                                      "error": _ratio_minus_one(e_model[-1], e_meas[-1])})
-        if args.plot is not None and not curves:
-            e_model, e_meas = model_energy(model, log)
-            curves.append((Path(args.log).name, log.t, e_model, e_meas))
+        checks = validate(model, list(zip(args.validate, validation)))
+        out["validation"] = [c.to_dict() for c in checks]
+        if args.plot is not None and not checks:
+            checks = validate(model, [(args.log, log)])
+        curves = [(Path(c.name).name, c.t, c.model_kJ, c.measured_kJ) for c in checks]
     text = dumps_json(out, indent=None)  # NaN refused before anything is written
     if model is not None and args.plot is not None:
         from eomotion.plots import plot_validation
@@ -313,11 +280,6 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             print(f"  {v['log']}: model {v['model_kJ']:.2f} kJ, measured "
                   f"{v['measured_kJ']:.2f} kJ{err}")
     return 0
-
-
-def _ratio_minus_one(a: float, b: float) -> float | None:
-    """``a / b − 1``, or None when ``b`` is 0 (no measured energy to compare with)."""
-    return None if b == 0 else float(a / b - 1)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -259,6 +260,46 @@ def model_energy(model: PowerModel, log: Log) -> tuple[np.ndarray, np.ndarray]:
     e_model = np.concatenate(([0.0], np.cumsum(0.5 * (p_model[1:] + p_model[:-1]) * dt)))
     e_meas = np.concatenate(([0.0], np.cumsum(0.5 * (log.P[1:] + log.P[:-1]) * dt)))
     return e_model, e_meas
+
+
+@dataclass(frozen=True)
+class Validation:
+    """A model's energy against the meter's on one log (Fig. 2).
+
+    Attributes
+    ----------
+    name : str
+        The log's name.
+    t : ndarray
+        Times [s].
+    model_kJ, measured_kJ : ndarray
+        Cumulative energy [kJ], model-based and measured.
+    """
+
+    name: str
+    t: np.ndarray
+    model_kJ: np.ndarray
+    measured_kJ: np.ndarray
+
+    @property
+    def error(self) -> float | None:
+        """Total model energy over the measured one, minus 1; None without measured energy."""
+        meas = float(self.measured_kJ[-1])
+        return None if meas == 0 else float(self.model_kJ[-1]) / meas - 1.0
+
+    def to_dict(self) -> dict:
+        """JSON-ready totals."""
+        return {"log": self.name, "model_kJ": float(self.model_kJ[-1]),
+                "measured_kJ": float(self.measured_kJ[-1]), "error": self.error}
+
+
+def validate(model: PowerModel, logs: Sequence[tuple[str, Log]]) -> list[Validation]:
+    """:func:`model_energy` of ``model`` on each named log."""
+    out = []
+    for name, log in logs:
+        e_model, e_meas = model_energy(model, log)
+        out.append(Validation(name, log.t, e_model, e_meas))
+    return out
 
 
 # -- online estimation ---------------------------------------------------------------------

@@ -227,6 +227,31 @@ class PEOSTables:
         p = Path(path)
         return cls.from_dict(read_json(p, "table file"), source=f"table file {str(p)!r}")
 
+    def format(self, name: str) -> str:
+        """The maps as text, rows = interception time, columns = distance; one block per start
+        velocity for tables that have that axis, a note for tables tuned from rest."""
+        meta = self.meta
+        budget = meta.get("settings") or {}
+        lines = [f"PEOS tables: {name}",
+                 (f"  seed {meta.get('seed')}, {meta.get('pareto_points')} Pareto points, "
+                  f"eomotion {meta.get('eomotion')}, budget "
+                  f"{budget.get('generations')} x {budget.get('population')}")]
+        if self.assumes_rest or self.v_grid is None:
+            lines.append(f"  note: {REST_NOTE}")
+            slices = [("", self.amax, self.vmax)]
+        else:
+            lines.append("  start velocities v0 [m/s] (toward the target): "
+                         + ", ".join(f"{v:g}" for v in self.v_grid))
+            slices = [(f", v0 = {v:g} m/s", self.amax[:, :, k], self.vmax[:, :, k])
+                      for k, v in enumerate(self.v_grid)]
+        head = "  T [s] \\ d [m] " + "".join(f"{d:>7g}" for d in self.y_grid)
+        for suffix, amax, vmax in slices:
+            for title, data in (("â [m/s²]", amax), ("v̂ [m/s]", vmax)):
+                lines += ["", f"  {title}{suffix}", head]
+                for t, row in zip(self.t_grid, data):
+                    lines.append(f"  {t:>13g} " + "".join(f"{x:7.2f}" for x in row))
+        return "\n".join(lines)
+
     @classmethod
     def default(cls) -> PEOSTables:
         """The tables shipped with eomotion (``eomotion tune-peos`` with default settings)."""
