@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from typing import Any
 
 SETTLE_MARGIN_S = 0.5
 """Default window past the deadline (or past the time-optimal time) [s]."""
@@ -77,6 +78,7 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     from eomotion.axis import Axis
     from eomotion.badminton.play import GENERATOR_NAMES
     from eomotion.badminton.rally import RallySettings
+    from eomotion.badminton.vision import REGIMES
     from eomotion.sim import Loop
     from eomotion.tuning import TuneSettings
 
@@ -199,5 +201,32 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     r.add_argument("--json", action="store_true", help="print the JSON summary")
     r.add_argument("--workers", type=_int_at_least(1), default=None,
                    help="parallel processes (default: one per core)")
+    r.add_argument("--vision", default="default", choices=tuple(REGIMES),
+                   help="vision regime: default (benign), paper (estimates from the "
+                        "opponent's hit on, as the paper describes), poor (docs/rally.md)")
     r.set_defaults(func=commands["rally"])
+    if "study" in commands:
+        _study_parser(sub, commands["study"])
     return p
+
+
+def _study_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> None:
+    s = sub.add_parser("study", help="Monte-Carlo robustness study of the rally on Dask",
+                       description="eomotion study SPEC.toml --out DIR runs (or resumes) a "
+                                   "study; eomotion study DIR --report redraws its report; "
+                                   "eomotion study --example prints an example spec.")
+    s.add_argument("source", nargs="?", type=_path, default=None, metavar="SPEC_OR_DIR",
+                   help="the spec (TOML), or with --report the study folder")
+    s.add_argument("--out", type=_path, default=None, metavar="DIR",
+                   help="study folder: results.parquet, summary.json, report.html")
+    s.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on an existing Dask cluster (default: a local one)")
+    s.add_argument("--workers", type=_int_at_least(1), default=None,
+                   help="local worker processes (default: one per core)")
+    s.add_argument("--force", action="store_true",
+                   help="replace the results of another spec in --out")
+    s.add_argument("--report", action="store_true",
+                   help="redraw summary and report of the study folder SPEC_OR_DIR")
+    s.add_argument("--example", action="store_true", help="print the example spec")
+    s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    s.set_defaults(func=command)

@@ -348,7 +348,8 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     from eomotion.badminton.rally import RallySettings
     from eomotion.generators import PEOS
 
-    settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing)
+    settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,
+                             vision=args.vision)
     names = list(dict.fromkeys(n.strip().upper() for n in args.generators.split(",")
                                if n.strip()))
     unknown = [n for n in names if n not in GENERATOR_NAMES]
@@ -402,6 +403,12 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from eomotion.study.cli import command
+
+    return command(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``eomotion`` command.
 
@@ -419,6 +426,7 @@ _OPTIONS = {
     "_cmd_rally": {"hits": "--hits", "seed": "--seed", "homing_time": "--homing",
                    "workers": "--workers"},
     "_cmd_simulate_log": {"duration": "--duration", "seed": "--seed"},
+    "_cmd_study": {"workers": "--workers", "scheduler": "--scheduler"},
 }
 """Library argument names the sub-commands pass an option to, by the option's name."""
 
@@ -444,7 +452,8 @@ def _main(argv: list[str] | None) -> int:
         parser = build_parser({"move": _cmd_move, "tune": _cmd_tune,
                                "tables_show": _cmd_tables_show,
                                "simulate_log": _cmd_simulate_log, "identify": _cmd_identify,
-                               "bench": _cmd_bench, "rally": _cmd_rally})
+                               "bench": _cmd_bench, "rally": _cmd_rally,
+                               "study": _cmd_study})
     except ImportError as exc:  # an installation problem, not an input one
         return _fail(f"cannot load eomotion: {exc}")
     try:

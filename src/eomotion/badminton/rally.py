@@ -22,6 +22,7 @@ added analytically as ``c0·duration``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from time import perf_counter
@@ -31,10 +32,11 @@ import numpy as np
 from eomotion import _checks
 from eomotion.axis import Axis
 from eomotion.badminton.shots import draw_shot
-from eomotion.badminton.vision import Estimates, estimate, measure
+from eomotion.badminton.shuttle import TERMINAL_SPEED
+from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, regime
 from eomotion.bounds import WindowBound, band_distance, band_reachable, window_bound
 from eomotion.energy import PowerModel
-from eomotion.sim import simulate
+from eomotion.sim import Plant, simulate
 
 MISS_TOL = 0.03
 """A hit is missed when the error at the hit time exceeds this [m]."""
@@ -67,6 +69,10 @@ class RallySettings:
         (3.0, 8.8): 84 hits in about ten minutes, like the paper's series.
     home : float
         Home position [m]. Default 0 (the centre).
+    vision : str
+        Vision regime, a key of :data:`eomotion.badminton.vision.REGIMES`: ``"default"``
+        (benign), ``"paper"`` (estimates from the opponent's hit on, as the paper describes
+        them) or ``"poor"``. ``docs/rally.md``.
     """
 
     hits: int = 84
@@ -74,6 +80,7 @@ class RallySettings:
     homing_time: float = 1.0
     pause: tuple[float, float] = (3.0, 8.8)
     home: float = 0.0
+    vision: str = "default"
 
     def __post_init__(self) -> None:
         if isinstance(self.hits, bool) or not isinstance(self.hits, int) or \
@@ -87,6 +94,7 @@ class RallySettings:
             raise ValueError(f"pause must be (low, high) with homing_time + 0.5 <= low <= high,"
                              f" got {self.pause!r}")
         _checks.within("home", self.home, -1.0, 1.0, "m")
+        regime(self.vision)
 
 
 @dataclass(frozen=True)
@@ -123,19 +131,25 @@ class Hit:
         return float(self.est_y[before[-1]]) if before.size else float(self.est_y[0])
 
 
-def _one_flight(seed_seq: np.random.SeedSequence) -> tuple[str, float, float, Estimates, float]:
+def _one_flight(seed_seq: np.random.SeedSequence, vision: str = "default"
+                ) -> tuple[str, float, float, Estimates, float]:
     rng = np.random.default_rng(seed_seq)
     shot = draw_shot(rng)
-    frames, meas = measure(shot.state0, shot.cross.t, rng)
-    est = estimate(frames, meas)
-    return shot.kind, shot.cross.t, shot.cross.y, est, float(rng.uniform(0.0, 1.0))
+    reg = REGIMES[vision]
+    frames, meas = measure(shot.state0, shot.cross.t, rng, reg)
+    pause = float(rng.uniform(0.0, 1.0))
+    # drawn last: the shots, frames and pauses of every regime are the default's
+    u_inf = TERMINAL_SPEED * (1.0 + float(rng.uniform(-reg.drag_error, reg.drag_error))
+                              if reg.drag_error > 0.0 else 1.0)
+    est = estimate(frames, meas, vision=reg, u_inf=u_inf)
+    return shot.kind, shot.cross.t, shot.cross.y, est, pause
 
 
 def make_scenario(settings: RallySettings, *, executor=None) -> list[Hit]:
     """Draw the rally's shots, measurements, estimates and pauses."""
     seqs = np.random.SeedSequence(settings.seed).spawn(settings.hits)
-    flights = list(executor.map(_one_flight, seqs) if executor is not None
-                   else map(_one_flight, seqs))
+    one = functools.partial(_one_flight, vision=settings.vision)
+    flights = list(executor.map(one, seqs) if executor is not None else map(one, seqs))
     hits, t = [], 1.0  # the first shot one second into the rally
     lo, hi = settings.pause
     for k, (kind, t_cross, y_true, est, u) in enumerate(flights):
@@ -218,11 +232,21 @@ def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=m
 
 def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
                   power: PowerModel | None = None, tables=None, zoom_hit: int | None = None,
-                  jmax: float = math.inf, progress=None) -> GeneratorRun:
-    """Play the rally with one generator."""
+                  jmax: float = math.inf, progress=None, plant: Plant | None = None,
+                  model_power: PowerModel | None = None, noise_seed: int = 0) -> GeneratorRun:
+    """Play the rally with one generator.
+
+    ``power`` is the meter's (the axis' true) power model and, unless ``model_power`` is
+    given, also EOMPC's objective; ``model_power`` is the generator's own model (a wrong one
+    for robustness studies). ``plant`` is the physical axis (default the ideal one); its
+    encoder noise in hit window ``k`` is drawn from ``default_rng([noise_seed, k])``, the
+    same for every generator. The idle stretches between windows count as standby
+    (``c0·duration``) whatever the plant.
+    """
     axis = axis if axis is not None else Axis()
     power = power if power is not None else PowerModel.table1()
-    gen = _Timed(make_generator(name, axis, power, tables, jmax))
+    gen = _Timed(make_generator(name, axis, model_power if model_power is not None else power,
+                                tables, jmax))
     home, homing = settings.home, settings.homing_time
     results, curve_t, curve_e = [], [0.0], [0.0]
     energy, loss, t_now = 0.0, 0.0, 0.0
@@ -236,7 +260,9 @@ def run_generator(name: str, hits: list[Hit], settings: RallySettings, *, axis: 
         # until at rest at home again, well before the next shot (the BOUND's window too)
         duration = min(hit.t_hit + homing + 0.6, hit.t_next - 0.05) - t0
         trace = simulate(gen, _command(hit, axis, home, homing), duration=duration, y0=y_state,
-                         v0=v_state, power=power)
+                         v0=v_state, power=power, plant=plant,
+                         rng=None if plant is None or plant.noise == 0.0 else
+                         np.random.default_rng([noise_seed, hit.index]))
         k_hit = min(round((hit.t_hit - t0) / trace.dt), trace.t.size - 1)
         y_robot = float(trace.y[k_hit])
         n_sub = max(1, round(gen.dt / trace.dt))
@@ -442,7 +468,8 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
     out = {"hits": settings.hits, "seed": settings.seed,
            "duration_s": round(next(iter(runs.values())).duration_s, 6) if runs else 0.0,
            "settings": {"homing_time_s": settings.homing_time, "pause_s": list(settings.pause),
-                        "home_m": settings.home, "miss_tolerance_m": MISS_TOL},
+                        "home_m": settings.home, "miss_tolerance_m": MISS_TOL,
+                        "vision": settings.vision},
            "generators": generators}
     for name, run in runs.items():
         err = np.array([h.error_ref for h in run.hits])

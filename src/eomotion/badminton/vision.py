@@ -16,6 +16,14 @@ point's standard deviation (first order, ``y + v_y·T``) is below ``PUBLISH_SIGM
 every frame publishes an estimate: the filtered state flown forward (RK4, 10 ms steps) to the
 robot's plane gives the interception point ``y`` and time. Early estimates are off by
 centimetres to decimetres; they converge as the shuttle approaches and the noise shrinks.
+
+**Regimes** (:data:`REGIMES`, :class:`VisionRegime`). ``default`` is the above. ``paper``
+follows the paper's description of its vision (Sect. 2.1: the trajectory "is known with a
+large uncertainty immediately after the human player has hit the shuttlecock", the estimates
+"can change drastically during the motion"): the shuttle is tracked from the opponent's racket
+on, estimates are published from the fifth frame without waiting for them to settle, and the
+stereo noise is 2.5 times larger. ``poor`` goes beyond it: twice the paper regime's noise.
+The reasoning and the measured effect are in ``docs/rally.md``.
 """
 
 from __future__ import annotations
@@ -44,6 +52,83 @@ this [m] (and from then on every frame)."""
 
 
 @dataclass(frozen=True)
+class VisionRegime:
+    """What the cameras see and when the filter publishes.
+
+    Parameters
+    ----------
+    name : str
+        The regime's name (a key of :data:`REGIMES`).
+    x_view : float
+        Distance from the robot's plane within which the shuttle is seen [m], in (0, 20].
+    noise_base, noise_per_m : float
+        Stereo noise per axis: standard deviation ``noise_base + noise_per_m·range`` [m],
+        [m/m]; each in [0, 0.1], not both 0.
+    publish_sigma : float
+        The first estimate is published once the predicted interception point's standard
+        deviation is below this [m], in (0, inf]; inf publishes from the fifth frame on.
+    drag_error : float
+        Half-width of the filter's relative error on the terminal speed ``U∞`` [-], in
+        [0, 0.5]: per flight the filter assumes ``U∞·(1 + δ)``, δ uniform in ±drag_error
+        (a real shuttle's drag differs from the model's; the prediction of a wrong model
+        converges only as the remaining flight shortens). 0: the filter's model is the
+        flight's.
+    accel_noise : float
+        The filter's process noise on the acceleration [m/s²], in (0, 100]: how much it
+        distrusts its own flight model (a filter whose model may be wrong needs more).
+    """
+
+    name: str
+    x_view: float = X_VIEW
+    noise_base: float = NOISE_BASE
+    noise_per_m: float = NOISE_PER_M
+    publish_sigma: float = PUBLISH_SIGMA
+    drag_error: float = 0.0
+    accel_noise: float = ACCEL_NOISE
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise TypeError(f"name must be a non-empty str, got {self.name!r}")
+        for key, hi in (("x_view", 20.0), ("noise_base", 0.1), ("noise_per_m", 0.1),
+                        ("drag_error", 0.5), ("accel_noise", 100.0)):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError(f"{key} must be a number, got {type(value).__name__} {value!r}")
+            strict = key in ("x_view", "accel_noise")
+            if not 0.0 <= value <= hi or (strict and value == 0.0):
+                raise ValueError(f"{key} must be in {'(0' if strict else '[0'}, {hi}], got "
+                                 f"{value!r}")
+        if self.noise_base == 0.0 and self.noise_per_m == 0.0:
+            raise ValueError("noise_base and noise_per_m must not both be 0 (the filter needs "
+                             "a measurement noise)")
+        ps = self.publish_sigma
+        if isinstance(ps, bool) or not isinstance(ps, (int, float)):
+            raise TypeError(f"publish_sigma must be a number, got {type(ps).__name__} {ps!r}")
+        if not ps > 0.0:
+            raise ValueError(f"publish_sigma must be in (0, inf] [m], got {ps!r}")
+
+
+REGIMES = {
+    "default": VisionRegime("default"),
+    "paper": VisionRegime("paper", x_view=12.0, noise_base=0.005, noise_per_m=0.005,
+                          publish_sigma=math.inf, drag_error=0.15, accel_noise=5.0),
+    "poor": VisionRegime("poor", x_view=12.0, noise_base=0.01, noise_per_m=0.01,
+                         publish_sigma=math.inf, drag_error=0.25, accel_noise=10.0),
+}
+"""The vision regimes by name: ``default`` (benign, as calibrated), ``paper`` (estimates from
+the opponent's hit on, as the paper describes them) and ``poor`` (beyond it)."""
+
+
+def regime(name: str | VisionRegime) -> VisionRegime:
+    """The regime of a name (or the regime itself); ``ValueError`` naming the allowed ones."""
+    if isinstance(name, VisionRegime):
+        return name
+    if not isinstance(name, str) or name not in REGIMES:
+        raise ValueError(f"vision must be one of {', '.join(REGIMES)}, got {name!r}")
+    return REGIMES[name]
+
+
+@dataclass(frozen=True)
 class Estimates:
     """The interception estimates of one flight, one per frame once the filter runs.
 
@@ -62,19 +147,19 @@ class Estimates:
     t_hit: np.ndarray
 
 
-def measure(state0: np.ndarray, t_cross: float, rng: np.random.Generator
-            ) -> tuple[np.ndarray, np.ndarray]:
+def measure(state0: np.ndarray, t_cross: float, rng: np.random.Generator,
+            vision: VisionRegime = REGIMES["default"]) -> tuple[np.ndarray, np.ndarray]:
     """Noisy frames of a flight while it is in view and before it reaches the plane."""
     frames = np.arange(0.0, t_cross, FRAME_DT)
     sol = fly(state0, t_cross + FRAME_DT)
     pos = sol.sol(frames)[:3].T
-    seen = (pos[:, 0] <= X_VIEW) & (pos[:, 2] <= Z_VIEW)
+    seen = (pos[:, 0] <= vision.x_view) & (pos[:, 2] <= Z_VIEW)
     # in view from the first frame that is, for good (a clear may dip in and out at the top)
     first = int(np.argmax(seen)) if seen.any() else frames.size
     seen = np.arange(frames.size) >= first
     frames, pos = frames[seen], pos[seen]
     rng_ = np.linalg.norm(pos - CAMERA, axis=1)
-    sigma = NOISE_BASE + NOISE_PER_M * rng_
+    sigma = vision.noise_base + vision.noise_per_m * rng_
     return frames, pos + rng.normal(0.0, 1.0, pos.shape) * sigma[:, None]
 
 
@@ -121,8 +206,8 @@ def predict_crossing(state: np.ndarray, *, h: float = 0.01, t_max: float = 3.0,
     return None
 
 
-def estimate(frames: np.ndarray, meas: np.ndarray, *, u_inf: float = TERMINAL_SPEED
-             ) -> Estimates:
+def estimate(frames: np.ndarray, meas: np.ndarray, *, u_inf: float = TERMINAL_SPEED,
+             vision: VisionRegime = REGIMES["default"]) -> Estimates:
     """Run the EKF over the frames and publish an interception estimate per frame."""
     k = G / (u_inf * u_inf)
     n = frames.size
@@ -131,7 +216,7 @@ def estimate(frames: np.ndarray, meas: np.ndarray, *, u_inf: float = TERMINAL_SP
     ths: list[float] = []
     if n < 3:
         return Estimates(np.zeros(0), np.zeros(0), np.zeros(0))
-    sig = NOISE_BASE + NOISE_PER_M * np.linalg.norm(meas - CAMERA, axis=1)
+    sig = vision.noise_base + vision.noise_per_m * np.linalg.norm(meas - CAMERA, axis=1)
     x = np.concatenate([meas[2], (meas[2] - meas[0]) / (frames[2] - frames[0])])
     p = np.diag(np.concatenate([np.full(3, sig[2] ** 2),
                                 np.full(3, 2 * (sig[2] / (frames[2] - frames[0])) ** 2)]))
@@ -151,7 +236,7 @@ def estimate(frames: np.ndarray, meas: np.ndarray, *, u_inf: float = TERMINAL_SP
         q[:3, :3] = np.eye(3) * dt**4 / 4
         q[:3, 3:] = q[3:, :3] = np.eye(3) * dt**3 / 2
         q[3:, 3:] = np.eye(3) * dt**2
-        p = phi @ p @ phi.T + q * ACCEL_NOISE**2
+        p = phi @ p @ phi.T + q * vision.accel_noise**2
         # update
         r = np.eye(3) * sig[i] ** 2
         s_mat = p[:3, :3] + r
@@ -164,7 +249,7 @@ def estimate(frames: np.ndarray, meas: np.ndarray, *, u_inf: float = TERMINAL_SP
                 # first estimate only once it is usable: σ of y + vy·T (first order)
                 t_rem = pred[0]
                 var = p[1, 1] + 2 * t_rem * p[1, 4] + t_rem * t_rem * p[4, 4]
-                if var > PUBLISH_SIGMA**2:
+                if var > vision.publish_sigma**2:
                     pred = None
             if pred is not None:
                 ts.append(frames[i])

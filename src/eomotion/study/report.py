@@ -1,0 +1,275 @@
+"""A study's summary, figures and HTML report, from its stored results alone.
+
+Statistics (:func:`summarise`). The unit of independence is the **sample** (one rally seed:
+its shots, measurements, noise and power-model signs); the level combinations of one sample
+share its scenario. Every figure is therefore first averaged per sample (over the rows in
+question), then summarised over samples as a mean with a 95 % bootstrap interval
+(``scipy.stats.bootstrap``, percentile method, 2000 resamples, seeded: the same results give
+the same summary). Savings are **paired**: per (sample, combination) ``1 − E_EOMPC / E_X``,
+averaged per sample, then bootstrapped. Misses are scaled to a series of 84 hits (the paper's).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import inspect
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from eomotion._io import dumps_json, write_atomic, write_text
+from eomotion.report import COLOURS
+from eomotion.study.runner import OUTPUTS, load_results, read_spec
+from eomotion.study.spec import FACTORS
+
+CONFIDENCE = 0.95
+RESAMPLES = 2000
+SERIES_HITS = 84
+"""Misses are reported per this many hits (the paper's series)."""
+SAVINGS = (("EOMPC", "PTOS"), ("EOMPC", "PEOS"))
+"""The paired savings reported: (generator, against)."""
+
+
+def interval(values: np.ndarray) -> dict:
+    """Mean and 95 % bootstrap interval of per-sample values: ``{mean, low, high, n}``.
+
+    With fewer than two values, or all equal, the interval is the mean itself (there is no
+    spread to resample).
+    """
+    from scipy.stats import bootstrap
+
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return {"mean": None, "low": None, "high": None, "n": 0}
+    mean = float(v.mean())
+    if v.size < 2 or float(np.ptp(v)) == 0.0:
+        return {"mean": mean, "low": mean, "high": mean, "n": int(v.size)}
+    seed = {"rng" if "rng" in inspect.signature(bootstrap).parameters else "random_state":
+            np.random.default_rng(0)}
+    res = bootstrap((v,), np.mean, confidence_level=CONFIDENCE, n_resamples=RESAMPLES,
+                    method="percentile", vectorized=True, **seed)
+    ci = res.confidence_interval
+    return {"mean": mean, "low": float(ci.low), "high": float(ci.high), "n": int(v.size)}
+
+
+def _per_sample(sample: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Mean of ``values`` per sample, in sample order."""
+    _, inv = np.unique(sample, return_inverse=True)
+    return np.bincount(inv, weights=values) / np.bincount(inv)
+
+
+def summarise(folder: str | os.PathLike) -> dict:
+    """The study's summary from its stored results (JSON-able, no NaN)."""
+    spec = read_spec(folder)
+    cols = load_results(folder).to_pydict()
+    n_rows = len(cols["sample"])
+    data = {k: np.asarray(v) for k, v in cols.items()}
+    varied = [f for f in FACTORS if len(spec.levels(f)) > 1]
+    out: dict[str, Any] = {
+        "spec": spec.to_dict(), "digest": spec.digest(),
+        "tasks": {"total": spec.tasks,
+                  "done": len(set(zip(cols["sample"], cols["combo"])))},
+        "rows": n_rows,
+        "method": (f"mean over samples of per-sample means; {CONFIDENCE:.0%} bootstrap interval "
+                   f"over samples (scipy.stats.bootstrap, percentile, {RESAMPLES} resamples, "
+                   f"seed 0); savings paired per (sample, combination): 1 - E_A / E_B"),
+        "generators": {}, "by_level": {}, "savings": {}}
+    if n_rows == 0:
+        return out
+
+    def stats(mask: np.ndarray, gen: str) -> dict:
+        m = mask & (data["generator"] == gen)
+        s = data["sample"][m]
+        return {"energy_kJ": interval(_per_sample(s, data["energy_kJ"][m])),
+                "misses_per_84": interval(_per_sample(
+                    s, data["misses"][m] * SERIES_HITS / data["hits"][m])),
+                "limit_violations": int(data["limit_violations"][m].sum()),
+                "rows": int(m.sum())}
+
+    def saving(mask: np.ndarray, a: str, b: str) -> dict:
+        ka = _pairs(data, mask & (data["generator"] == a))
+        kb = _pairs(data, mask & (data["generator"] == b))
+        common = sorted(set(ka) & set(kb))
+        if not common:
+            return interval(np.zeros(0))
+        s = np.array([k[0] for k in common])
+        v = np.array([1.0 - ka[k] / kb[k] for k in common])
+        return interval(_per_sample(s, v))
+
+    every = np.ones(n_rows, dtype=bool)
+    for g in spec.generators:
+        out["generators"][g] = stats(every, g)
+    for f in varied:
+        out["by_level"][f] = {
+            str(level): {g: stats(data[f] == level, g) for g in spec.generators}
+            for level in spec.levels(f)}
+    for a, b in SAVINGS:
+        if a in spec.generators and b in spec.generators:
+            out["savings"][f"{a}_vs_{b}"] = {
+                "all": saving(every, a, b),
+                "by_level": {f: {str(level): saving(data[f] == level, a, b)
+                                 for level in spec.levels(f)} for f in varied}}
+    return out
+
+
+def _pairs(data: dict, mask: np.ndarray) -> dict[tuple[int, int], float]:
+    return {(int(s), int(c)): float(e) for s, c, e in
+            zip(data["sample"][mask], data["combo"][mask], data["energy_kJ"][mask])}
+
+
+def _fmt(ci: dict, scale: float = 1.0, digits: int = 1, unit: str = "") -> str:
+    if ci.get("mean") is None:
+        return "—"
+    f = f"{{:.{digits}f}}"
+    return (f"{f.format(ci['mean'] * scale)}{unit} [{f.format(ci['low'] * scale)}, "
+            f"{f.format(ci['high'] * scale)}]")
+
+
+def format_table(summary: dict, markdown: bool = False) -> str:
+    """The study's table: per generator (and vision regime) energy and misses, then savings."""
+    spec = summary["spec"]
+    gens = list(summary["generators"])
+    vision = summary["by_level"].get("vision")
+    head = ["generator"] + (["vision"] if vision else []) + \
+        ["energy kJ (95 % CI)", "misses / 84 (95 % CI)"]
+    rows = []
+    for g in gens:
+        if vision:
+            for level, by_gen in vision.items():
+                st = by_gen[g]
+                rows.append([g, level, _fmt(st["energy_kJ"]), _fmt(st["misses_per_84"], 1, 2)])
+        else:
+            st = summary["generators"][g]
+            rows.append([g, _fmt(st["energy_kJ"]), _fmt(st["misses_per_84"], 1, 2)])
+    saves = []
+    for key, sv in summary["savings"].items():
+        a, b = key.split("_vs_")
+        saves.append([f"saving of {a} over {b}", "all", _fmt(sv["all"], 100, 1, " %")])
+        for f, levels in sv["by_level"].items():
+            for level, ci in levels.items():
+                saves.append([f"saving of {a} over {b}", f"{f} = {level}",
+                              _fmt(ci, 100, 1, " %")])
+    st, tasks = spec["study"], summary["tasks"]
+    title = (f"Study: {st['samples']} samples × {tasks['total'] // st['samples']} combinations, "
+             f"{st['hits']} hits; {tasks['done']} of {tasks['total']} tasks done")
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        lines += ["", "| paired saving | levels | mean (95 % CI) |", "|---|---|---|"]
+        lines += ["| " + " | ".join(r) + " |" for r in saves]
+        return "\n".join([title, ""] + lines)
+    widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
+    lines = [title, "", "  ".join(h.ljust(w) for h, w in zip(head, widths))]
+    lines += ["  ".join(str(x).ljust(w) for x, w in zip(r, widths)) for r in rows]
+    if saves:
+        w2 = [max(len(r[i]) for r in saves) for i in range(3)]
+        lines += [""] + ["  ".join(x.ljust(w) for x, w in zip(r, w2)) for r in saves]
+    return "\n".join(lines)
+
+
+def _figure(**kw: Any) -> Any:
+    from matplotlib.figure import Figure
+
+    return Figure(layout="constrained", **kw)
+
+
+def _save(fig: Any, path: Path) -> str:
+    write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100), overwrite=True)
+    return path.name
+
+
+def energy_figure(folder: Path, data: dict, gens: list[str]) -> str:
+    """Distribution of the rally energy per generator (every row: sample × combination)."""
+    fig = _figure(figsize=(8, 4.2))
+    ax = fig.subplots()
+    values = [data["energy_kJ"][data["generator"] == g] for g in gens]
+    parts = ax.violinplot([v if v.size else np.zeros(1) for v in values], showmedians=True)
+    for body, g in zip(parts["bodies"], gens):
+        body.set_facecolor(COLOURS.get(g, "tab:gray"))
+    ax.set_xticks(range(1, len(gens) + 1), gens)
+    ax.set_ylabel("rally energy [kJ]")
+    ax.set_title("Energy per rally, every sample and level combination")
+    ax.grid(True, axis="y", alpha=0.3)
+    return _save(fig, folder / "energy.png")
+
+
+def saving_figure(folder: Path, summary: dict) -> str | None:
+    """Paired saving of EOMPC over PTOS and PEOS against each varied factor, with 95 % CIs."""
+    savings = summary["savings"]
+    if not savings:
+        return None
+    factors = list(summary["by_level"]) or ["all"]
+    fig = _figure(figsize=(4 * len(factors), 3.6))
+    axes = np.atleast_1d(fig.subplots(1, len(factors)))
+    for ax, f in zip(axes, factors):
+        for j, (key, sv) in enumerate(savings.items()):
+            cis = sv["by_level"][f] if f != "all" else {"all": sv["all"]}
+            labels = list(cis)
+            x = np.arange(len(labels)) + (j - 0.5) * 0.25
+            m = np.array([np.nan if c["mean"] is None else c["mean"] for c in cis.values()])
+            lo = np.array([np.nan if c["low"] is None else c["low"] for c in cis.values()])
+            hi = np.array([np.nan if c["high"] is None else c["high"] for c in cis.values()])
+            ax.errorbar(x, 100 * m, yerr=100 * np.vstack([m - lo, hi - m]), fmt="o", capsize=4,
+                        label=key.replace("_vs_", " over "))
+            ax.set_xticks(np.arange(len(labels)), labels)
+        ax.set_xlabel(f)
+        ax.set_ylabel("saving [%]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend()
+    fig.suptitle("Paired saving per sample, mean and 95 % bootstrap interval")
+    return _save(fig, folder / "saving.png")
+
+
+def misses_figure(folder: Path, summary: dict, gens: list[str]) -> str:
+    """Misses per 84 hits per generator, for each vision regime, with 95 % CIs."""
+    by = summary["by_level"].get("vision") or {
+        str(read_spec(folder).levels("vision")[0]): summary["generators"]}
+    fig = _figure(figsize=(7, 3.8))
+    ax = fig.subplots()
+    width = 0.8 / max(1, len(gens))
+    for j, g in enumerate(gens):
+        cis = [by[level][g]["misses_per_84"] for level in by]
+        m = np.array([c["mean"] or 0.0 for c in cis])
+        lo = np.array([c["low"] or 0.0 for c in cis])
+        hi = np.array([c["high"] or 0.0 for c in cis])
+        ax.bar(np.arange(len(by)) + (j - (len(gens) - 1) / 2) * width, m, width,
+               yerr=np.vstack([m - lo, hi - m]), capsize=3, label=g,
+               color=COLOURS.get(g, "tab:gray"))
+    ax.set_xticks(np.arange(len(by)), list(by))
+    ax.set_xlabel("vision regime")
+    ax.set_ylabel("missed hits per 84")
+    ax.set_title("Missed hits (error > 3 cm at the hit) per vision regime")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend()
+    return _save(fig, folder / "misses_vision.png")
+
+
+def write_report(folder: str | os.PathLike) -> dict:
+    """Write ``summary.json``, the figures and ``report.html`` from the stored results."""
+    folder = Path(folder)
+    summary = summarise(folder)
+    write_text(folder / "summary.json", dumps_json(summary, indent=2) + "\n", overwrite=True)
+    data = {k: np.asarray(v) for k, v in load_results(folder).to_pydict().items()}
+    gens = list(summary["generators"])
+    figs = [energy_figure(folder, data, gens), saving_figure(folder, summary),
+            misses_figure(folder, summary, gens)] if summary["rows"] else []
+    assert {f for f in figs if f} <= set(OUTPUTS)
+    imgs = "".join(
+        f'<figure><img alt="{html.escape(f)}" src="data:image/png;base64,'
+        f'{base64.b64encode((folder / f).read_bytes()).decode()}"></figure>'
+        for f in figs if f)
+    spec_txt = html.escape(dumps_json(summary["spec"], indent=2))
+    page = (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>eomotion study</title>"
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto}"
+        "pre{background:#f4f4f4;padding:0.6em}img{max-width:100%}</style></head><body>"
+        "<h1>eomotion study: robustness of the rally</h1>"
+        f"<p>{html.escape(summary['method'])}.</p>"
+        f"<pre>{html.escape(format_table(summary))}</pre>"
+        f"{imgs}<h2>Spec</h2><pre>{spec_txt}</pre>"
+        f"<p>digest {summary['digest']}; {summary['rows']} result rows.</p></body></html>\n")
+    write_text(folder / "report.html", page, overwrite=True)
+    return summary

@@ -1,0 +1,302 @@
+"""Run a study on Dask and store its results as they come; resume what is left.
+
+Layout of a study folder ``DIR``:
+
+- ``spec.json`` — the spec (its canonical form and digest): a rerun with the same spec resumes,
+  a changed one is refused unless ``force``;
+- ``results.parquet/`` — a parquet dataset, one part file per task
+  (``part-s{sample}-c{combo}.parquet``), each written to a hidden temporary name and renamed
+  into place, so a part is either complete or absent; the tasks done are the parts present;
+- ``summary.json``, ``report.html`` and the figures (:mod:`eomotion.study.report`).
+
+Tasks run on a ``dask.distributed`` cluster: a :class:`~distributed.LocalCluster` with one
+single-threaded worker process per core by default, or an existing scheduler. Results come
+back to this process (:func:`~distributed.as_completed`), which alone writes the folder, so
+workers need no shared file system. A killed worker's tasks are run again by the scheduler;
+a lost scheduler or Ctrl-C stops the run with every finished task on disk.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from eomotion._io import dumps_json
+from eomotion.study.spec import StudySpec, from_dict
+from eomotion.study.task import COLUMNS, run_task
+
+RESULTS = "results.parquet"
+SPEC_FILE = "spec.json"
+_PART = re.compile(r"part-s(\d{6})-c(\d{5})\.parquet")
+_TMP = re.compile(r"\.part-s\d{6}-c\d{5}\.parquet\.[0-9a-f]+\.tmp")
+MAX_WORKERS = 4 * (os.cpu_count() or 1)
+"""Most local worker processes [-]: four per core."""
+OUTPUTS = ("summary.json", "report.html", "energy.png", "saving.png", "misses_vision.png",
+           "run.json")
+"""The files a study writes besides ``spec.json`` and the parts (``force`` removes only these)."""
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    """What one run of a study did.
+
+    Attributes
+    ----------
+    folder : Path
+    total, skipped, done : int
+        Tasks of the study, found done before this run, completed by this run.
+    wall_s : float
+        Wall time of this run, cluster start-up included [s].
+    workers : int
+        Workers the cluster had when the run started.
+    """
+
+    folder: Path
+    total: int
+    skipped: int
+    done: int
+    wall_s: float
+    workers: int
+
+
+def part_name(sample: int, combo: int) -> str:
+    """The part file of a task."""
+    return f"part-s{sample:06d}-c{combo:05d}.parquet"
+
+
+def schema():
+    """The results' pyarrow schema (:data:`eomotion.study.task.COLUMNS`)."""
+    import pyarrow as pa
+
+    types = {"int64": pa.int64(), "float64": pa.float64(), "string": pa.string()}
+    return pa.schema([(name, types[t]) for name, t in COLUMNS])
+
+
+def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> Path:
+    """Make ``out`` the folder of ``spec``: new, resumed (same spec) or, with ``force``, reset.
+
+    A folder holding another spec's results is refused unless ``force``; then only what a
+    study writes (``spec.json``, the parts, :data:`OUTPUTS`) is removed. A non-empty folder
+    that is no study is refused (even with ``force``: its files are not ours to mix with).
+    """
+    if not isinstance(spec, StudySpec):
+        raise TypeError(f"spec must be a StudySpec, got {type(spec).__name__}")
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--out {str(out)!r} is a file, expected a folder")
+    cwd = Path.cwd().resolve()
+    if p.resolve() == cwd or p.resolve() in cwd.parents:
+        raise ValueError(f"--out {str(out)!r} is the current folder or holds it; name a folder "
+                         f"for the study")
+    stored = p / SPEC_FILE
+    if stored.is_file():
+        old = read_spec(p)
+        if old.digest() == spec.digest():
+            (p / RESULTS).mkdir(exist_ok=True)
+            return p
+        if not force:
+            raise ValueError(f"--out {str(out)!r} holds the results of another spec; refusing "
+                             f"to mix or overwrite them (use --force to replace them, or a new "
+                             f"folder)")
+        _remove_ours(p)
+    elif p.is_dir() and any(p.iterdir()):
+        raise ValueError(f"--out {str(out)!r} is not empty and holds no study (no {SPEC_FILE});"
+                         f" name a new or empty folder")
+    (p / RESULTS).mkdir(parents=True, exist_ok=True)
+    _write_atomic(p / SPEC_FILE, (dumps_json({"spec": spec.to_dict(), "digest": spec.digest()},
+                                             indent=2) + "\n").encode())
+    return p
+
+
+def read_spec(folder: str | os.PathLike) -> StudySpec:
+    """The spec stored in a study folder."""
+    import json
+
+    path = Path(folder) / SPEC_FILE
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{str(folder)!r} is not a study folder (no {SPEC_FILE})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{str(path)!r} is not valid JSON ({exc})") from None
+    if not isinstance(data, dict) or "spec" not in data:
+        raise ValueError(f"{str(path)!r} holds no spec")
+    return from_dict(data["spec"], str(path))
+
+
+def done_tasks(folder: str | os.PathLike) -> set[tuple[int, int]]:
+    """``(sample, combo)`` of every part present; leftover temporary parts are removed."""
+    res = Path(folder) / RESULTS
+    done: set[tuple[int, int]] = set()
+    if not res.is_dir():
+        return done
+    for f in res.iterdir():
+        m = _PART.fullmatch(f.name)
+        if m:
+            done.add((int(m.group(1)), int(m.group(2))))
+        elif _TMP.fullmatch(f.name):  # our own, from an interrupted write
+            f.unlink(missing_ok=True)
+    return done
+
+
+def write_part(folder: str | os.PathLike, sample: int, combo: int, rows: list[dict]) -> Path:
+    """Write one task's records as a part file, atomically (temporary name, then rename)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pylist(rows, schema=schema())
+    path = Path(folder) / RESULTS / part_name(sample, combo)
+    tmp = path.with_name(f".{path.name}.{os.urandom(4).hex()}.tmp")
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def load_results(folder: str | os.PathLike):
+    """The stored results as one pyarrow Table, sorted by sample, combo and generator order."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    spec = read_spec(folder)
+    res = Path(folder) / RESULTS
+    parts = sorted(f for f in res.iterdir() if _PART.fullmatch(f.name)) if res.is_dir() else []
+    if not parts:
+        return schema().empty_table()
+    table = pa.concat_tables([pq.read_table(f, schema=schema()) for f in parts])
+    order = {g: i for i, g in enumerate(spec.generators)}
+    gen_idx = pa.array([order.get(g, len(order)) for g in table.column("generator").to_pylist()])
+    idx = pc.sort_indices(table.append_column("_g", gen_idx),
+                          sort_keys=[("sample", "ascending"), ("combo", "ascending"),
+                                     ("_g", "ascending")])
+    return table.take(idx)
+
+
+def pending_tasks(spec: StudySpec, done: Iterable[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Tasks not yet done, in submission order: by sample, tasks sharing a scenario together."""
+    done = set(done)
+    combos = spec.combos()
+    vision = list(spec.levels("vision"))
+    todo = [(s, c) for s in range(spec.samples) for c in range(len(combos))
+            if (s, c) not in done]
+    return sorted(todo, key=lambda t: (t[0], vision.index(combos[t[1]]["vision"]), t[1]))
+
+
+def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None = None,
+              workers: int | None = None, force: bool = False, progress: bool = True,
+              limit: int | None = None) -> StudyRun:
+    """Run the study's tasks that are not done yet and store each as it completes.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    out : path
+        The study folder (:func:`prepare`).
+    scheduler : str or None
+        Address of an existing Dask scheduler (``tcp://HOST:PORT``); None starts a local
+        cluster.
+    workers : int or None
+        Local worker processes, in [1, 4·cores]; default one per core. Not with ``scheduler``.
+    force : bool
+        Replace the results of another spec in ``out``.
+    progress : bool
+        Show a progress bar on stderr (tasks done, rate, time left).
+    limit : int or None
+        Stop after this many tasks of this run (a partial run; the rest resumes later).
+    """
+    from distributed import Client, LocalCluster, as_completed
+    from tqdm import tqdm
+
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not re.fullmatch(r"(tcp|tls|inproc)://\S+",
+                                                               scheduler):
+            raise ValueError(f"scheduler must be an address like tcp://HOST:PORT, got "
+                             f"{scheduler!r}")
+        if workers is not None:
+            raise ValueError("workers must be None with a scheduler (the cluster has its own)")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"workers must be an integer in [1, {MAX_WORKERS}], got {workers!r}")
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
+                              or limit < 0):
+        raise ValueError(f"limit must be an integer >= 0, got {limit!r}")
+    folder = prepare(spec, out, force=force)
+    t_start = time.perf_counter()
+    done = done_tasks(folder)
+    todo = pending_tasks(spec, done)
+    if limit is not None:
+        todo = todo[:limit]
+    cluster = None
+    client = None
+    n_done = 0
+    bar = tqdm(total=spec.tasks, initial=len(done), unit="task", desc="study",
+               file=sys.stderr, disable=None if progress else True, dynamic_ncols=True)
+    try:
+        if not todo:
+            pass
+        elif scheduler is None:
+            cluster = LocalCluster(n_workers=workers or (os.cpu_count() or 1),
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", scheduler_port=0,
+                                   silence_logs=logging.ERROR)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout=10)
+            except OSError as exc:
+                raise OSError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        n_workers = 0 if client is None else \
+            len(client.scheduler_info(n_workers=-1)["workers"])
+        if client is not None:
+            key = spec.digest()[:16]
+            futures = [client.submit(run_task, spec, s, c, key=f"eomotion-study-{key}-{s}-{c}",
+                                     retries=1) for s, c in todo]
+            for fut in as_completed(futures):
+                s, c = (int(x) for x in str(fut.key).rsplit("-", 2)[1:])
+                if fut.status == "error":
+                    err = fut.exception()
+                    for other in futures:
+                        other.cancel()
+                    raise RuntimeError(f"task sample {s} combo {c} failed: "
+                                       f"{type(err).__name__}: {err}")
+                write_part(folder, s, c, fut.result())
+                fut.release()
+                n_done += 1
+                bar.update(1)
+    finally:
+        bar.close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    return StudyRun(folder, spec.tasks, len(done), n_done, time.perf_counter() - t_start,
+                    n_workers)
+
+
+def _remove_ours(folder: Path) -> None:
+    """Remove what a study wrote into ``folder`` (and nothing else)."""
+    res = folder / RESULTS
+    if res.is_dir():
+        for f in res.iterdir():
+            if _PART.fullmatch(f.name) or _TMP.fullmatch(f.name):
+                f.unlink()
+    for name in (*OUTPUTS, SPEC_FILE):
+        (folder / name).unlink(missing_ok=True)
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.urandom(4).hex()}.tmp")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
