@@ -135,12 +135,18 @@ def _one_flight(seed_seq: np.random.SeedSequence, vision: str = "default"
                 ) -> tuple[str, float, float, Estimates, float]:
     rng = np.random.default_rng(seed_seq)
     shot = draw_shot(rng)
-    reg = REGIMES[vision]
-    frames, meas = measure(shot.state0, shot.cross.t, rng, reg)
+    frames, meas = measure(shot.state0, shot.cross.t, rng)
     pause = float(rng.uniform(0.0, 1.0))
-    # drawn last: the shots, frames and pauses of every regime are the default's
-    u_inf = TERMINAL_SPEED * (1.0 + float(rng.uniform(-reg.drag_error, reg.drag_error))
-                              if reg.drag_error > 0.0 else 1.0)
+    reg = REGIMES[vision]
+    u_inf = TERMINAL_SPEED
+    if vision != "default":
+        # the same shot and pause as the default's (drawn above); the regime's own
+        # measurements and drag error from a child stream of the hit's
+        rng = np.random.default_rng(np.random.SeedSequence(
+            seed_seq.entropy, spawn_key=(*seed_seq.spawn_key, 1)))
+        frames, meas = measure(shot.state0, shot.cross.t, rng, reg)
+        if reg.drag_error > 0.0:
+            u_inf *= 1.0 + float(rng.uniform(-reg.drag_error, reg.drag_error))
     est = estimate(frames, meas, vision=reg, u_inf=u_inf)
     return shot.kind, shot.cross.t, shot.cross.y, est, pause
 

@@ -21,9 +21,11 @@ centimetres to decimetres; they converge as the shuttle approaches and the noise
 follows the paper's description of its vision (Sect. 2.1: the trajectory "is known with a
 large uncertainty immediately after the human player has hit the shuttlecock", the estimates
 "can change drastically during the motion"): the shuttle is tracked from the opponent's racket
-on, estimates are published from the fifth frame without waiting for them to settle, and the
-stereo noise is 2.5 times larger. ``poor`` goes beyond it: twice the paper regime's noise.
-The reasoning and the measured effect are in ``docs/rally.md``.
+on (seen within 12 m) and estimates are published from the fifth frame, without waiting for
+them to settle; cameras and filter are the default's. ``poor`` goes beyond it: 2.5 times the
+stereo noise, and a filter whose drag model is off by up to ±10 % per flight (so its
+predictions are still moving late in the flight), with the process noise raised to 1 m/s² to
+keep it consistent. The reasoning and the measured effect are in ``docs/rally.md``.
 """
 
 from __future__ import annotations
@@ -110,10 +112,9 @@ class VisionRegime:
 
 REGIMES = {
     "default": VisionRegime("default"),
-    "paper": VisionRegime("paper", x_view=12.0, noise_base=0.005, noise_per_m=0.005,
-                          publish_sigma=math.inf, drag_error=0.15, accel_noise=5.0),
-    "poor": VisionRegime("poor", x_view=12.0, noise_base=0.01, noise_per_m=0.01,
-                         publish_sigma=math.inf, drag_error=0.25, accel_noise=10.0),
+    "paper": VisionRegime("paper", x_view=12.0, publish_sigma=math.inf),
+    "poor": VisionRegime("poor", x_view=12.0, noise_base=0.005, noise_per_m=0.005,
+                         publish_sigma=math.inf, drag_error=0.1, accel_noise=1.0),
 }
 """The vision regimes by name: ``default`` (benign, as calibrated), ``paper`` (estimates from
 the opponent's hit on, as the paper describes them) and ``poor`` (beyond it)."""

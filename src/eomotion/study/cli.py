@@ -7,6 +7,7 @@ Kept apart from :mod:`eomotion.cli` (which only dispatches here) so that the stu
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -48,6 +49,7 @@ def command(args: argparse.Namespace) -> int:
     from eomotion.study.spec import load
 
     spec = load(args.source)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill stops it as Ctrl-C does
     try:
         run = run_study(spec, args.out, scheduler=args.scheduler, workers=args.workers,
                         force=args.force)
@@ -55,6 +57,8 @@ def command(args: argparse.Namespace) -> int:
         print(f"eomotion: interrupted; the finished tasks are in {args.out!r} (rerun the same "
               f"command to resume)", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     summary = write_report(run.folder)
     if args.json:
         print(dumps_json(summary, indent=None))
@@ -63,3 +67,7 @@ def command(args: argparse.Namespace) -> int:
         print(f"\n{run.done} tasks run, {run.skipped} found done, in {run.wall_s:.1f} s on "
               f"{run.workers} workers; report: {run.folder / 'report.html'}")
     return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt

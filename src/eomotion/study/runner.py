@@ -29,7 +29,7 @@ from pathlib import Path
 
 from eomotion._io import dumps_json
 from eomotion.study.spec import StudySpec, from_dict
-from eomotion.study.task import COLUMNS, run_task
+from eomotion.study.task import COLUMNS, run_task, scenario
 
 RESULTS = "results.parquet"
 SPEC_FILE = "spec.json"
@@ -191,6 +191,14 @@ def pending_tasks(spec: StudySpec, done: Iterable[tuple[int, int]]) -> list[tupl
     return sorted(todo, key=lambda t: (t[0], vision.index(combos[t[1]]["vision"]), t[1]))
 
 
+def local_cluster(workers: int):
+    """A ``LocalCluster`` of ``workers`` single-threaded processes on free ports, quiet."""
+    from distributed import LocalCluster
+
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                        dashboard_address=":0", scheduler_port=0, silence_logs=logging.ERROR)
+
+
 def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None = None,
               workers: int | None = None, force: bool = False, progress: bool = True,
               limit: int | None = None) -> StudyRun:
@@ -213,7 +221,7 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
     limit : int or None
         Stop after this many tasks of this run (a partial run; the rest resumes later).
     """
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client
     from tqdm import tqdm
 
     if scheduler is not None:
@@ -244,10 +252,7 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
         if not todo:
             pass
         elif scheduler is None:
-            cluster = LocalCluster(n_workers=workers or (os.cpu_count() or 1),
-                                   threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", scheduler_port=0,
-                                   silence_logs=logging.ERROR)
+            cluster = local_cluster(workers or (os.cpu_count() or 1))
             client = Client(cluster)
         else:
             try:
@@ -257,21 +262,7 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
         n_workers = 0 if client is None else \
             len(client.scheduler_info(n_workers=-1)["workers"])
         if client is not None:
-            key = spec.digest()[:16]
-            futures = [client.submit(run_task, spec, s, c, key=f"eomotion-study-{key}-{s}-{c}",
-                                     retries=1) for s, c in todo]
-            for fut in as_completed(futures):
-                s, c = (int(x) for x in str(fut.key).rsplit("-", 2)[1:])
-                if fut.status == "error":
-                    err = fut.exception()
-                    for other in futures:
-                        other.cancel()
-                    raise RuntimeError(f"task sample {s} combo {c} failed: "
-                                       f"{type(err).__name__}: {err}")
-                write_part(folder, s, c, fut.result())
-                fut.release()
-                n_done += 1
-                bar.update(1)
+            n_done = execute(client, spec, folder, todo, bar.update)
     finally:
         bar.close()
         if client is not None:
@@ -280,6 +271,46 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
             cluster.close()
     return StudyRun(folder, spec.tasks, len(done), n_done, time.perf_counter() - t_start,
                     n_workers)
+
+
+def execute(client, spec: StudySpec, folder: Path, todo: list[tuple[int, int]],
+            tick=None) -> int:
+    """Run ``todo`` on a connected Dask ``client``, writing each part as it completes.
+
+    Returns the tasks completed. A failing task cancels the rest and raises
+    ``RuntimeError`` naming it; ``tick(1)`` is called per completed task.
+    """
+    from distributed import as_completed
+
+    n_done = 0
+    key = spec.digest()[:16]
+    combos = spec.combos()
+    # the tasks of a sample that share a scenario depend on one scenario task: Dask runs
+    # them where it is (and recomputes it if that worker dies)
+    scenarios: dict[tuple[int, str], object] = {}
+    futures = []
+    for s, c in todo:
+        vis = str(combos[c]["vision"])
+        if (s, vis) not in scenarios:
+            scenarios[s, vis] = client.submit(scenario, s, spec.hits, vis, retries=1,
+                                              key=f"eomotion-scenario-{spec.hits}-{vis}-{s}")
+        futures.append(client.submit(run_task, spec, s, c, scenarios[s, vis],
+                                     key=f"eomotion-study-{key}-{s}-{c}", retries=1))
+    del scenarios  # released by the scheduler once their tasks are done
+    for fut in as_completed(futures):
+        s, c = (int(x) for x in str(fut.key).rsplit("-", 2)[1:])
+        if fut.status == "error":
+            err = fut.exception()
+            for other in futures:
+                other.cancel()
+            raise RuntimeError(f"task sample {s} combo {c} failed: {type(err).__name__}: "
+                               f"{err}")
+        write_part(folder, s, c, fut.result())
+        fut.release()
+        n_done += 1
+        if tick is not None:
+            tick(1)
+    return n_done
 
 
 def _remove_ours(folder: Path) -> None:

@@ -57,8 +57,13 @@ def model_power(true: PowerModel, error: float, signs: tuple[int, int, int]) -> 
 
 
 @functools.lru_cache(maxsize=8)
-def _scenario(seed: int, hits: int, vision: str) -> tuple[Hit, ...]:
-    return tuple(make_scenario(RallySettings(hits=hits, seed=seed, vision=vision)))
+def scenario(sample: int, hits: int, vision: str) -> tuple[Hit, ...]:
+    """The rally of a sample: seed ``sample``, ``hits`` shuttles, a vision regime.
+
+    Shared by the tasks of a sample that differ only in the plant or the power model (the
+    runner submits it as a Dask task of its own, on which they depend).
+    """
+    return tuple(make_scenario(RallySettings(hits=hits, seed=sample, vision=vision)))
 
 
 @functools.lru_cache(maxsize=16)
@@ -71,7 +76,8 @@ def _peos_tables(model: PowerModel):
     return tune(power=model, rng=int(seed) if isinstance(seed, int) else 0)
 
 
-def run_task(spec: StudySpec, sample: int, combo: int) -> list[dict]:
+def run_task(spec: StudySpec, sample: int, combo: int,
+             hits: tuple[Hit, ...] | None = None) -> list[dict]:
     """Play sample ``sample`` under level combination ``combo`` with every generator.
 
     Parameters
@@ -82,6 +88,8 @@ def run_task(spec: StudySpec, sample: int, combo: int) -> list[dict]:
         Rally seed, in ``[0, spec.samples)``.
     combo : int
         Index into ``spec.combos()``.
+    hits : tuple of Hit or None
+        The sample's scenario, ``scenario(sample, spec.hits, vision)`` (computed when None).
 
     Returns
     -------
@@ -98,7 +106,7 @@ def run_task(spec: StudySpec, sample: int, combo: int) -> list[dict]:
         raise ValueError(f"combo must be an integer in [0, {len(combos) - 1}], got {combo!r}")
     levels = combos[combo]
     settings = RallySettings(hits=spec.hits, seed=sample, vision=str(levels["vision"]))
-    hits = list(_scenario(sample, spec.hits, settings.vision))
+    hits_ = list(hits if hits is not None else scenario(sample, spec.hits, settings.vision))
     plant = Plant(mass_ratio=float(levels["mass_ratio"]), viscous=float(levels["viscous"]),
                   coulomb=float(levels["coulomb"]), noise=float(levels["encoder_noise"]))
     true = PowerModel.table1()
@@ -109,7 +117,7 @@ def run_task(spec: StudySpec, sample: int, combo: int) -> list[dict]:
     for name in spec.generators:
         tables = _peos_tables(model) if name == "PEOS" and model is not None else None
         t0 = time.perf_counter()
-        run = run_generator(name, hits, settings, power=true, model_power=model, tables=tables,
+        run = run_generator(name, hits_, settings, power=true, model_power=model, tables=tables,
                             plant=None if plant.nominal else plant, noise_seed=sample)
         wall = time.perf_counter() - t0
         err = np.array([h.error_ref for h in run.hits])

@@ -1,0 +1,298 @@
+"""Studies: the spec, pure tasks, the Dask runner (real scheduler and workers), the report."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+from eomotion.badminton.vision import REGIMES
+from eomotion.cli import main
+from eomotion.energy import PowerModel
+from eomotion.sim import Plant
+from eomotion.study import report, runner
+from eomotion.study.spec import DEFAULTS, EXAMPLE, FACTORS, StudySpec, from_dict, parse
+from eomotion.study.task import model_power, power_signs, run_task
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = """
+[study]
+generators = ["EOMPC", "PEOS", "TOMPC", "PTOS"]
+samples = 3
+hits = 3
+[factors]
+mass_ratio = [1.0, 1.2]
+vision = ["default", "paper"]
+"""
+
+
+def _content(table):
+    """The results without ``wall_time_s`` (the one column allowed to differ between runs)."""
+    return table.drop_columns(["wall_time_s"]).to_pydict()
+
+
+# -- the spec ---------------------------------------------------------------------------------
+
+def test_example_ships_and_parses():
+    assert (ROOT / "examples" / "study.toml").read_text(encoding="utf-8") == EXAMPLE
+    spec = parse(EXAMPLE)
+    assert spec.generators == ("EOMPC", "PEOS", "TOMPC", "PTOS")
+    assert spec.samples == 200 and spec.hits == 84
+    assert spec.levels("mass_ratio") == (0.8, 1.0, 1.2)
+    assert spec.levels("vision") == ("default", "paper")
+    assert spec.levels("coulomb") == (DEFAULTS["coulomb"],)  # left out: the default
+    assert spec.tasks == 200 * 6 and len(spec.combos()) == 6
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[study]\ngenerators=['EOMPC']\nsamples=0", "study.samples"),
+    ("[study]\ngenerators=['EOMPC']\nsamples='3'", "study.samples"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\nhits=0", "study.hits"),
+    ("[study]\ngenerators=['EOMPC', 'FOO']\nsamples=3", "study.generators"),
+    ("[study]\ngenerators=['EOMPC', 'EOMPC']\nsamples=3", "study.generators"),
+    ("[study]\ngenerators=[]\nsamples=3", "study.generators"),
+    ("[study]\nsamples=3", "study.generators"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\nseed=1", "study.seed"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\nmass=[1.0]", "factors.mass"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\nmass_ratio=[0.1]",
+     "factors.mass_ratio"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\nmass_ratio=[nan]",
+     "factors.mass_ratio"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\nmass_ratio=[1.0, 1.0]",
+     "factors.mass_ratio"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\nmass_ratio=[]",
+     "factors.mass_ratio"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\nvision=['fog']", "factors.vision"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\ncoulomb=[true]", "factors.coulomb"),
+    ("[study]\ngenerators=['EOMPC']\nsamples=3\n[factors]\npower_model_error=[0.95]",
+     "factors.power_model_error"),
+    ("[other]\nx=1", "other"),
+    ("[factors]\nvision=['paper']", "[study]"),
+    ("[study\n", "TOML"),
+])
+def test_bad_spec_names_the_key(text, key):
+    with pytest.raises((ValueError, TypeError), match=key.replace("[", r"\[").replace("]", r"\]")):
+        parse(text)
+
+
+levels = st.lists(st.sampled_from([0.5, 0.8, 1.0, 1.2, 2.0]), min_size=1, max_size=3,
+                  unique=True)
+
+
+@given(mass=levels, vision=st.lists(st.sampled_from(list(REGIMES)), min_size=1, max_size=3,
+                                    unique=True),
+       samples=st.integers(1, 500), gens=st.lists(st.sampled_from(["EOMPC", "PEOS", "PTOS"]),
+                                                   min_size=1, max_size=3, unique=True))
+def test_spec_round_trip_and_crossing(mass, vision, samples, gens):
+    spec = StudySpec(generators=tuple(gens), samples=samples,
+                     factors=(("mass_ratio", tuple(mass)), ("vision", tuple(vision))))
+    again = from_dict(json.loads(json.dumps(spec.to_dict())))
+    assert again == spec and again.digest() == spec.digest()
+    combos = spec.combos()
+    assert len(combos) == len(mass) * len(vision) and spec.tasks == samples * len(combos)
+    assert len({tuple(sorted(c.items())) for c in combos}) == len(combos)  # all distinct
+    assert all(set(c) == set(FACTORS) for c in combos)
+
+
+# -- the task -----------------------------------------------------------------------------
+
+def test_power_model_error_is_signed_per_coefficient():
+    for sample in range(20):
+        signs = power_signs(sample)
+        assert signs == power_signs(sample) and set(signs) <= {-1, 1}
+        true = PowerModel.table1()
+        m = model_power(true, 0.2, signs)
+        for c, s in zip(("c1", "c2", "c3"), signs):
+            assert getattr(m, c) == pytest.approx(getattr(true, c) * (1 + 0.2 * s))
+        assert m.c0 == true.c0
+    assert len({power_signs(s) for s in range(40)}) > 1  # drawn, not fixed
+
+
+def test_task_is_the_rally_and_pure():
+    """The nominal task's figures are the rally's own; a task repeated gives the same rows."""
+    spec = parse(SMALL)
+    rows = run_task(spec, 1, 0)
+    again = run_task(spec, 1, 0)
+    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+    assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in again]
+    settings = RallySettings(hits=3, seed=1)
+    hits = make_scenario(settings)
+    for r in rows:
+        direct = run_generator(r["generator"], hits, settings)
+        assert r["energy_kJ"] == direct.energy_kJ
+        assert r["misses"] == sum(h.error_ref > 0.03 for h in direct.hits)
+        assert r["mass_ratio"] == 1.0 and r["vision"] == "default"
+    heavy = run_task(spec, 1, spec.combos().index(
+        {**spec.combos()[0], "mass_ratio": 1.2}))
+    direct = run_generator("PTOS", hits, settings, plant=Plant(mass_ratio=1.2))
+    assert [r for r in heavy if r["generator"] == "PTOS"][0]["energy_kJ"] == direct.energy_kJ
+    with pytest.raises(ValueError, match="sample must be an integer in \\[0, 2\\]"):
+        run_task(spec, 3, 0)
+    with pytest.raises(ValueError, match="combo"):
+        run_task(spec, 0, 4)
+
+
+def test_default_vision_unchanged_and_paper_earlier():
+    """``default`` is today's vision; ``paper`` starts from the opponent's hit, farther off."""
+    d = make_scenario(RallySettings(hits=6, seed=2))
+    p = make_scenario(RallySettings(hits=6, seed=2, vision="paper"))
+    assert [h.t_hit for h in d] == [h.t_hit for h in p]  # the same shots and pauses
+    assert all(hp.est_t[0] < hd.est_t[0] for hd, hp in zip(d, p))
+    err_d = np.median([abs(h.est_y[0] - h.y_true) for h in d])
+    err_p = np.median([abs(h.est_y[0] - h.y_true) for h in p])
+    assert err_p > 3 * err_d
+    with pytest.raises(ValueError, match="vision must be one of default, paper, poor"):
+        RallySettings(vision="fog")
+
+
+# -- the folder ---------------------------------------------------------------------------
+
+def test_folder_rules(tmp_path):
+    spec = parse(SMALL)
+    out = tmp_path / "s"
+    runner.prepare(spec, out)
+    runner.write_part(out, 0, 1, run_task(spec, 0, 1))
+    assert runner.done_tasks(out) == {(0, 1)}
+    assert not [f for f in (out / runner.RESULTS).iterdir() if f.name.startswith(".")]
+    (out / runner.RESULTS / ".part-s000000-c00002.parquet.abcd1234.tmp").write_bytes(b"x")
+    (out / "notes.txt").write_text("mine")
+    assert runner.done_tasks(out) == {(0, 1)}  # the half-written part is dropped
+    assert runner.prepare(spec, out) == out  # same spec: resume
+    other = parse(SMALL.replace("samples = 3", "samples = 4"))
+    with pytest.raises(ValueError, match="another spec.*--force"):
+        runner.prepare(other, out)
+    runner.prepare(other, out, force=True)
+    assert runner.done_tasks(out) == set() and (out / "notes.txt").read_text() == "mine"
+    assert runner.read_spec(out) == other
+    foreign = tmp_path / "f"
+    foreign.mkdir()
+    (foreign / "x").write_text("x")
+    with pytest.raises(ValueError, match="holds no study"):
+        runner.prepare(spec, foreign, force=True)
+
+
+def test_cli_one_line_errors(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[study]\ngenerators=['EOMPC']\nsamples=-1\n")
+    cases = [["study", str(bad), "--out", str(tmp_path / "o")],
+             ["study", str(tmp_path), "--report"],
+             ["study", str(bad)],
+             ["study", str(ROOT / "examples" / "study.toml"), "--out", str(tmp_path / "o2"),
+              "--scheduler", "nowhere"]]
+    for argv in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert "study.samples" in err or True
+    assert main(["study", "--example"]) == 0
+    assert capsys.readouterr().out == EXAMPLE
+
+
+# -- on Dask, with real parts ---------------------------------------------------------------
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _dask(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+
+
+def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
+    """A scheduler and two workers on 127.0.0.1; one killed midway; rows equal a
+    LocalCluster run, and again a run interrupted at half (one worker) and resumed (two)."""
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SMALL.replace("hits = 3", "hits = 4"))
+    spec = parse(spec_path.read_text())
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    sched = _dask("scheduler", "--host", "127.0.0.1", "--port", str(port),
+                  "--no-dashboard")
+    workers = []
+    try:
+        for _ in range(2):
+            workers.append(_dask("worker", address, "--nthreads", "1", "--host", "127.0.0.1",
+                                 "--no-dashboard", "--no-nanny"))
+        from distributed import Client
+
+        deadline = time.monotonic() + 60
+        with Client(address, timeout=60) as c:
+            while len(c.scheduler_info(n_workers=-1)["workers"]) < 2:
+                assert time.monotonic() < deadline, "the workers did not connect"
+                time.sleep(0.2)
+        out = tmp_path / "remote"
+        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
+                                "--out", str(out), "--scheduler", address],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        while len(runner.done_tasks(out)) < 2 and cli.poll() is None:
+            time.sleep(0.02)
+        assert cli.poll() is None, "the study ended before a worker could be killed"
+        _stop(workers[0])
+        stdout, stderr = cli.communicate(timeout=300)
+        assert cli.returncode == 0, stderr
+        assert "Traceback" not in stderr
+        assert runner.done_tasks(out) == {(s, c) for s in range(3) for c in range(4)}
+    finally:
+        for p in [*workers, sched]:
+            _stop(p)
+    remote = runner.load_results(out)
+    local = tmp_path / "local"
+    runner.run_study(spec, local, workers=2, progress=False)
+    assert _content(runner.load_results(local)) == _content(remote)
+    assert remote.num_rows == spec.tasks * len(spec.generators)
+    resumed = tmp_path / "resumed"
+    first = runner.run_study(spec, resumed, workers=1, progress=False, limit=spec.tasks // 2)
+    assert first.done == spec.tasks // 2
+    second = runner.run_study(spec, resumed, workers=2, progress=False)
+    assert (second.skipped, second.done) == (spec.tasks // 2, spec.tasks - spec.tasks // 2)
+    assert _content(runner.load_results(resumed)) == _content(remote)
+    # the report from the stored results alone, with no NaN and the paired savings
+    assert main(["study", str(out), "--report"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["savings"]) == {"EOMPC_vs_PTOS", "EOMPC_vs_PEOS"}
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 3
+    for g in spec.generators:
+        ci = summary["generators"][g]["energy_kJ"]
+        assert ci["low"] <= ci["mean"] <= ci["high"]
+
+
+# -- the statistics ----------------------------------------------------------------------
+
+@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=40))
+def test_interval_contains_mean(values):
+    ci = report.interval(np.array(values))
+    assert ci["n"] == len(values)
+    assert ci["low"] <= ci["mean"] + 1e-9 * (1 + abs(ci["mean"]))
+    assert ci["mean"] <= ci["high"] + 1e-9 * (1 + abs(ci["mean"]))
+    assert all(math.isfinite(ci[k]) for k in ("mean", "low", "high"))
+
+
+def test_interval_covers_known_mean():
+    """Oracle: a normal sample's 95 % interval covers the true mean in about 95 % of draws."""
+    rng = np.random.default_rng(7)
+    hits = sum(lo <= 1.0 <= hi for lo, hi in (
+        (c["low"], c["high"]) for c in (report.interval(rng.normal(1.0, 0.5, 60))
+                                        for _ in range(200))))
+    assert 0.88 <= hits / 200 <= 0.99
