@@ -137,7 +137,7 @@ def test_task_is_the_rally_and_pure():
     heavy = run_task(spec, 1, spec.combos().index(
         {**spec.combos()[0], "mass_ratio": 1.2}))
     direct = run_generator("PTOS", hits, settings, plant=Plant(mass_ratio=1.2))
-    assert [r for r in heavy if r["generator"] == "PTOS"][0]["energy_kJ"] == direct.energy_kJ
+    assert next(r for r in heavy if r["generator"] == "PTOS")["energy_kJ"] == direct.energy_kJ
     with pytest.raises(ValueError, match="sample must be an integer in \\[0, 2\\]"):
         run_task(spec, 3, 0)
     with pytest.raises(ValueError, match="combo"):
@@ -171,7 +171,7 @@ def test_folder_rules(tmp_path):
     assert runner.done_tasks(out) == {(0, 1)}  # the half-written part is dropped
     assert runner.prepare(spec, out) == out  # same spec: resume
     other = parse(SMALL.replace("samples = 3", "samples = 4"))
-    with pytest.raises(ValueError, match="another spec.*--force"):
+    with pytest.raises(ValueError, match=r"another spec.*--force"):
         runner.prepare(other, out)
     runner.prepare(other, out, force=True)
     assert runner.done_tasks(out) == set() and (out / "notes.txt").read_text() == "mine"
@@ -191,11 +191,11 @@ def test_cli_one_line_errors(tmp_path, capsys):
              ["study", str(bad)],
              ["study", str(ROOT / "examples" / "study.toml"), "--out", str(tmp_path / "o2"),
               "--scheduler", "nowhere"]]
-    for argv in cases:
+    expect = ["study.samples", "not a study folder", "--out DIR is required", "scheduler"]
+    for argv, word in zip(cases, expect):
         assert main(argv) == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "Traceback" not in err, err
-    assert "study.samples" in err or True
+        assert err.count("\n") == 1 and "Traceback" not in err and word in err, err
     assert main(["study", "--example"]) == 0
     assert capsys.readouterr().out == EXAMPLE
 
@@ -223,7 +223,7 @@ def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
     """A scheduler and two workers on 127.0.0.1; one killed midway; rows equal a
     LocalCluster run, and again a run interrupted at half (one worker) and resumed (two)."""
     spec_path = tmp_path / "spec.toml"
-    spec_path.write_text(SMALL.replace("hits = 3", "hits = 4"))
+    spec_path.write_text(SMALL)
     spec = parse(spec_path.read_text())
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
@@ -249,7 +249,7 @@ def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
             time.sleep(0.02)
         assert cli.poll() is None, "the study ended before a worker could be killed"
         _stop(workers[0])
-        stdout, stderr = cli.communicate(timeout=300)
+        _, stderr = cli.communicate(timeout=300)
         assert cli.returncode == 0, stderr
         assert "Traceback" not in stderr
         assert runner.done_tasks(out) == {(s, c) for s in range(3) for c in range(4)}
