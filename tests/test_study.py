@@ -296,3 +296,18 @@ def test_interval_covers_known_mean():
         (c["low"], c["high"]) for c in (report.interval(rng.normal(1.0, 0.5, 60))
                                         for _ in range(200))))
     assert 0.88 <= hits / 200 <= 0.99
+
+
+def test_rally_vision_option(tmp_path, capsys):
+    assert main(["rally", "--vision", "fog"]) == 2
+    assert "--vision" in capsys.readouterr().err
+    out = tmp_path / "r"
+    assert main(["rally", "--vision", "paper", "--hits", "2", "--generators", "PTOS",
+                 "--no-bound", "--workers", "1", "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"]["vision"] == "paper"
+    direct = run_generator("PTOS", make_scenario(RallySettings(hits=2, vision="paper")),
+                           RallySettings(hits=2, vision="paper"))
+    assert summary["generators"]["PTOS"]["energy_kJ"] == pytest.approx(direct.energy_kJ,
+                                                                        rel=1e-12)

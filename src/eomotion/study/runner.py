@@ -18,6 +18,7 @@ a lost scheduler or Ctrl-C stops the run with every finished task on disk.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import os
 import re
@@ -262,7 +263,21 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
         n_workers = 0 if client is None else \
             len(client.scheduler_info(n_workers=-1)["workers"])
         if client is not None:
-            n_done = execute(client, spec, folder, todo, bar.update)
+            counter = [0]
+
+            def tick(n: int) -> None:
+                counter[0] += n
+                bar.update(n)
+
+            try:
+                n_done = execute(client, spec, folder, todo, tick)
+            except (KeyboardInterrupt, RuntimeError):
+                raise
+            except (Exception, asyncio.CancelledError) as exc:  # the cluster, not a task
+                raise RuntimeError(
+                    f"the Dask cluster failed ({type(exc).__name__}: {exc}); {counter[0]} "
+                    f"tasks of this run are stored in {str(folder)!r}: rerun the same "
+                    f"command to resume") from None
     finally:
         bar.close()
         if client is not None:
