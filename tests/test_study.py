@@ -311,3 +311,22 @@ def test_rally_vision_option(tmp_path, capsys):
                            RallySettings(hits=2, vision="paper"))
     assert summary["generators"]["PTOS"]["energy_kJ"] == pytest.approx(direct.energy_kJ,
                                                                         rel=1e-12)
+
+
+@pytest.mark.slow
+def test_power_model_error_retunes_peos_and_moves_eompc():
+    """Re-tuning on Table 1 gives the shipped tables (oracle); a 30 % error changes the
+    tables and EOMPC's energy, not the scenario, and the meter stays Table 1."""
+    from eomotion.study.task import _peos_tables
+    from eomotion.tables import PEOSTables
+
+    shipped = PEOSTables.default()
+    again = _peos_tables(PowerModel.table1())
+    assert np.array_equal(again.amax, shipped.amax) and np.array_equal(again.vmax, shipped.vmax)
+    spec = parse(SMALL.replace('vision = ["default", "paper"]',
+                               "power_model_error = [0.0, 0.3]"))
+    exact, wrong = run_task(spec, 0, 0), run_task(spec, 0, 1)
+    assert [r["power_model_error"] for r in wrong] == [0.3] * 4
+    by = {r["generator"]: r for r in exact}
+    changed = {r["generator"] for r in wrong if r["energy_kJ"] != by[r["generator"]]["energy_kJ"]}
+    assert {"EOMPC", "PEOS"} <= changed and not changed & {"PTOS", "TOMPC"}

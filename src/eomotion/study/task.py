@@ -68,12 +68,17 @@ def scenario(sample: int, hits: int, vision: str) -> tuple[Hit, ...]:
 
 @functools.lru_cache(maxsize=16)
 def _peos_tables(model: PowerModel):
-    """PEOS's tables re-tuned on a (wrong) power model, the shipped tables' seed and settings."""
-    from eomotion.tables import PEOSTables
-    from eomotion.tuning import tune
+    """PEOS's tables re-tuned on a (wrong) power model, the shipped tables' seed and settings.
 
-    seed = PEOSTables.default().meta.get("seed")
-    return tune(power=model, rng=int(seed) if isinstance(seed, int) else 0)
+    On Table 1 itself this gives the shipped tables exactly (tested, slow).
+    """
+    from eomotion.tables import PEOSTables
+    from eomotion.tuning import TuneSettings, tune
+
+    meta = PEOSTables.default().meta
+    settings = TuneSettings(**{k: tuple(v) if isinstance(v, list) else v
+                               for k, v in meta["settings"].items()})
+    return tune(settings, power=model, rng=int(meta["seed"]))
 
 
 def run_task(spec: StudySpec, sample: int, combo: int,
