@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import time
+from typing import Any
 
 import numpy as np
 
@@ -76,8 +77,9 @@ def _peos_tables(model: PowerModel):
     from eomotion.tuning import TuneSettings, tune
 
     meta = PEOSTables.default().meta
-    settings = TuneSettings(**{k: tuple(v) if isinstance(v, list) else v
-                               for k, v in meta["settings"].items()})
+    fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                              for k, v in meta["settings"].items()}
+    settings = TuneSettings(**fields)
     return tune(settings, power=model, rng=int(meta["seed"]))
 
 
