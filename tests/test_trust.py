@@ -215,7 +215,9 @@ def test_admissible_input_keeps_a_stoppable_state_stoppable_random(amax, vmax, y
     side = 1.0 if v >= 0 else -1.0
     room = _greedy_stop(v, amax, dt) + edge * amax * dt * dt
     y = side * (ymax - room) if not far else side * (ymax - room) * 0.5
-    assume(abs(y) <= ymax)
+    # (with room > ŷ the "far" point lies behind the middle, and can be one that cannot stop:
+    # those brake at once, tested elsewhere; found when a run explored amax 1, ymax 0.05)
+    assume(abs(y) <= ymax and stoppable(ax, y, v, dt))
     w = admissible_input(ax, u * amax, y, v, dt)
     assert abs(w) <= amax
     v1 = v + w * dt
