@@ -449,7 +449,11 @@ def test_unstoppable_start_brakes_and_comes_back(kind):
 def test_jerk_reversal_at_the_stroke_stays_inside_between_samples():
     model = JERK
     gen = generator("jerk_limited", "TOMPC")
-    y0 = 1.725498  # braking at once from 3 m/s ends just at the stroke (found by a scan)
+    # the last start (by 1e-4 m) from 3 m/s that stops inside the stroke between samples too:
+    # from 1.7255 braking at once at â overshoots by 4e-5 m inside a sample (first found at
+    # 1.725498, which stops inside at the samples only); such a start gives way in position
+    # and keeps |a| <= â (test_unstoppable_start_brakes_and_comes_back)
+    y0 = 1.7254
     gen.reset(y0, 3.0)
     ad, bd = model.discrete(TS / 100)
     x, peak = model.state(y0, 3.0), -math.inf

@@ -74,7 +74,7 @@ def random_model(seed: int, n: int) -> AxisModel | None:
     b = rng.normal(size=n)
     try:
         return AxisModel.from_matrices(a, b, states=[f"x{i}" for i in range(n)], position=0,
-                                       velocity=1, state_max=[np.inf] * n, input_max=1.0)
+                                       velocity=1, state_max=[10.0] * n, input_max=1.0)
     except ValueError:
         return None
 

@@ -168,7 +168,11 @@ def test_folder_rules(tmp_path):
     assert not [f for f in (out / runner.RESULTS).iterdir() if f.name.startswith(".")]
     (out / runner.RESULTS / ".part-s000000-c00002.parquet.abcd1234.tmp").write_bytes(b"x")
     (out / "notes.txt").write_text("mine")
-    assert runner.done_tasks(out) == {(0, 1)}  # the half-written part is dropped
+    assert runner.done_tasks(out) == {(0, 1)}  # the half-written part is not a task done
+    # ... and only a run removes it, at its start (a reader must not: a run may be writing)
+    assert (out / runner.RESULTS / ".part-s000000-c00002.parquet.abcd1234.tmp").exists()
+    runner._remove_leftovers(out)
+    assert not [f for f in (out / runner.RESULTS).iterdir() if f.name.startswith(".")]
     assert runner.prepare(spec, out) == out  # same spec: resume
     other = parse(SMALL.replace("samples = 3", "samples = 4"))
     with pytest.raises(ValueError, match=r"another spec.*--force"):
@@ -231,9 +235,12 @@ def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
                   "--no-dashboard")
     workers = []
     try:
-        for _ in range(2):
+        for i in range(2):
+            # a scratch folder each: workers sharing the default one clean up each other's
+            # files as they start (a FileNotFoundError now and then)
             workers.append(_dask("worker", address, "--nthreads", "1", "--host", "127.0.0.1",
-                                 "--no-dashboard", "--no-nanny"))
+                                 "--no-dashboard", "--no-nanny", "--local-directory",
+                                 str(tmp_path / f"worker{i}")))
         from distributed import Client
 
         deadline = time.monotonic() + 60
@@ -245,9 +252,12 @@ def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
         cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
                                 "--out", str(out), "--scheduler", address],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        while len(runner.done_tasks(out)) < 2 and cli.poll() is None:
-            time.sleep(0.02)
-        assert cli.poll() is None, "the study ended before a worker could be killed"
+        # kill a worker as soon as the first result is stored (on an idle machine the
+        # twelve small tasks can finish within a few hundred milliseconds)
+        while len(runner.done_tasks(out)) < 1 and cli.poll() is None:
+            time.sleep(0.005)
+        assert cli.poll() is None, ("the study ended before a worker could be killed",
+                                    cli.communicate()[1][-300:])
         _stop(workers[0])
         _, stderr = cli.communicate(timeout=300)
         assert cli.returncode == 0, stderr

@@ -46,7 +46,7 @@ def _cmd_move(args: argparse.Namespace) -> int:
         check_figure_path(args.plot, overwrite=args.force, option="--plot")
     power = _power(args.power_model)
     tables = _tables(args.tables, "--tables", note=True) if args.generator == "peos" else None
-    jmax = args.jmax if args.generator.startswith("ruckig") and model.is_rigid else math.inf
+    jmax = args.jmax if args.generator.startswith("ruckig") else math.inf
     spec = GeneratorSpec(args.generator, model, power=power, tables=tables, jmax=jmax,
                          backend=args.backend)
     plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
@@ -393,7 +393,8 @@ _OPTIONS = {
                   "window": "--window", "mass_ratio": "--mass-ratio",
                   "bandwidth_hz": "--bandwidth", "viscous": "--viscous", "coulomb": "--coulomb",
                   "quantisation": "--quantisation", "noise": "--noise", "amax": "--amax",
-                  "vmax": "--vmax", "ymax": "--ymax"},
+                  "vmax": "--vmax", "ymax": "--ymax", "axis": "--axis", "model": "--plant",
+                  "plant": "--plant", "adapt": "--adapt"},
     "_cmd_rally": {"hits": "--hits", "seed": "--seed", "homing_time": "--homing",
                    "workers": "--workers", "out": "--out"},
     "_cmd_simulate_log": {"duration": "--duration", "seed": "--seed"},
@@ -414,7 +415,7 @@ def _as_option(message: str, command: str) -> str:
     for lib, cli in _FLAGS + _PHRASES.get(command, ()):
         message = message.replace(lib, cli)
     for name, option in _OPTIONS.get(command, {}).items():
-        if message.startswith((f"{name} must", f"{name} (", f"{name} '")):
+        if message.startswith((f"{name} must", f"{name} (", f"{name} '", f"{name}:")):
             return option + message[len(name):]
     return message
 

@@ -32,7 +32,8 @@ class MoveMetrics:
         window's end if it never arrives) [m]
     peak_velocity : max |v| of the plant [m/s]
     peak_acceleration : max |a| of the plant [m/s²]
-    limits_ok : plant position, velocity and acceleration within the axis limits
+    limits_ok : plant position, velocity and acceleration (a force-limited plant: the drive's
+        force per mass) within the axis limits
     peak_jerk : max |Δu_ff|/dt of the feed-forward at the loop rate [m/s³] (of a jerk-limited
         reference at most its ĵ; of a held-acceleration reference the steps divided by dt)
     residual_vibration_m : peak-to-peak deviation [m] of the position of interest from the
@@ -67,8 +68,13 @@ def arrival_time(trace: Trace, target: float, tol: float = ARRIVAL_TOL) -> float
     return float(trace.t[last + 1])
 
 
-def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None) -> MoveMetrics:
-    """Summarise a fixed-target move."""
+def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None, *,
+                 force_limited: bool = False) -> MoveMetrics:
+    """Summarise a fixed-target move.
+
+    ``force_limited``: the plant's â bounds the drive's force per mass (``trace.u``), not the
+    motor's acceleration — a two-mass plant, whose motor accelerates past â as its spring
+    pulls."""
     arrival = arrival_time(trace, target)
     if deadline is not None:
         when = deadline
@@ -81,7 +87,8 @@ def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None
     peak_a = float(np.max(np.abs(trace.a)))
     ok = (
         peak_v <= axis.vmax * (1 + _REL)
-        and peak_a <= axis.amax * (1 + _REL)
+        and (float(np.max(np.abs(trace.u))) if force_limited else peak_a)
+        <= axis.amax * (1 + _REL)
         and float(np.max(np.abs(trace.y))) <= axis.ymax * (1 + _REL)
     )
     start = deadline if deadline is not None else arrival

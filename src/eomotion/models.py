@@ -197,6 +197,10 @@ class AxisModel:
         bm = bm.reshape(n)
         if not (np.all(np.isfinite(am)) and np.all(np.isfinite(bm))):
             raise ValueError("a and b must hold finite numbers (no NaN or infinity)")
+        if not isinstance(states, list | tuple):
+            raise TypeError(f"states must be a list of {n} names, got {type(states).__name__}")
+        if not isinstance(input_name, str):
+            raise TypeError(f"input_name must be a string, got {type(input_name).__name__}")
         names = tuple(states)
         if len(names) != n or not all(isinstance(s, str) and s for s in names):
             raise ValueError(f"states must name the {n} states, got {states!r}")
@@ -209,6 +213,11 @@ class AxisModel:
             raise ValueError(f"state_max must hold {n} numbers > 0 (inf for none), "
                              f"got {state_max!r}")
         input_max = _checks.positive("input_max", input_max)
+        for name, idx in (("position", position), ("velocity", velocity),
+                          ("acceleration", acceleration)):
+            if idx is not None and not np.isfinite(box[idx]):
+                raise ValueError(f"state_max must box the {name} state {names[idx]!r} "
+                                 f"(a finite limit: the generators plan within it), got inf")
         ctrb = np.column_stack([np.linalg.matrix_power(am, i) @ bm for i in range(n)])
         if np.linalg.matrix_rank(ctrb) < n:
             raise ValueError(f"(a, b) must be controllable: the controllability matrix has "

@@ -135,6 +135,13 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     if plant.model is None:
         plant = dataclasses.replace(plant, model=plant_of(model))
     assert plant.model is not None
+    limits = (plant.model.amax, plant.model.vmax, plant.model.ymax)
+    if limits != (model.amax, model.vmax, model.ymax):
+        raise ValueError(f"plant: its limits (amax, vmax, ymax) = {limits} differ from the "
+                         f"axis' {(model.amax, model.vmax, model.ymax)}: the limits are the "
+                         f"axis', give the same in both")
+    if adapt is not None and not (model.is_rigid and plant.model.is_rigid):
+        raise ValueError("adapt: adaptive EOMPC runs on the rigid axis and plant only")
     y0 = _checks.within("y0", y0, -model.ymax, model.ymax, "m")
     target = _checks.within("target", target, -model.ymax, model.ymax, "m")
     v0 = _checks.within("v0", v0, -model.vmax, model.vmax, "m/s")
@@ -178,7 +185,8 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
             f"the closed loop diverged: mass_ratio {plant.mass_ratio:g} with bandwidth_hz "
             f"{loop.bandwidth_hz:g} Hz is unstable at the {1 / loop.dt:g} Hz loop rate (a "
             f"light plant needs a lower bandwidth)")
-    metrics = move_metrics(trace, model.axis(), target, deadline)
+    metrics = move_metrics(trace, model.axis(), target, deadline,
+                           force_limited=not plant.model.is_rigid)
     notes: list[str] = []
     bound = None
     horizon = deadline if deadline is not None else metrics.arrival_s

@@ -23,6 +23,7 @@ added analytically as ``c0·duration``.
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -265,7 +266,13 @@ def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySet
     """
     power = power if power is not None else PowerModel.table1()
     if isinstance(name, GeneratorSpec):
+        given = [k for k, v in (("axis", axis), ("tables", tables), ("model_power", model_power))
+                 if v is not None] + (["jmax"] if jmax != math.inf else [])
+        if given:
+            raise ValueError(f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
         spec = name
+        if spec.name == "eompc" and spec.power is None:  # EOMPC's objective: the meter's
+            spec = dataclasses.replace(spec, power=power)
         axis = spec.axis.axis()
         gen = _Timed(make() if make is not None else spec.build())
         name = spec.label

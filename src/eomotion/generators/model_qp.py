@@ -31,6 +31,11 @@ from eomotion.energy import PowerModel
 from eomotion.generators.qp import FAST_EFFORT_WEIGHT, QPStatus, _make_backend
 from eomotion.models import AxisModel
 
+INNER_SAMPLES = 2
+"""Samples at the start of every horizon whose inner points are boxed too (the step applied,
+and the one after it, so that the next plan starts from a state that can keep its boxes)."""
+INNER_POINTS = 10
+"""Points per sample (its end included) at which those samples are boxed."""
 BOX_MARGIN = 4e-7
 """Narrowing of the state boxes in the QP [the box's unit]: more than the solver's primal
 tolerance (1e-7), so that the applied steps keep the true boxes, and less than half the MPC's
@@ -79,6 +84,13 @@ class ModelQP:
         rows_p = np.concatenate([np.zeros((int(keep.sum()), 1)), phi[:-1][keep]], axis=1)
         hi_box = np.broadcast_to(box - margin, keep.shape)[keep]
         is_pos = np.broadcast_to(model.position_states(), keep.shape)[keep]
+        # inside the first INNER_SAMPLES samples too, at INNER_POINTS points each: the step
+        # applied keeps its boxes between samples, and ends where the next one can
+        inner_g, inner_p, inner_hi, inner_pos = self._inner_rows(model, ts, b, box, affine)
+        rows_g = np.vstack([rows_g, inner_g])
+        rows_p = np.vstack([rows_p, inner_p])
+        hi_box = np.concatenate([hi_box, inner_hi])
+        is_pos = np.concatenate([is_pos, inner_pos])
         self._pos_rows = np.flatnonzero(is_pos)
         n_box = rows_g.shape[0]
         # x_K − y_des·r = 0 (the last sample is the terminal equality)
@@ -134,6 +146,29 @@ class ModelQP:
         self.sense = sense
         self._n_box = n_box
         self._solver = _make_backend(backend, h_w, a_mat, self._bu0, self._bl0, sense)
+
+    @staticmethod
+    def _inner_rows(model: AxisModel, ts: float, blocks: np.ndarray, box: np.ndarray,
+                    affine: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Box rows of the non-affine boxed states at the inner points of the first samples."""
+        m, n = blocks.size, model.n
+        k_in = min(INNER_SAMPLES, int(blocks.sum()))
+        cut, left = [], k_in  # the blocking of the first k_in samples
+        for blk in blocks.tolist():
+            if left == 0:
+                break
+            cut.append(min(blk, left))
+            left -= cut[-1]
+        phi, gam = model.sample_maps(ts / INNER_POINTS, np.array(cut) * INNER_POINTS)
+        inner = np.arange(phi.shape[0]) % INNER_POINTS != INNER_POINTS - 1  # not sample ends
+        rows = np.isfinite(box) & ~affine
+        sel_phi = phi[inner][:, rows, :].reshape(-1, n)
+        sel_gam = np.zeros((sel_phi.shape[0], m))
+        sel_gam[:, :len(cut)] = gam[inner][:, rows, :].reshape(-1, len(cut))
+        hi = np.tile(box[rows] - BOX_MARGIN, int(inner.sum()))
+        pos = np.tile(model.position_states()[rows], int(inner.sum()))
+        return (sel_gam, np.concatenate([np.zeros((sel_phi.shape[0], 1)), sel_phi], axis=1),
+                hi, pos)
 
     def _combine(self, power: PowerModel) -> tuple[np.ndarray, np.ndarray]:
         """``H`` and the ``x0`` columns of ``F`` for ``power``, from the kept parts."""

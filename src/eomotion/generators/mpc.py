@@ -61,9 +61,10 @@ from eomotion.generators.qp import CondensedQP, QPStatus
 from eomotion.models import KINDS, AxisModel
 
 SUBSTEPS = 100
-"""Points per step at which a model's MPC keeps the position boxes inside a step too (the QP
-keeps them at the samples): between them a reversal can cross by at most â·(Ts/200)²/2
-(38 nm at the defaults)."""
+"""Points per step (its end included) at which a model's MPC keeps every box of the applied
+step (the QP keeps them at the samples). The loop's 1 ms instants are among them; between two
+of them a position can cross by at most â·(Ts/200)²/2 (38 nm at the defaults), a jerk-limited
+velocity by ĵ·(Ts/100)²/8 (2.5e-6 m/s)."""
 
 
 @runtime_checkable
@@ -186,6 +187,9 @@ class _Family:
             # fewer blocks than states cannot bring every state to rest: left out
             self.qps = [ModelQP(model, ts, b, objective, backend) for b in blocking.horizons()
                         if b.size >= model.n]
+        if not self.qps:
+            raise ValueError(f"blocking: no horizon of {blocking} has the {model.n} blocks "
+                             f"that bring every state of the {model.kind} model to rest")
         self.samples = [qp.samples for qp in self.qps]  # ascending; bisect on a list is cheap
         self.power = objective if isinstance(objective, PowerModel) else None
 
@@ -230,12 +234,14 @@ class _TwoLayerMPC(ReferenceModel):
         self._ad, self._bd = model.discrete(self._dt)
         self._rate = model.A[model.position]  # d(position of interest)/dt = rate · x
         self._box = np.asarray(model.state_max)
-        if not model.is_rigid:  # the positions inside a step, at SUBSTEPS points
-            pos = np.flatnonzero(model.position_states() & np.isfinite(self._box))
-            sub_phi, sub_gam = model.sample_maps(self._dt / SUBSTEPS, [SUBSTEPS - 1])
-            self._sub_x = sub_phi[:, pos, :].reshape(-1, model.n)
-            self._sub_u = sub_gam[:, pos, 0].reshape(-1)
-            self._sub_box = np.tile(self._box[pos], SUBSTEPS - 1)
+        if not model.is_rigid:  # every boxed state inside a step and at its end
+            boxed = np.flatnonzero(np.isfinite(self._box))
+            sub_phi, sub_gam = model.sample_maps(self._dt / SUBSTEPS, [SUBSTEPS])
+            self._sub_x = sub_phi[:, boxed, :].reshape(-1, model.n)
+            self._sub_u = sub_gam[:, boxed, 0].reshape(-1)
+            self._sub_box = np.tile(self._box[boxed], SUBSTEPS)
+            # rows of positions (which give way, when no input keeps every box)
+            self._sub_pos = np.tile(model.position_states()[boxed], SUBSTEPS)
         self._tail = _EMPTY  # the last plan's inputs after its first sample, per sample
         self._fallback = sampled_ptos(self._axis, self._dt)
         self._prev_samples = 0
@@ -372,25 +378,29 @@ class _TwoLayerMPC(ReferenceModel):
         return Setpoint(float(x[m.position]), rate, a, status, tuple(float(c) for c in x), u)
 
     def _inside_between_samples(self, x: np.ndarray, u: float) -> float:
-        """``u``, or the input nearest it that keeps every position box at the step's inner
-        points too (the QP holds them at the samples: a reversal inside a step could cross)."""
+        """``u``, or the input nearest it that keeps every box at SUBSTEPS points over the
+        step (its end included): the QP holds them at the samples only, and a state that is
+        not affine in time over a held step (a position, the velocity of a jerk-limited or a
+        two-mass axis) can cross a box between them. Where no input keeps every box (a start
+        that cannot stop inside the stroke), the positions give way and the others hold."""
         c = self._sub_x @ x
         s = self._sub_u
-        over = np.abs(c + s * u) > self._sub_box
-        if not over.any():
+        box = self._sub_box
+        if not np.any(np.abs(c + s * u) > box):
             return u
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = (self._sub_box - c) / s
-            b = (-self._sub_box - c) / s
-        up = s > 0.0
-        down = s < 0.0
-        umax = self._model.input_max
-        hi = min(np.min(a[up], initial=umax), np.min(b[down], initial=umax), umax)
-        lo = max(np.max(b[up], initial=-umax), np.max(a[down], initial=-umax), -umax)
-        if lo > hi or np.any(np.abs(c[s == 0.0]) > self._sub_box[s == 0.0]):
-            return u  # no input keeps them (a start that cannot stop inside): the plan's
+        lo, hi = _interval(c, s, box, self._model.input_max)
         self._tail = _EMPTY  # the plan is left: replan from where the step ends
-        return float(min(max(u, lo), hi))
+        if lo <= hi:
+            return float(min(max(u, lo), hi))
+        keep = ~self._sub_pos
+        lo, hi = _interval(c[keep], s[keep], box[keep], self._model.input_max)
+        if lo > hi:
+            return u  # not even those: the plan's
+        # the positions give way, by as little as the other boxes allow
+        pos = self._sub_pos
+        def excess(w: float) -> float:
+            return float(np.max(np.abs(c[pos] + s[pos] * w) - box[pos]))
+        return min((float(min(max(u, lo), hi)), lo, hi), key=excess)
 
     def _model_fallback(self, x: np.ndarray, target: float) -> float:
         """No horizon reaches the target: the last plan's next input (it keeps every box and
@@ -576,3 +586,18 @@ class TOMPC(_TwoLayerMPC):
                  settle_tol: float = 1e-6) -> None:
         super().__init__(axis, ts=ts, blocking=blocking, power=None, backend=backend,
                          settle_tol=settle_tol)
+
+
+def _interval(c: np.ndarray, s: np.ndarray, box: np.ndarray, umax: float
+              ) -> tuple[float, float]:
+    """The inputs ``u`` in ``[−umax, umax]`` with ``|c + s·u| <= box`` on every row, as
+    ``(lo, hi)`` (``lo > hi``: none)."""
+    up, down, flat = s > 0.0, s < 0.0, s == 0.0
+    if np.any(np.abs(c[flat]) > box[flat]):
+        return 1.0, -1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = (box - c) / s
+        b = (-box - c) / s
+    hi = min(np.min(a[up], initial=umax), np.min(b[down], initial=umax), umax)
+    lo = max(np.max(b[up], initial=-umax), np.max(a[down], initial=-umax), -umax)
+    return float(lo), float(hi)

@@ -132,7 +132,7 @@ def read_spec(folder: str | os.PathLike) -> StudySpec:
 
 
 def done_tasks(folder: str | os.PathLike) -> set[tuple[int, int]]:
-    """``(sample, combo)`` of every part present; leftover temporary parts are removed."""
+    """``(sample, combo)`` of every part present (it only reads: a run may be writing)."""
     res = Path(folder) / RESULTS
     done: set[tuple[int, int]] = set()
     if not res.is_dir():
@@ -141,9 +141,19 @@ def done_tasks(folder: str | os.PathLike) -> set[tuple[int, int]]:
         m = _PART.fullmatch(f.name)
         if m:
             done.add((int(m.group(1)), int(m.group(2))))
-        elif _TMP.fullmatch(f.name):  # our own, from an interrupted write
-            f.unlink(missing_ok=True)
     return done
+
+
+def _remove_leftovers(folder: Path) -> None:
+    """Remove the temporary parts of an interrupted write (ours), before a run writes anew.
+
+    Only a run does this, at its start: a reader (``done_tasks``, a report) must not, since a
+    run may be writing one at that moment (found when a test polled a running study)."""
+    res = folder / RESULTS
+    if res.is_dir():
+        for f in res.iterdir():
+            if _TMP.fullmatch(f.name):
+                f.unlink(missing_ok=True)
 
 
 def write_part(folder: str | os.PathLike, sample: int, combo: int, rows: list[dict]) -> Path:
@@ -239,6 +249,7 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
                               or limit < 0):
         raise ValueError(f"limit must be an integer >= 0, got {limit!r}")
     folder = prepare(spec, out, force=force)
+    _remove_leftovers(folder)
     t_start = time.perf_counter()
     done = done_tasks(folder)
     todo = pending_tasks(spec, done)
