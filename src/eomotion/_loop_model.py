@@ -45,6 +45,7 @@ def run_model(gen, ref_model: AxisModel, command, steps, n_sub, y0, v0, loop, pl
     rm = ref_model
 
     xp = pm.state(y0, v0)  # plant
+    xs = np.empty((steps, pm.n))  # its states at the loop instants (the exact energy's)
     xr = rm.state(y0, v0)  # reference at the current loop instant
     held = 0.0
     sp = None
@@ -66,6 +67,7 @@ def run_model(gen, ref_model: AxisModel, command, steps, n_sub, y0, v0, loop, pl
             ff = (x_next[rm.velocity] - xr[rm.velocity]) / dt
         else:
             ff = held
+        xs[k] = xp
         ys[k] = xp[pm.position]
         vs[k] = xp[pm.velocity]
         yr[k], vr[k], uff[k], tg[k], status[k] = xr[rm.position], xr[rm.velocity], ff, tgt, stat
@@ -93,19 +95,8 @@ def run_model(gen, ref_model: AxisModel, command, steps, n_sub, y0, v0, loop, pl
     if rigid_plant:
         step_e = power.step_losses(vs[:-1], acc[:-1], dt, drive=uu[:-1]) + power.c0 * dt
     else:
-        states = _replay(pm, ad_p, bd_p, xp, uu, steps, y0, v0)
-        z = np.column_stack([states, uu[:-1]])
+        z = np.column_stack([xs, uu[:-1]])
         step_e = np.einsum("ki,ij,kj->k", z, pm.step_cost(power, dt), z) + power.c0 * dt
     energy = np.concatenate(([0.0], np.cumsum(step_e)))
     return Trace(t=t, y=ys, v=vs, a=acc, y_ref=yr, v_ref=vr, u_ff=uff, u=uu, target=tg,
                  status=status, power=power.power(vs, uu), energy=energy, power_model=power)
-
-
-def _replay(pm, ad, bd, x_end, uu, steps, y0, v0) -> np.ndarray:
-    """The plant's states at the loop instants (replayed from the held inputs)."""
-    out = np.empty((steps, pm.n))
-    x = pm.state(y0, v0)
-    for k in range(steps):
-        out[k] = x
-        x = ad @ x + bd * uu[k]
-    return out
