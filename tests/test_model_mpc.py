@@ -496,3 +496,44 @@ def test_tompc_on_a_user_model_moves():
     for _ in range(150):
         sp = gen.step(1.0, None)
     assert sp.status is Status.SETTLED, sp
+
+
+# -- found by an attack with random and bad inputs -----------------------------------------------
+
+
+@pytest.mark.parametrize(("kind", "start"), [("jerk_limited", (-1.9, -2.8)),
+                                             ("jerk_limited", (1.8, 2.9)),
+                                             ("two_mass", (1.9, 2.4727)),
+                                             ("two_mass", (-1.9, -2.5))])
+def test_a_start_that_cannot_stop_gives_way_in_position_only_and_settles(kind, start):
+    # regression: the jerk-limited MPC once held a = +30 m/s² for good from (-1.9, -2.8) (the
+    # widened-stroke search stopped at a solver failure, and the step chose the input that
+    # least crossed the stroke, not the plan's); the two-mass load once reached 1.31·v̂
+    model = MODELS[kind]
+    gen = generator(kind, "TOMPC")
+    gen.reset(*start)
+    box = np.array(model.state_max)
+    positions = model.position_states()
+    worst = np.zeros(model.n)
+    for _ in range(300):
+        sp = gen.step(0.0, None)
+        worst = np.maximum(worst, np.abs(np.array(sp.state)) / box)
+    assert np.all(worst[~positions] <= 1 + 1e-9), worst  # velocities, acceleration: held
+    assert np.all(worst[positions] <= 1.1), worst  # achieved ≤ 1.081 (braking's overshoot)
+    assert sp.status is Status.SETTLED
+
+
+def test_bad_arguments_of_the_model_oracles_and_mpcs_name_themselves():
+    from eomotion.reference import model_move_bound
+
+    with pytest.raises(TypeError, match="axis"):
+        reference_optimum("x", POWER, 0.0, 0.0, 0.5, 1.0)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="model"):
+        model_move_bound("x", POWER, 0.0, 0.0, 0.5, 1.0)  # type: ignore[arg-type]
+    m: Any = JERK
+    with pytest.raises(TypeError, match="blocking"):
+        TOMPC(m, blocking="x")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="dt"):
+        JERK.step(np.zeros(3), 0.0, -1.0)
+    # a duration no motion can make is infeasible, not a solver failure
+    assert not reference_optimum(JERK, POWER, 0.0, 0.0, 0.5, 1e-4).feasible

@@ -218,7 +218,11 @@ class AxisModel:
             if idx is not None and not np.isfinite(box[idx]):
                 raise ValueError(f"state_max must box the {name} state {names[idx]!r} "
                                  f"(a finite limit: the generators plan within it), got inf")
-        ctrb = np.column_stack([np.linalg.matrix_power(am, i) @ bm for i in range(n)])
+        with np.errstate(all="ignore"):  # a huge entry overflows here: refused below
+            ctrb = np.column_stack([np.linalg.matrix_power(am, i) @ bm for i in range(n)])
+        if not np.all(np.isfinite(ctrb)):
+            raise ValueError("a and b must be of a servo axis' scale: their controllability "
+                             "matrix overflows")
         if np.linalg.matrix_rank(ctrb) < n:
             raise ValueError(f"(a, b) must be controllable: the controllability matrix has "
                              f"rank {np.linalg.matrix_rank(ctrb)} < {n}")
@@ -365,7 +369,7 @@ class AxisModel:
 
     def step(self, x: np.ndarray, u: float, dt: float) -> np.ndarray:
         """The state after ``dt`` [s] with ``u`` held."""
-        ad, bd = _discrete(self, dt)
+        ad, bd = self.discrete(dt)
         return ad @ x + bd * u
 
     def blocked(self, ts: float, blocks: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -82,6 +82,8 @@ def reference_optimum(axis: Axis | AxisModel, power: PowerModel, y0: float, v0: 
         Largest grid step [s]; the step used is ``duration / ceil(duration / dt)``.
         Default 2 ms.
     """
+    if not isinstance(axis, Axis | AxisModel):
+        raise TypeError(f"axis must be an Axis or an AxisModel, got {type(axis).__name__}")
     if isinstance(axis, AxisModel) and not axis.is_rigid:
         return _model_optimum(axis, power, y0, v0, target, duration, dt)
     axis = as_model(axis).axis() if isinstance(axis, AxisModel) else axis
@@ -155,14 +157,16 @@ def _model_optimum(model: AxisModel, power: PowerModel, y0: float, v0: float, ta
     n = max(2, math.ceil(duration / dt * (1.0 - 1e-12)))
     dt = duration / n
     x0 = model.state(y0, v0)
+    t = np.arange(n + 1) * dt
+    t[-1] = duration
+    empty = np.zeros(0)
+    if model.min_time_bound(x0, target) > duration:  # no motion can: no QP to ask
+        return ReferenceOptimum(False, math.inf, duration, empty, empty, empty, empty)
     box = np.asarray(model.state_max)
     lo = np.broadcast_to(-box, (n, model.n)).copy()
     hi = -lo
     lo[-1] = hi[-1] = target * model.rest  # at rest at the target at the end
     exitflag, u, states, loss = fine_qp(model, power, x0, dt, lo, hi)
-    t = np.arange(n + 1) * dt
-    t[-1] = duration
-    empty = np.zeros(0)
     if exitflag != 1:
         if exitflag == -1:
             return ReferenceOptimum(False, math.inf, duration, empty, empty, empty, empty)
@@ -232,6 +236,7 @@ def model_move_bound(model: AxisModel, power: PowerModel, y0: float, v0: float, 
     target (positions within ``tol``, every other state within ``rest_tol``). None if no such
     motion exists.
     """
+    _checks.instance("model", model, AxisModel)
     if model.acceleration is not None:
         raise ValueError(f"model must be force-driven (a plant); a {model.kind} model is not")
     window = _checks.positive("window", window)

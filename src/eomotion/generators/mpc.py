@@ -85,7 +85,8 @@ class _TwoLayerMPC(ReferenceModel):
     def __init__(self, axis: Axis | AxisModel | None, *, ts: float, blocking: Blocking | None,
                  power: PowerModel | None, backend: str, settle_tol: float) -> None:
         super().__init__(axis, _checks.positive("ts", ts))
-        self.blocking = blocking if blocking is not None else Blocking()
+        self.blocking = _checks.instance("blocking", blocking, Blocking,
+                                         optional=True) or Blocking()
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
         self.backend = backend
         model = self._model
@@ -258,11 +259,9 @@ class _TwoLayerMPC(ReferenceModel):
         lo, hi = _interval(c[keep], s[keep], box[keep], self._model.input_max)
         if lo > hi:
             return u  # not even those: the plan's
-        # the positions give way, by as little as the other boxes allow
-        pos = self._sub_pos
-        def excess(w: float) -> float:
-            return float(np.max(np.abs(c[pos] + s[pos] * w) - box[pos]))
-        return min((float(min(max(u, lo), hi)), lo, hi), key=excess)
+        # the positions give way (the plan, with its stroke widened, brings them back) and
+        # every other box holds
+        return float(min(max(u, lo), hi))
 
     def _model_fallback(self, x: np.ndarray, target: float) -> float:
         """No horizon reaches the target: the last plan's next input (it keeps every box and
@@ -350,7 +349,7 @@ class _TwoLayerMPC(ReferenceModel):
                     break
                 j, u = j - 1, u2
         else:
-            while result is QPStatus.INFEASIBLE and j < last:
+            while result is not QPStatus.OPTIMAL and j < last:  # a failure too: try longer
                 j += 1
                 result, u = fam.qps[j].solve_state(state, target, stroke)
                 qps += 1
