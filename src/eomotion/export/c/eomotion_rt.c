@@ -45,7 +45,7 @@
 typedef struct {
     int n;           /* blocks */
     int ready;       /* set up */
-    c_float *H, *f, *A, *bu, *bl, *bu0, *bl0, *g, *uc, *x, *lam;
+    c_float *H, *f, *A, *bu, *bl, *g, *uc, *x;
     int *sense;
     DAQPProblem qp;
     DAQPWorkspace work;
@@ -111,6 +111,22 @@ void *eo_arena_calloc(size_t count, size_t size) {
 }
 
 void eo_arena_free(void *p) { (void)p; }
+
+/* size bytes past the top, not reserved (the next allocation may take them); NULL if the
+   arena cannot hold them */
+static c_float *eo_arena_scratch(size_t size) {
+    eo_state *s = eo_arena_owner;
+    size_t start, end;
+    if (s == NULL) return NULL;
+    start = (s->arena_top + 15u) & ~(size_t)15u;
+    end = start + size;
+    if (end > (size_t)EOMOTION_ARENA_BYTES || end < start) {
+        s->arena_overflow = 1;
+        return NULL;
+    }
+    if (end > s->arena_used) s->arena_used = end;
+    return (c_float *)(void *)((unsigned char *)s->arena_ + start);
+}
 #endif
 
 /* -- the PTOS law (eomotion.generators.ptos) ----------------------------------------------- */
@@ -545,6 +561,13 @@ static int solve_shift(const c_float *H, const c_float *F, int n, c_float *uc, c
     return 0;
 }
 
+/* The limit of row i of [u (n); v rows (n); y rows (n)]: 0 on the rows of the equalities (at
+ * rest at the target at the horizon's end) */
+static c_float bound(int i, int n) {
+    if (i == 2 * n - 1 || i == 3 * n - 1) return 0;
+    return i < n ? D.amax : (i < 2 * n ? D.vmax : D.ymax);
+}
+
 /* Condense horizon j with the energy (1) or the time-optimal (0) objective into q and set up
  * DAQP as the Python generator does (eomotion.generators.qp._DAQP). shared_a: A of the same
  * horizon already formed (NULL: form it). Returns 0 or a negative code. */
@@ -560,19 +583,25 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
     q->A = shared_a != NULL ? shared_a : EO_ALLOC(sizeof(c_float) * (size_t)2 * n * n);
     q->bu = EO_ALLOC(sizeof(c_float) * (size_t)m);
     q->bl = EO_ALLOC(sizeof(c_float) * (size_t)m);
-    q->bu0 = EO_ALLOC(sizeof(c_float) * (size_t)m);
-    q->bl0 = EO_ALLOC(sizeof(c_float) * (size_t)m);
     q->g = EO_ALLOC(sizeof(c_float) * (size_t)m * 3);
     q->uc = EO_ALLOC(sizeof(c_float) * (size_t)n * 3);
     q->x = EO_ALLOC(sizeof(c_float) * (size_t)n);
-    q->lam = EO_ALLOC(sizeof(c_float) * (size_t)m);
     q->sense = EO_ALLOC(sizeof(int) * (size_t)m);
+#if EOMOTION_CONDENSE_ON_TARGET
+    /* the temporaries live past the arena's top, unreserved: DAQP's set-up, after them, may
+       take that memory again */
+    tau = eo_arena_scratch(sizeof(c_float) * (size_t)(n + n + 3 * n + (n + 1) * n));
+    t_end = tau != NULL ? tau + n : NULL;
+    F = tau != NULL ? tau + 2 * n : NULL;
+    tmp = tau != NULL ? tau + 5 * n : NULL;
+#else
     tau = EO_ALLOC(sizeof(c_float) * (size_t)n);
     t_end = EO_ALLOC(sizeof(c_float) * (size_t)n);
     F = EO_ALLOC(sizeof(c_float) * (size_t)n * 3);
     tmp = EO_ALLOC(sizeof(c_float) * (size_t)(n + 1) * n);
-    if (!q->H || !q->f || !q->A || !q->bu || !q->bl || !q->bu0 || !q->bl0 || !q->g || !q->uc ||
-        !q->x || !q->lam || !q->sense || !tau || !t_end || !F || !tmp) {
+#endif
+    if (!q->H || !q->f || !q->A || !q->bu || !q->bl || !q->g || !q->uc || !q->x ||
+        !q->sense || !tau || !t_end || !F || !tmp) {
         flag = -1;
         goto done;
     }
@@ -592,19 +621,11 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
         goto done;
     }
     /* bounds base + g p over [u~ (n); v rows (n); y rows (n)], p = (y_des, y0, v0) */
-    for (i = 0; i < n; i++) {
-        q->f[i] = 0;
-        q->bu0[i] = D.amax;
-        q->bu0[n + i] = D.vmax;
-        q->bu0[2 * n + i] = D.ymax;
-    }
+    for (i = 0; i < n; i++) q->f[i] = 0;
     for (i = 0; i < m; i++) {
-        q->bl0[i] = -q->bu0[i];
         q->sense[i] = 0;
         q->g[i * 3 + 0] = q->g[i * 3 + 1] = q->g[i * 3 + 2] = 0;
     }
-    q->bu0[2 * n - 1] = q->bl0[2 * n - 1] = 0;
-    q->bu0[3 * n - 1] = q->bl0[3 * n - 1] = 0;
     q->sense[2 * n - 1] = q->sense[3 * n - 1] = 5; /* equalities */
     q->g[(3 * n - 1) * 3 + 0] = 1;
     for (i = 0; i < n; i++) {
@@ -626,8 +647,8 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
         }
     }
     for (i = 0; i < m; i++) {
-        q->bu[i] = q->bu0[i];
-        q->bl[i] = q->bl0[i];
+        q->bu[i] = bound(i, n);
+        q->bl[i] = -q->bu[i];
     }
     q->qp.n = n;
     q->qp.m = m;
@@ -663,6 +684,7 @@ done:
     return flag;
 }
 
+#if !EOMOTION_CONDENSE_ON_TARGET
 static void qp_release(eo_qp *q, int owns_a) {
     if (q->ready) free_daqp_workspace(&q->work); /* frees its settings too */
     EO_FREE(q->H);
@@ -670,15 +692,13 @@ static void qp_release(eo_qp *q, int owns_a) {
     if (owns_a) EO_FREE(q->A);
     EO_FREE(q->bu);
     EO_FREE(q->bl);
-    EO_FREE(q->bu0);
-    EO_FREE(q->bl0);
     EO_FREE(q->g);
     EO_FREE(q->uc);
     EO_FREE(q->x);
-    EO_FREE(q->lam);
     EO_FREE(q->sense);
     memset(q, 0, sizeof(*q));
 }
+#endif
 
 /* The QP of horizon j (family 1: energy, 0: fast), set up (NULL if that failed) */
 static eo_qp *qp_get(eo_state *s, int family, int j) {
@@ -716,9 +736,9 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
     m = 3 * n;
     for (i = 0; i < m; i++) {
         const c_float *g = q->g + i * 3;
-        c_float shift = g[0] * target + g[1] * y0 + g[2] * v0;
-        q->bl[i] = q->bl0[i] + shift;
-        q->bu[i] = q->bu0[i] + shift;
+        c_float shift = g[0] * target + g[1] * y0 + g[2] * v0, b = bound(i, n);
+        q->bl[i] = -b + shift;
+        q->bu[i] = b + shift;
     }
     if (stroke > D.ymax) {
         c_float extra = stroke - D.ymax;
@@ -733,7 +753,7 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
     if (flag < 0) return EO_QP_FAILED;
     memset(&res, 0, sizeof(res));
     res.x = q->x;
-    res.lam = q->lam;
+    res.lam = NULL; /* the multipliers are not needed */
     daqp_solve(&res, &q->work);
     s->step_iters += res.iter;
     for (i = 0; i < n; i++) {
