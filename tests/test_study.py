@@ -288,6 +288,55 @@ def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
         assert ci["low"] <= ci["mean"] <= ci["high"]
 
 
+def test_lost_scheduler_keeps_what_is_stored_and_resumes(tmp_path):
+    """The scheduler killed midway: the study stops with one line (no traceback, no hang),
+    every part stored before stays, and the same command with a local cluster finishes the
+    study with the rows of an uninterrupted run."""
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SMALL.replace("samples = 3", "samples = 6"))
+    spec = parse(spec_path.read_text())
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    sched = _dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
+    worker = _dask("worker", address, "--nthreads", "1", "--host", "127.0.0.1",
+                   "--no-dashboard", "--no-nanny", "--local-directory", str(tmp_path / "w"))
+    out = tmp_path / "remote"
+    try:
+        from distributed import Client
+
+        deadline = time.monotonic() + 60
+        with Client(address, timeout=60) as c:
+            while len(c.scheduler_info(n_workers=-1)["workers"]) < 1:
+                assert time.monotonic() < deadline, "the worker did not connect"
+                time.sleep(0.2)
+        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
+                                "--out", str(out), "--scheduler", address],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        while len(runner.done_tasks(out)) < 2 and cli.poll() is None:
+            time.sleep(0.005)
+        assert cli.poll() is None, ("the study ended before the scheduler could be killed",
+                                    cli.communicate()[1][-300:])
+        _stop(sched)
+        stored = {p.name: p.read_bytes() for p in (out / runner.RESULTS).iterdir()}
+        _, stderr = cli.communicate(timeout=120)  # no hang: it gives up on the scheduler
+    finally:
+        for p in (worker, sched):
+            _stop(p)
+    assert cli.returncode != 0
+    lines = [x for x in stderr.splitlines() if x.startswith("eomotion:")]
+    assert "Traceback" not in stderr and len(lines) == 1, stderr[-3000:]
+    assert "rerun the same command" in lines[0]
+    done = runner.done_tasks(out)
+    assert 2 <= len(done) < spec.tasks
+    for name, data in stored.items():  # nothing stored is lost or changed
+        assert (out / runner.RESULTS / name).read_bytes() == data
+    resumed = runner.run_study(spec, out, workers=2, progress=False)
+    assert resumed.skipped == len(done) and resumed.skipped + resumed.done == spec.tasks
+    fresh = tmp_path / "fresh"
+    runner.run_study(spec, fresh, workers=2, progress=False)
+    assert _content(runner.load_results(out)) == _content(runner.load_results(fresh))
+
+
 # -- the statistics ----------------------------------------------------------------------
 
 @given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=40))

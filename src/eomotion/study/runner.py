@@ -258,6 +258,13 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
     cluster = None
     client = None
     n_done = 0
+    # distributed logs a lost scheduler as a traceback on stderr while the client tries to
+    # reconnect; the study says what happened in one line instead (and how to resume)
+    quiet = [logging.getLogger(name) for name in ("distributed", *(
+        n for n in list(logging.Logger.manager.loggerDict) if n.startswith("distributed.")))]
+    levels = [q.level for q in quiet]
+    for q in quiet:
+        q.setLevel(logging.CRITICAL)
     bar = tqdm(total=spec.tasks, initial=len(done), unit="task", desc="study",
                file=sys.stderr, disable=None if progress else True, dynamic_ncols=True)
     try:
@@ -295,6 +302,8 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
             client.close()
         if cluster is not None:
             cluster.close()
+        for q, lv in zip(quiet, levels):
+            q.setLevel(lv)
     return StudyRun(folder, spec.tasks, len(done), n_done, time.perf_counter() - t_start,
                     n_workers)
 
