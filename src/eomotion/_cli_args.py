@@ -14,6 +14,10 @@ from typing import Any
 GENERATOR_CHOICES = ("eompc", "peos", "ptos", "ruckig", "ruckig-jit", "tompc")
 """``move --generator`` names: the registry's (``eomotion.generators.NAMES``; a test keeps them
 equal), written out so that this module imports nothing heavy."""
+EXPORT_CHOICES = ("ptos", "peos", "tompc", "eompc")
+"""``export --generator`` names (``eomotion.export.GENERATORS``; a test keeps them equal)."""
+COMPILED_PREFIX = "compiled:"
+"""``--generator compiled:DIR``: the built C of the export in DIR."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,6 +44,20 @@ def _path(text: str) -> str:
         raise argparse.ArgumentTypeError(f"must be a file or folder path, got the empty "
                                          f"string {text!r}")
     return text
+
+
+def _generator(text: str) -> str:
+    """argparse type: a generator name (any case) or ``compiled:DIR`` (DIR kept as given)."""
+    if text[:len(COMPILED_PREFIX)].lower() == COMPILED_PREFIX:
+        if text[len(COMPILED_PREFIX):].strip() == "":
+            raise argparse.ArgumentTypeError(f"compiled:DIR needs the export's folder, got "
+                                             f"{text!r}")
+        return COMPILED_PREFIX + text[len(COMPILED_PREFIX):]
+    if text.lower() in GENERATOR_CHOICES:
+        return text.lower()
+    raise argparse.ArgumentTypeError(
+        f"invalid choice: {text!r} (choose from {', '.join(GENERATOR_CHOICES)}, or "
+        f"{COMPILED_PREFIX}DIR for an export built in DIR)")
 
 
 def _int_at_least(lo: int) -> Callable[[str], int]:
@@ -83,8 +101,10 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     m = sub.add_parser("move", help="simulate one point-to-point motion in closed loop")
-    m.add_argument("--generator", default="ptos", choices=GENERATOR_CHOICES,
-                   help="reference generator (default: ptos)")
+    m.add_argument("--generator", default="ptos", type=_generator,
+                   metavar="{" + ",".join(GENERATOR_CHOICES) + f",{COMPILED_PREFIX}DIR}}",
+                   help="reference generator (default: ptos); compiled:DIR runs the built C "
+                        "of the export in DIR (eomotion export)")
     m.add_argument("--from", dest="y0", type=_finite, default=0.0, metavar="Y0",
                    help="start position [m] (default 0)")
     m.add_argument("--to", dest="y1", type=_finite, required=True, metavar="Y1",
@@ -196,8 +216,8 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     r.add_argument("--hits", type=_int_at_least(1), default=84,
                    help="shuttles to intercept (84)")
     r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
-                   help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} "
-                        f"(default: all)")
+                   help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} and "
+                        f"compiled:DIR (an export built in DIR) (default: the named ones)")
     r.add_argument("--tables", type=_path, default=None, metavar="FILE",
                    help="PEOS lookup tables")
     r.add_argument("--power-model", type=_path, default=None, metavar="FILE",
@@ -224,7 +244,38 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     r.set_defaults(func=commands["rally"])
     if "study" in commands:
         _study_parser(sub, commands["study"])
+    if "export" in commands:
+        _export_parser(sub, commands["export"])
     return p
+
+
+def _export_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> None:
+    e = sub.add_parser("export", help="write a generator as C99 + CMake for a real-time "
+                                      "controller (and build it)")
+    e.add_argument("--generator", required=True, type=str.lower, choices=EXPORT_CHOICES,
+                   help="the generator to export")
+    e.add_argument("--out", type=_path, required=True, metavar="DIR",
+                   help="folder to write (refused if it exists, unless --force)")
+    e.add_argument("--axis", type=_path, default=None, metavar="FILE.json",
+                   help='the rigid axis, e.g. {"kind": "rigid", "amax": 30, "vmax": 3, '
+                        '"ymax": 1.9} (default: the default axis)')
+    e.add_argument("--power-model", type=_path, default=None, metavar="FILE",
+                   help="eompc: power model JSON of its objective (default: Table 1)")
+    e.add_argument("--tables", type=_path, default=None, metavar="FILE",
+                   help="peos: lookup tables (default: the shipped ones)")
+    e.add_argument("--precision", default="double", choices=("double", "single"),
+                   help="double (default: the Python generator's arithmetic) or single "
+                        "(float, no heap at all)")
+    e.add_argument("--daqp-src", type=_path, default=None, metavar="DIR",
+                   help="DAQP's C sources of the installed version (a folder, or "
+                        "daqp-<version>.tar.gz; default: $EOMOTION_DAQP_SRC, the cache, "
+                        "pip download)")
+    e.add_argument("--force", action="store_true",
+                   help="replace an earlier export in --out (what it did not write is kept)")
+    e.add_argument("--build", action="store_true",
+                   help="also build it with CMake into DIR/build")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=command)
 
 
 def _study_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> None:

@@ -38,7 +38,8 @@ def _cmd_move(args: argparse.Namespace) -> int:
     from eomotion.sim import Loop, Plant
 
     args.plant_model = None
-    model = _move_model(args)
+    compiled = _compiled_spec(args)
+    model = compiled.axis if compiled is not None else _move_model(args)
     plant_model = args.plant_model if args.plant is None else _model_file(args.plant, "--plant")
     if args.plot is not None:
         from eomotion.plots import check_figure_path
@@ -47,8 +48,8 @@ def _cmd_move(args: argparse.Namespace) -> int:
     power = _power(args.power_model)
     tables = _tables(args.tables, "--tables", note=True) if args.generator == "peos" else None
     jmax = args.jmax if args.generator.startswith("ruckig") else math.inf
-    spec = GeneratorSpec(args.generator, model, power=power, tables=tables, jmax=jmax,
-                         backend=args.backend)
+    spec = compiled if compiled is not None else GeneratorSpec(
+        args.generator, model, power=power, tables=tables, jmax=jmax, backend=args.backend)
     plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
                   quantisation=args.quantisation, noise=args.noise, model=plant_model)
     source = None
@@ -69,7 +70,7 @@ def _cmd_move(args: argparse.Namespace) -> int:
         from eomotion.plots import plot_move
 
         plot_move(trace, args.plot, overwrite=args.force,
-                  title=f"{args.generator.upper()}: {args.y0:g} → {args.y1:g} m")
+                  title=f"{spec.label}: {args.y0:g} → {args.y1:g} m")
     out = report.to_dict()
     text = dumps_json(out, indent=None)  # refuses NaN/Infinity, naming the key
     if args.json:
@@ -77,6 +78,24 @@ def _cmd_move(args: argparse.Namespace) -> int:
     else:
         _print_move(out)
     return 0
+
+
+def _compiled_spec(args: argparse.Namespace) -> Any:
+    """The spec of ``--generator compiled:DIR`` (None for the others); the options that shape
+    a generator are fixed in the export and refused beside it."""
+    from eomotion._cli_args import COMPILED_PREFIX
+    from eomotion.generators import GeneratorSpec
+
+    if not args.generator.startswith(COMPILED_PREFIX):
+        return None
+    given = [o for o, v in (("--axis", args.axis), ("--amax", args.amax), ("--vmax", args.vmax),
+                            ("--ymax", args.ymax), ("--tables", args.tables))
+             if v is not None] + (["--jmax"] if not math.isinf(args.jmax) else []) + (
+        ["--backend"] if args.backend != "daqp" else []) + (["--adapt"] if args.adapt else [])
+    if given:
+        raise ValueError(f"{', '.join(given)}: the compiled generator has its axis and "
+                         f"settings fixed in its export (export again to change them)")
+    return GeneratorSpec(args.generator)
 
 
 def _model_file(path: str, option: str) -> Any:
@@ -309,15 +328,21 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     )
     from eomotion.badminton.rally import RallySettings
     from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import is_compiled
 
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,
                              vision=args.vision)
-    names = list(dict.fromkeys(n.strip().upper() for n in args.generators.split(",")
-                               if n.strip()))
-    unknown = [n for n in names if n not in GENERATOR_NAMES]
+    names = list(dict.fromkeys(n.strip() if is_compiled(n.strip()) else n.strip().upper()
+                               for n in args.generators.split(",") if n.strip()))
+    unknown = [n for n in names if n not in GENERATOR_NAMES and not is_compiled(n)]
     if not names or unknown:
-        raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)}, "
-                         f"got {args.generators!r}")
+        raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
+                         f"compiled:DIR, got {args.generators!r}")
+    for name in names:
+        if is_compiled(name):  # an export that is not built fails now, not in a worker
+            from eomotion.export.compiled import Compiled
+
+            Compiled(name.split(":", 1)[1]).close()
     # everything a worker would read is checked here, before any simulation
     if "PEOS" in names:  # the file, and the axis
         GeneratorSpec("peos", tables=_tables(args.tables, "--tables", note=True)).build()
@@ -369,6 +394,64 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    import os
+    import time
+
+    from eomotion._io import dumps_json
+    from eomotion.export import BUILD_DIR, build_export, export, read_record
+    from eomotion.export.compiled import library_name
+    from eomotion.generators import GeneratorSpec
+    from eomotion.models import AxisModel
+
+    gen = args.generator
+    if args.power_model is not None and gen != "eompc":
+        raise ValueError(f"--power-model: only eompc has a power model, got --generator {gen}")
+    if args.tables is not None and gen != "peos":
+        raise ValueError(f"--tables: only peos has lookup tables, got --generator {gen}")
+    model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
+    if not model.is_rigid:
+        raise ValueError(f"--axis: export writes generators on the rigid axis only, got a "
+                         f"{model.kind} model")
+    power = None if args.power_model is None else _power(args.power_model)
+    tables = _tables(args.tables, "--tables", note=True) if gen == "peos" else None
+    spec = GeneratorSpec(gen, model, power=power, tables=tables)
+    t0 = time.perf_counter()
+    out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
+                 force=args.force)
+    export_s = time.perf_counter() - t0
+    build_s = None if not args.build else build_export(out)
+    record = read_record(out)
+    libs = []
+    if build_s is not None:
+        build = Path(out) / BUILD_DIR
+        libs = [str(build / n) for n in (f"libeomotion_{gen}.a", library_name(gen))
+                if (build / n).is_file()]
+    summary = {"out": os.fspath(out), "generator": gen, "precision": args.precision,
+               "files": record["files"] + ["eomotion_export.json"], "daqp": record["daqp"],
+               "daqp_origin": record["daqp_origin"], "state_bytes": record["state_bytes"],
+               "export_s": round(export_s, 3),
+               "build_s": None if build_s is None else round(build_s, 3), "libraries": libs}
+    if args.json:
+        print(dumps_json(summary, indent=None))
+        return 0
+    tops: dict[str, list[str]] = {}
+    for f in summary["files"]:
+        tops.setdefault(f.split("/")[0], []).append(f)
+    print(f"wrote {os.fspath(out)} ({gen.upper()}, {args.precision} precision, "
+          f"{len(summary['files'])} files, in {export_s:.1f} s):")
+    print("  " + ", ".join(f"{t}/ ({len(fs)} files)" if len(fs) > 1 else fs[0]
+                           for t, fs in tops.items()))
+    print(f"  DAQP {record['daqp']} from {record['daqp_origin']}")
+    if build_s is not None:
+        print(f"built {', '.join(libs)} in {build_s:.1f} s")
+        print(f"run it: eomotion move --generator compiled:{os.fspath(out)} --to 1")
+    else:
+        print(f"build it: cmake -S {os.fspath(out)} -B {os.fspath(out)}/build && cmake --build "
+              f"{os.fspath(out)}/build  (or add --build)")
+    return 0
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     from eomotion.study.cli import command
 
@@ -399,6 +482,8 @@ _OPTIONS = {
                    "workers": "--workers", "out": "--out"},
     "_cmd_simulate_log": {"duration": "--duration", "seed": "--seed"},
     "_cmd_study": {"workers": "--workers", "scheduler": "--scheduler"},
+    "_cmd_export": {"out": "--out", "daqp_src": "--daqp-src", "precision": "--precision",
+                    "power": "--power-model", "tables": "--tables", "axis": "--axis"},
 }
 """Library argument names the sub-commands pass an option to, by the option's name."""
 _FLAGS = (("(pass overwrite=True)", "(use --force)"), ("(pass force=True)", "(use --force)"))
@@ -406,7 +491,8 @@ _FLAGS = (("(pass overwrite=True)", "(use --force)"), ("(pass force=True)", "(us
 _PHRASES = {"_cmd_move": (("with amax", "with --amax"), ("and vmax", "and --vmax"),
                           ("raise amax or vmax", "raise --amax or --vmax"),
                           ("give a window", "give --window"),
-                          ("mass_ratio ", "--mass-ratio "), ("bandwidth_hz ", "--bandwidth "))}
+                          ("mass_ratio ", "--mass-ratio "), ("bandwidth_hz ", "--bandwidth ")),
+            "_cmd_export": (("daqp_src (--daqp-src)", "--daqp-src"),)}
 """Library words inside a sub-command's messages, as its options."""
 
 
@@ -434,7 +520,7 @@ def _main(argv: list[str] | None) -> int:
                                "tables_show": _cmd_tables_show,
                                "simulate_log": _cmd_simulate_log, "identify": _cmd_identify,
                                "bench": _cmd_bench, "rally": _cmd_rally,
-                               "study": _cmd_study})
+                               "study": _cmd_study, "export": _cmd_export})
     except ImportError as exc:  # an installation problem, not an input one
         return _fail(f"cannot load eomotion: {exc}")
     try:

@@ -32,7 +32,7 @@ from eomotion.badminton.rally import (
     run_generator,
     summary,
 )
-from eomotion.generators.registry import NAMES, GeneratorSpec
+from eomotion.generators.registry import NAMES, GeneratorSpec, is_compiled
 
 if TYPE_CHECKING:
     from eomotion.energy import PowerModel
@@ -140,10 +140,11 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
         raise TypeError(f"generators must be a sequence of names, got "
                         f"{type(generators).__name__} {generators!r}")
     names = list(generators)
-    bad = [n for n in names if not isinstance(n, str) or n not in GENERATOR_NAMES]
+    bad = [n for n in names if not isinstance(n, str)
+           or (n not in GENERATOR_NAMES and not is_compiled(n))]
     if not names or bad:
-        raise ValueError(f"generators must be some of {', '.join(GENERATOR_NAMES)}, "
-                         f"got {names!r}")
+        raise ValueError(f"generators must be some of {', '.join(GENERATOR_NAMES)} or "
+                         f"compiled:DIR (an export built in DIR), got {names!r}")
     if len(set(names)) != len(names):
         raise ValueError(f"generators must name each generator once, got {names!r}")
     _checks.instance("tables", tables, PEOSTables, optional=True)
@@ -172,6 +173,11 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
     the drifting model. ``adapt`` runs EOMPC with an online estimate of its model from the
     drive's meter (:func:`adaptive_source`).
 
+    A generator ``compiled:DIR`` plays the built C of the export in DIR
+    (:class:`eomotion.export.Compiled`, everything fixed in its export: its axis, EOMPC's
+    power model, PEOS's tables), under its label (``EOMPC-C``; ``EOMPC-C32`` in single
+    precision).
+
     With ``with_bound`` the ``BOUND`` row, a lower bound of every generator's loss, is added
     (:func:`~eomotion.badminton.rally.bound_run`).
 
@@ -183,8 +189,13 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
 
     generators = check_play_arguments(settings, generators, tables, power, workers, jmax,
                                       with_bound)
-    specs = {name: GeneratorSpec(name, power=power, tables=tables, jmax=jmax)
-             for name in generators}
+    # a compiled generator has everything fixed in its export; it plays as its label
+    specs = {name: GeneratorSpec(name) if is_compiled(name) else
+             GeneratorSpec(name, power=power, tables=tables, jmax=jmax) for name in generators}
+    labels = {name: specs[name].label for name in generators}
+    if len(set(labels.values())) != len(labels):
+        raise ValueError(f"generators must name each generator once, got "
+                         f"{list(labels.values())!r}")
     if drift is not None:
         from eomotion.drift import Drift
 
@@ -205,7 +216,7 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
                 progress(done, total)
             zoom = choose_zoom_hit(hits)
             futures = {pool.submit(_run_one, specs[name], hits, settings, power, zoom, drift,
-                                   adapt): name
+                                   adapt): labels[name]
                        for name in generators}
             bound = None
             if with_bound:
@@ -228,7 +239,7 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
             runs = {futures[f]: f.result() for f in futures}
     finally:
         manager.shutdown()
-    runs = {name: runs[name] for name in generators}
+    runs = {labels[name]: runs[labels[name]] for name in generators}
     if bound is not None:
         runs["BOUND"] = bound
     summ = summary(runs, settings)

@@ -24,6 +24,10 @@ from eomotion.tables import PEOSTables
 NAMES = ("ptos", "peos", "tompc", "eompc", "ruckig", "ruckig-jit")
 """The generators, by their names (case-insensitive; reports write them in upper case)."""
 
+COMPILED = "compiled"
+"""The name of an exported generator's built C (:class:`eomotion.export.Compiled`), given as
+``compiled:DIR`` (DIR: the export's folder)."""
+
 BACKENDS = ("daqp", "qpoases")
 """QP solvers of TOMPC and EOMPC."""
 
@@ -48,6 +52,11 @@ class GeneratorSpec:
         Ruckig's jerk limit [m/s³] on the rigid axis (``inf``: none).
     backend : str
         QP solver of TOMPC and EOMPC, one of :data:`BACKENDS`.
+    library : str or None
+        The export folder of a compiled generator: the name ``compiled:DIR`` sets it (to DIR,
+        made absolute, so that worker processes find it) and stores the name ``compiled``.
+        Its axis is the export's (an ``axis`` given must be that one or the default); power,
+        tables, jmax and backend are fixed in the export and may not be given.
     """
 
     name: str
@@ -56,10 +65,27 @@ class GeneratorSpec:
     tables: PEOSTables | None = None
     jmax: float = math.inf
     backend: str = "daqp"
+    library: str | None = None
+    _record: dict[str, Any] | None = field(default=None, init=False, repr=False,
+                                           compare=False)
 
     def __post_init__(self) -> None:
+        if is_compiled(self.name):
+            if self.library is not None:
+                raise ValueError(f"generator {self.name!r}: give the folder once, as "
+                                 f"compiled:DIR or as library, not both")
+            object.__setattr__(self, "library", self.name[len(COMPILED) + 1:])
+            object.__setattr__(self, "name", COMPILED)
+        if isinstance(self.name, str) and self.name.lower() == COMPILED:
+            object.__setattr__(self, "name", COMPILED)
+            self._check_compiled()
+            return
         if not isinstance(self.name, str) or self.name.lower() not in NAMES:
-            raise ValueError(f"generator must be one of {', '.join(NAMES)}, got {self.name!r}")
+            raise ValueError(f"generator must be one of {', '.join(NAMES)} or "
+                             f"{COMPILED}:DIR, got {self.name!r}")
+        if self.library is not None:
+            raise ValueError(f"library: only the generator {COMPILED} has one, got "
+                             f"{self.library!r} for {self.name!r}")
         object.__setattr__(self, "name", self.name.lower())
         if self.axis is not None and not isinstance(self.axis, Axis | AxisModel):
             raise TypeError(f"axis must be an Axis or an AxisModel, got "
@@ -74,9 +100,43 @@ class GeneratorSpec:
             raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, "
                              f"got {self.backend!r}")
 
+    def _check_compiled(self) -> None:
+        """A compiled generator: its folder holds an export; the rest is fixed in it."""
+        import os
+
+        from eomotion.export import read_record
+
+        lib = self.library
+        if not isinstance(lib, str) or lib.strip() == "":
+            raise ValueError(f"generator {COMPILED} needs the export's folder: "
+                             f"{COMPILED}:DIR, got {lib!r}")
+        object.__setattr__(self, "library", os.path.abspath(os.path.expanduser(lib)))
+        record = read_record(lib)
+        axis = record["axis"]
+        model = AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]), float(axis["ymax"]))
+        given = as_model(self.axis)
+        if given != model and given != AxisModel.rigid():
+            raise ValueError(f"axis: the compiled {record['generator']} of {lib!r} plans on "
+                             f"the axis of its export (amax {model.amax:g}, vmax "
+                             f"{model.vmax:g}, ymax {model.ymax:g}); export again for another")
+        object.__setattr__(self, "axis", model)
+        fixed = [k for k, v in (("power", self.power), ("tables", self.tables))
+                 if v is not None] + (["jmax"] if self.jmax != math.inf else []) + (
+            ["backend"] if self.backend != "daqp" else [])
+        if fixed:
+            raise ValueError(f"{', '.join(fixed)}: the compiled {record['generator']} of "
+                             f"{lib!r} has them fixed in its export; export again to change "
+                             f"them")
+        object.__setattr__(self, "_record", record)
+
     @property
     def label(self) -> str:
-        """The name as reports write it (upper case)."""
+        """The name as reports write it (upper case; ``EOMPC-C`` for a compiled EOMPC,
+        ``EOMPC-C32`` in single precision)."""
+        if self.name == COMPILED:
+            record = self._record or {}
+            bits = "32" if record.get("precision") == "single" else ""
+            return f"{str(record.get('generator')).upper()}-C{bits}"
         return self.name.upper()
 
     def build(self) -> Generator:
@@ -86,6 +146,11 @@ class GeneratorSpec:
         from eomotion.generators.ptos import PTOS
         from eomotion.generators.ruckig_gen import RuckigGenerator
 
+        if self.name == COMPILED:
+            from eomotion.export.compiled import Compiled
+
+            assert self.library is not None
+            return Compiled(self.library)
         axis: Axis | AxisModel = self.axis
         if self.axis.is_rigid:
             axis = self.axis.axis()  # the rigid generators' own value of the same limits
@@ -103,19 +168,23 @@ class GeneratorSpec:
         return RuckigGenerator(axis, jmax=self.jmax, just_in_time=self.name == "ruckig-jit")
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as a JSON-able dict (tables and power model inline)."""
-        return {"name": self.name, "axis": self.axis.to_dict(),
-                "power": None if self.power is None else self.power.to_dict(),
-                "tables": None if self.tables is None else self.tables.to_dict(),
-                "jmax": None if math.isinf(self.jmax) else self.jmax,
-                "backend": self.backend}
+        """The spec as a JSON-able dict (tables and power model inline; ``library`` only for a
+        compiled generator)."""
+        out = {"name": self.name, "axis": self.axis.to_dict(),
+               "power": None if self.power is None else self.power.to_dict(),
+               "tables": None if self.tables is None else self.tables.to_dict(),
+               "jmax": None if math.isinf(self.jmax) else self.jmax,
+               "backend": self.backend}
+        if self.library is not None:
+            out["library"] = self.library
+        return out
 
     @classmethod
     def from_dict(cls, data: Any) -> GeneratorSpec:
         """The spec of :meth:`to_dict`."""
         if not isinstance(data, dict) or "name" not in data:
             raise ValueError(f"a generator spec must be a dict with a 'name', got {data!r}")
-        unknown = set(data) - {"name", "axis", "power", "tables", "jmax", "backend"}
+        unknown = set(data) - {"name", "axis", "power", "tables", "jmax", "backend", "library"}
         if unknown:
             raise ValueError(f"generator spec: unknown keys {sorted(unknown)}")
         power = data.get("power")
@@ -126,7 +195,12 @@ class GeneratorSpec:
                        **{k: power[k] for k in ("c0", "c1", "c2", "c3")}),
                    None if tables is None else PEOSTables.from_dict(tables),
                    math.inf if data.get("jmax") is None else data["jmax"],
-                   data.get("backend", "daqp"))
+                   data.get("backend", "daqp"), data.get("library"))
+
+
+def is_compiled(name: object) -> bool:
+    """Whether ``name`` is of the form ``compiled:DIR``."""
+    return isinstance(name, str) and name[:len(COMPILED) + 1].lower() == COMPILED + ":"
 
 
 def build(name: str, axis: Axis | AxisModel | None = None, *, power: PowerModel | None = None,

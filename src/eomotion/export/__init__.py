@@ -1,0 +1,378 @@
+"""Embedded export: a generator as C99 with a CMake build, and the built library as a generator.
+
+:func:`export` writes PTOS, PEOS, TOMPC or EOMPC (on the rigid axis) into a folder: the C
+runtime, the generator's own numbers as C data, DAQP's C sources of the installed version and
+a ``CMakeLists.txt`` that builds a static and a shared library. :class:`Compiled` loads the
+shared library and is a generator of the Python protocol, so ``simulate``, ``eomotion move``
+and the rally can drive the C. ``docs/export.md`` has the details.
+
+The folder::
+
+    include/eomotion_<gen>.h       the API (from c/eomotion_api.h.in)
+    src/                           the runtime (c/), eomotion_config.h, eomotion_<gen>_data.c
+    daqp/                          DAQP's include/, src/ and LICENSE
+    CMakeLists.txt, README.md      the build, the API and an example loop
+    eomotion_export.json           the record: generator, precision, spec, versions, files
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.resources
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from eomotion.export._data import GENERATORS, PRECISIONS
+
+if TYPE_CHECKING:
+    from eomotion.export.compiled import Compiled
+    from eomotion.generators.registry import GeneratorSpec
+
+__all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "Compiled", "build_export",
+           "export", "read_record"]
+
+MANIFEST = "eomotion_export.json"
+"""The record of an export, in its folder."""
+KIND, FORMAT = "eomotion-export", 1
+"""The record's ``kind`` and ``version``."""
+BUILD_DIR = "build"
+"""Where :func:`build_export` builds (and :class:`Compiled` looks for the library)."""
+DEFAULT_STATE_BYTES, DEFAULT_ARENA_BYTES = 4096, 0
+"""The state's and the arena's sizes [bytes] while ``_layout`` does not say."""
+
+
+def __getattr__(name: str) -> Any:
+    if name == "Compiled":
+        return importlib.import_module("eomotion.export.compiled").Compiled
+    raise AttributeError(f"module 'eomotion.export' has no attribute {name!r}")
+
+
+def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "double",
+           daqp_src: str | os.PathLike | None = None, force: bool = False,
+           build: bool = False) -> Path:
+    """Write the generator of ``spec`` as C99 + CMake into the folder ``out``.
+
+    Parameters
+    ----------
+    spec : GeneratorSpec
+        ``ptos``, ``peos``, ``tompc`` or ``eompc`` on the rigid axis (DAQP backend). The
+        generator is built from it and every number is read from that object.
+    out : path
+        The folder to write. Refused if it exists, unless ``force``; with ``force`` only a
+        folder holding an export (its ``eomotion_export.json``) is replaced, and whatever in it
+        the earlier export did not write (a ``build/`` folder, your own files) is kept.
+    precision : str
+        ``"double"`` (the Python generator's arithmetic) or ``"single"`` (float, no heap).
+    daqp_src : path or None
+        DAQP's C sources (see :mod:`eomotion.export._daqp`): a folder or a
+        ``daqp-<version>.tar.gz``; default ``EOMOTION_DAQP_SRC``, the cache, ``pip download``.
+    force : bool
+        Replace an earlier export in ``out``.
+    build : bool
+        Also configure and build it with CMake (:func:`build_export`).
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    The folder is written beside ``out`` under a temporary name and renamed into place at the
+    end: after an error there is no half-written export, and an earlier one is untouched.
+    """
+    from eomotion import __version__
+    from eomotion._checks import instance
+    from eomotion.export import _daqp
+    from eomotion.export._build_files import cmake_lists, readme
+    from eomotion.export._data import api_header, collect, config_header, data_source
+    from eomotion.generators.registry import GeneratorSpec
+
+    instance("spec", spec, GeneratorSpec)
+    if spec.name not in GENERATORS:
+        raise ValueError(f"spec: export writes the generators {', '.join(GENERATORS)}, got "
+                         f"{spec.name!r}")
+    if not spec.axis.is_rigid:
+        raise ValueError(f"spec: export writes generators on the rigid axis only, got a "
+                         f"{spec.axis.kind} model")
+    if spec.backend != "daqp":
+        raise ValueError(f"spec: the export solves its QPs with DAQP; the spec's backend is "
+                         f"{spec.backend!r} (use 'daqp')")
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got "
+                         f"{precision!r}")
+    instance("force", force, bool)
+    instance("build", build, bool)
+    target, old = _check_out(out, force)
+    sources = _daqp.find_sources(daqp_src)
+    gen = spec.build()
+    data = collect(spec.name, gen, precision)
+    state_bytes, arena_bytes = _sizes(spec.name, data.n_max, precision)
+    name = spec.name
+    files: dict[str, str | Path] = {}  # relative path -> text, or a file to copy
+    runtime = importlib.resources.files("eomotion.export").joinpath("c")
+    template = runtime.joinpath("eomotion_api.h.in").read_text(encoding="utf-8")
+    files[f"include/eomotion_{name}.h"] = api_header(template, data, __version__, state_bytes)
+    for item in sorted(runtime.iterdir(), key=lambda p: p.name):
+        if item.is_file() and not item.name.endswith(".in") and not item.name.startswith("."):
+            files[f"src/{item.name}"] = item.read_text(encoding="utf-8")
+    files["src/eomotion_config.h"] = config_header(data, __version__, arena_bytes)
+    files[f"src/eomotion_{name}_data.c"] = data_source(data, __version__)
+    for h in sorted(sources.include.glob("*.h")):
+        files[f"daqp/include/{h.name}"] = h
+    for s in _daqp.SOURCES:
+        files[f"daqp/src/{s}.c"] = sources.src / f"{s}.c"
+    if sources.license is not None:
+        files["daqp/LICENSE"] = sources.license
+    files["CMakeLists.txt"] = cmake_lists(data, __version__)
+    files["README.md"] = readme(data, __version__, sources.version, state_bytes, arena_bytes)
+    record = {"kind": KIND, "version": FORMAT, "generator": name, "precision": precision,
+              "spec": spec.to_dict(), "eomotion": __version__, "daqp": sources.version,
+              "daqp_origin": sources.origin, "state_bytes": state_bytes,
+              "arena_bytes": arena_bytes, "n_max": data.n_max, "dt": data.values["dt"],
+              "axis": {k: data.values[k] for k in ("amax", "vmax", "ymax")},
+              "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+              "files": sorted(files)}
+    _install(target, old, files, record)
+    if build:
+        build_export(target)
+    return Path(out)
+
+
+def _sizes(name: str, n_max: int, precision: str) -> tuple[int, int]:
+    """``(state_bytes, arena_bytes)`` of the runtime's layout for this export."""
+    try:
+        layout = importlib.import_module("eomotion.export._layout")
+    except ModuleNotFoundError as exc:
+        if exc.name != "eomotion.export._layout":
+            raise
+        return DEFAULT_STATE_BYTES, DEFAULT_ARENA_BYTES
+    state = int(layout.state_bytes(name, n_max, precision))
+    arena = int(layout.arena_bytes(name, n_max, precision)) \
+        if hasattr(layout, "arena_bytes") else DEFAULT_ARENA_BYTES
+    return state, arena
+
+
+def read_record(folder: str | os.PathLike) -> dict[str, Any]:
+    """The record (``eomotion_export.json``) of the export in ``folder``.
+
+    Raises ``ValueError`` if ``folder`` holds no export of this format.
+    """
+    from eomotion._io import read_json
+
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        raise ValueError(f"{os.fspath(folder)!r} is not an eomotion export (no {MANIFEST}); "
+                         f"write one with eomotion export --generator … --out DIR")
+    data = read_json(path, "export record")
+    if not isinstance(data, dict) or data.get("kind") != KIND:
+        raise ValueError(f"{os.fspath(path)!r} is not an eomotion export record (kind "
+                         f"{KIND!r})")
+    if data.get("version") != FORMAT:
+        raise ValueError(f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
+                         f"this eomotion reads version {FORMAT}: export again")
+    for key, kind in (("generator", str), ("precision", str), ("state_bytes", int),
+                      ("files", list), ("axis", dict), ("dt", float)):
+        if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
+            raise ValueError(f"{os.fspath(path)!r}: {key!r} is missing or not a "
+                             f"{kind.__name__}")
+    if data["generator"] not in GENERATORS or data["precision"] not in PRECISIONS:
+        raise ValueError(f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
+                         f"{data['precision']!r} unknown")
+    return data
+
+
+# -- writing the folder: all or nothing, never over what is not ours -------------------------
+
+def _check_out(out: str | os.PathLike, force: bool) -> tuple[Path, Path | None]:
+    """The folder to write (absolute) and the earlier export it replaces (or None)."""
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"out must be a folder path, got {type(out).__name__} {out!r}")
+    if os.fspath(out) in ("", ".") or os.fspath(out).isspace():
+        raise ValueError(f"out must name a new folder, got {os.fspath(out)!r}")
+    p = Path(os.path.abspath(out))
+    shown = repr(os.fspath(out))
+    cwd = Path.cwd().resolve()
+    if p.resolve() == cwd or p.resolve() in cwd.parents:
+        raise ValueError(f"out {shown} is the current folder or holds it; name a new folder")
+    if p.is_symlink():
+        raise ValueError(f"out {shown} is a symbolic link; name the folder itself")
+    if p.exists() or p.is_symlink():
+        if not p.is_dir():
+            raise ValueError(f"out {shown} exists and is not a folder")
+        if not force:
+            raise ValueError(f"out {shown} exists already; refusing to overwrite it "
+                             f"(pass force=True)")
+        if not (p / MANIFEST).is_file():
+            raise ValueError(f"out {shown} is not an eomotion export (no {MANIFEST}): refusing "
+                             f"to replace a folder eomotion did not write, even with force")
+        try:
+            read_record(p)
+        except ValueError as exc:
+            raise ValueError(f"out {shown}: refusing to replace it, its {MANIFEST} is not "
+                             f"an eomotion export's ({exc})") from None
+        old: Path | None = p
+    else:
+        old = None
+    ancestor = p.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ValueError(f"folder {str(ancestor)!r} is not writable: cannot create out {shown}")
+    return p, old
+
+
+def _install(target: Path, old: Path | None, files: dict[str, str | Path],
+             record: dict[str, Any]) -> None:
+    """Write ``files`` and the record into a temporary folder beside ``target``, then put it
+    in place (replacing the export ``old``, carrying over what that export did not write)."""
+    from eomotion._io import dumps_json
+
+    text = dumps_json(record) + "\n"  # NaN refused before anything is written
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write the export into {str(target)!r}: "
+                                 f"{exc.strerror or exc}") from None
+    try:
+        for rel, content in files.items():
+            dest = staging / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            if isinstance(content, Path):
+                shutil.copyfile(content, dest)
+            else:
+                dest.write_text(content, encoding="utf-8")
+        (staging / MANIFEST).write_text(text, encoding="utf-8")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(staging, 0o777 & ~umask)  # mkdtemp's 0700 would make the export private
+        if old is None:
+            staging.rename(target)
+            return
+        carry = _foreign(old)
+        clash = [rel for rel in carry if (staging / rel).exists()]
+        if clash:
+            raise ValueError(f"out {str(target)!r} holds {clash[0]!r}, which the earlier export "
+                             f"did not write and this one would: move it away first")
+        _swap(staging, target, carry)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _owned(folder: Path) -> set[str]:
+    """The files the export in ``folder`` wrote (its record's list and the record)."""
+    try:
+        listed = json.loads((folder / MANIFEST).read_text(encoding="utf-8")).get("files", [])
+    except (OSError, ValueError, AttributeError):
+        listed = []
+    return {str(f) for f in listed if isinstance(f, str)} | {MANIFEST}
+
+
+def _foreign(folder: Path) -> list[str]:
+    """What in the export ``folder`` its export did not write, as relative paths: whole
+    folders where nothing inside is the export's, else single files (and links)."""
+    owned = _owned(folder)
+    owned_dirs = {str(Path(f).parent.as_posix()) for f in owned}
+    for d in list(owned_dirs):
+        parts = d.split("/")
+        owned_dirs.update("/".join(parts[:i]) for i in range(1, len(parts)))
+    out: list[str] = []
+
+    def walk(d: Path, rel: str) -> None:
+        for entry in sorted(d.iterdir(), key=lambda e: e.name):
+            r = f"{rel}{entry.name}"
+            if entry.is_dir() and not entry.is_symlink():
+                if r in owned_dirs:
+                    walk(entry, r + "/")
+                else:
+                    out.append(r)
+            elif r not in owned:
+                out.append(r)
+
+    walk(folder, "")
+    return out
+
+
+def _swap(staging: Path, target: Path, carry: list[str]) -> None:
+    """Put ``staging`` in place of the export ``target``; move ``carry`` (what that export did
+    not write) into the new one; delete only the earlier export's own files."""
+    aside = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.old-"))
+    os.rename(target, aside)  # onto the empty folder: POSIX renames a folder over an empty one
+    try:
+        os.rename(staging, target)
+    except OSError:
+        os.rename(aside, target)
+        raise
+    for rel in carry:
+        dest = target / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(aside / rel, dest)
+    for rel in sorted(_owned(aside)):
+        f = aside / rel
+        if f.is_file() or f.is_symlink():
+            f.unlink()
+    for d in sorted((p for p in aside.rglob("*") if p.is_dir() and not p.is_symlink()),
+                    key=lambda p: len(p.parts), reverse=True):
+        try:
+            d.rmdir()  # empty folders only: anything left is kept
+        except OSError:
+            pass
+    try:
+        aside.rmdir()
+    except OSError:
+        pass  # something unexpected is left there: kept, never deleted
+
+
+# -- building --------------------------------------------------------------------------------
+
+def build_export(folder: str | os.PathLike, *, jobs: int = 2) -> float:
+    """Configure and build the export in ``folder`` with CMake into ``folder/build``
+    (Release): ``cmake -S DIR -B DIR/build -DCMAKE_BUILD_TYPE=Release`` then ``cmake --build
+    DIR/build -j jobs``.
+
+    Returns
+    -------
+    float
+        The time it took [s].
+
+    Raises
+    ------
+    ValueError
+        ``folder`` holds no export, or CMake is not installed.
+    RuntimeError
+        CMake or the compiler failed: the message ends with the tool's last lines.
+    """
+    from eomotion._checks import integer
+
+    record = read_record(folder)
+    integer("jobs", jobs, lo=1)
+    cmake = shutil.which("cmake")
+    if cmake is None:
+        raise ValueError(f"cmake was not found on PATH: install CMake >= 3.13 and a C compiler "
+                         f"to build {os.fspath(folder)!r} (or build it by hand, see its "
+                         f"README.md)")
+    src = Path(folder).resolve()
+    build = src / BUILD_DIR
+    t0 = time.perf_counter()
+    for what, cmd in (("configuring", [cmake, "-S", str(src), "-B", str(build),
+                                        "-DCMAKE_BUILD_TYPE=Release"]),
+                      ("building", [cmake, "--build", str(build), "-j", str(jobs)])):
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
+                                  timeout=1800)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise RuntimeError(f"{what} the {record['generator']} export {str(src)!r} with "
+                               f"CMake failed: {exc}") from None
+        if proc.returncode != 0:
+            lines = [ln.strip() for ln in (proc.stdout + "\n" + proc.stderr).splitlines()
+                     if ln.strip()]
+            raise RuntimeError(f"{what} the {record['generator']} export {str(src)!r} with "
+                               f"CMake failed (exit {proc.returncode}): "
+                               f"{' | '.join(lines[-6:])}")
+    return time.perf_counter() - t0

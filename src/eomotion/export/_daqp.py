@@ -1,0 +1,273 @@
+"""Finding DAQP's C sources for an export: the source distribution of the installed version.
+
+Nothing of DAQP is kept in eomotion. An export compiles the C sources of the daqp source
+distribution whose version is the one installed (the solver the Python generators ran), found
+in this order:
+
+1. ``daqp_src`` (``--daqp-src``): a folder holding ``csrc/`` (an unpacked source
+   distribution), or ``include/`` and ``src/`` (DAQP's own C tree, or the ``csrc`` folder), or
+   the file ``daqp-<version>.tar.gz`` (or a folder holding it: ``pip download``'s ``-d``);
+2. the environment variable ``EOMOTION_DAQP_SRC``, read as ``daqp_src``;
+3. the cache ``$XDG_CACHE_HOME/eomotion/daqp-<version>/`` (default ``~/.cache``);
+4. once, ``python -m pip download --no-deps --no-binary :all: daqp==<version>``, unpacked
+   into the cache.
+
+What is found must be of the installed version (its ``PKG-INFO``, or the name
+``daqp-<version>``); a given source that is not is refused, not passed over.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tarfile
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+SOURCES = ("api", "avi", "auxiliary", "bnb", "daqp", "daqp_prox", "eq_elim", "factorization",
+           "hierarchical", "presolve", "utils")
+"""DAQP's C files (``src/<name>.c``), as its ``setup.py`` compiles them."""
+HEADERS = ("api", "auxiliary", "avi", "bnb", "constants", "daqp", "daqp_prox", "eq_elim",
+           "factorization", "hierarchical", "presolve", "types", "utils")
+"""DAQP's headers (``include/<name>.h``)."""
+ENV = "EOMOTION_DAQP_SRC"
+"""The environment variable read when no ``daqp_src`` is given."""
+DOWNLOAD_TIMEOUT_S = 300.0
+"""Longest wait for ``pip download`` [s]."""
+
+
+@dataclass(frozen=True)
+class DaqpSources:
+    """DAQP's C sources of one version.
+
+    Attributes
+    ----------
+    version : str
+        Their version (the installed daqp's).
+    include, src : Path
+        The folders of the headers and of the ``.c`` files.
+    license : Path or None
+        DAQP's licence file (copied beside the sources).
+    origin : str
+        Where they were found (for the export's record).
+    """
+
+    version: str
+    include: Path
+    src: Path
+    license: Path | None
+    origin: str
+
+
+def installed_version() -> str:
+    """The version of the installed ``daqp`` package."""
+    try:
+        return importlib.metadata.version("daqp")
+    except importlib.metadata.PackageNotFoundError:
+        raise ValueError("daqp is not installed (pip install daqp): the export compiles the "
+                         "sources of the installed version") from None
+
+
+def cache_root() -> Path:
+    """``$XDG_CACHE_HOME/eomotion`` (default ``~/.cache/eomotion``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or ""
+    root = Path(base) if base.strip() and os.path.isabs(base) else Path.home() / ".cache"
+    return root / "eomotion"
+
+
+def pip_command(version: str) -> str:
+    """The command that fetches the sources, as the error messages print it."""
+    return f"python -m pip download --no-deps --no-binary :all: daqp=={version} -d DIR"
+
+
+def _hint(version: str) -> str:
+    return (f"fetch them with `{pip_command(version)}` and point daqp_src (--daqp-src) at DIR "
+            f"or the unpacked daqp-{version}")
+
+
+def find_sources(daqp_src: str | os.PathLike | None = None, *,
+                 download: bool = True) -> DaqpSources:
+    """DAQP's C sources of the installed version (see the module docstring for the order).
+
+    Parameters
+    ----------
+    daqp_src : path or None
+        Where they are; None: ``EOMOTION_DAQP_SRC``, the cache, then ``pip download``.
+    download : bool
+        Whether the last resort, ``pip download``, may be tried.
+
+    Raises
+    ------
+    ValueError
+        Not found, or not of the installed version: one line saying so and how to point the
+        export at them.
+    """
+    version = installed_version()
+    if daqp_src is not None:
+        return _from_given(daqp_src, version, "daqp_src")
+    env = os.environ.get(ENV, "")
+    if env.strip():
+        return _from_given(env, version, f"the environment variable {ENV}")
+    cache = cache_root() / f"daqp-{version}"
+    found = _layout(cache)
+    if found is not None and _version_of(cache) == version:
+        return _sources(found, version, f"cache {cache}")
+    problem = "not in the cache"
+    if download:
+        problem = _download(version, cache)
+        found = _layout(cache)
+        if problem == "" and found is not None:
+            return _sources(found, version, f"pip download into {cache}")
+    raise ValueError(f"daqp_src: DAQP's C sources (daqp {version}, the installed version) "
+                     f"were not found ({problem}; none given, {ENV} unset, nothing in "
+                     f"{cache}): {_hint(version)}")
+
+
+def _from_given(given: str | os.PathLike, version: str, what: str) -> DaqpSources:
+    """The sources at a place the user named: refused (never passed over) if they are not
+    there or of another version."""
+    if not isinstance(given, (str, os.PathLike)) or os.fspath(given) == "":
+        raise ValueError(f"daqp_src must be a folder or a daqp-<version>.tar.gz, got "
+                         f"{given!r}")
+    p = Path(os.path.expanduser(os.fspath(given)))
+    shown = f"{what} {os.fspath(given)!r}"
+    if p.is_dir():
+        tarball = p / f"daqp-{version}.tar.gz"
+        if _layout(p) is None and tarball.is_file():
+            p = tarball  # pip download's folder
+        elif _layout(p) is None and _layout(p / f"daqp-{version}") is not None:
+            p = p / f"daqp-{version}"
+    if p.is_file():
+        return _from_tarball(p, version, shown)
+    if not p.exists():
+        raise ValueError(f"{shown} does not exist: {_hint(version)}")
+    found = _layout(p)
+    if found is None:
+        raise ValueError(f"{shown} holds no DAQP C sources (csrc/, or include/ and src/ with "
+                         f"{', '.join(s + '.c' for s in SOURCES[:3])}, …): {_hint(version)}")
+    have = _version_of(p)
+    if have is None:
+        raise ValueError(f"{shown}: cannot tell the version of these DAQP sources (no "
+                         f"PKG-INFO, not named daqp-<version>); the installed daqp is "
+                         f"{version}: {_hint(version)}")
+    if have != version:
+        raise ValueError(f"{shown} holds DAQP {have}, the installed daqp is {version}: the "
+                         f"export compiles the installed version's sources; {_hint(version)}")
+    return _sources(found, version, str(p))
+
+
+def _layout(folder: Path) -> tuple[Path, Path, Path | None] | None:
+    """``(include, src, license)`` of a DAQP C tree in ``folder``, or None."""
+    for root in (folder / "csrc", folder):
+        inc, src = root / "include", root / "src"
+        if all((inc / f"{h}.h").is_file() for h in HEADERS) and \
+                all((src / f"{s}.c").is_file() for s in SOURCES):
+            lic = next((d / "LICENSE" for d in (folder, root, folder.parent)
+                        if (d / "LICENSE").is_file()), None)
+            return inc, src, lic
+    return None
+
+
+def _sources(found: tuple[Path, Path, Path | None], version: str, origin: str) -> DaqpSources:
+    return DaqpSources(version, found[0], found[1], found[2], origin)
+
+
+def _version_of(folder: Path) -> str | None:
+    """The version of the sources in ``folder``: ``PKG-INFO`` (of the folder or, for a
+    ``csrc`` or C tree inside a distribution, of its parent), else a ``daqp-<v>`` name."""
+    for d in (folder, folder.parent):
+        info = d / "PKG-INFO"
+        if info.is_file():
+            try:
+                text = info.read_text(encoding="utf-8", errors="replace")
+            except OSError:
+                continue
+            m = re.search(r"^Name:\s*daqp\s*$.*?^Version:\s*(\S+)", text, re.M | re.S | re.I)
+            if m:
+                return m.group(1)
+    for d in (folder, folder.parent):
+        m = re.fullmatch(r"daqp-(\d[\w.+-]*)", d.name)
+        if m:
+            return m.group(1)
+    return None
+
+
+def _from_tarball(path: Path, version: str, shown: str) -> DaqpSources:
+    """Unpack ``daqp-<version>.tar.gz`` into the cache (once) and use it."""
+    m = re.fullmatch(r"daqp-(.+)\.tar\.gz", path.name)
+    if m is None:
+        raise ValueError(f"{shown} is not a daqp-<version>.tar.gz: {_hint(version)}")
+    if m.group(1) != version:
+        raise ValueError(f"{shown} is DAQP {m.group(1)}, the installed daqp is {version}: "
+                         f"{_hint(version)}")
+    cache = cache_root() / f"daqp-{version}"
+    if _layout(cache) is None or _version_of(cache) != version:
+        problem = _unpack(path, version, cache)
+        if problem:
+            raise ValueError(f"{shown} cannot be unpacked ({problem}): {_hint(version)}")
+    found = _layout(cache)
+    if found is None:
+        raise ValueError(f"{shown} holds no DAQP C sources (csrc/): {_hint(version)}")
+    return _sources(found, version, f"{path} (unpacked into {cache})")
+
+
+def _unpack(tarball: Path, version: str, cache: Path) -> str:
+    """Unpack the C sources, licence and PKG-INFO of a source distribution into ``cache``,
+    atomically (a temporary folder renamed into place). Returns "" or what went wrong."""
+    top = f"daqp-{version}/"
+    try:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=cache.parent, prefix=f".{cache.name}.tmp-"))
+    except OSError as exc:
+        return f"cannot write the cache {cache.parent}: {exc.strerror or exc}"
+    try:
+        with tarfile.open(tarball, "r:gz") as tar:
+            members = [m for m in tar.getmembers()
+                       if m.name.startswith(top) and (m.isfile() or m.isdir())
+                       and ".." not in m.name.split("/")
+                       and m.name[len(top):].split("/")[0] in ("csrc", "LICENSE", "PKG-INFO")]
+            for member in members:
+                member.name = member.name[len(top):]
+            if hasattr(tarfile, "data_filter"):  # Python >= 3.11.4: no links out, no devices
+                tar.extractall(tmp, members=members, filter="data")
+            else:  # only regular files and folders were kept above
+                tar.extractall(tmp, members=members)
+        if _layout(tmp) is None:
+            return f"no csrc/ with DAQP's C files under {top}"
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700: a cache like any other folder
+        try:
+            tmp.rename(cache)
+        except OSError:
+            if _layout(cache) is None:  # not another process that got there first
+                raise
+        return ""
+    except (OSError, tarfile.TarError, EOFError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _download(version: str, cache: Path) -> str:
+    """``pip download`` the source distribution and unpack it into ``cache``. Returns "" or
+    what went wrong, in a few words."""
+    with tempfile.TemporaryDirectory(prefix="eomotion-daqp-") as tmp:
+        cmd = [sys.executable, "-m", "pip", "download", "--no-deps", "--no-binary", ":all:",
+               "--disable-pip-version-check", "-q", f"daqp=={version}", "-d", tmp]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True,
+                                  timeout=DOWNLOAD_TIMEOUT_S, check=False)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            return f"pip download failed: {type(exc).__name__}"
+        tarball = Path(tmp) / f"daqp-{version}.tar.gz"
+        if proc.returncode != 0 or not tarball.is_file():
+            lines = [ln.strip() for ln in (proc.stderr or proc.stdout or "").splitlines()
+                     if ln.strip()]
+            return f"pip download failed: {lines[-1] if lines else f'exit {proc.returncode}'}"
+        return _unpack(tarball, version, cache)

@@ -1,0 +1,246 @@
+"""The numbers of an export, read from the Python generator itself, and the C that holds them.
+
+:func:`collect` reads every number the C runtime needs from a built generator (so the C is
+that generator, not a re-derivation of its defaults); :func:`data_source`,
+:func:`config_header` and :func:`api_header` write them as C99. Every real is written with
+``repr(float(x))``, which reads back to the same double.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+GENERATORS = ("ptos", "peos", "tompc", "eompc")
+"""The generators an export writes."""
+PRECISIONS = ("double", "single")
+"""The precisions of an export's numbers."""
+PRIMAL_TOL, ITER_LIMIT = 1e-7, 2000
+"""DAQP's settings in the Python generators (``generators/qp.py``), used when a built QP's
+own settings cannot be read."""
+
+FIELDS: tuple[tuple[str, str], ...] = (
+    ("dt", "real"), ("amax", "real"), ("vmax", "real"), ("ymax", "real"),
+    ("settle_tol", "real"), ("y_l", "real"), ("xi", "real"), ("alpha", "real"),
+    ("retarget_tol", "real"), ("retime_tol", "real"), ("guard", "int"),
+    ("brake_floor", "int"), ("nt", "int"), ("ny", "int"), ("nv", "int"),
+    ("t_grid", "ptr"), ("y_grid", "ptr"), ("v_grid", "ptr"), ("a_tab", "ptr"),
+    ("v_tab", "ptr"), ("n_horizons", "int"), ("n_max", "int"), ("n_blocks", "ptr"),
+    ("offset", "ptr"), ("blocks", "ptr"), ("samples", "ptr"), ("c1", "real"), ("c3", "real"),
+    ("fast_effort", "real"), ("primal_tol", "real"), ("iter_limit", "int"))
+"""The fields of ``eo_data`` (``c/eomotion_rt.h``) in order, with their kind (a test holds
+this list to the header)."""
+
+
+@dataclass(frozen=True)
+class Array:
+    """One constant array of the data file."""
+
+    field: str
+    ctype: str  # "eo_real", "int" or "short"
+    values: tuple[float, ...] | tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class ExportData:
+    """Everything an export fixes, as read from one generator.
+
+    Attributes
+    ----------
+    gen : str
+        The generator's name (``ptos`` … ``eompc``).
+    precision : str
+        ``double`` or ``single``.
+    values : dict
+        Every scalar field of ``eo_data`` by name (reals as float, the rest int).
+    arrays : tuple of Array
+        The arrays the pointer fields point at (the others are NULL).
+    """
+
+    gen: str
+    precision: str
+    values: dict[str, float | int]
+    arrays: tuple[Array, ...] = field(default=())
+
+    @property
+    def n_max(self) -> int:
+        """Most blocks in a horizon (0 without QPs)."""
+        return int(self.values["n_max"])
+
+    @property
+    def real(self) -> str:
+        """The C type of the API's numbers."""
+        return "double" if self.precision == "double" else "float"
+
+
+def collect(name: str, gen: Any, precision: str) -> ExportData:
+    """The numbers of ``gen`` (a built PTOS, PEOS, TOMPC or EOMPC on the rigid axis)."""
+    from eomotion.generators import qp
+
+    ax = gen.axis
+    values: dict[str, float | int] = {f: 0 for f, _ in FIELDS if _ != "ptr"}
+    values.update(dt=gen.dt, amax=ax.amax, vmax=ax.vmax, ymax=ax.ymax,
+                  settle_tol=gen.settle_tol)
+    arrays: list[Array] = []
+    if name in ("ptos", "peos"):
+        law = gen.law
+        values.update(y_l=law.y_l, xi=law.xi, alpha=law.alpha)
+    if name == "peos":
+        tables = gen.tables
+        values.update(retarget_tol=gen.retarget_tol, retime_tol=gen.retime_tol,
+                      guard=int(bool(gen.guard)), brake_floor=int(bool(gen.brake_floor)),
+                      nt=tables.t_grid.size, ny=tables.y_grid.size,
+                      nv=0 if tables.v_grid is None else tables.v_grid.size)
+        arrays += [Array("t_grid", "eo_real", _reals(tables.t_grid)),
+                   Array("y_grid", "eo_real", _reals(tables.y_grid))]
+        if tables.v_grid is not None:
+            arrays.append(Array("v_grid", "eo_real", _reals(tables.v_grid)))
+        arrays += [Array("a_tab", "eo_real", _reals(tables.amax)),
+                   Array("v_tab", "eo_real", _reals(tables.vmax))]
+    if name in ("tompc", "eompc"):
+        law = gen._fallback
+        values.update(y_l=law.y_l, xi=law.xi, alpha=law.alpha)
+        horizons = [np.asarray(h, dtype=int) for h in gen.blocking.horizons()]
+        samples = [int(h.sum()) for h in horizons]
+        if samples != [int(s) for s in gen._fast.samples]:
+            raise ValueError(f"{name}: the blocking's horizons are not the family the "
+                             f"generator solves (settling times {samples[:3]} … against "
+                             f"{list(gen._fast.samples)[:3]} …)")
+        if any(int(b) > 32767 or int(b) < 1 for h in horizons for b in h):
+            raise ValueError(f"{name}: a block of the blocking is longer than 32767 samples "
+                             f"(the export stores them as short)")
+        n_blocks = [h.size for h in horizons]
+        offset = np.concatenate([[0], np.cumsum(n_blocks)[:-1]]).astype(int).tolist()
+        settings = _daqp_settings(gen)
+        values.update(n_horizons=len(horizons), n_max=max(n_blocks),
+                      c1=gen.power.c1 if name == "eompc" else 0.0,
+                      c3=gen.power.c3 if name == "eompc" else 0.0,
+                      fast_effort=qp.FAST_EFFORT_WEIGHT,
+                      primal_tol=settings.get("primal_tol", PRIMAL_TOL),
+                      iter_limit=settings.get("iter_limit", ITER_LIMIT))
+        arrays += [Array("n_blocks", "int", tuple(n_blocks)),
+                   Array("offset", "int", tuple(offset)),
+                   Array("blocks", "short", tuple(int(b) for h in horizons for b in h)),
+                   Array("samples", "int", tuple(samples))]
+    kinds = dict(FIELDS)
+    for key, value in values.items():
+        if kinds[key] == "real":
+            x = float(value)
+            if not math.isfinite(x):
+                raise ValueError(f"{name}: {key} = {x!r} is not finite; an export holds "
+                                 f"finite numbers only")
+            values[key] = x
+        else:
+            values[key] = int(value)
+    for arr in arrays:
+        if arr.ctype == "eo_real" and not all(math.isfinite(x) for x in arr.values):
+            raise ValueError(f"{name}: {arr.field} holds a value that is not finite")
+    return ExportData(name, precision, values, tuple(arrays))
+
+
+def _reals(a: Any) -> tuple[float, ...]:
+    """The values of ``a`` flattened row-major, as floats."""
+    return tuple(float(x) for x in np.asarray(a, dtype=float).ravel(order="C"))
+
+
+def _daqp_settings(gen: Any) -> dict[str, Any]:
+    """DAQP's settings of the generator's first QP, as set by ``generators/qp.py``."""
+    try:
+        settings = gen._fast.qps[0]._solver.model.settings
+    except (AttributeError, IndexError):
+        return {}
+    return dict(settings) if isinstance(settings, dict) else {}
+
+
+def _literal(x: float | int, ctype: str) -> str:
+    return repr(float(x)) if ctype in ("eo_real", "real") else str(int(x))
+
+
+def _wrapped(items: Sequence[str], indent: str = "    ", width: int = 99) -> str:
+    lines, line = [], indent
+    for item in items:
+        piece = item + ","
+        if len(line) + len(piece) + 1 > width and line.strip():
+            lines.append(line.rstrip())
+            line = indent
+        line += piece + " "
+    if line.strip():
+        lines.append(line.rstrip())
+    return "\n".join(lines)
+
+
+def data_source(data: ExportData, version: str) -> str:
+    """``src/eomotion_<gen>_data.c``: the arrays, then ``const eo_data EO_DATA_NAME``."""
+    gen = data.gen
+    out = [f"/* eomotion export: the data of {gen.upper()} ({data.precision} precision), "
+           f"generated by eomotion {version}.",
+           " * Every number is the Python generator's own (reals round-trip exactly in double",
+           " * precision). Do not edit: export again. */",
+           '#include "eomotion_rt.h"', "", "#include <stddef.h>", ""]
+    names = {}
+    for arr in data.arrays:
+        cname = f"eo_{gen}_{arr.field}"
+        names[arr.field] = cname
+        out.append(f"static const {arr.ctype} {cname}[{len(arr.values)}] = {{")
+        out.append(_wrapped([_literal(x, arr.ctype) for x in arr.values]))
+        out.append("};")
+        out.append("")
+    out.append("const eo_data EO_DATA_NAME = {")
+    for name, kind in FIELDS:
+        if kind == "ptr":
+            text = names.get(name, "NULL")
+        else:
+            text = _literal(data.values[name], kind)
+        out.append(f"    .{name} = {text},")
+    out.append("};")
+    return "\n".join(out) + "\n"
+
+
+GEN_MACROS = {"ptos": "EO_GEN_PTOS", "peos": "EO_GEN_PEOS", "tompc": "EO_GEN_TOMPC",
+              "eompc": "EO_GEN_EOMPC"}
+
+
+def config_header(data: ExportData, version: str, arena_bytes: int) -> str:
+    """``src/eomotion_config.h``: which generator, which names, which precision."""
+    g, gu = data.gen, data.gen.upper()
+    single = int(data.precision == "single")
+    return "\n".join([
+        f"/* eomotion export: the configuration of {gu} ({data.precision} precision), "
+        f"generated by eomotion {version}. */",
+        "#ifndef EOMOTION_CONFIG_H",
+        "#define EOMOTION_CONFIG_H",
+        "",
+        f"#define EOMOTION_GENERATOR {GEN_MACROS[g]} /* defined in eomotion_rt.h */",
+        f"#define EO_NAME(x) eomotion_{g}_##x",
+        f"#define EO_DATA_NAME eomotion_{g}_data",
+        f'#define EO_PUBLIC_HEADER "eomotion_{g}.h"',
+        f"#define EO_STATE_TYPE eomotion_{g}",
+        f"#define EO_SETPOINT eomotion_{g}_setpoint",
+        f"#define EO_INFO eomotion_{g}_info",
+        f"#define EO_STATE_BYTES EOMOTION_{gu}_STATE_BYTES",
+        f"#define EOMOTION_ARENA_BYTES {int(arena_bytes)}",
+        f"#define EOMOTION_CONDENSE_ON_TARGET {single}",
+        f"#define EOMOTION_SINGLE {single}",
+        "",
+        "#endif",
+        ""])
+
+
+def api_header(template: str, data: ExportData, version: str, state_bytes: int) -> str:
+    """``include/eomotion_<gen>.h`` from ``eomotion_api.h.in``."""
+    subs = {"@GENU@": data.gen.upper(), "@GEN@": data.gen, "@REAL@": data.real,
+            "@PRECISION@": data.precision, "@VERSION@": version,
+            "@STATE_BYTES@": str(int(state_bytes))}
+    text = template
+    for key, value in subs.items():
+        text = text.replace(key, value)
+    left = sorted(set(re.findall(r"@[A-Z_]+@", text)))
+    if left:
+        raise ValueError(f"the API header template has placeholders this eomotion does not "
+                         f"fill: {', '.join(left)}")
+    return text

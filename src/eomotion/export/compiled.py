@@ -1,0 +1,242 @@
+"""The built C of an export as a generator of the Python protocol (ctypes, no compiler needed).
+
+``Compiled(DIR)`` loads ``DIR/build/libeomotion_<gen>.so`` (``eomotion export … --build``, or
+``cmake -S DIR -B DIR/build && cmake --build DIR/build``) and answers ``dt``, ``axis``,
+``reset(y, v)`` and ``step(target, time_to_go) -> Setpoint`` like the Python generator it was
+exported from, so ``simulate``, ``eomotion move --generator compiled:DIR`` and the rally drive
+the C. Arguments are checked in Python exactly as the Python generators check them (the same
+``ValueError``/``TypeError``); a negative return of the C is a ``ValueError`` naming the call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from eomotion.axis import Axis
+from eomotion.generators.base import Setpoint, Status, check_command, check_state
+from eomotion.models import AxisModel
+
+STATUSES = (Status.MOVING, Status.SETTLED, Status.LATE, Status.FALLBACK)
+"""``Status`` by the C's status code (``EOMOTION_MOVING`` 0 … ``EOMOTION_FALLBACK`` 3)."""
+ERRORS = {-1: "EOMOTION_ERR_ARGUMENT", -2: "EOMOTION_ERR_INIT"}
+"""The C's error codes."""
+ALIGN = 16
+"""Alignment of the state buffer [bytes]."""
+
+
+def library_name(gen: str) -> str:
+    """The shared library's file name on this platform."""
+    if sys.platform == "darwin":
+        return f"libeomotion_{gen}.dylib"
+    if sys.platform == "win32":
+        return f"eomotion_{gen}.dll"
+    return f"libeomotion_{gen}.so"
+
+
+def _structs(real: Any) -> tuple[type[ctypes.Structure], type[ctypes.Structure]]:
+    """The setpoint and info structs of ``include/eomotion_<gen>.h`` with ``real``."""
+
+    class Point(ctypes.Structure):
+        _fields_ = [("y", real), ("v", real), ("a", real), ("status", ctypes.c_int),
+                    ("qps", ctypes.c_int), ("iterations", ctypes.c_int)]
+
+    class Info(ctypes.Structure):
+        _fields_ = [("dt", ctypes.c_double), ("amax", ctypes.c_double),
+                    ("vmax", ctypes.c_double), ("ymax", ctypes.c_double),
+                    ("precision", ctypes.c_int), ("iter_limit", ctypes.c_int),
+                    ("n_horizons", ctypes.c_int), ("heap", ctypes.c_int),
+                    ("arena_bytes", ctypes.c_size_t), ("arena_used", ctypes.c_size_t)]
+
+    return Point, Info
+
+
+class Compiled:
+    """The generator of an export, running its built shared library.
+
+    Parameters
+    ----------
+    folder : path
+        The export (``eomotion export --out DIR``), built into ``DIR/build``.
+
+    Attributes
+    ----------
+    generator : str
+        Which generator the export is (``ptos`` … ``eompc``).
+    precision : str
+        ``double`` or ``single``.
+    last_qps, last_iterations : int
+        QPs solved and their DAQP iterations in the last step (0 for PTOS and PEOS).
+    """
+
+    kinds: tuple[str, ...] = ("rigid",)
+    """The axis models it plans on."""
+
+    def __init__(self, folder: str | os.PathLike) -> None:
+        from eomotion.export import BUILD_DIR, MANIFEST, read_record
+
+        if not isinstance(folder, (str, os.PathLike)):
+            raise TypeError(f"folder must be an export folder path, got "
+                            f"{type(folder).__name__} {folder!r}")
+        self._handle = None  # set last: close() and __del__ are safe on any failure below
+        record = read_record(folder)
+        self.folder = Path(folder)
+        self.generator: str = record["generator"]
+        self.precision: str = record["precision"]
+        self.record = record
+        gen = self.generator
+        lib_path = self.folder / BUILD_DIR / library_name(gen)
+        shown = os.fspath(folder)
+        if not lib_path.is_file():
+            raise ValueError(f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
+                             f"missing): build it with `cmake -S {shown} -B {shown}/build && "
+                             f"cmake --build {shown}/build` or `eomotion export … --build`")
+        if lib_path.stat().st_mtime_ns < (self.folder / MANIFEST).stat().st_mtime_ns:
+            raise ValueError(f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
+                             f"export ({MANIFEST}), built from an earlier one: build it again "
+                             f"with `cmake --build {shown}/build`")
+        axis = record["axis"]
+        self._axis = Axis(amax=float(axis["amax"]), vmax=float(axis["vmax"]),
+                          ymax=float(axis["ymax"]))
+        self._model = AxisModel.rigid(self._axis.amax, self._axis.vmax, self._axis.ymax)
+        real = ctypes.c_double if self.precision == "double" else ctypes.c_float
+        self._point_t, info_t = _structs(real)
+        try:
+            lib = ctypes.CDLL(str(lib_path.resolve()))
+        except OSError as exc:
+            raise ValueError(f"{str(lib_path)!r} cannot be loaded: {exc}") from None
+        self._lib = lib
+        p = ctypes.c_void_p
+        try:
+            self._init = self._function(f"eomotion_{gen}_init", [p], ctypes.c_int)
+            self._reset = self._function(f"eomotion_{gen}_reset", [p, real, real], ctypes.c_int)
+            self._step = self._function(f"eomotion_{gen}_step",
+                                        [p, real, real, ctypes.POINTER(self._point_t)],
+                                        ctypes.c_int)
+            self._get_info = self._function(f"eomotion_{gen}_get_info",
+                                            [p, ctypes.POINTER(info_t)], ctypes.c_int)
+            self._free = self._function(f"eomotion_{gen}_free", [p], None)
+        except AttributeError as exc:
+            raise ValueError(f"{str(lib_path)!r} is not the library of a {gen} export: "
+                             f"{exc}") from None
+        size = int(record["state_bytes"])
+        self._buffer = (ctypes.c_ubyte * (size + ALIGN))()
+        address = ctypes.addressof(self._buffer)
+        self._state = ctypes.c_void_p(address + (-address) % ALIGN)
+        rc = self._init(self._state)
+        self._handle = self._state  # from here on free() releases what init allocated
+        if rc != 0:
+            self.close()
+            raise ValueError(self._error(f"eomotion_{gen}_init", rc))
+        info = info_t()
+        self._check(f"eomotion_{gen}_get_info", self._get_info(self._state, ctypes.byref(info)))
+        self.info: dict[str, Any] = {f[0]: getattr(info, f[0]) for f in info_t._fields_}
+        """What ``get_info`` says: ``dt``, limits, ``precision`` (64 or 32), ``iter_limit``,
+        ``n_horizons``, ``heap``, ``arena_bytes``, ``arena_used``."""
+        want = {"dt": float(record["dt"]), "amax": self._axis.amax, "vmax": self._axis.vmax,
+                "ymax": self._axis.ymax}
+        bits = 64 if self.precision == "double" else 32
+        tol = 1e-12 if bits == 64 else 1e-6
+        off = [k for k, x in want.items() if not abs(self.info[k] - x) <= tol * abs(x)]
+        if off or self.info["precision"] != bits:
+            self.close()
+            raise ValueError(f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
+                             f"{', '.join(off) or 'precision'} differ): build it again with "
+                             f"`cmake --build {shown}/build`")
+        self._dt = float(record["dt"])
+        self._point = self._point_t()
+        self._point_ref = ctypes.byref(self._point)
+        self.last_qps = 0
+        self.last_iterations = 0
+        self._y, self._v = 0.0, 0.0
+
+    def _function(self, name: str, argtypes: list[Any], restype: Any) -> Any:
+        f = getattr(self._lib, name)
+        f.argtypes = argtypes
+        f.restype = restype
+        return f
+
+    @staticmethod
+    def _error(call: str, rc: int) -> str:
+        return f"{call} returned {rc} ({ERRORS.get(rc, 'an error')})"
+
+    def _check(self, call: str, rc: int) -> None:
+        if rc < 0:
+            raise ValueError(self._error(call, rc))
+
+    # -- the generator protocol -----------------------------------------------------------
+
+    @property
+    def dt(self) -> float:
+        """Update period [s]."""
+        return self._dt
+
+    @property
+    def axis(self) -> Axis:
+        """The axis limits of the export."""
+        return self._axis
+
+    @property
+    def model(self) -> AxisModel:
+        """The model it plans on: the rigid axis of the export's limits."""
+        return self._model
+
+    @property
+    def reference_model(self) -> AxisModel:
+        """The model its setpoints carry: the rigid axis."""
+        return self._model
+
+    def reset(self, y: float, v: float = 0.0) -> None:
+        """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
+        y, v = check_state(self._axis, y, v)
+        self._live()
+        self._check(f"eomotion_{self.generator}_reset", self._reset(self._state, y, v))
+        self._y, self._v = y, v
+
+    def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
+        """Advance by ``dt`` toward ``target`` [m] with ``time_to_go`` [s] left (None: no
+        deadline)."""
+        ttg = check_command(self._axis, target, time_to_go)
+        if self._handle is None:
+            self._live()
+        rc = self._step(self._state, float(target), math.inf if ttg is None else ttg,
+                        self._point_ref)
+        if not 0 <= rc < 4:
+            raise ValueError(self._error(f"eomotion_{self.generator}_step", rc))
+        p = self._point
+        self.last_qps = p.qps
+        self.last_iterations = p.iterations
+        return Setpoint(p.y, p.v, p.a, STATUSES[rc])
+
+    # -- lifetime ----------------------------------------------------------------------------
+
+    def _live(self) -> None:
+        if self._handle is None:
+            raise ValueError(f"the compiled {self.generator} of {os.fspath(self.folder)!r} is "
+                             f"closed")
+
+    def close(self) -> None:
+        """Release what ``init`` allocated (``free``); the generator cannot step after."""
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle is not None:
+            self._free(handle)
+
+    def __enter__(self) -> Compiled:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # at interpreter exit ctypes may be gone: nothing left to free
+            pass
+
+    def __repr__(self) -> str:
+        return (f"Compiled({os.fspath(self.folder)!r}: {self.generator.upper()}, "
+                f"{self.precision})")
