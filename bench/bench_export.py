@@ -52,13 +52,26 @@ HARNESS = r"""/* eomotion bench: the standard moves through eomotion_@GEN@_step,
 typedef eomotion_@GEN@_real real;
 /* counters of the --wrap'ed calls, read around every step (outside the timed interval) */
 static long n_setups, n_allocs;
+static size_t alloc_bytes; /* bytes asked of malloc, calloc, realloc */
 void *__real_malloc(size_t size);
 void *__real_calloc(size_t count, size_t size);
 void *__real_realloc(void *p, size_t size);
 int __real_setup_daqp_main(void *qp, void *work, void *setup_time, int init_mask);
-void *__wrap_malloc(size_t size) { n_allocs++; return __real_malloc(size); }
-void *__wrap_calloc(size_t count, size_t size) { n_allocs++; return __real_calloc(count, size); }
-void *__wrap_realloc(void *p, size_t size) { n_allocs++; return __real_realloc(p, size); }
+void *__wrap_malloc(size_t size) {
+    n_allocs++;
+    alloc_bytes += size;
+    return __real_malloc(size);
+}
+void *__wrap_calloc(size_t count, size_t size) {
+    n_allocs++;
+    alloc_bytes += count * size;
+    return __real_calloc(count, size);
+}
+void *__wrap_realloc(void *p, size_t size) {
+    n_allocs++;
+    alloc_bytes += size;
+    return __real_realloc(p, size);
+}
 int __wrap_setup_daqp_main(void *qp, void *work, void *setup_time, int init_mask) {
     n_setups++;
     return __real_setup_daqp_main(qp, work, setup_time, init_mask);
@@ -85,12 +98,14 @@ int main(void) {
     struct timespec t0, t1;
     static long overhead[1001];
     long i = 0, init_allocs, init_setups;
+    size_t init_bytes;
     int p, m, k;
     if (eomotion_@GEN@_init(&gen) != 0) {
         fprintf(stderr, "eomotion_@GEN@_init failed\n");
         return 2;
     }
     init_allocs = n_allocs;
+    init_bytes = alloc_bytes;
     init_setups = n_setups;
     for (p = -1; p < PASSES; p++) { /* pass -1: warm-up, not kept */
         for (m = 0; m < N_MOVES; m++) {
@@ -132,8 +147,8 @@ int main(void) {
         overhead[k] = elapsed(&t0, &t1);
     }
     qsort(overhead, 1001, sizeof(long), cmp_long);
-    printf("# overhead_ns %ld init_allocs %ld init_setups %ld\n", overhead[500], init_allocs,
-           init_setups);
+    printf("# overhead_ns %ld init_allocs %ld init_alloc_bytes %lu init_setups %ld\n",
+           overhead[500], init_allocs, (unsigned long)init_bytes, init_setups);
     for (k = 0; k < (int)i; k++)
         printf("%d %ld %d %d %d %d %d %.17g\n", k / TOTAL_STEPS, ns_[k], qps_[k], setups_[k],
                allocs_[k], status_[k], iters_[k], y_[k]);
@@ -246,7 +261,7 @@ def harness(folder: Path, gen: str, cases, dt: float, passes: int, work: Path,
 def run_harness(exe: Path) -> dict[str, np.ndarray | float]:
     """The harness's per-step columns (``pass``, ``ns``, ``qps``, ``setups``, ``allocs``,
     ``status``, ``iters``, ``y``) and its header numbers (``overhead_ns``, ``init_allocs``,
-    ``init_setups``)."""
+    ``init_alloc_bytes``, ``init_setups``)."""
     text = run([str(exe)], f"running {exe.name}")
     head, _, body = text.partition("\n")
     words = head.lstrip("# ").split()
@@ -323,6 +338,7 @@ def c_row(gen: str, folder: Path, cases, dt: float, passes: int, work: Path,
                 else 0.0})
     row.update({"passes": passes, "timer_overhead_ns": out["overhead_ns"],
                 "init_allocs": int(out["init_allocs"]),
+                "init_alloc_bytes": int(out["init_alloc_bytes"]),
                 "step_allocs": int(np.asarray(out["allocs"]).sum()),
                 "setups_per_step_mean": float(np.asarray(out["setups"]).mean()),
                 "setups_per_step_max": int(np.asarray(out["setups"]).max())})
@@ -368,7 +384,8 @@ def format_table(results: dict) -> str:
                          f"{SLOW_US:g} µs ({r['slow_steps_late']} LATE, median "
                          f"{r['slow_steps_iterations_median']:g} DAQP iterations); DAQP "
                          f"iterations/step mean {r['iterations_mean']:.1f}, max "
-                         f"{r['iterations_max']}; heap calls in step {r['step_allocs']}, "
+                         f"{r['iterations_max']}; heap calls in init {r['init_allocs']} "
+                         f"({r['init_alloc_bytes']} bytes), in step {r['step_allocs']}; "
                          f"QP set-ups/step max {r['setups_per_step_max']}; timer "
                          f"{r['timer_overhead_ns']:.0f} ns per interval (included)")
     for name, x in results["ratios"].items():
