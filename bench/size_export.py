@@ -3,15 +3,16 @@
     python bench/size_export.py [--json] [--passes N] [--out PATH [--force]]
 
 EOMPC (Nmax 35, 30, 25) and PEOS are exported with ``precision="single"`` into a temporary
-folder; the export's own ``CMakeLists.txt`` is configured with a toolchain file written here
-(Generic, arm-none-eabi-gcc, ``-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os
--ffunction-sections -fdata-sections``), ``EOMOTION_BUILD_SHARED=OFF``, and its static library
-linked into a tiny firmware (a static state, init, reset, a loop of steps) with newlib-nano
-and ``--gc-sections``; ``arm-none-eabi-size`` gives text (flash), data and bss (RAM; data's
-initial values are in flash too). The same single EOMPC is built for this host as well: QP
-set-ups per step on the standard moves of bench_mpc (counted in the C harness of
-``bench_export.py`` with ``--wrap=setup_daqp_main``), its step timed inside C and through
-``Compiled`` beside the double export's. Those are host times, not M4 times.
+folder; the export's own ``CMakeLists.txt`` is configured with its own toolchain file
+(``cmake/arm-none-eabi.cmake``: Generic, arm-none-eabi-gcc, ``-mcpu=cortex-m4 -mthumb
+-mfpu=fpv4-sp-d16 -mfloat-abi=hard -ffunction-sections -fdata-sections``, Release ``-Os``),
+``EOMOTION_BUILD_SHARED=OFF``, and its static library linked into a tiny firmware (a static
+state, init, reset, a loop of steps) with newlib-nano and ``--gc-sections``;
+``arm-none-eabi-size`` gives text (flash), data and bss (RAM; data's initial values are in
+flash too). The same single EOMPC is built for this host as well: QP set-ups per step on the
+standard moves of bench_mpc (counted in the C harness of ``bench_export.py`` with
+``--wrap=setup_daqp_main``), its step timed inside C and through ``Compiled`` beside the
+double export's. Those are host times, not M4 times.
 """
 
 from __future__ import annotations
@@ -40,18 +41,6 @@ FLASH_GOAL, RAM_GOAL = 256 * 1024, 32 * 1024
 EXPORTS = (("eompc", 35), ("eompc", 30), ("eompc", 25), ("peos", 0))
 """(generator, Nmax) of the single-precision exports measured (0: no QP)."""
 
-# CMAKE_C_FLAGS_RELEASE as a plain variable: the export's CMakeLists sets the cache entry
-# (-O2) before project(), which a cache entry or CMAKE_C_FLAGS_RELEASE_INIT here would not beat
-TOOLCHAIN = """# Cortex-M4F, bare metal (arm-none-eabi-gcc), written by bench/size_export.py
-set(CMAKE_SYSTEM_NAME Generic)
-set(CMAKE_SYSTEM_PROCESSOR arm)
-set(CMAKE_C_COMPILER arm-none-eabi-gcc)
-set(CMAKE_AR arm-none-eabi-ar)
-set(CMAKE_RANLIB arm-none-eabi-ranlib)
-set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
-set(CMAKE_C_FLAGS_INIT "@FLAGS@")
-set(CMAKE_C_FLAGS_RELEASE "-DNDEBUG")
-"""
 
 FIRMWARE = r"""/* a tiny firmware: the generator's state static, init, reset, a step per tick */
 #include "eomotion_@GEN@.h"
@@ -151,8 +140,7 @@ def state_bytes(folder: Path, gen: str) -> int:
 
 def cross(folder: Path, gen: str, work: Path) -> dict[str, object]:
     """Cross-build the export in ``folder`` with its CMake and link the firmware: sizes."""
-    toolchain = work / "cortex-m4.cmake"
-    toolchain.write_text(TOOLCHAIN.replace("@FLAGS@", " ".join(M4_FLAGS)), encoding="utf-8")
+    toolchain = folder / "cmake" / "arm-none-eabi.cmake"  # the export's own (Cortex-M4F, -Os)
     build = folder / "build-m4"
     run(["cmake", "-S", str(folder), "-B", str(build), f"-DCMAKE_TOOLCHAIN_FILE={toolchain}",
          "-DCMAKE_BUILD_TYPE=Release", "-DEOMOTION_BUILD_SHARED=OFF",

@@ -88,7 +88,7 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     from eomotion import __version__
     from eomotion._checks import instance
     from eomotion.export import _daqp
-    from eomotion.export._build_files import cmake_lists, readme
+    from eomotion.export._build_files import TOOLCHAIN, cmake_lists, readme
     from eomotion.export._data import api_header, collect, config_header, data_source
     from eomotion.generators.registry import GeneratorSpec
 
@@ -129,6 +129,7 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     if sources.license is not None:
         files["daqp/LICENSE"] = sources.license
     files["CMakeLists.txt"] = cmake_lists(data, __version__)
+    files["cmake/arm-none-eabi.cmake"] = TOOLCHAIN
     files["README.md"] = readme(data, __version__, sources.version, state_bytes, arena_bytes)
     record = {"kind": KIND, "version": FORMAT, "generator": name, "precision": precision,
               "spec": spec.to_dict(), "eomotion": __version__, "daqp": sources.version,

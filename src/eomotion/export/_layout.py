@@ -28,5 +28,5 @@ def arena_bytes(gen: str, n_max: int, precision: str) -> int:
 
 def state_bytes(gen: str, n_max: int, precision: str) -> int:
     """Bytes the public state type reserves: the runtime's scalars, the QP slot, the arena."""
-    base = 2048 if gen in _MPC else 1024
+    base = 1024 if gen in _MPC else 512  # 344 bytes on a Cortex-M4, under 1 kB on 64 bits
     return base + arena_bytes(gen, n_max, precision)

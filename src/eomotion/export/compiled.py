@@ -132,17 +132,14 @@ class Compiled:
         if rc != 0:
             self.close()
             raise ValueError(self._error(f"eomotion_{gen}_init", rc))
-        info = info_t()
-        self._check(f"eomotion_{gen}_get_info", self._get_info(self._state, ctypes.byref(info)))
-        self.info: dict[str, Any] = {f[0]: getattr(info, f[0]) for f in info_t._fields_}
-        """What ``get_info`` says: ``dt``, limits, ``precision`` (64 or 32), ``iter_limit``,
-        ``n_horizons``, ``heap``, ``arena_bytes``, ``arena_used``."""
+        self._info_t = info_t
         want = {"dt": float(record["dt"]), "amax": self._axis.amax, "vmax": self._axis.vmax,
                 "ymax": self._axis.ymax}
         bits = 64 if self.precision == "double" else 32
         tol = 1e-12 if bits == 64 else 1e-6
-        off = [k for k, x in want.items() if not abs(self.info[k] - x) <= tol * abs(x)]
-        if off or self.info["precision"] != bits:
+        now = self.info
+        off = [k for k, x in want.items() if not abs(now[k] - x) <= tol * abs(x)]
+        if off or now["precision"] != bits:
             self.close()
             raise ValueError(f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
                              f"{', '.join(off) or 'precision'} differ): build it again with "
@@ -153,6 +150,17 @@ class Compiled:
         self.last_qps = 0
         self.last_iterations = 0
         self._y, self._v = 0.0, 0.0
+
+    @property
+    def info(self) -> dict[str, Any]:
+        """What ``get_info`` says now: ``dt``, limits, ``precision`` (64 or 32),
+        ``iter_limit``, ``n_horizons``, ``heap``, ``arena_bytes``, ``arena_used`` (the most
+        of the arena used so far)."""
+        self._live()
+        info = self._info_t()
+        self._check(f"eomotion_{self.generator}_get_info",
+                    self._get_info(self._state, ctypes.byref(info)))
+        return {f[0]: getattr(info, f[0]) for f in self._info_t._fields_}
 
     def _function(self, name: str, argtypes: list[Any], restype: Any) -> Any:
         f = getattr(self._lib, name)

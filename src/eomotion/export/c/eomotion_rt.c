@@ -792,6 +792,14 @@ static int last_at_most(int k) {
     return lo - 1;
 }
 
+/* the margin of a time's count of samples: 1e-9 as the Python generator's in double, a float's
+   resolution at a few hundred samples in single */
+#ifdef DAQP_SINGLE_PRECISION
+#define EO_SAMPLE_EPS ((eo_real)1e-4)
+#else
+#define EO_SAMPLE_EPS 1e-9
+#endif
+
 /* a whole number of samples from a time, clamped to the int range: ceil or floor */
 static int to_samples(eo_real x, int up) {
     eo_real r;
@@ -849,7 +857,7 @@ static eo_plan plan_b(eo_state *s, eo_real y, eo_real v, eo_real target, int has
                       eo_real ttg, int k_lb) {
 #if EOMOTION_GENERATOR == EO_GEN_EOMPC
     if (has_ttg) {
-        int k_star = to_samples(ttg / D.dt + (eo_real)1e-9, 0);
+        int k_star = to_samples(ttg / D.dt + EO_SAMPLE_EPS, 0);
         if (k_star >= k_lb) {
             int j = last_at_most(k_star);
             j = j < D.n_horizons - 1 ? j : D.n_horizons - 1;
@@ -884,7 +892,7 @@ static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
     eo_plan p;
     int status;
     if (eo_fabs(y) > ym && y * v <= 0) {
-        int k_lb = to_samples(min_time(D.amax, D.vmax, y, v, target) / ts - (eo_real)1e-9, 1);
+        int k_lb = to_samples(min_time(D.amax, D.vmax, y, v, target) / ts - EO_SAMPLE_EPS, 1);
         p = fastest(s, y, v, target, k_lb, EOMOTION_FALLBACK, eo_fabs(y));
     } else if (!stoppable(y, v, ts)) {
         eo_plan brake = {EOMOTION_FALLBACK, 0, 0, 0};
@@ -894,7 +902,7 @@ static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
         p = settled;
     } else {
         eo_real vm = D.vmax, vc = v > vm ? vm : (v < -vm ? -vm : v);
-        int k_lb = to_samples(min_time(D.amax, D.vmax, y, vc, target) / ts - (eo_real)1e-9, 1);
+        int k_lb = to_samples(min_time(D.amax, D.vmax, y, vc, target) / ts - EO_SAMPLE_EPS, 1);
         p = plan_b(s, y, v, target, has_ttg, ttg, k_lb);
     }
     if (p.status == EOMOTION_SETTLED) {
