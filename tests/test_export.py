@@ -570,3 +570,25 @@ def test_the_command_lines_names_are_the_librarys():
     from eomotion._cli_args import EXPORT_CHOICES
 
     assert set(EXPORT_CHOICES) == set(GENERATORS)
+
+
+def test_seed_0_rally_with_the_compiled_eompc_is_the_pythons_table_3_row(built):
+    """The rally of Table 3 (seed 0, 84 hits) with the C EOMPC: the Python EOMPC's energy
+    within 0.01 kJ, its loss likewise, and the same hits missed."""
+    from eomotion.badminton.rally import (
+        MISS_TOL,
+        RallySettings,
+        make_scenario,
+        run_generator,
+    )
+    from eomotion.generators.registry import GeneratorSpec
+
+    settings = RallySettings(seed=0)
+    hits = make_scenario(settings)
+    py = run_generator(GeneratorSpec("eompc"), hits, settings)
+    c = run_generator(GeneratorSpec(f"compiled:{built('eompc', 'double')}"), hits, settings)
+    assert abs(c.energy_kJ - py.energy_kJ) <= 0.01, (c.energy_kJ, py.energy_kJ)
+    assert abs(c.loss_kJ - py.loss_kJ) <= 0.01
+    assert len(c.hits) == len(py.hits) == 84
+    missed = [[h.error_ref > MISS_TOL for h in run.hits] for run in (c, py)]  # as Table 3 counts
+    assert missed[0] == missed[1]
