@@ -592,3 +592,27 @@ def test_seed_0_rally_with_the_compiled_eompc_is_the_pythons_table_3_row(built):
     assert len(c.hits) == len(py.hits) == 84
     missed = [[h.error_ref > MISS_TOL for h in run.hits] for run in (c, py)]  # as Table 3 counts
     assert missed[0] == missed[1]
+
+
+def test_n_max_shapes_the_horizons_and_is_checked(tmp_path, daqp_src, capsys):
+    """``n_max`` (``--n-max``): the horizons of the MPC have at most that many blocks, the
+    record says so; a generator without horizons or a value out of range is refused in one
+    line, and nothing is written."""
+    out = export(GeneratorSpec("eompc"), tmp_path / "e30", daqp_src=daqp_src, n_max=30)
+    assert read_record(out)["n_max"] == 30
+    for bad, needle in ((1, "n_max must be an integer in [2, 200]"), (True, "n_max must"),
+                        (201, "n_max must")):
+        with pytest.raises(ValueError, match=re.escape(needle)):
+            export(GeneratorSpec("eompc"), tmp_path / "bad", daqp_src=daqp_src, n_max=bad)
+    with pytest.raises(ValueError, match="only tompc and eompc"):
+        export(GeneratorSpec("peos"), tmp_path / "bad", daqp_src=daqp_src, n_max=30)
+    assert not (tmp_path / "bad").exists()
+    code = main(["export", "--generator", "ptos", "--n-max", "30", "--out",
+                 str(tmp_path / "bad"), "--daqp-src", str(daqp_src)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("eomotion: error: --n-max:")
+    code = main(["export", "--generator", "eompc", "--n-max", "500", "--out",
+                 str(tmp_path / "bad"), "--daqp-src", str(daqp_src)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--n-max must be an integer in [2, 200]" in err[0]
+    assert not (tmp_path / "bad").exists()

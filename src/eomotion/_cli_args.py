@@ -266,6 +266,9 @@ def _export_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> No
     e.add_argument("--precision", default="double", choices=("double", "single"),
                    help="double (default: the Python generator's arithmetic) or single "
                         "(float, no heap at all)")
+    e.add_argument("--n-max", type=int, default=None, metavar="N",
+                   help="tompc, eompc: at most N blocks per horizon, in [2, 200] (default 35; "
+                        "30 keeps a single-precision EOMPC within 32 kB of RAM)")
     e.add_argument("--daqp-src", type=_path, default=None, metavar="DIR",
                    help="DAQP's C sources of the installed version (a folder, or "
                         "daqp-<version>.tar.gz; default: $EOMOTION_DAQP_SRC, the cache, "

@@ -417,8 +417,11 @@ def _cmd_export(args: argparse.Namespace) -> int:
     tables = _tables(args.tables, "--tables", note=True) if gen == "peos" else None
     spec = GeneratorSpec(gen, model, power=power, tables=tables)
     t0 = time.perf_counter()
+    if args.n_max is not None and gen not in ("tompc", "eompc"):
+        raise ValueError(f"--n-max: only tompc and eompc have horizons of blocks, got "
+                         f"--generator {gen}")
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
-                 force=args.force)
+                 force=args.force, n_max=args.n_max)
     export_s = time.perf_counter() - t0
     build_s = None if not args.build else build_export(out)
     record = read_record(out)
@@ -483,7 +486,8 @@ _OPTIONS = {
     "_cmd_simulate_log": {"duration": "--duration", "seed": "--seed"},
     "_cmd_study": {"workers": "--workers", "scheduler": "--scheduler"},
     "_cmd_export": {"out": "--out", "daqp_src": "--daqp-src", "precision": "--precision",
-                    "power": "--power-model", "tables": "--tables", "axis": "--axis"},
+                    "power": "--power-model", "tables": "--tables", "axis": "--axis",
+                    "n_max": "--n-max"},
 }
 """Library argument names the sub-commands pass an option to, by the option's name."""
 _FLAGS = (("(pass overwrite=True)", "(use --force)"), ("(pass force=True)", "(use --force)"))

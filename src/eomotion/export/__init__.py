@@ -53,9 +53,30 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'eomotion.export' has no attribute {name!r}")
 
 
+def _with_n_max(gen: Any, name: str, n_max: object) -> Any:
+    """The MPC ``gen`` again with at most ``n_max`` blocks per horizon (its other settings
+    kept)."""
+    import dataclasses
+
+    from eomotion.generators.mpc import EOMPC, TOMPC
+
+    if name not in ("tompc", "eompc"):
+        raise ValueError(f"n_max: only tompc and eompc have horizons of blocks, got {name!r}")
+    if isinstance(n_max, bool) or not isinstance(n_max, int) or not 2 <= n_max <= 200:
+        raise ValueError(f"n_max must be an integer in [2, 200], got {n_max!r}")
+    b = gen.blocking
+    if b.fixed is not None:
+        raise ValueError("n_max: the generator has a fixed blocking; give its blocks instead")
+    blocking = dataclasses.replace(b, n_max=n_max, fine=min(b.fine, n_max - 1))
+    if name == "eompc":
+        return EOMPC(gen.axis, ts=gen.dt, blocking=blocking, power=gen.power,
+                     settle_tol=gen.settle_tol)
+    return TOMPC(gen.axis, ts=gen.dt, blocking=blocking, settle_tol=gen.settle_tol)
+
+
 def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "double",
            daqp_src: str | os.PathLike | None = None, force: bool = False,
-           build: bool = False) -> Path:
+           build: bool = False, n_max: int | None = None) -> Path:
     """Write the generator of ``spec`` as C99 + CMake into the folder ``out``.
 
     Parameters
@@ -76,6 +97,10 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
         Replace an earlier export in ``out``.
     build : bool
         Also configure and build it with CMake (:func:`build_export`).
+    n_max : int or None
+        TOMPC, EOMPC: the most blocks of a horizon (the default blocking's ``Nmax`` = 35 when
+        None), in [2, 200]. A smaller QP for a smaller target: Nmax 30 keeps a
+        single-precision EOMPC within 32 kB of RAM (docs/export.md).
 
     Returns
     -------
@@ -110,6 +135,8 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     target, old = _check_out(out, force)
     sources = _daqp.find_sources(daqp_src)
     gen = spec.build()
+    if n_max is not None:
+        gen = _with_n_max(gen, spec.name, n_max)  # before anything is written
     data = collect(spec.name, gen, precision)
     state_bytes, arena_bytes = _sizes(spec.name, data.n_max, precision)
     name = spec.name
