@@ -423,6 +423,7 @@ def test_compiled_steps_equal_the_python_generator(built, name, moves):
         assert c.info["precision"] == 64 and c.dt == GeneratorSpec(name).build().dt
         worst, edges = _compare(c, GeneratorSpec(name).build(), seed=12, n=moves)
     assert worst <= TOL and edges <= moves // 4  # a sixth of the starts are at the edge
+    # the issue's 1e-9 is within 10x of what is achieved on these moves (1.1e-10 for eompc)
 
 
 @pytest.mark.parametrize("name", ["ptos", "eompc"])
@@ -474,7 +475,8 @@ def test_single_precision_within_a_tenth_of_a_millimetre_of_double(built):
             a = single.step(float(target), ttg - k * 0.01)
             b = double.step(float(target), ttg - k * 0.01)
         worst = max(worst, abs(a.y - b.y))
-    assert worst <= 1e-4
+    assert worst <= 1e-4  # the issue's 0.1 mm at every deadline
+    assert worst <= 2e-5  # what is achieved (about 1e-6 m): a regression guard
 
 
 _HARNESS = r"""
@@ -483,7 +485,9 @@ _HARNESS = r"""
 #include <math.h>
 #include "eomotion_@GEN@.h"
 
-static long calls;
+static long calls, frees;
+void __real_free(void *p);
+void __wrap_free(void *p) { if (p != NULL) frees++; __real_free(p); }
 void *__real_malloc(size_t n);
 void *__real_calloc(size_t n, size_t m);
 void *__real_realloc(void *p, size_t n);
@@ -512,7 +516,7 @@ int main(void)
     if (eomotion_@GEN@_step(&g, NAN, 1.0, &sp) >= 0) return 5;
     in_step = calls - at_init;
     eomotion_@GEN@_free(&g);
-    printf("%ld %ld %d\n", at_init, in_step, steps);
+    printf("%ld %ld %d %ld\n", at_init, in_step, steps, calls - frees);
     return 0;
 }
 """
@@ -527,13 +531,14 @@ def test_no_heap_in_step_and_none_at_all_in_single_precision(built, tmp_path, pr
     cc = shutil.which("cc") or "gcc"
     cmd = [cc, "-std=c99", "-O1", str(src), "-I", str(out / "include"),
            str(out / "build" / "libeomotion_eompc.a"), "-lm", "-o", str(exe),
-           "-Wl,--wrap=malloc", "-Wl,--wrap=calloc", "-Wl,--wrap=realloc"]
+           "-Wl,--wrap=malloc", "-Wl,--wrap=calloc", "-Wl,--wrap=realloc", "-Wl,--wrap=free"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     res = subprocess.run([str(exe)], capture_output=True, text=True, check=False)
     assert res.returncode == 0, (res.returncode, res.stdout, res.stderr)
-    at_init, in_step, steps = (int(x) for x in res.stdout.split())
+    at_init, in_step, steps, unfreed = (int(x) for x in res.stdout.split())
     assert steps == 900 and in_step == 0
+    assert unfreed == 0  # free gives back every allocation of init (DAQP's LDP too)
     assert (at_init == 0) if precision == "single" else (at_init > 0)
 
 
@@ -589,6 +594,7 @@ def test_seed_0_rally_with_the_compiled_eompc_is_the_pythons_table_3_row(built):
     c = run_generator(GeneratorSpec(f"compiled:{built('eompc', 'double')}"), hits, settings)
     assert abs(c.energy_kJ - py.energy_kJ) <= 0.01, (c.energy_kJ, py.energy_kJ)
     assert abs(c.loss_kJ - py.loss_kJ) <= 0.01
+    assert abs(c.energy_kJ - py.energy_kJ) <= 1e-9  # achieved: 1e-13 kJ
     assert len(c.hits) == len(py.hits) == 84
     missed = [[h.error_ref > MISS_TOL for h in run.hits] for run in (c, py)]  # as Table 3 counts
     assert missed[0] == missed[1]
@@ -616,3 +622,25 @@ def test_n_max_shapes_the_horizons_and_is_checked(tmp_path, daqp_src, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--n-max must be an integer in [2, 200]" in err[0]
     assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_max", [2, 60, 200])
+def test_the_arena_holds_the_largest_qp_at_every_n_max(tmp_path, daqp_src, n_max):
+    """The arena's size (``_layout.arena_bytes``, a fit to DAQP 0.11's allocations) holds the
+    largest QP at the extremes of ``n_max``: init succeeds and reports what it used, and the
+    single-precision steps follow the double ones of the same blocking."""
+    from eomotion.export import Compiled
+    from eomotion.generators.mpc import EOMPC, Blocking
+
+    out = export(GeneratorSpec("eompc"), tmp_path / f"e{n_max}", precision="single",
+                 daqp_src=daqp_src, n_max=n_max, build=True)
+    c = Compiled(out)
+    assert 0 < c.info["arena_used"] <= c.info["arena_bytes"]
+    py = EOMPC(blocking=Blocking(n_max=n_max, fine=min(5, n_max - 1)))
+    c.reset(-0.5)
+    py.reset(-0.5)
+    for k in range(80):
+        a, b = c.step(0.7, 0.8 - 0.01 * k), py.step(0.7, 0.8 - 0.01 * k)
+    assert abs(a.y - b.y) <= 1e-4
+    assert c.info["arena_used"] <= c.info["arena_bytes"]

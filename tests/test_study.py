@@ -312,7 +312,9 @@ def test_lost_scheduler_keeps_what_is_stored_and_resumes(tmp_path):
         cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
                                 "--out", str(out), "--scheduler", address],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        give_up = time.monotonic() + 120
         while len(runner.done_tasks(out)) < 2 and cli.poll() is None:
+            assert time.monotonic() < give_up, "no task stored in 120 s"
             time.sleep(0.005)
         assert cli.poll() is None, ("the study ended before the scheduler could be killed",
                                     cli.communicate()[1][-300:])

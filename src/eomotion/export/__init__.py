@@ -17,6 +17,7 @@ The folder::
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.resources
 import json
@@ -43,8 +44,6 @@ KIND, FORMAT = "eomotion-export", 1
 """The record's ``kind`` and ``version``."""
 BUILD_DIR = "build"
 """Where :func:`build_export` builds (and :class:`Compiled` looks for the library)."""
-DEFAULT_STATE_BYTES, DEFAULT_ARENA_BYTES = 4096, 0
-"""The state's and the arena's sizes [bytes] while ``_layout`` does not say."""
 
 
 def __getattr__(name: str) -> Any:
@@ -53,17 +52,20 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'eomotion.export' has no attribute {name!r}")
 
 
-def _with_n_max(gen: Any, name: str, n_max: object) -> Any:
-    """The MPC ``gen`` again with at most ``n_max`` blocks per horizon (its other settings
-    kept)."""
-    import dataclasses
-
-    from eomotion.generators.mpc import EOMPC, TOMPC
-
+def _check_n_max(name: str, n_max: object) -> None:
     if name not in ("tompc", "eompc"):
         raise ValueError(f"n_max: only tompc and eompc have horizons of blocks, got {name!r}")
     if isinstance(n_max, bool) or not isinstance(n_max, int) or not 2 <= n_max <= 200:
         raise ValueError(f"n_max must be an integer in [2, 200], got {n_max!r}")
+
+
+def _with_n_max(gen: Any, name: str, n_max: object) -> Any:
+    """The MPC ``gen`` again with at most ``n_max`` blocks per horizon (its other settings
+    kept)."""
+    from eomotion.generators.mpc import EOMPC, TOMPC
+
+    _check_n_max(name, n_max)
+    assert isinstance(n_max, int)
     b = gen.blocking
     if b.fixed is not None:
         raise ValueError("n_max: the generator has a fixed blocking; give its blocks instead")
@@ -132,6 +134,8 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
                          f"{precision!r}")
     instance("force", force, bool)
     instance("build", build, bool)
+    if n_max is not None:
+        _check_n_max(spec.name, n_max)
     target, old = _check_out(out, force)
     sources = _daqp.find_sources(daqp_src)
     gen = spec.build()
@@ -162,6 +166,8 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
               "spec": spec.to_dict(), "eomotion": __version__, "daqp": sources.version,
               "daqp_origin": sources.origin, "state_bytes": state_bytes,
               "arena_bytes": arena_bytes, "n_max": data.n_max, "dt": data.values["dt"],
+              "blocking": (None if not hasattr(gen, "blocking") else
+                           dataclasses.asdict(gen.blocking)),
               "axis": {k: data.values[k] for k in ("amax", "vmax", "ymax")},
               "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
               "files": sorted(files)}
@@ -173,16 +179,10 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
 
 def _sizes(name: str, n_max: int, precision: str) -> tuple[int, int]:
     """``(state_bytes, arena_bytes)`` of the runtime's layout for this export."""
-    try:
-        layout = importlib.import_module("eomotion.export._layout")
-    except ModuleNotFoundError as exc:
-        if exc.name != "eomotion.export._layout":
-            raise
-        return DEFAULT_STATE_BYTES, DEFAULT_ARENA_BYTES
-    state = int(layout.state_bytes(name, n_max, precision))
-    arena = int(layout.arena_bytes(name, n_max, precision)) \
-        if hasattr(layout, "arena_bytes") else DEFAULT_ARENA_BYTES
-    return state, arena
+    from eomotion.export import _layout
+
+    return (int(_layout.state_bytes(name, n_max, precision)),
+            int(_layout.arena_bytes(name, n_max, precision)))
 
 
 def read_record(folder: str | os.PathLike) -> dict[str, Any]:
@@ -299,7 +299,14 @@ def _owned(folder: Path) -> set[str]:
         listed = json.loads((folder / MANIFEST).read_text(encoding="utf-8")).get("files", [])
     except (OSError, ValueError, AttributeError):
         listed = []
-    return {str(f) for f in listed if isinstance(f, str)} | {MANIFEST}
+    return {str(f) for f in listed if isinstance(f, str) and _inside(str(f))} | {MANIFEST}
+
+
+def _inside(rel: str) -> bool:
+    """Whether ``rel`` is a plain relative path that stays inside its folder (a record that
+    lists ``../x`` or ``/x`` never makes ``force`` touch them)."""
+    p = Path(rel)
+    return bool(rel) and not p.is_absolute() and ".." not in p.parts and not rel.startswith("~")
 
 
 def _foreign(folder: Path) -> list[str]:

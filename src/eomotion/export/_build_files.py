@@ -46,7 +46,9 @@ set(EOMOTION_DAQP_SOURCES
 @DAQP_SOURCES@)
 
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  set_source_files_properties(${EOMOTION_SOURCES} PROPERTIES COMPILE_OPTIONS "-Wall;-Wextra")
+  # the state is an opaque byte array the runtime reads through its own struct
+  set_source_files_properties(${EOMOTION_SOURCES} PROPERTIES
+                              COMPILE_OPTIONS "-Wall;-Wextra;-fno-strict-aliasing")
   # DAQP's own flags (its setup.py)
   set(EOMOTION_DAQP_OPTIONS -fassociative-math -fno-signed-zeros -fno-trapping-math)
   if(EOMOTION_DAQP_O3 AND CMAKE_BUILD_TYPE STREQUAL "Release")

@@ -64,6 +64,11 @@ class DaqpSources:
     origin: str
 
 
+SUPPORTED = (0, 11)
+"""The DAQP minor version whose C API (``setup_daqp_main``, ``daqp_update_ldp``, the workspace
+and its allocation) the runtime calls, and whose 11 source files the CMake compiles."""
+
+
 def installed_version() -> str:
     """The version of the installed ``daqp`` package."""
     try:
@@ -108,6 +113,10 @@ def find_sources(daqp_src: str | os.PathLike | None = None, *,
         export at them.
     """
     version = installed_version()
+    if tuple(int(x) for x in re.findall(r"\d+", version)[:2]) != SUPPORTED:
+        raise ValueError(f"daqp {version} is installed; the export's runtime calls DAQP "
+                         f"{SUPPORTED[0]}.{SUPPORTED[1]}'s C API: pip install "
+                         f"'daqp=={SUPPORTED[0]}.{SUPPORTED[1]}.*'")
     if daqp_src is not None:
         return _from_given(daqp_src, version, "daqp_src")
     env = os.environ.get(ENV, "")

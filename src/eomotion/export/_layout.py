@@ -17,16 +17,19 @@ def arena_bytes(gen: str, n_max: int, precision: str) -> int:
     Condensing on the target is what a single-precision export does. The QP of ``n`` blocks
     holds its Hessian (n²), constraint matrix (2n²), DAQP's M (2n²), LDLᵀ factor
     ((n+1)(n+2)/2), R⁻¹ (n(n+1)/2) and about 50 vectors' worth of n; measured at n = 3 … 50
-    (36 540 bytes at n = 35 in single precision), this bounds it with 3–10 % to spare.
+    (36 540 bytes at n = 35 in single precision, on 64 bits: pointers and alignment are no
+    larger on a 32-bit target), with 2 % and 1 kB to spare. Init sets the largest QP up, so a
+    state that initialised never runs out; the slow test of tests/test_export.py initialises
+    exports at n = 2 … 200.
     """
     if gen not in _MPC or precision != "single":
         return 0
     n = int(n_max)
     words = 5 * n * n + (n + 1) * (n + 2) // 2 + n * (n + 1) // 2 + 50 * n + 100
-    return _REAL_BYTES[precision] * words
+    return -(-(_REAL_BYTES[precision] * words * 102 // 100 + 1024) // 16) * 16
 
 
 def state_bytes(gen: str, n_max: int, precision: str) -> int:
     """Bytes the public state type reserves: the runtime's scalars, the QP slot, the arena."""
     base = 1024 if gen in _MPC else 512  # 344 bytes on a Cortex-M4, under 1 kB on 64 bits
-    return base + arena_bytes(gen, n_max, precision)
+    return -(-(base + arena_bytes(gen, n_max, precision)) // 16) * 16  # a multiple of 16

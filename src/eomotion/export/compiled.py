@@ -14,6 +14,7 @@ import ctypes
 import math
 import os
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,8 @@ ERRORS = {-1: "EOMOTION_ERR_ARGUMENT", -2: "EOMOTION_ERR_INIT"}
 """The C's error codes."""
 ALIGN = 16
 """Alignment of the state buffer [bytes]."""
+_LOCKS: dict[str, threading.Lock] = {}
+"""One lock per loaded single-precision library (see ``Compiled.step``)."""
 
 
 def library_name(gen: str) -> str:
@@ -120,10 +123,19 @@ class Compiled:
             self._get_info = self._function(f"eomotion_{gen}_get_info",
                                             [p, ctypes.POINTER(info_t)], ctypes.c_int)
             self._free = self._function(f"eomotion_{gen}_free", [p], None)
+            state_size = self._function(f"eomotion_{gen}_state_size", [], ctypes.c_size_t)
         except AttributeError as exc:
             raise ValueError(f"{str(lib_path)!r} is not the library of a {gen} export: "
                              f"{exc}") from None
-        size = int(record["state_bytes"])
+        size = int(state_size())  # the library's own sizeof, not the record's word for it
+        if size < int(record["state_bytes"]):
+            raise ValueError(f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
+                             f"state_bytes differ): build it again with "
+                             f"`cmake --build {os.fspath(folder)}/build`")
+        # a single-precision library condenses its QPs through one pointer it shares between
+        # its states: its calls are serialised (ctypes lets go of the GIL during a call)
+        self._lock = _LOCKS.setdefault(str(lib_path.resolve()), threading.Lock()) \
+            if self.precision == "single" else None
         self._buffer = (ctypes.c_ubyte * (size + ALIGN))()
         address = ctypes.addressof(self._buffer)
         self._state = ctypes.c_void_p(address + (-address) % ALIGN)
@@ -211,8 +223,13 @@ class Compiled:
         ttg = check_command(self._axis, target, time_to_go)
         if self._handle is None:
             self._live()
-        rc = self._step(self._state, float(target), math.inf if ttg is None else ttg,
-                        self._point_ref)
+        if self._lock is None:
+            rc = self._step(self._state, float(target), math.inf if ttg is None else ttg,
+                            self._point_ref)
+        else:
+            with self._lock:
+                rc = self._step(self._state, float(target), math.inf if ttg is None else ttg,
+                                self._point_ref)
         if not 0 <= rc < 4:
             raise ValueError(self._error(f"eomotion_{self.generator}_step", rc))
         p = self._point

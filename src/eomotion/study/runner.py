@@ -258,10 +258,9 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
     cluster = None
     client = None
     n_done = 0
-    # distributed logs a lost scheduler as a traceback on stderr while the client tries to
+    # distributed's client logs a lost scheduler as a traceback on stderr while it tries to
     # reconnect; the study says what happened in one line instead (and how to resume)
-    quiet = [logging.getLogger(name) for name in ("distributed", *(
-        n for n in list(logging.Logger.manager.loggerDict) if n.startswith("distributed.")))]
+    quiet = [logging.getLogger("distributed.client")]  # the reconnection's tracebacks
     levels = [q.level for q in quiet]
     for q in quiet:
         q.setLevel(logging.CRITICAL)

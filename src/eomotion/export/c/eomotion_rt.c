@@ -58,9 +58,10 @@ typedef struct {
     eo_law law;        /* PTOS/PEOS: the axis limits' law; MPC: the fallback law */
     int step_qps, step_iters;
 #if EOMOTION_GENERATOR == EO_GEN_PEOS
-    eo_real clock;
+    double clock, cmd_deadline; /* the generator's own clock [s]: double in either precision
+                                   (a float's would stop counting 1 ms steps after hours) */
     int has_command, cmd_has_deadline, guarded;
-    eo_real cmd_target, cmd_deadline;
+    eo_real cmd_target;
     eo_law active;
 #endif
 #if EO_IS_MPC
@@ -409,12 +410,12 @@ static eo_law peos_lookup(const eo_state *s, eo_real target, eo_real ttg, int *g
 
 /* [peos.PEOS.step]; has_ttg = 0: no deadline */
 static int peos_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
-    eo_real deadline = has_ttg ? s->clock + ttg : 0;
+    double deadline = has_ttg ? s->clock + (double)ttg : 0.0;
     int change = !s->has_command || eo_fabs(s->cmd_target - target) > D.retarget_tol;
     if (!change) {
         if (s->cmd_has_deadline != has_ttg)
             change = 1;
-        else if (has_ttg && eo_fabs(deadline - s->cmd_deadline) > D.retime_tol &&
+        else if (has_ttg && fabs(deadline - s->cmd_deadline) > (double)D.retime_tol &&
                  !(ttg == 0 && s->cmd_deadline <= s->clock))
             change = 1;
     }
@@ -427,7 +428,7 @@ static int peos_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
         s->cmd_has_deadline = has_ttg;
         s->cmd_deadline = deadline;
     }
-    s->clock += D.dt;
+    s->clock += (double)D.dt;
     return ptos_advance(s, &s->active, target);
 }
 #endif
@@ -671,7 +672,9 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
     q->work.settings->iter_limit = D.iter_limit;
     flag = setup_daqp_main(&q->qp, &q->work, &setup_time, 0);
     if (flag < 0) {
-        q->work.settings = NULL; /* freed by DAQP on failure */
+        /* DAQP freed its workspace but not the settings given to it (it leaves them to us) */
+        EO_FREE(q->work.settings);
+        q->work.settings = NULL;
         goto done;
     }
     q->ready = 1;
@@ -686,7 +689,10 @@ done:
 
 #if !EOMOTION_CONDENSE_ON_TARGET
 static void qp_release(eo_qp *q, int owns_a) {
-    if (q->ready) free_daqp_workspace(&q->work); /* frees its settings too */
+    if (q->ready) {
+        free_daqp_ldp(&q->work);       /* the LDP: M, R^-1, d, the equality reduction */
+        free_daqp_workspace(&q->work); /* the rest, its settings too */
+    }
     EO_FREE(q->H);
     EO_FREE(q->f);
     if (owns_a) EO_FREE(q->A);
@@ -706,6 +712,7 @@ static eo_qp *qp_get(eo_state *s, int family, int j) {
     if (!(s->slot.ready && s->slot_family == family && s->slot_j == j)) {
         s->slot.ready = 0; /* the arena is emptied: nothing of the last QP is freed */
         s->arena_top = 0;
+        s->arena_overflow = 0;
         eo_arena_owner = s;
         if (qp_setup(&s->slot, j, family, NULL) < 0 || s->arena_overflow) {
             eo_arena_owner = NULL;
@@ -986,6 +993,7 @@ int EO_NAME(init)(EO_STATE_TYPE *g) {
     {
         int j;
         s->fast = EO_ALLOC(sizeof(eo_qp) * (size_t)D.n_horizons);
+        if (s->fast != NULL) memset(s->fast, 0, sizeof(eo_qp) * (size_t)D.n_horizons);
 #if EOMOTION_GENERATOR == EO_GEN_EOMPC
         s->energy = EO_ALLOC(sizeof(eo_qp) * (size_t)D.n_horizons);
         if (s->energy != NULL) memset(s->energy, 0, sizeof(eo_qp) * (size_t)D.n_horizons);
@@ -994,7 +1002,6 @@ int EO_NAME(init)(EO_STATE_TYPE *g) {
             EO_NAME(free)(g);
             return EOMOTION_ERR_INIT;
         }
-        memset(s->fast, 0, sizeof(eo_qp) * (size_t)D.n_horizons);
         for (j = 0; j < D.n_horizons; j++) {
             if (qp_setup(&s->fast[j], j, 0, NULL) < 0 ||
                 (s->energy != NULL && qp_setup(&s->energy[j], j, 1, s->fast[j].A) < 0)) {
@@ -1055,6 +1062,8 @@ int EO_NAME(step)(EO_STATE_TYPE *g, eo_real target, eo_real time_to_go, EO_SETPO
     sp->iterations = s->step_iters;
     return status;
 }
+
+size_t EO_NAME(state_size)(void) { return sizeof(EO_STATE_TYPE); }
 
 int EO_NAME(get_info)(const EO_STATE_TYPE *g, EO_INFO *info) {
     const eo_state *s;
