@@ -18,7 +18,6 @@ double export's. Those are host times, not M4 times.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import re
 import shutil
 import sys
@@ -30,7 +29,6 @@ import numpy as np
 
 from _common import add_out_options, begin, finish, print_json
 from bench_export import c_row, export_built, flags, moves, python_steps, run, stats
-from eomotion.generators.mpc import EOMPC, Blocking
 from eomotion.generators.registry import GeneratorSpec
 
 M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-Os",
@@ -65,26 +63,6 @@ int main(void) {
 
 BASELINE = "int main(void) { for (;;) { } }\n"
 """The firmware without a generator: newlib-nano's start-up and C library alone."""
-
-
-@dataclasses.dataclass(frozen=True)
-class BlockedSpec(GeneratorSpec):
-    """An EOMPC spec with another Nmax: ``export`` takes a :class:`GeneratorSpec` only and builds
-    the generator from it, and the spec has no blocking (its record does not say the Nmax; the
-    export's ``n_max`` does)."""
-
-    n_max: int = 35
-
-    def build(self):  # type: ignore[override]
-        return EOMPC(self.axis.axis(), power=self.power, backend=self.backend,
-                     blocking=Blocking(n_max=self.n_max))
-
-
-def spec_of(gen: str, n_max: int) -> GeneratorSpec:
-    """The spec of an export: the registry's, or :class:`BlockedSpec` off Nmax 35."""
-    if gen == "eompc" and n_max != 35:
-        return BlockedSpec("eompc", n_max=n_max)
-    return GeneratorSpec(gen)
 
 
 def tool(name: str) -> str:
@@ -240,11 +218,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         baseline = size(link(work, "baseline", BASELINE, None, None))
         for gen, n_max in EXPORTS:
             folder = work / (f"{gen}{n_max}" if n_max else gen)
-            spec = spec_of(gen, n_max)
+            spec = GeneratorSpec(gen)
             if (gen, n_max) == ("eompc", 35):
                 export_built(spec, folder, "single")  # the host build too, for below
-            else:
-                export(spec, folder, precision="single")
+            else:  # Nmax 30, 25: the export's own n_max (eomotion export --n-max)
+                export(spec, folder, precision="single",
+                       n_max=n_max if gen == "eompc" else None)
             row = cross(folder, gen, work)
             sizes.append({"generator": gen, "n_max": n_max, **row})
         export_built(GeneratorSpec("eompc"), work / "eompc35-double")
