@@ -1,8 +1,11 @@
 /* eomotion runtime: PTOS, PEOS, TOMPC and EOMPC of the Python library, in C99.
  *
  * Every function here is a line-by-line port of the Python generator it names (the module and
- * function in brackets), with the same order of floating-point operations, so that a double
- * export steps as the Python generator does (tested to 1e-9). No recursion; every loop is
+ * function in brackets). The laws, the limits and Problem B keep the Python's order of
+ * floating-point operations (PTOS and PEOS step bit for bit); the QPs are condensed here by the
+ * same formulas but their own sums and a Cholesky solve, so a double export's MPC steps agree
+ * with the Python's to about 1e-10 (tested to 1e-9), and a status decided at a knife edge can
+ * differ (docs/export.md). No recursion; every loop is
  * bounded; the QP solver (DAQP) has its iteration limit set (eo_data.iter_limit).
  *
  * Memory: by default (double) init allocates one DAQP workspace per horizon and objective, as
