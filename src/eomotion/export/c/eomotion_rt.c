@@ -116,6 +116,7 @@ void *eo_arena_calloc(size_t count, size_t size) {
 
 void eo_arena_free(void *p) { (void)p; }
 
+#if EO_IS_MPC
 /* size bytes past the top, not reserved (the next allocation may take them); NULL if the
    arena cannot hold them */
 static c_float *eo_arena_scratch(size_t size) {
@@ -131,6 +132,7 @@ static c_float *eo_arena_scratch(size_t size) {
     if (end > s->arena_used) s->arena_used = end;
     return (c_float *)(void *)((unsigned char *)s->arena_ + start);
 }
+#endif
 #endif
 
 /* -- the PTOS law (eomotion.generators.ptos) ----------------------------------------------- */
@@ -288,6 +290,21 @@ static void advance(eo_real *py, eo_real *pv, eo_real u, eo_real dt) {
     *pv = v1;
 }
 
+/* At the target and at rest, within tol [m], [m/s] (the Python generators' test). In single
+ * precision also within what a float state can resolve: near y a step moves the position by
+ * nothing below half an ulp of y, so a velocity under 2 ulp(y)/dt may never bring y nearer,
+ * and the state would stay MOVING for ever a few ulps from the target. */
+static int settled(eo_real target, eo_real y, eo_real v, eo_real tol, eo_real dt) {
+#ifdef DAQP_SINGLE_PRECISION
+    eo_real ulp = (eo_fabs(y) > eo_fabs(target) ? eo_fabs(y) : eo_fabs(target)) * FLT_EPSILON;
+    eo_real ty = tol > 4 * ulp ? tol : 4 * ulp, tv = tol > 2 * ulp / dt ? tol : 2 * ulp / dt;
+    return eo_fabs(target - y) <= ty && eo_fabs(v) <= tv;
+#else
+    (void)dt;
+    return eo_fabs(target - y) <= tol && eo_fabs(v) <= tol;
+#endif
+}
+
 #if EO_IS_MPC || EOMOTION_GENERATOR == EO_GEN_PEOS
 /* [axis.Axis.min_time] under limits (a, vm), v0 within +-vm */
 static eo_real rest_to_rest(eo_real d, eo_real a, eo_real vm) {
@@ -321,7 +338,7 @@ static int ptos_advance(eo_state *s, const eo_law *w, eo_real target) {
     s->y = y;
     s->v = v;
     s->u = u;
-    return (eo_fabs(target - y) <= tol && eo_fabs(v) <= tol) ? EOMOTION_SETTLED : EOMOTION_MOVING;
+    return settled(target, y, v, tol, dt) ? EOMOTION_SETTLED : EOMOTION_MOVING;
 }
 #endif
 
@@ -907,7 +924,7 @@ static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
     } else if (!stoppable(y, v, ts)) {
         eo_plan brake = {EOMOTION_FALLBACK, 0, 0, 0};
         p = brake;
-    } else if (eo_fabs(target - y) <= tol && eo_fabs(v) <= tol) { /* [mpc.plan] */
+    } else if (settled(target, y, v, tol, ts)) { /* [mpc.plan] */
         eo_plan settled = {EOMOTION_SETTLED, 0, 0, 0};
         p = settled;
     } else {
@@ -935,7 +952,7 @@ static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
     s->v = v;
     s->u = u;
     status = p.status;
-    if (eo_fabs(target - y) <= tol && eo_fabs(v) <= tol) status = EOMOTION_SETTLED;
+    if (settled(target, y, v, tol, ts)) status = EOMOTION_SETTLED;
     return status;
 }
 #endif /* EO_IS_MPC */
