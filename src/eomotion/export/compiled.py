@@ -28,6 +28,8 @@ ERRORS = {-1: "EOMOTION_ERR_ARGUMENT", -2: "EOMOTION_ERR_INIT"}
 """The C's error codes."""
 ALIGN = 16
 """Alignment of the state buffer [bytes]."""
+_FLT_MAX = 3.4028234663852886e38
+"""The largest float: a longer time to go given to a single-precision library."""
 _LOCKS: dict[str, threading.Lock] = {}
 """One lock per loaded single-precision library (see ``Compiled.step``)."""
 
@@ -223,6 +225,8 @@ class Compiled:
         ttg = check_command(self._axis, target, time_to_go)
         if self._handle is None:
             self._live()
+        if ttg is not None and self.precision == "single" and ttg > _FLT_MAX:
+            ttg = _FLT_MAX  # a finite deadline stays finite in a float (inf: none at all)
         if self._lock is None:
             rc = self._step(self._state, float(target), math.inf if ttg is None else ttg,
                             self._point_ref)
