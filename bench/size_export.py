@@ -236,8 +236,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                 "exports": [list(e) for e in EXPORTS], "passes": r.args.passes,
                 "arm_gcc": compiler.splitlines()[0],
                 "note": "flash = text + data (the data's initial values), RAM = data + bss; "
-                        "Nmax 30 and 25 through a GeneratorSpec subclass (export takes no "
-                        "blocking); condensing figures are host times, not Cortex-M4 times"}
+                        "Nmax 30 and 25 through export(n_max=...); condensing figures are "
+                        "host times, not Cortex-M4 times"}
     rec = finish(r, "size_export.py", settings, results)
     if r.args.json:
         print_json(rec)

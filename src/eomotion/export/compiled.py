@@ -19,8 +19,13 @@ from pathlib import Path
 from typing import Any
 
 from eomotion.axis import Axis
-from eomotion.generators.base import Setpoint, Status, check_command, check_state
-from eomotion.models import AxisModel
+from eomotion.generators.base import (
+    ReferenceModel,
+    Setpoint,
+    Status,
+    check_command,
+    check_state,
+)
 
 STATUSES = (Status.MOVING, Status.SETTLED, Status.LATE, Status.FALLBACK)
 """``Status`` by the C's status code (``EOMOTION_MOVING`` 0 … ``EOMOTION_FALLBACK`` 3)."""
@@ -60,7 +65,7 @@ def _structs(real: Any) -> tuple[type[ctypes.Structure], type[ctypes.Structure]]
     return Point, Info
 
 
-class Compiled:
+class Compiled(ReferenceModel):
     """The generator of an export, running its built shared library.
 
     Parameters
@@ -77,9 +82,6 @@ class Compiled:
     last_qps, last_iterations : int
         QPs solved and their DAQP iterations in the last step (0 for PTOS and PEOS).
     """
-
-    kinds: tuple[str, ...] = ("rigid",)
-    """The axis models it plans on."""
 
     def __init__(self, folder: str | os.PathLike) -> None:
         from eomotion.export import BUILD_DIR, MANIFEST, read_record
@@ -105,9 +107,9 @@ class Compiled:
                              f"export ({MANIFEST}), built from an earlier one: build it again "
                              f"with `cmake --build {shown}/build`")
         axis = record["axis"]
-        self._axis = Axis(amax=float(axis["amax"]), vmax=float(axis["vmax"]),
-                          ymax=float(axis["ymax"]))
-        self._model = AxisModel.rigid(self._axis.amax, self._axis.vmax, self._axis.ymax)
+        # the axis, the period, the rigid model and the reference state, as every generator
+        super().__init__(Axis(amax=float(axis["amax"]), vmax=float(axis["vmax"]),
+                              ymax=float(axis["ymax"])), float(record["dt"]))
         real = ctypes.c_double if self.precision == "double" else ctypes.c_float
         self._point_t, info_t = _structs(real)
         try:
@@ -158,12 +160,10 @@ class Compiled:
             raise ValueError(f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
                              f"{', '.join(off) or 'precision'} differ): build it again with "
                              f"`cmake --build {shown}/build`")
-        self._dt = float(record["dt"])
         self._point = self._point_t()
         self._point_ref = ctypes.byref(self._point)
         self.last_qps = 0
         self.last_iterations = 0
-        self._y, self._v = 0.0, 0.0
 
     @property
     def info(self) -> dict[str, Any]:
@@ -191,26 +191,6 @@ class Compiled:
             raise ValueError(self._error(call, rc))
 
     # -- the generator protocol -----------------------------------------------------------
-
-    @property
-    def dt(self) -> float:
-        """Update period [s]."""
-        return self._dt
-
-    @property
-    def axis(self) -> Axis:
-        """The axis limits of the export."""
-        return self._axis
-
-    @property
-    def model(self) -> AxisModel:
-        """The model it plans on: the rigid axis of the export's limits."""
-        return self._model
-
-    @property
-    def reference_model(self) -> AxisModel:
-        """The model its setpoints carry: the rigid axis."""
-        return self._model
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state to ``y`` [m], ``v`` [m/s] (inside the axis limits)."""
