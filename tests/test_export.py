@@ -644,3 +644,15 @@ def test_the_arena_holds_the_largest_qp_at_every_n_max(tmp_path, daqp_src, n_max
         a, b = c.step(0.7, 0.8 - 0.01 * k), py.step(0.7, 0.8 - 0.01 * k)
     assert abs(a.y - b.y) <= 1e-4
     assert c.info["arena_used"] <= c.info["arena_bytes"]
+
+
+def test_another_daqp_minor_version_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    """The runtime calls DAQP 0.11's C API: another installed minor version is refused before
+    anything is written, in one line that says which to install."""
+    monkeypatch.setattr(_daqp, "installed_version", lambda: "0.10.2")
+    with pytest.raises(ValueError, match=re.escape("daqp 0.10.2 is installed")):
+        _daqp.find_sources()
+    code = main(["export", "--generator", "ptos", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "pip install 'daqp==0.11.*'" in err[0]
+    assert not (tmp_path / "x").exists()
