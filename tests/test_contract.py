@@ -271,3 +271,98 @@ def test_every_generator_keeps_its_promises_on_models(name, model_key, data):
             statuses.append(sp.status)
             y, v = sp.y, sp.v
     assert statuses[-1] is Status.SETTLED, (name, model_key, statuses[-1], y - target, v)
+
+
+# -- a new target beyond the longest horizon is a new move, on every model -------------------
+
+SLOW_MODELS = {  # v̂ = 1 m/s over ±1.9 m: a move across the stroke takes longer than 2 s
+    "rigid-slow": AxisModel.rigid(30.0, 1.0, 1.9),
+    "jerk-slow": AxisModel.jerk_limited(30.0, 1.0, 1.9, 2000.0),
+    "two-mass-slow": AxisModel.two_mass(30.0, 1.0, 1.9),
+    "viscous": AxisModel.from_matrices([[0.0, 1.0], [0.0, -1.5]], [0.0, 1.0],
+                                       states=("y", "v"), position=0, velocity=1,
+                                       state_max=(1.9, 1.0), input_max=10.0),
+}
+RETARGET_CASES = 200 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 6
+RETARGET_CASES = int(os.environ.get("EOMOTION_RETARGET_CASES", RETARGET_CASES))
+_SLOW_BUILT: dict[tuple[str, str], object] = {}
+_DENSE = 200  # points per step of the dense between-sample check
+
+
+def _slow_built(name: str, key: str):
+    if (name, key) not in _SLOW_BUILT:
+        _SLOW_BUILT[name, key] = build(name, SLOW_MODELS[key])
+    return _SLOW_BUILT[name, key]
+
+
+def _state(model: AxisModel, sp) -> np.ndarray:
+    return np.asarray(sp.state) if sp.state else np.array([sp.y, sp.v])
+
+
+def _dense_maps(model: AxisModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The state at _DENSE points inside a held step, from scipy's expm (not the model's own
+    discretisation): x(s) = Φ(s) x0 + Γ(s) u."""
+    from scipy.linalg import expm
+
+    n = model.n
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = np.asarray(model.a_c)
+    aug[:n, n] = np.asarray(model.b_c)
+    maps = [expm(aug * dt * (i + 1) / _DENSE) for i in range(_DENSE)]
+    return np.stack([e[:n, :n] for e in maps]), np.stack([e[:n, n] for e in maps])
+
+
+@pytest.mark.parametrize("key", SLOW_MODELS)
+@pytest.mark.parametrize("name", MPCS)
+@settings(max_examples=RETARGET_CASES, deadline=None,
+          derandomize=os.environ.get("CI") is not None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(data=st.data())
+def test_mpcs_take_a_target_beyond_the_horizon_as_a_new_move(name, key, data):
+    """Moving toward one stroke end, the command jumps to the other, farther than the longest
+    horizon (2 s) reaches, with or without a deadline: the MPC turns at once and arrives no
+    later than the time-optimal reference (an LP over the model discretised by scipy, input free
+    at every sample: tests/time_optimal_ref.py) allows, plus 2 % and 2 samples — or at the
+    deadline, if that is later and can be met — and never earlier than that reference (it is a
+    lower bound). Every box holds at the samples, and between them to within crossing_bound."""
+    from eomotion.generators.mpc import crossing_bound
+    from time_optimal_ref import feasible
+
+    model = SLOW_MODELS[key]
+    gen = _slow_built(name, key)
+    dt = gen.dt
+    side = data.draw(st.sampled_from([-1.0, 1.0]), label="side")
+    y0 = data.draw(st.floats(-0.5, 0.5), label="y0") * model.ymax
+    first = -side * model.ymax * data.draw(st.floats(0.6, 1.0), label="first")
+    run = data.draw(st.integers(5, 60), label="steps toward the first target")
+    target = side * model.ymax * data.draw(st.floats(0.6, 1.0), label="target")
+    ttg = data.draw(st.one_of(st.none(), st.floats(0.1, 4.0)), label="time to go")
+    gen.reset(y0, 0.0)
+    for _ in range(run):
+        sp = gen.step(first, None)
+    x0 = _state(model, sp)
+    box = np.asarray(model.state_max)
+    bound = np.zeros(model.n) if model.is_rigid else crossing_bound(model, dt)
+    phi, gam = _dense_maps(model, dt)
+    x, arrival = x0, None
+    t_min = model.axis().min_time(float(x0[model.position]), 0.0, target) + 1.0
+    for k in range(int(1.5 * max(t_min, ttg or 0.0) / dt) + 400):
+        sp = gen.step(target, None if ttg is None else max(ttg - k * dt, 0.0))
+        x1 = _state(model, sp)
+        assert np.all(np.abs(x1) <= box * (1 + REL)), (name, key, k, x1)
+        inside = np.abs(phi @ x + gam * (sp.a if model.is_rigid else sp.u))  # (_DENSE, n)
+        assert np.all(inside <= box + bound + 1e-12), (name, key, k, float(np.max(inside - box)))
+        x = x1
+        if sp.status is Status.SETTLED:
+            arrival = k + 1
+            break
+    assert arrival is not None, (name, key, "never settled")
+    # the reference's least K (feasibility is monotone in K: at rest, the axis can stay) is at
+    # most the arrival, and more than what the arrival's allowance leaves below it
+    assert feasible(model, x0, target, arrival, dt), (name, key, "faster than the bound")
+    k_short = math.ceil((arrival - 2) / 1.02) - 1
+    if feasible(model, x0, target, k_short, dt):  # the MPC is late against the fastest move
+        meets = ttg is not None and math.floor(ttg / dt + 1e-9) >= k_short \
+            and feasible(model, x0, target, math.floor(ttg / dt + 1e-9), dt)
+        assert name == "eompc" and meets and arrival <= ttg / dt + 2, \
+            (name, key, arrival, k_short, ttg)

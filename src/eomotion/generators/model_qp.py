@@ -26,6 +26,7 @@ linear in the coefficients.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import null_space
 
 from eomotion.energy import PowerModel
 from eomotion.generators.qp import FAST_EFFORT_WEIGHT, QPStatus, _make_backend
@@ -58,10 +59,15 @@ class ModelQP:
         The exact loss (EOMPC) or the time-optimal objective (TOMPC).
     backend : str
         ``"daqp"`` or ``"qpoases"``.
+    free_end : bool
+        At rest *anywhere* inside the stroke at the end, not at the target (the approach
+        toward a target no horizon reaches: the time-optimal objective then closes the
+        distance as fast as the boxes allow). Default False.
     """
 
     def __init__(self, model: AxisModel, ts: float, blocks: np.ndarray,
-                 objective: PowerModel | str, backend: str = "daqp") -> None:
+                 objective: PowerModel | str, backend: str = "daqp", *,
+                 free_end: bool = False) -> None:
         b = np.asarray(blocks, dtype=int)
         m, n = b.size, model.n
         tau = b * ts
@@ -91,12 +97,23 @@ class ModelQP:
         rows_p = np.vstack([rows_p, inner_p])
         hi_box = np.concatenate([hi_box, inner_hi])
         is_pos = np.concatenate([is_pos, inner_pos])
+        if free_end:
+            # at rest somewhere: x_K on the rest direction (Nᵀ x_K = 0, N ⟂ r), its position
+            # of interest inside the narrowed stroke
+            rows_g = np.vstack([rows_g, gam[-1][model.position]])
+            rows_p = np.vstack([rows_p, np.concatenate([[0.0], phi[-1][model.position]])])
+            hi_box = np.concatenate([hi_box, [box[model.position] - margin]])
+            is_pos = np.concatenate([is_pos, [True]])
+            perp = null_space(model.rest[None, :]).T  # (n − 1, n)
+            end_g, end_p = perp @ gam[-1], np.column_stack([np.zeros(n - 1), perp @ phi[-1]])
+        else:  # x_K − y_des·r = 0 (the last sample is the terminal equality)
+            end_g, end_p = gam[-1], np.column_stack([-model.rest, phi[-1]])
+        self.free_end = free_end
         self._pos_rows = np.flatnonzero(is_pos)
         n_box = rows_g.shape[0]
-        # x_K − y_des·r = 0 (the last sample is the terminal equality)
-        a_mat = np.vstack([rows_g, gam[-1]])
-        p_mat = np.vstack([rows_p, np.column_stack([-model.rest, phi[-1]])])
-        hi_arr = np.concatenate([hi_box, np.zeros(n)])
+        a_mat = np.vstack([rows_g, end_g])
+        p_mat = np.vstack([rows_p, end_p])
+        hi_arr = np.concatenate([hi_box, np.zeros(end_g.shape[0])])
 
         # objective ½uᵀHu + (F p)ᵀu
         f = np.zeros((m, n + 1))

@@ -105,7 +105,12 @@ class _TwoLayerMPC(ReferenceModel):
             self._sub_box = np.tile(self._box[boxed], SUBSTEPS)
             # rows of positions (which give way, when no input keeps every box)
             self._sub_pos = np.tile(model.position_states()[boxed], SUBSTEPS)
+            # toward a target no horizon reaches: the longest horizon, at rest anywhere
+            longest = self._fast.qps[-1]
+            self._approach = ModelQP(model, self._dt, longest.blocks, "fast", backend,
+                                     free_end=True)
         self._tail = _EMPTY  # the last plan's inputs after its first sample, per sample
+        self._tail_target = math.nan  # the target the tail ends at rest at
         self._fallback = sampled_ptos(self._axis, self._dt)
         self._prev_samples = 0
 
@@ -218,6 +223,7 @@ class _TwoLayerMPC(ReferenceModel):
             u = float(plan.u[0])
             self._prev_samples = plan.samples
             self._tail = np.repeat(plan.u, plan.blocks)[1:]
+            self._tail_target = target
         else:
             u, status = self._model_fallback(x, target), Status.FALLBACK
         umax = m.input_max
@@ -258,25 +264,38 @@ class _TwoLayerMPC(ReferenceModel):
         keep = ~self._sub_pos
         lo, hi = _interval(c[keep], s[keep], box[keep], self._model.input_max)
         if lo > hi:
-            return u  # not even those: the plan's
+            # not even those (a state a fallback step left, e.g. at v̂ with the acceleration
+            # still toward the box): the input that crosses them least, relative to each box
+            lo, hi = _least_crossing(c[keep], s[keep], box[keep], self._model.input_max)
         # the positions give way (the plan, with its stroke widened, brings them back) and
         # every other box holds
         return float(min(max(u, lo), hi))
 
     def _model_fallback(self, x: np.ndarray, target: float) -> float:
-        """No horizon reaches the target: the last plan's next input (it keeps every box and
-        ends at rest at its own target); without one, the time-optimal motion to a target
-        nearer by halves, down to braking where the axis is; failing all, hold."""
-        if self._tail.size:
+        """No horizon reaches the target.
+
+        In order: the last plan's next input, if that plan was toward this very target (it
+        keeps every box and ends at rest there); else the approach — the longest horizon's
+        time-optimal objective toward the target with the axis at rest *anywhere* inside the
+        stroke at its end (a new target is a new move: as fast as the boxes allow from where
+        the axis is, never first to an old target); failing that, the time-optimal motion to
+        a target nearer by halves, down to braking where the axis is; failing all, hold."""
+        m = self._model
+        aim = max(-m.ymax, min(m.ymax, target))
+        if self._tail.size and self._tail_target == target:
             u, self._tail = float(self._tail[0]), self._tail[1:]
             return u
-        m = self._model
+        self._tail = _EMPTY
+        status, w = self._approach.solve_state(x, aim)
+        if status is QPStatus.OPTIMAL:
+            return float(w[0])  # re-planned every step: no tail
         y = float(x[m.position])
         for lam in (0.5, 0.25, 0.125, 0.0):
             nearer = y + lam * (target - y)
             plan = self._fastest(x, nearer, 0, Status.FALLBACK, 0)
             if plan.u.size:
                 self._tail = np.repeat(plan.u, plan.blocks)[1:]
+                self._tail_target = nearer
                 return float(plan.u[0])
         # a start that cannot stop inside the stroke: brake and come back time-optimally,
         # the position boxes widened to what braking needs (as the rigid MPC does)
@@ -285,10 +304,10 @@ class _TwoLayerMPC(ReferenceModel):
         room = v * v / m.amax + v * (m.amax / m.jmax if math.isfinite(m.jmax) else 0.0)
         room += 0.01 * m.ymax
         for grow in (1.0, 2.0, 4.0):
-            plan = self._fastest(x, max(-m.ymax, min(m.ymax, target)), 0, Status.FALLBACK, 0,
-                                 stroke=excursion + grow * room)
+            plan = self._fastest(x, aim, 0, Status.FALLBACK, 0, stroke=excursion + grow * room)
             if plan.u.size:
                 self._tail = np.repeat(plan.u, plan.blocks)[1:]
+                self._tail_target = target
                 return float(plan.u[0])
         return 0.0
 
@@ -462,3 +481,43 @@ def _interval(c: np.ndarray, s: np.ndarray, box: np.ndarray, umax: float
     hi = min(np.min(a[up], initial=umax), np.min(b[down], initial=umax), umax)
     lo = max(np.max(b[up], initial=-umax), np.max(a[down], initial=-umax), -umax)
     return float(lo), float(hi)
+
+
+def _least_crossing(c: np.ndarray, s: np.ndarray, box: np.ndarray, umax: float
+                    ) -> tuple[float, float]:
+    """The inputs in ``[−umax, umax]`` that minimise ``max_i |c_i + s_i·u| / box_i`` (a convex
+    piecewise-linear function of ``u``), as ``(lo, hi)``: the boxes widened by the least
+    common factor that lets an input keep them all, found by bisection on that factor."""
+    ratio_lo = 0.0
+    # every input keeps these (widened a hair: the flat rows' test is strict)
+    ratio_hi = float(np.max((np.abs(c) + np.abs(s) * umax) / box)) * (1.0 + 1e-9)
+    lo, hi = _interval(c, s, box * ratio_hi, umax)
+    for _ in range(100):
+        mid = 0.5 * (ratio_lo + ratio_hi)
+        if not ratio_lo < mid < ratio_hi:
+            break
+        lo_m, hi_m = _interval(c, s, box * mid, umax)
+        if lo_m <= hi_m:
+            ratio_hi, lo, hi = mid, lo_m, hi_m
+        else:
+            ratio_lo = mid
+    return lo, hi
+
+
+def crossing_bound(model: AxisModel, ts: float) -> np.ndarray:
+    """How far [each state's unit] a boxed state of ``model`` can cross its box between two of
+    the :data:`SUBSTEPS` points of a step of ``ts`` at which the MPC keeps it, per state.
+
+    Between two points ``h = ts/SUBSTEPS`` apart at which ``|x_i| <= box_i`` holds, the excess
+    is at most ``max |ẍ_i|·h²/8``; with ``ẍ = A²x + ABu`` over the boxes and ``|u| <= û`` that
+    is ``(Σ_j |A²_ij|·box_j + |(AB)_i|·û)·h²/8`` (``inf`` for a state whose bound involves an
+    unboxed one). Rigid position: ``â·h²/8``; jerk-limited velocity: ``ĵ·h²/8``.
+    """
+    a = np.asarray(model.A)
+    b = np.asarray(model.B).reshape(-1)
+    box = np.asarray(model.state_max, dtype=float)
+    a2, ab = np.abs(a @ a), np.abs(a @ b)
+    with np.errstate(invalid="ignore"):  # 0·inf: a state that does not enter
+        terms = np.where(a2 > 0.0, a2 * box[None, :], 0.0)
+    h = ts / SUBSTEPS
+    return (terms.sum(axis=1) + ab * model.input_max) * h * h / 8.0
