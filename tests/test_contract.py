@@ -33,6 +33,7 @@ CASES = 10_000 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 200
 REL = 1e-9
 DEFAULT_TABLES = PEOSTables.default()
 MPCS = ("tompc", "eompc")
+_DENSE = 200  # points per step of the dense between-sample check
 
 
 @dataclass(frozen=True)
@@ -192,6 +193,23 @@ def test_every_generator_keeps_its_promises_random(name, data, in_loop):
         _drive_direct(name, case)
 
 
+def _state(model: AxisModel, sp) -> np.ndarray:
+    return np.asarray(sp.state) if sp.state else np.array([sp.y, sp.v])
+
+
+def _dense_maps(model: AxisModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The state at _DENSE points inside a held step, from scipy's expm (not the model's own
+    discretisation): x(s) = Φ(s) x0 + Γ(s) u."""
+    from scipy.linalg import expm
+
+    n = model.n
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = np.asarray(model.a_c)
+    aug[:n, n] = np.asarray(model.b_c)
+    maps = [expm(aug * dt * (i + 1) / _DENSE) for i in range(_DENSE)]
+    return np.stack([e[:n, :n] for e in maps]), np.stack([e[:n, n] for e in maps])
+
+
 # -- the same promises on the axis models other than the rigid one --------------------------
 
 MODELS = {
@@ -252,6 +270,12 @@ def test_every_generator_keeps_its_promises_on_models(name, model_key, data):
     box = np.asarray(model.state_max)
     statuses, last = [], len(segments) - 1
     y, v = y0, v0
+    if name in MPCS:  # between the samples too, to within the stated bound
+        from eomotion.generators.mpc import crossing_bound
+
+        phi, gam = _dense_maps(model, gen.dt)
+        over = box + crossing_bound(model, gen.dt) + 1e-12
+        x = model.state(y0, v0)
     for i, (duration, target, ttg) in enumerate(segments):
         if i == last:  # generous: the jerk ramps and the time to go on top of the bang-bang
             t_min = model.axis().min_time(y, max(-model.vmax, min(model.vmax, v)), target)
@@ -262,9 +286,12 @@ def test_every_generator_keeps_its_promises_on_models(name, model_key, data):
             values = [sp.y, sp.v, sp.a, sp.u, *sp.state]
             assert all(math.isfinite(x) for x in values), (name, sp)
             if sp.state:  # the model's own state: every box, on every step
-                x = np.abs(np.asarray(sp.state))
-                assert np.all(x <= box * (1 + REL)), (name, model_key, sp.state)
+                x1 = np.asarray(sp.state)
+                assert np.all(np.abs(x1) <= box * (1 + REL)), (name, model_key, sp.state)
                 assert abs(sp.u) <= model.input_max * (1 + REL), (name, sp.u)
+                inside = np.abs(phi @ x + gam * sp.u)
+                assert np.all(inside <= over), (name, model_key, float(np.max(inside - box)))
+                x = x1
             else:  # Ruckig on a jerk-limited axis: the rigid limits of its steps
                 assert abs(sp.a) <= model.amax * (1 + REL) and abs(sp.v) <= model.vmax \
                     * (1 + REL) and abs(sp.y) <= model.ymax * (1 + REL), (name, sp)
@@ -286,30 +313,12 @@ SLOW_MODELS = {  # v̂ = 1 m/s over ±1.9 m: a move across the stroke takes long
 RETARGET_CASES = 200 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 6
 RETARGET_CASES = int(os.environ.get("EOMOTION_RETARGET_CASES", RETARGET_CASES))
 _SLOW_BUILT: dict[tuple[str, str], object] = {}
-_DENSE = 200  # points per step of the dense between-sample check
 
 
 def _slow_built(name: str, key: str):
     if (name, key) not in _SLOW_BUILT:
         _SLOW_BUILT[name, key] = build(name, SLOW_MODELS[key])
     return _SLOW_BUILT[name, key]
-
-
-def _state(model: AxisModel, sp) -> np.ndarray:
-    return np.asarray(sp.state) if sp.state else np.array([sp.y, sp.v])
-
-
-def _dense_maps(model: AxisModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The state at _DENSE points inside a held step, from scipy's expm (not the model's own
-    discretisation): x(s) = Φ(s) x0 + Γ(s) u."""
-    from scipy.linalg import expm
-
-    n = model.n
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n] = np.asarray(model.a_c)
-    aug[:n, n] = np.asarray(model.b_c)
-    maps = [expm(aug * dt * (i + 1) / _DENSE) for i in range(_DENSE)]
-    return np.stack([e[:n, :n] for e in maps]), np.stack([e[:n, n] for e in maps])
 
 
 @pytest.mark.parametrize("key", SLOW_MODELS)
