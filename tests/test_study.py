@@ -174,8 +174,11 @@ def test_folder_rules(tmp_path):
     runner._remove_leftovers(out)
     assert not [f for f in (out / runner.RESULTS).iterdir() if f.name.startswith(".")]
     assert runner.prepare(spec, out) == out  # same spec: resume
-    other = parse(SMALL.replace("samples = 3", "samples = 4"))
-    with pytest.raises(ValueError, match=r"another spec.*--force"):
+    more = parse(SMALL.replace("samples = 3", "samples = 4"))
+    assert runner.prepare(more, out) == out  # more samples: the study grows, parts stay
+    assert runner.read_spec(out) == more and runner.done_tasks(out) == {(0, 1)}
+    other = parse(SMALL.replace("hits = 3", "hits = 6"))
+    with pytest.raises(ValueError, match=r"another spec \(hits 3 -> 6; only more samples.*--force"):
         runner.prepare(other, out)
     runner.prepare(other, out, force=True)
     assert runner.done_tasks(out) == set() and (out / "notes.txt").read_text() == "mine"
@@ -185,6 +188,96 @@ def test_folder_rules(tmp_path):
     (foreign / "x").write_text("x")
     with pytest.raises(ValueError, match="holds no study"):
         runner.prepare(spec, foreign, force=True)
+
+
+def test_growth_is_more_samples_or_more_levels_only():
+    base = parse(SMALL)
+    grown = [SMALL.replace("samples = 3", "samples = 9"),
+             SMALL.replace("[1.0, 1.2]", "[0.8, 1.0, 1.2]"),
+             SMALL.replace("[1.0, 1.2]", "[1.2, 1.0]"),  # the same levels in another order
+             SMALL + "coulomb = [0.0, 0.5]\n"]  # a factor that had its default as level
+    for text in grown:
+        assert parse(text).growth_problem(base) is None, text
+    refused = {SMALL.replace("samples = 3", "samples = 2"): "samples 3 -> 2",
+               SMALL.replace("hits = 3", "hits = 4"): "hits 3 -> 4",
+               SMALL.replace('"PTOS"]', '"PTOS", "RUCKIG"]'): "generators",
+               SMALL.replace('"TOMPC", "PTOS"', '"PTOS", "TOMPC"'): "generators",
+               SMALL.replace("[1.0, 1.2]", "[1.0, 1.3]"): "factors.mass_ratio drops [1.2]",
+               SMALL + "coulomb = [0.5]\n": "factors.coulomb drops [0.0]"}
+    for text, why in refused.items():
+        assert why in parse(text).growth_problem(base), text
+
+
+def _stored_study(tmp_path, text: str, name: str = "s") -> Path:
+    """A study folder with every task of ``text`` run in this process (no cluster)."""
+    spec = parse(text)
+    out = tmp_path / name
+    runner.prepare(spec, out)
+    for s in range(spec.samples):
+        for c in range(len(spec.combos())):
+            runner.write_part(out, s, c, run_task(spec, s, c))
+    return out
+
+
+GROW = """
+[study]
+generators = ["PTOS"]
+samples = 2
+hits = 2
+[factors]
+mass_ratio = [1.0]
+vision = ["default", "paper"]
+"""
+
+
+def test_a_study_grows_running_only_the_new_tasks(tmp_path):
+    """Regression: more samples and a new level were refused as "another spec". Now only
+    the missing tasks run (on Dask), the stored parts stay byte for byte, and the rows are
+    those of the grown spec's tasks run directly (the oracle), in the spec's order."""
+    out = _stored_study(tmp_path, GROW)
+    before = {p.name: p.read_bytes() for p in (out / runner.RESULTS).iterdir()}
+    grown = parse(GROW.replace("samples = 2", "samples = 3").replace("[1.0]", "[0.8, 1.0]"))
+    run = runner.run_study(grown, out, workers=1, progress=False)
+    assert (run.skipped, run.done, run.total) == (4, 8, 12)
+    for name, data in before.items():
+        assert (out / runner.RESULTS / name).read_bytes() == data
+    # the old combinations keep their numbers (mass 1.0: 0, 1); the new ones follow
+    table = runner.read_combos(out)
+    assert [(c["mass_ratio"], c["vision"]) for c in table] == [
+        (1.0, "default"), (1.0, "paper"), (0.8, "default"), (0.8, "paper")]
+    assert grown.combos()[0]["mass_ratio"] == 0.8  # ... which is not the spec's own order
+    assert runner.done_tasks(out) == {(s, c) for s in range(3) for c in range(4)}
+    rows = runner.load_results(out)
+    direct = [r for s in range(3) for c in range(4) for r in run_task(grown, s, c)]
+    strip = ("wall_time_s", "combo")
+    assert rows.drop_columns(list(strip)).to_pylist() == [
+        {k: v for k, v in r.items() if k not in strip} for r in direct]
+    for r in rows.to_pylist():  # a row's combo is its part's: the folder's numbering
+        c = table[r["combo"]]
+        assert (c["mass_ratio"], c["vision"]) == (r["mass_ratio"], r["vision"])
+    assert runner.run_study(grown, out, workers=1, progress=False).done == 0
+
+
+def test_report_counts_misses_per_rally_and_warns_below_min_samples(tmp_path, capsys):
+    """Regression: a 2-hit study's header said "misses / 84" (scaled to 84 hits) and its
+    intervals from 2 samples came without a word."""
+    out = _stored_study(tmp_path, GROW.replace("samples = 2", "samples = 3"))
+    summary = report.summarise(out)
+    table = report.format_table(summary)
+    assert "misses / 2 (95 % CI)" in table and "/ 84" not in table
+    rows = runner.load_results(out).to_pydict()
+    per_sample = [np.mean([m for m, s in zip(rows["misses"], rows["sample"]) if s == k])
+                  for k in range(3)]
+    assert summary["generators"]["PTOS"]["misses_per_rally"]["mean"] == pytest.approx(
+        np.mean(per_sample))
+    assert summary["samples"] == 3 and len(summary["warnings"]) == 1
+    assert "only 3 samples" in summary["warnings"][0]
+    assert "warning: only 3 samples" in table
+    assert main(["study", str(out), "--report"]) == 0
+    assert "warning: only 3 samples" in capsys.readouterr().out
+    assert "warning: only 3 samples" in (out / "report.html").read_text()
+    assert report.sample_warning(report.MIN_SAMPLES) is None
+    assert report.sample_warning(report.MIN_SAMPLES - 1) is not None
 
 
 def test_cli_one_line_errors(tmp_path, capsys):
@@ -357,6 +450,41 @@ def test_interval_covers_known_mean():
         (c["low"], c["high"]) for c in (report.interval(rng.normal(1.0, 0.5, 60))
                                         for _ in range(200))))
     assert 0.88 <= hits / 200 <= 0.99
+
+
+def _coverage(draw, mean: float, n: int, trials: int, seed: int) -> float:
+    rng = np.random.default_rng(seed)
+    cover = 0
+    for _ in range(trials):
+        ci = report.interval(draw(rng, n))
+        cover += ci["low"] <= mean <= ci["high"]
+    return cover / trials
+
+
+def test_interval_holds_at_small_samples():
+    """Regression: the percentile bootstrap's "95 %" interval of 3 samples covered the true
+    mean of normal values in about 75 % of draws. The Student-t interval covers 95 % at any n
+    (exact for normal values: 1500 seeded draws, binomial spread ±1.1 %)."""
+    def normal(rng, n):
+        return rng.normal(3.0, 2.0, n)
+
+    for n in (3, 5):
+        assert 0.93 <= _coverage(normal, 3.0, n, 1500, seed=n) <= 0.97
+
+
+def test_min_samples_is_where_skewed_values_are_covered():
+    """Why the warning starts below ``MIN_SAMPLES``: rare counts (per-sample misses, Poisson
+    of mean 0.5) and exponential values are covered >= 90 % from there on, far less at 3."""
+    def rare(rng, n):
+        return rng.poisson(0.5, n).astype(float)
+
+    def skewed(rng, n):
+        return rng.exponential(1.0, n)
+
+    n = report.MIN_SAMPLES
+    assert _coverage(rare, 0.5, n, 1500, seed=1) >= 0.90
+    assert _coverage(skewed, 1.0, n, 1500, seed=2) >= 0.88
+    assert _coverage(rare, 0.5, 3, 1500, seed=3) < 0.85
 
 
 def test_rally_vision_option(tmp_path, capsys):

@@ -3,17 +3,18 @@
 Statistics (:func:`summarise`). The unit of independence is the **sample** (one rally seed:
 its shots, measurements, noise and power-model signs); the level combinations of one sample
 share its scenario. Every figure is therefore first averaged per sample (over the rows in
-question), then summarised over samples as a mean with a 95 % bootstrap interval
-(``scipy.stats.bootstrap``, percentile method, 2000 resamples, seeded: the same results give
-the same summary). Savings are **paired**: per (sample, combination) ``1 − E_EOMPC / E_X``,
-averaged per sample, then bootstrapped. Misses are scaled to a series of 84 hits (the paper's).
+question), then summarised over samples as a mean with a 95 % Student-t interval
+(``mean ± t·s/√n``, ``scipy.stats.t``; it holds at small n where a bootstrap does not: a
+percentile bootstrap of 3 samples covers about 75 %). Below :data:`MIN_SAMPLES` samples the
+summary and the table carry a warning (``docs/study.md``: the coverage computation). Savings
+are **paired**: per (sample, combination) ``1 − E_EOMPC / E_X``, averaged per sample. Misses
+are per rally of the study's ``hits``.
 """
 
 from __future__ import annotations
 
 import base64
 import html
-import inspect
 import os
 from pathlib import Path
 from typing import Any
@@ -26,20 +27,23 @@ from eomotion.study.runner import OUTPUTS, load_results, read_spec
 from eomotion.study.spec import FACTORS
 
 CONFIDENCE = 0.95
-RESAMPLES = 2000
-SERIES_HITS = 84
-"""Misses are reported per this many hits (the paper's series)."""
+MIN_SAMPLES = 10
+"""Fewest samples whose 95 % intervals are given without a warning: from 10 on the
+Student-t interval covers 90–96 % for every shape of per-sample means tried (normal, Poisson
+counts of mean 0.5 and 2.2, lognormal, exponential; ``tests/test_study.py``), below it down to
+75 % for rare counts."""
 SAVINGS = (("EOMPC", "PTOS"), ("EOMPC", "PEOS"))
 """The paired savings reported: (generator, against)."""
 
 
 def interval(values: np.ndarray) -> dict:
-    """Mean and 95 % bootstrap interval of per-sample values: ``{mean, low, high, n}``.
+    """Mean and 95 % Student-t interval of per-sample values: ``{mean, low, high, n}``.
 
-    With fewer than two values, or all equal, the interval is the mean itself (there is no
-    spread to resample).
+    ``mean ± t(0.975, n − 1)·s/√n`` (``scipy.stats.t``): exact for normal values at any
+    ``n >= 2``. With fewer than two values, or all equal, the interval is the mean itself
+    (there is no spread to go by).
     """
-    from scipy.stats import bootstrap
+    from scipy import stats
 
     v = np.asarray(values, dtype=float)
     if v.size == 0:
@@ -47,12 +51,20 @@ def interval(values: np.ndarray) -> dict:
     mean = float(v.mean())
     if v.size < 2 or float(np.ptp(v)) == 0.0:
         return {"mean": mean, "low": mean, "high": mean, "n": int(v.size)}
-    seed = {"rng" if "rng" in inspect.signature(bootstrap).parameters else "random_state":
-            np.random.default_rng(0)}
-    res = bootstrap((v,), np.mean, confidence_level=CONFIDENCE, n_resamples=RESAMPLES,
-                    method="percentile", vectorized=True, **seed)
-    ci = res.confidence_interval
-    return {"mean": mean, "low": float(ci.low), "high": float(ci.high), "n": int(v.size)}
+    sem = float(v.std(ddof=1)) / np.sqrt(v.size)
+    low, high = stats.t.interval(CONFIDENCE, v.size - 1, loc=mean, scale=sem)
+    return {"mean": mean, "low": min(float(low), mean), "high": max(float(high), mean),
+            "n": int(v.size)}
+
+
+def sample_warning(n: int) -> str | None:
+    """The warning of a summary over ``n`` samples, or None from :data:`MIN_SAMPLES` on."""
+    if n >= MIN_SAMPLES:
+        return None
+    return (f"only {n} sample{'s' if n != 1 else ''}: the {CONFIDENCE:.0%} intervals hold for "
+            f"normal per-sample means, but below {MIN_SAMPLES} samples they can cover as little "
+            f"as 75 % for skewed ones such as rare misses; raise study.samples (the study "
+            f"grows: only the new samples run)")
 
 
 def _per_sample(sample: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -73,19 +85,22 @@ def summarise(folder: str | os.PathLike) -> dict:
         "tasks": {"total": spec.tasks,
                   "done": len(set(zip(cols["sample"], cols["combo"])))},
         "rows": n_rows,
-        "method": (f"mean over samples of per-sample means; {CONFIDENCE:.0%} bootstrap interval "
-                   f"over samples (scipy.stats.bootstrap, percentile, {RESAMPLES} resamples, "
-                   f"seed 0); savings paired per (sample, combination): 1 - E_A / E_B"),
+        "method": (f"mean over samples of per-sample means; {CONFIDENCE:.0%} Student-t interval "
+                   f"over samples (mean ± t·s/√n, scipy.stats.t); savings paired per (sample, "
+                   f"combination): 1 - E_A / E_B; misses per rally of {spec.hits} hits"),
+        "samples": len(set(cols["sample"])), "warnings": [],
         "generators": {}, "by_level": {}, "savings": {}}
     if n_rows == 0:
         return out
+    warning = sample_warning(out["samples"])
+    if warning is not None:
+        out["warnings"].append(warning)
 
     def stats(mask: np.ndarray, gen: str) -> dict:
         m = mask & (data["generator"] == gen)
         s = data["sample"][m]
         return {"energy_kJ": interval(_per_sample(s, data["energy_kJ"][m])),
-                "misses_per_84": interval(_per_sample(
-                    s, data["misses"][m] * SERIES_HITS / data["hits"][m])),
+                "misses_per_rally": interval(_per_sample(s, data["misses"][m])),
                 "limit_violations": int(data["limit_violations"][m].sum()),
                 "rows": int(m.sum())}
 
@@ -134,16 +149,16 @@ def format_table(summary: dict, markdown: bool = False) -> str:
     gens = list(summary["generators"])
     vision = summary["by_level"].get("vision")
     head = ["generator"] + (["vision"] if vision else []) + \
-        ["energy kJ (95 % CI)", "misses / 84 (95 % CI)"]
+        ["energy kJ (95 % CI)", f"misses / {spec['study']['hits']} (95 % CI)"]
     rows = []
     for g in gens:
         if vision:
             for level, by_gen in vision.items():
                 st = by_gen[g]
-                rows.append([g, level, _fmt(st["energy_kJ"]), _fmt(st["misses_per_84"], 1, 2)])
+                rows.append([g, level, _fmt(st["energy_kJ"]), _fmt(st["misses_per_rally"], 1, 2)])
         else:
             st = summary["generators"][g]
-            rows.append([g, _fmt(st["energy_kJ"]), _fmt(st["misses_per_84"], 1, 2)])
+            rows.append([g, _fmt(st["energy_kJ"]), _fmt(st["misses_per_rally"], 1, 2)])
     saves = []
     for key, sv in summary["savings"].items():
         a, b = key.split("_vs_")
@@ -152,6 +167,7 @@ def format_table(summary: dict, markdown: bool = False) -> str:
             for level, ci in levels.items():
                 saves.append([f"saving of {a} over {b}", f"{f} = {level}",
                               _fmt(ci, 100, 1, " %")])
+    warns = [f"warning: {w}" for w in summary.get("warnings", [])]
     st, tasks = spec["study"], summary["tasks"]
     title = (f"Study: {st['samples']} samples × {tasks['total'] // st['samples']} combinations, "
              f"{st['hits']} hits; {tasks['done']} of {tasks['total']} tasks done")
@@ -160,14 +176,14 @@ def format_table(summary: dict, markdown: bool = False) -> str:
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         lines += ["", "| paired saving | levels | mean (95 % CI) |", "|---|---|---|"]
         lines += ["| " + " | ".join(r) + " |" for r in saves]
-        return "\n".join([title, ""] + lines)
+        return "\n".join([title, ""] + lines + [""] * bool(warns) + warns)
     widths = [max(len(str(x)) for x in col) for col in zip(head, *rows)]
     lines = [title, "", "  ".join(h.ljust(w) for h, w in zip(head, widths))]
     lines += ["  ".join(str(x).ljust(w) for x, w in zip(r, widths)) for r in rows]
     if saves:
         w2 = [max(len(r[i]) for r in saves) for i in range(3)]
         lines += [""] + ["  ".join(x.ljust(w) for x, w in zip(r, w2)) for r in saves]
-    return "\n".join(lines)
+    return "\n".join(lines + [""] * bool(warns) + warns)
 
 
 def _figure(**kw: Any) -> Any:
@@ -219,19 +235,19 @@ def saving_figure(folder: Path, summary: dict) -> str | None:
         ax.set_ylabel("saving [%]")
         ax.grid(True, alpha=0.3)
     axes[0].legend()
-    fig.suptitle("Paired saving per sample, mean and 95 % bootstrap interval")
+    fig.suptitle("Paired saving per sample, mean and 95 % Student-t interval")
     return _save(fig, folder / "saving.png")
 
 
 def misses_figure(folder: Path, summary: dict, gens: list[str]) -> str:
-    """Misses per 84 hits per generator, for each vision regime, with 95 % CIs."""
+    """Misses per rally per generator, for each vision regime, with 95 % CIs."""
     by = summary["by_level"].get("vision") or {
         str(read_spec(folder).levels("vision")[0]): summary["generators"]}
     fig = _figure(figsize=(7, 3.8))
     ax = fig.subplots()
     width = 0.8 / max(1, len(gens))
     for j, g in enumerate(gens):
-        cis = [by[level][g]["misses_per_84"] for level in by]
+        cis = [by[level][g]["misses_per_rally"] for level in by]
         m = np.array([c["mean"] or 0.0 for c in cis])
         lo = np.array([c["low"] or 0.0 for c in cis])
         hi = np.array([c["high"] or 0.0 for c in cis])
@@ -240,7 +256,7 @@ def misses_figure(folder: Path, summary: dict, gens: list[str]) -> str:
                color=COLOURS.get(g, "tab:gray"))
     ax.set_xticks(np.arange(len(by)), list(by))
     ax.set_xlabel("vision regime")
-    ax.set_ylabel("missed hits per 84")
+    ax.set_ylabel(f"missed hits per rally of {read_spec(folder).hits}")
     ax.set_title("Missed hits (error > 3 cm at the hit) per vision regime")
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend()

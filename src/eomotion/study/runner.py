@@ -2,11 +2,15 @@
 
 Layout of a study folder ``DIR``:
 
-- ``spec.json`` — the spec (its canonical form and digest): a rerun with the same spec resumes,
-  a changed one is refused unless ``force``;
+- ``spec.json`` — the spec (its canonical form and digest) and the numbering of its level
+  combinations (``combos``, in the order they were added): a rerun with the same spec
+  resumes, a spec that extends it (more samples, more levels: :meth:`StudySpec.growth_problem`)
+  grows the study — its new combinations numbered after the old, nothing stored is touched —
+  and any other change is refused unless ``force``;
 - ``results.parquet/`` — a parquet dataset, one part file per task
-  (``part-s{sample}-c{combo}.parquet``), each written to a hidden temporary name and renamed
-  into place, so a part is either complete or absent; the tasks done are the parts present;
+  (``part-s{sample}-c{combo}.parquet``, ``combo`` the folder's number of the combination),
+  each written to a hidden temporary name and renamed into place, so a part is either
+  complete or absent; the tasks done are the parts present;
 - ``summary.json``, ``report.html`` and the figures (:mod:`eomotion.study.report`).
 
 Tasks run on a ``dask.distributed`` cluster: a :class:`~distributed.LocalCluster` with one
@@ -29,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from eomotion._io import dumps_json
-from eomotion.study.spec import StudySpec, from_dict
+from eomotion.study.spec import FACTORS, StudySpec, from_dict
 from eomotion.study.task import COLUMNS, run_task, scenario
 
 RESULTS = "results.parquet"
@@ -80,10 +84,13 @@ def schema():
 
 
 def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> Path:
-    """Make ``out`` the folder of ``spec``: new, resumed (same spec) or, with ``force``, reset.
+    """Make ``out`` the folder of ``spec``: new, resumed (same spec), grown (a spec that
+    extends the stored one) or, with ``force``, reset.
 
-    A folder holding another spec's results is refused unless ``force``; then only what a
-    study writes (``spec.json``, the parts, :data:`OUTPUTS`) is removed. A non-empty folder
+    Growing rewrites ``spec.json`` only (atomically): the stored combinations keep their
+    numbers, the new ones are numbered after them, the parts stay. A folder holding the
+    results of a spec this one does not extend is refused unless ``force``; then only what
+    a study writes (``spec.json``, the parts, :data:`OUTPUTS`) is removed. A non-empty folder
     that is no study is refused (even with ``force``: its files are not ours to mix with).
     """
     if not isinstance(spec, StudySpec):
@@ -101,22 +108,59 @@ def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> 
         if old.digest() == spec.digest():
             (p / RESULTS).mkdir(exist_ok=True)
             return p
+        why = spec.growth_problem(old)
+        if why is None:  # grows: the stored combinations keep their numbers
+            table = read_combos(p)
+            table += [c for c in spec.combos() if c not in table]
+            _write_spec(p, spec, table)
+            (p / RESULTS).mkdir(exist_ok=True)
+            return p
         if not force:
-            raise ValueError(f"--out {str(out)!r} holds the results of another spec; refusing "
-                             f"to mix or overwrite them (use --force to replace them, or a new "
+            raise ValueError(f"--out {str(out)!r} holds the results of another spec ({why}; "
+                             f"only more samples or more levels extend a study); refusing to "
+                             f"mix or overwrite them (use --force to replace them, or a new "
                              f"folder)")
         _remove_ours(p)
     elif p.is_dir() and any(p.iterdir()):
         raise ValueError(f"--out {str(out)!r} is not empty and holds no study (no {SPEC_FILE});"
                          f" name a new or empty folder")
     (p / RESULTS).mkdir(parents=True, exist_ok=True)
-    _write_atomic(p / SPEC_FILE, (dumps_json({"spec": spec.to_dict(), "digest": spec.digest()},
-                                             indent=2) + "\n").encode())
+    _write_spec(p, spec, spec.combos())
     return p
+
+
+def _write_spec(folder: Path, spec: StudySpec, table: list[dict]) -> None:
+    _write_atomic(folder / SPEC_FILE, (dumps_json(
+        {"spec": spec.to_dict(), "digest": spec.digest(), "combos": table},
+        indent=2) + "\n").encode())
+
+
+def read_combos(folder: str | os.PathLike) -> list[dict[str, float | str]]:
+    """The folder's numbering of the spec's level combinations: entry ``c`` is combination
+    ``c`` of the part names and the ``combo`` column. A study that never grew numbers them
+    as :meth:`StudySpec.combos` (so does a ``spec.json`` written before studies could grow,
+    which has no ``combos``); a grown one lists its new combinations after the old."""
+    spec = read_spec(folder)
+    data = _read_spec_file(folder)
+    table = data.get("combos")
+    if table is None:
+        return spec.combos()
+    want = spec.combos()
+    if not isinstance(table, list) or len(table) != len(want) or \
+            any(not isinstance(c, dict) or set(c) != set(want[0]) for c in table) or \
+            any(c not in table for c in want):
+        raise ValueError(f"{str(Path(folder) / SPEC_FILE)!r}: its combos are not the level "
+                         f"combinations of its spec")
+    return [{k: c[k] for k in want[0]} for c in table]
 
 
 def read_spec(folder: str | os.PathLike) -> StudySpec:
     """The spec stored in a study folder."""
+    data = _read_spec_file(folder)
+    return from_dict(data["spec"], str(Path(folder) / SPEC_FILE))
+
+
+def _read_spec_file(folder: str | os.PathLike) -> dict:
     import json
 
     path = Path(folder) / SPEC_FILE
@@ -128,7 +172,7 @@ def read_spec(folder: str | os.PathLike) -> StudySpec:
         raise ValueError(f"{str(path)!r} is not valid JSON ({exc})") from None
     if not isinstance(data, dict) or "spec" not in data:
         raise ValueError(f"{str(path)!r} holds no spec")
-    return from_dict(data["spec"], str(path))
+    return data
 
 
 def done_tasks(folder: str | os.PathLike) -> set[tuple[int, int]]:
@@ -173,7 +217,8 @@ def write_part(folder: str | os.PathLike, sample: int, combo: int, rows: list[di
 
 
 def load_results(folder: str | os.PathLike):
-    """The stored results as one pyarrow Table, sorted by sample, combo and generator order."""
+    """The stored results as one pyarrow Table, sorted by sample, the spec's order of the
+    level combinations (:meth:`StudySpec.combos`) and its generator order."""
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
@@ -186,16 +231,26 @@ def load_results(folder: str | os.PathLike):
     table = pa.concat_tables([pq.read_table(f, schema=schema()) for f in parts])
     order = {g: i for i, g in enumerate(spec.generators)}
     gen_idx = pa.array([order.get(g, len(order)) for g in table.column("generator").to_pylist()])
-    idx = pc.sort_indices(table.append_column("_g", gen_idx),
-                          sort_keys=[("sample", "ascending"), ("combo", "ascending"),
+    # the spec's order of the combinations, not the folder's numbers: a grown study lists
+    # its rows as a study run at once with its spec
+    place = {tuple(c.values()): i for i, c in enumerate(spec.combos())}
+    levels = zip(*(table.column(f).to_pylist() for f in FACTORS))
+    combo_idx = pa.array([place.get(tuple(v), len(place)) for v in levels])
+    idx = pc.sort_indices(table.append_column("_g", gen_idx).append_column("_c", combo_idx),
+                          sort_keys=[("sample", "ascending"), ("_c", "ascending"),
                                      ("_g", "ascending")])
     return table.take(idx)
 
 
-def pending_tasks(spec: StudySpec, done: Iterable[tuple[int, int]]) -> list[tuple[int, int]]:
-    """Tasks not yet done, in submission order: by sample, tasks sharing a scenario together."""
+def pending_tasks(spec: StudySpec, done: Iterable[tuple[int, int]],
+                  combos: list[dict[str, float | str]] | None = None) -> list[tuple[int, int]]:
+    """Tasks not yet done, in submission order: by sample, tasks sharing a scenario together.
+
+    ``combos`` is the folder's numbering of the combinations (:func:`read_combos`); default
+    the spec's own.
+    """
     done = set(done)
-    combos = spec.combos()
+    combos = spec.combos() if combos is None else combos
     vision = list(spec.levels("vision"))
     todo = [(s, c) for s in range(spec.samples) for c in range(len(combos))
             if (s, c) not in done]
@@ -252,7 +307,7 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
     _remove_leftovers(folder)
     t_start = time.perf_counter()
     done = done_tasks(folder)
-    todo = pending_tasks(spec, done)
+    todo = pending_tasks(spec, done, read_combos(folder))
     if limit is not None:
         todo = todo[:limit]
     cluster = None
@@ -318,7 +373,7 @@ def execute(client, spec: StudySpec, folder: Path, todo: list[tuple[int, int]],
 
     n_done = 0
     key = spec.digest()[:16]
-    combos = spec.combos()
+    combos = read_combos(folder)
     # the tasks of a sample that share a scenario depend on one scenario task: Dask runs
     # them where it is (and recomputes it if that worker dies)
     scenarios: dict[tuple[int, str], object] = {}
@@ -329,7 +384,8 @@ def execute(client, spec: StudySpec, folder: Path, todo: list[tuple[int, int]],
             scenarios[s, vis] = client.submit(scenario, s, spec.hits, vis, retries=1,
                                               key=f"eomotion-scenario-{spec.hits}-{vis}-{s}")
         futures.append(client.submit(run_task, spec, s, c, scenarios[s, vis],
-                                     key=f"eomotion-study-{key}-{s}-{c}", retries=1))
+                                     levels=combos[c], key=f"eomotion-study-{key}-{s}-{c}",
+                                     retries=1))
     del scenarios  # released by the scheduler once their tasks are done
     for fut in as_completed(futures):
         s, c = (int(x) for x in str(fut.key).rsplit("-", 2)[1:])

@@ -129,6 +129,25 @@ class StudySpec:
                           "hits": self.hits},
                 "factors": {k: list(v) for k, v in self.factors}}
 
+    def growth_problem(self, old: StudySpec) -> str | None:
+        """None if this spec *extends* ``old`` — the same generators (in order) and hits, at
+        least as many samples, every factor's old levels among its levels — else what else
+        it changes (a short phrase). An extension runs every task of ``old`` and more: a
+        study folder may grow into it (:func:`eomotion.study.runner.prepare`)."""
+        if not isinstance(old, StudySpec):
+            raise TypeError(f"old must be a StudySpec, got {type(old).__name__}")
+        if self.generators != old.generators:
+            return f"generators {list(old.generators)} -> {list(self.generators)}"
+        if self.hits != old.hits:
+            return f"hits {old.hits} -> {self.hits}"
+        if self.samples < old.samples:
+            return f"samples {old.samples} -> {self.samples} (fewer)"
+        for name, levels in old.factors:
+            gone = [v for v in levels if v not in self.levels(name)]
+            if gone:
+                return f"factors.{name} drops {gone}"
+        return None
+
     def digest(self) -> str:
         """SHA-256 of the canonical JSON form (identifies the study's results) [hex]."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))

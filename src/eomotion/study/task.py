@@ -19,7 +19,7 @@ import numpy as np
 from eomotion.badminton.rally import MISS_TOL, Hit, RallySettings, make_scenario, run_generator
 from eomotion.energy import PowerModel
 from eomotion.sim import Plant
-from eomotion.study.spec import FACTORS, StudySpec
+from eomotion.study.spec import FACTORS, MAX_TASKS, StudySpec
 
 POWER_SIGN_STREAM = 0x5EED
 """Second entry of the seed of the power-model error signs (``[sample, POWER_SIGN_STREAM]``)."""
@@ -84,7 +84,8 @@ def _peos_tables(model: PowerModel):
 
 
 def run_task(spec: StudySpec, sample: int, combo: int,
-             hits: tuple[Hit, ...] | None = None) -> list[dict]:
+             hits: tuple[Hit, ...] | None = None, *,
+             levels: dict[str, float | str] | None = None) -> list[dict]:
     """Play sample ``sample`` under level combination ``combo`` with every generator.
 
     Parameters
@@ -94,9 +95,13 @@ def run_task(spec: StudySpec, sample: int, combo: int,
     sample : int
         Rally seed, in ``[0, spec.samples)``.
     combo : int
-        Index into ``spec.combos()``.
+        Index into ``spec.combos()``; with ``levels``, the combination's number in its study
+        folder (which a grown study keeps: :func:`eomotion.study.runner.read_combos`), an
+        integer >= 0 recorded as ``combo``.
     hits : tuple of Hit or None
         The sample's scenario, ``scenario(sample, spec.hits, vision)`` (computed when None).
+    levels : dict or None
+        The combination's levels, one of ``spec.combos()``; default ``spec.combos()[combo]``.
 
     Returns
     -------
@@ -109,9 +114,13 @@ def run_task(spec: StudySpec, sample: int, combo: int,
     if isinstance(sample, bool) or not isinstance(sample, int) or \
             not 0 <= sample < spec.samples:
         raise ValueError(f"sample must be an integer in [0, {spec.samples - 1}], got {sample!r}")
-    if isinstance(combo, bool) or not isinstance(combo, int) or not 0 <= combo < len(combos):
-        raise ValueError(f"combo must be an integer in [0, {len(combos) - 1}], got {combo!r}")
-    levels = combos[combo]
+    top = len(combos) - 1 if levels is None else 10 * MAX_TASKS
+    if isinstance(combo, bool) or not isinstance(combo, int) or not 0 <= combo <= top:
+        raise ValueError(f"combo must be an integer in [0, {top}], got {combo!r}")
+    if levels is None:
+        levels = combos[combo]
+    elif levels not in combos:
+        raise ValueError(f"levels must be one of the spec's level combinations, got {levels!r}")
     settings = RallySettings(hits=spec.hits, seed=sample, vision=str(levels["vision"]))
     hits_ = list(hits if hits is not None else scenario(sample, spec.hits, settings.vision))
     plant = Plant(mass_ratio=float(levels["mass_ratio"]), viscous=float(levels["viscous"]),
