@@ -151,8 +151,9 @@ def test_estimate_stays_physical_whatever_the_readings(samples, block):
         m = est.model()
         assert m.c0 >= 0 and m.c1 >= 0 and m.c3 >= 0
         assert all(math.isfinite(x) for x in est.std().values())
-        sd = est.std()
-        assert max(sd[c] / getattr(P, c) for c in ("c1", "c3")) <= 0.3 + 1e-9
+        sd, own = est.std(), est.filter_std()
+        assert max(own[c] / getattr(P, c) for c in ("c1", "c3")) <= 0.3 + 1e-9  # the cap
+        assert all(sd[c] >= own[c] for c in sd)
 
 
 @pytest.mark.parametrize("call,match", [
@@ -160,10 +161,79 @@ def test_estimate_stays_physical_whatever_the_readings(samples, block):
     (lambda e: e.update(np.zeros(2), np.zeros(2), np.array([0.1, np.nan])), "finite"),
     (lambda e: OnlineSettings(noise=0.0), "noise"),
     (lambda e: OnlineSettings(lag=-1.0), "lag"),
+    (lambda e: OnlineSettings(max_drift_rate=-0.01), "max_drift_rate"),
+    (lambda e: OnlineSettings(max_coulomb=math.nan), "max_coulomb"),
     (lambda e: OnlineEstimator(dt=0.0), "dt")])
 def test_bad_input_is_refused(call, match):
     with pytest.raises(ValueError, match=match):
         call(OnlineEstimator())
+
+
+def _exact_power(v, a, t, rates=None, coulomb=0.0):
+    """Eq. 4 of Table 1 drifting linearly at ``rates`` (relative per second) from t = 0, plus
+    the power of a Coulomb force [N] as the synthetic meter has it (F_c·|v| and copper's
+    cross term): noise-free, no lag."""
+    f = {c: 1.0 + (rates or {}).get(c, 0.0) * t for c in ("c0", "c1", "c3")}
+    cross = 2.0 * P.c3 / P.c2 * a * np.sign(v)
+    return (P.c0 * f["c0"] + P.c1 * f["c1"] * v**2 + P.c2 * a * v + P.c3 * f["c3"] * a**2
+            + coulomb * (np.abs(v) + cross) / 1e3)
+
+
+def test_bias_is_the_error_a_drift_or_friction_leaves(moves):
+    """Oracle: a noise-free meter whose only departure from the model is a known linear drift
+    (or a known Coulomb force). The estimator starts at the truth, so its error is exactly
+    the sensitivity times the drift rates (or the force), and the reported bias bounds it."""
+    v, a = moves[0][:20_000], moves[1][:20_000]
+    t = (np.arange(v.size) + 1) * 1e-3  # sample k at the end of its millisecond
+    rates = {"c0": 0.003, "c1": -0.004, "c3": 0.005}
+    for kind in ("drift", "coulomb"):
+        est = OnlineEstimator(P, OnlineSettings(max_drift_rate=0.005, max_coulomb=2.0))
+        if kind == "drift":
+            p = _exact_power(v, a, t, rates)
+        else:
+            p = _exact_power(v, a, t, coulomb=2.0)
+        for k in range(0, v.size, 10):
+            est.update(v[k:k + 10], a[k:k + 10], p[k:k + 10])
+        if kind == "drift":  # and 4 s at rest, in one block: the truth drifts on
+            est.rest(_exact_power(np.zeros(4000), np.zeros(4000), 20.0 + t[:4000], rates))
+            now = 24.0
+            truth = [1 + rates["c0"] * now, 1 + rates["c1"] * now, 1.0, 1 + rates["c3"] * now]
+            predicted = est._lag_s @ np.array([rates["c0"], rates["c1"], 0.0, rates["c3"]])
+        else:
+            truth = [1.0] * 4
+            predicted = est._coulomb_s * 2.0
+        m = est.model()
+        err = np.array([m.c0 / P.c0, m.c1 / P.c1, m.c2 / P.c2, m.c3 / P.c3]) - truth
+        assert np.max(np.abs(err)) > 1e-3  # the departure is visible: the test can fail
+        np.testing.assert_allclose(err, predicted, rtol=1e-6, atol=1e-12)
+        bound = est.bias()
+        for i, c in enumerate(("c0", "c1", "c2", "c3")):
+            assert abs(err[i]) * getattr(P, c) <= bound[c] * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("spec, seed", [("c1=-40%,c3=+30%", 5), ("c3=+45%,c0=-25%", 6),
+                                        (None, 7)])
+def test_reported_deviation_covers_what_the_model_lacks(moves, spec, seed):
+    """Regression (the rally with c3=+80%, c1=-30% ended 3.3σ off): drifts of up to 0.45 %/s
+    the defaults were not chosen on, and no drift, read through the rally's meter (1 N
+    Coulomb friction, 5 ms lag): every second after the first, ``|err| <= 3·std`` for c0, c1
+    and c3. The filter's own deviation, what was reported before, is exceeded 3-fold."""
+    v, a = moves[0][:100_000], moves[1][:100_000]
+    drift = None if spec is None else Drift.parse(spec, 100.0)
+    src = MeteredEstimate(P, meter=Meter(lag=0.005, power_resolution=1.0), drift=drift,
+                          rng=seed, record_every=0.0)
+    z, z_own = [], []
+    for k in range(0, v.size, 10):
+        src.observe(v[k:k + 10], a[k:k + 10])
+        if (k + 10) % 1000 == 0 and k > 1000:
+            m, truth = src.model(), src.true_model()
+            sd, own = src.estimator.std(), src.estimator.filter_std()
+            for c in ("c0", "c1", "c3"):
+                err = getattr(m, c) - getattr(truth, c)
+                z.append(abs(err) / sd[c])
+                z_own.append(abs(err) / own[c])
+    assert max(z) <= 3.0
+    assert max(z_own) > 3.0
 
 
 def test_live_meter_reads_its_physics():
@@ -221,3 +291,35 @@ def test_observer_sees_every_loop_sample_once_in_order():
         simulate(EOMPC(), 1.0, duration=0.1, observer=object())
     with pytest.raises(TypeError, match="adapt"):
         EOMPC(adapt=object())
+
+
+@pytest.mark.slow
+def test_the_issue_s_rally_ends_within_its_reported_deviation():
+    """Regression: ``rally --seed 2026 --hits 30 --drift 'c3=+80%,c1=-30%' --adapt`` ended
+    2.4σ (c1) and 3.3σ (c3) off by the filter's own deviation; by ``std()`` within 3σ at
+    every second, the estimate itself (so every energy) unchanged."""
+    from eomotion.axis import Axis
+    from eomotion.badminton.play import adaptive_source, rally_drift
+    from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+
+    settings = RallySettings(seed=2026, hits=30)
+    hits = make_scenario(settings)
+    drift = rally_drift("c3=+80%,c1=-30%", hits)
+    est = adaptive_source(P, drift, 2026)
+    z = []
+
+    class Probe:
+        def observe(self, v, u):
+            est.observe(v, u)
+            m, truth, sd = est.model(), est.true_model(), est.estimator.std()
+            z.append([abs(getattr(m, c) - getattr(truth, c)) / sd[c] for c in ("c1", "c3")])
+
+        def rest(self, duration):
+            est.rest(duration)
+
+    run_generator("EOMPC", hits, settings, power=P, drift=drift,
+                  make=lambda: EOMPC(Axis(), power=P, adapt=est), observer=Probe())
+    own = est.estimator.filter_std()
+    m, truth = est.model(), est.true_model()
+    assert abs(m.c3 - truth.c3) / own["c3"] > 3.0  # the old deviation: overconfident
+    assert np.max(z) <= 3.0

@@ -328,6 +328,16 @@ class OnlineSettings:
     max_std : float
         Upper bound of every coefficient's standard deviation, relative to its prior [-]: a
         direction no sample excites (c1, c2, c3 at rest) stops growing there. Default 0.3.
+    max_drift_rate : float
+        Fastest linear drift of ``c0``, ``c1``, ``c3`` the reported deviation covers,
+        relative to the prior per second [1/s] (:meth:`OnlineEstimator.bias`); it does not
+        change the estimate. Default 0.005 (0.5 %/s: a copper loss warming at 1.3 K/s,
+        0.39 %/K; 30 % a minute).
+    max_coulomb : float
+        Largest Coulomb friction force the reported deviation covers [N]: Eq. 4 has no term
+        for it, its power goes into the other coefficients (mostly ``c1``). Default 2 (twice
+        the synthetic meter's 1 N, as ``noise`` is twice its noise). With both 0 the
+        deviation is the filter's own.
     lag : float
         Time constant of the meter's first-order lag [s] (0: none). The regressors are
         filtered with the same lag, so the meter's filtered power is still linear in the
@@ -339,10 +349,14 @@ class OnlineSettings:
     noise: float = 0.01
     max_std: float = 0.3
     lag: float = 0.0
+    max_drift_rate: float = 0.005
+    max_coulomb: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("prior_std", "drift_rate", "noise", "max_std"):
             _checks.positive(name, getattr(self, name))
+        _checks.within("max_drift_rate", self.max_drift_rate, 0.0, 10.0, "1/s (relative)")
+        _checks.within("max_coulomb", self.max_coulomb, 0.0, 1e4, "N")
         _checks.within("lag", self.lag, 0.0, 10.0, "s")
         if self.max_std < self.prior_std:
             raise ValueError(f"max_std must be >= prior_std = {self.prior_std!r}, got "
@@ -392,6 +406,9 @@ class OnlineEstimator:
         self._r = s.noise**2
         self._beta = 1.0 if s.lag == 0.0 else -math.expm1(-self.dt / s.lag)
         self._zi: np.ndarray | None = None  # lag filter state of the regressors
+        self._lag_s = np.zeros((4, 4))  # d(error)/d(drift rate) of a linear drift [s]
+        self._coulomb_s = np.zeros(4)  # d(error)/d(Coulomb force) [1/N]
+        self._rate = np.array([1.0, 1.0, 0.0, 1.0]) * s.max_drift_rate  # c2 is the mass
         self.samples = 0
         self.time_s = 0.0
 
@@ -401,9 +418,39 @@ class OnlineEstimator:
         return PowerModel(c0=float(c[0]), c1=float(c[1]), c2=float(c[2]), c3=float(c[3]))
 
     def std(self) -> dict[str, float]:
-        """One-sigma uncertainty of each coefficient [its unit], by name c0 … c3."""
+        """One-sigma uncertainty of each coefficient [its unit], by name c0 … c3.
+
+        ``√(filter_std² + bias²)``: the Kalman filter's own deviation (noise and random
+        walk, :meth:`filter_std`) and the largest bias that what the filter does not model
+        can leave (:meth:`bias`: a linear drift up to ``OnlineSettings.max_drift_rate``,
+        Coulomb friction up to ``max_coulomb``). Meaning: if the truth stays within those
+        allowances, ``|estimate − truth| ≤ 3·std`` with probability ≥ 99.5 % (a bias at most
+        ``b`` and Gaussian noise of ``σ``: ``3√(σ² + b²) − b ≥ 2.83 σ``).
+        """
+        sd = np.sqrt(np.diag(self._cov) + self._bias() ** 2) * self._scale
+        return {f"c{i}": float(x) for i, x in enumerate(sd)}
+
+    def filter_std(self) -> dict[str, float]:
+        """The Kalman filter's own one-sigma deviation [each coefficient's unit]: what the
+        noise and the random walk of ``drift_rate`` leave, without any bias."""
         sd = np.sqrt(np.diag(self._cov)) * self._scale
         return {f"c{i}": float(x) for i, x in enumerate(sd)}
+
+    def bias(self) -> dict[str, float]:
+        """Largest bias [each coefficient's unit] of the estimate now from what the filter
+        does not model: a linear drift of ``c0``, ``c1``, ``c3``, each no faster than
+        ``OnlineSettings.max_drift_rate``, and Coulomb friction up to ``max_coulomb``.
+
+        The update is linear: a drift at rates ``ρ`` (relative per second) leaves the error
+        ``S·ρ`` and a Coulomb force ``γ`` the error ``T·γ``, the sensitivities ``S`` [s] (in
+        effect the age of the information) and ``T`` [1/N] propagated block by block with
+        the filter's own gains; the bound is ``|S|·ρ_max + |T|·γ_max``.
+        """
+        return {f"c{i}": float(x) for i, x in enumerate(self._bias() * self._scale)}
+
+    def _bias(self) -> np.ndarray:
+        return np.abs(self._lag_s) @ self._rate \
+            + np.abs(self._coulomb_s) * self.settings.max_coulomb
 
     def update(self, v: np.ndarray, a: np.ndarray, p: np.ndarray) -> None:
         """Take in a block of consecutive samples.
@@ -427,12 +474,16 @@ class OnlineEstimator:
         if not (np.all(np.isfinite(v)) and np.all(np.isfinite(a)) and np.all(np.isfinite(p))):
             raise ValueError("v, a and p must be finite")
         phi = np.vstack([np.ones(n), v * v, a * v, a * a]) * self._scale[:, None]
+        # the power of 1 N of Coulomb friction [kW/N], a term Eq. 4 has none for: F_c·|v|
+        # and copper's cross term 2·k_cu·m·a·F_c·sgn v, k_cu·m = c3/c2 (the prior's)
+        psi = (np.abs(v) + 2.0 * self._scale[3] / self._scale[2] * a * np.sign(v)) / 1e3
+        rows = np.vstack([phi, psi])
         if self._beta < 1.0:
             if self._zi is None:  # the meter starts settled: so do the regressors
-                self._zi = (1.0 - self._beta) * phi[:, :1]
-            phi, self._zi = lfilter([self._beta], [1.0, self._beta - 1.0], phi, axis=1,
-                                    zi=self._zi)
-        self._absorb(phi, p, n * self.dt)
+                self._zi = (1.0 - self._beta) * rows[:, :1]
+            rows, self._zi = lfilter([self._beta], [1.0, self._beta - 1.0], rows, axis=1,
+                                     zi=self._zi)
+        self._absorb(rows[:4], rows[4], p, n * self.dt)
         self.samples += n
         self.time_s += n * self.dt
 
@@ -441,14 +492,23 @@ class OnlineEstimator:
         p = np.asarray(p, dtype=float)
         self.update(np.zeros(p.size), np.zeros(p.size), p)
 
-    def _absorb(self, phi: np.ndarray, p: np.ndarray, duration: float) -> None:
+    def _absorb(self, phi: np.ndarray, psi: np.ndarray, p: np.ndarray,
+                duration: float) -> None:
         s = self.settings
-        cov = self._cov + np.eye(4) * (self._q * duration)
-        info = np.linalg.inv(cov) + (phi @ phi.T) / self._r
+        pred = self._cov + np.eye(4) * (self._q * duration)
+        info = np.linalg.inv(pred) + (phi @ phi.T) / self._r
         cov = np.linalg.inv(info)
         cov = 0.5 * (cov + cov.T)
         resid = p - phi.T @ self._theta
         theta = self._theta + cov @ (phi @ resid) / self._r
+        # a linear drift: the truth moved by ρ·duration since the last block and by
+        # -ρ·(time to the block's end) at each sample; the update is linear in that error
+        ages = (np.arange(p.size)[::-1] * self.dt)[None, :]
+        self._lag_s = cov @ (np.linalg.solve(pred, self._lag_s - duration * np.eye(4))
+                             - (phi @ (phi * ages).T) / self._r)
+        # unmodelled Coulomb friction γ [N]: the residual holds ψ·γ, the error moves by the
+        # same gains
+        self._coulomb_s = cov @ (np.linalg.solve(pred, self._coulomb_s) + phi @ psi / self._r)
         theta[[0, 1, 3]] = np.maximum(theta[[0, 1, 3]], 0.0)  # physical: c0, c1, c3 >= 0
         cap = s.max_std**2
         d = np.sqrt(np.minimum(1.0, cap / np.maximum(np.diag(cov), 1e-300)))
