@@ -61,10 +61,12 @@ def sample_warning(n: int) -> str | None:
     """The warning of a summary over ``n`` samples, or None from :data:`MIN_SAMPLES` on."""
     if n >= MIN_SAMPLES:
         return None
-    return (f"only {n} sample{'s' if n != 1 else ''}: the {CONFIDENCE:.0%} intervals hold for "
-            f"normal per-sample means, but below {MIN_SAMPLES} samples they can cover as little "
-            f"as 75 % for skewed ones such as rare misses; raise study.samples (the study "
-            f"grows: only the new samples run)")
+    grow = "raise study.samples (the study grows: only the new samples run)"
+    if n < 2:
+        return f"only {n} sample: no interval can be given (shown as the mean itself); {grow}"
+    return (f"only {n} samples: the {CONFIDENCE * 100:g} % intervals hold for normal "
+            f"per-sample means, but below {MIN_SAMPLES} samples they can cover as little as "
+            f"75 % for skewed ones such as rare misses; {grow}")
 
 
 def _per_sample(sample: np.ndarray, values: np.ndarray) -> np.ndarray:
