@@ -69,7 +69,7 @@ def _cmd_move(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from eomotion.plots import plot_move
 
-        plot_move(trace, args.plot, overwrite=args.force,
+        plot_move(trace, args.plot, overwrite=args.force, generator=spec.label,
                   title=f"{spec.label}: {args.y0:g} → {args.y1:g} m")
     out = report.to_dict()
     text = dumps_json(out, indent=None)  # refuses NaN/Infinity, naming the key
@@ -209,7 +209,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         bar.close()
     tables.save(args.out, overwrite=args.force)
     checkpoint.unlink(missing_ok=True)  # only once the tables are safe
-    print(f"wrote {args.out} ({len(tables.pareto)} Pareto points)")
+    print(f"wrote {args.out} ({tables.pareto_points} Pareto points)")
     if args.plot is not None:
         from eomotion.plots import plot_tables
 

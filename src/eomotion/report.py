@@ -21,9 +21,7 @@ from typing import Any
 import numpy as np
 
 from eomotion._io import write_atomic, write_text
-
-COLOURS = {"EOMPC": "tab:green", "PEOS": "tab:olive", "TOMPC": "tab:red", "PTOS": "tab:blue",
-           "RUCKIG": "tab:purple", "RUCKIG-JIT": "tab:pink", "BOUND": "k"}
+from eomotion.plots import style
 
 
 def _read_csv(path: Path) -> dict[str, dict[str, np.ndarray]]:
@@ -68,8 +66,7 @@ def energy_figure(folder: Path) -> str:
     fig = _figure(figsize=(8, 4.5))
     ax = fig.subplots()
     for name, c in curves.items():
-        ax.plot(c["t_s"], c["energy_kJ"], label=name, color=COLOURS.get(name),
-                ls="--" if name == "BOUND" else "-")
+        ax.plot(c["t_s"], c["energy_kJ"], label=name, lw=1.6, **style(name).line())
     ax.set_xlabel("time [s]")
     ax.set_ylabel("energy [kJ]")
     ax.set_title("Cumulative energy over the rally (plant, standby included)")
@@ -79,23 +76,43 @@ def energy_figure(folder: Path) -> str:
 
 
 def errors_figure(folder: Path, tol: float) -> str:
-    """Fig. 9: position error at the hit time, per hit, with the miss line."""
-    hits = _read_csv(folder / "hits.csv")
-    fig = _figure(figsize=(8, 4.5))
-    ax = fig.subplots()
+    """Fig. 9: position error at the hit time per hit, one panel per generator (shared axes).
+
+    Each panel draws every hit's ``|error|`` against the final interception reference on a
+    log axis and the miss line at ``tol`` [m], numbers each missed hit, and counts the misses
+    in its title (the name is the title: a legend per panel would hide points).
+    """
+    hits = {n: h for n, h in _read_csv(folder / "hits.csv").items() if n != "BOUND"}
+    # BOUND is at the true point by construction
+    n = max(1, len(hits))
+    cols = 1 if n == 1 else 2
+    rows = -(-n // cols)
+    fig = _figure(figsize=(4.6 * cols, 1.2 + 2.1 * rows))
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False))
     floor = 1e-3  # [cm]: a log axis needs a floor; errors below it are drawn on it
-    for name, h in hits.items():
-        if name == "BOUND":
-            continue  # at the true point by construction
-        ax.plot(h["hit"], np.maximum(h["error_ref_m"] * 100, floor), ".", label=name,
-                color=COLOURS.get(name))
-    ax.axhline(tol * 100, color="k", ls="--", lw=1, label=f"{tol * 100:g} cm: missed")
-    ax.set_yscale("log")
-    ax.set_xlabel("hit")
-    ax.set_ylabel(f"|error| at the hit time [cm] (floor {floor:g})")
-    ax.set_title("Position error against the final interception reference")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    for ax, (name, h) in zip(axes.flat, hits.items()):
+        err = np.abs(h["error_ref_m"]) * 100
+        missed = err > tol * 100
+        ax.plot(h["hit"], np.maximum(err, floor), ms=4, **style(name).points())
+        ax.axhline(tol * 100, color="k", ls="--", lw=1)
+        for k, e in zip(h["hit"][missed], err[missed]):
+            ax.annotate(f"{k:.0f}", (k, e), textcoords="offset points", xytext=(3, 3),
+                        fontsize="x-small")
+        ax.set_title(f"{name}: {int(missed.sum())} missed of {len(err)}", fontsize="medium")
+        ax.grid(True, alpha=0.3)
+    for ax in axes.flat[len(hits):]:
+        ax.set_visible(False)
+    axes.flat[0].set_yscale("log")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("|error| [cm]")
+    for ax in axes[-1, :]:
+        ax.set_xlabel("hit")
+    for ax in axes.flat[max(0, len(hits) - cols):len(hits)]:
+        ax.xaxis.set_tick_params(labelbottom=True)  # the last row may be short
+        ax.set_xlabel("hit")
+    fig.suptitle(f"Position error at the hit time against the final interception reference\n"
+                 f"dashed: {tol * 100:g} cm, a miss above it (numbered); errors below "
+                 f"{floor:g} cm drawn at {floor:g}", fontsize="medium")
     return _save(fig, folder / "errors.png")
 
 
@@ -117,11 +134,11 @@ def zoom_figure(folder: Path, names: tuple[str, str], filename: str) -> str | No
     axes[1].axhline(est["y_true_m"][0], color="0.6", lw=0.8, label="true interception")
     for name in names:
         z = zoom[name]
-        c = COLOURS.get(name)
-        axes[1].plot(z["t"], z["y"], color=c, label=name)
-        axes[2].plot(z["t"], z["v"], color=c)
-        axes[3].plot(z["t"], z["a"], color=c)
-        axes[4].plot(z["t"], z["power"], color=c)
+        line = style(name).line()
+        axes[1].plot(z["t"], z["y"], label=name, **line)
+        axes[2].plot(z["t"], z["v"], **line)
+        axes[3].plot(z["t"], z["a"], **line)
+        axes[4].plot(z["t"], z["power"], **line)
     for ax in axes:
         ax.axvline(est["t_hit_s"][0], color="k", lw=0.8, ls="--")
         ax.grid(True, alpha=0.3)
@@ -133,6 +150,28 @@ def zoom_figure(folder: Path, names: tuple[str, str], filename: str) -> str | No
     axes[4].set_xlabel("time [s] (dashed: the hit)")
     fig.suptitle(f"{names[0]} against {names[1]}, one hit")
     return _save(fig, folder / filename)
+
+
+def step_time_note(steps: dict, machine: dict | None, name: str = "EOMPC") -> str:
+    """The HTML paragraph stating ``name``'s step p99 and median [µs] from ``run.json``.
+
+    Empty when the rally did not play ``name``. The times are wall-clock times of the machine
+    that ran the rally (named from ``machine``, ``run.json``'s record of it).
+    """
+    if name not in steps:
+        return ""
+    t = steps[name]
+    where = ("this machine (" + ", ".join(
+        str(x) for x in (machine.get("processor"), f"{machine.get('cores')} cores",
+                         machine.get("system"), f"Python {machine.get('python')}")) + ")"
+             if machine else "the machine that ran the rally (not recorded in run.json)")
+    return (f'<p id="step-time"><strong>{html.escape(name)} step: p99 {t["p99"]:.0f} µs'
+            f'</strong> (median {t["median"]:.1f} µs) per <code>step()</code> call over the '
+            f'rally. This is a wall-clock time of {html.escape(where)}, taken '
+            f'with <code>perf_counter</code> in the rally\'s worker process while the other '
+            f'generators ran beside it: it changes with the machine and its load, it is no '
+            f'real-time guarantee, and it is kept out of the deterministic '
+            f'<code>summary.json</code> (it is in <code>run.json</code>).</p>')
 
 
 def write_report(folder: str | os.PathLike) -> Path:
@@ -172,11 +211,12 @@ def write_report(folder: str | os.PathLike) -> Path:
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     head = ["generator", "energy [kJ]", "paper [kJ]", "missed", "paper missed", "loss [kJ]",
             "mean |error| [mm]", "max |error| [mm]", "saving vs PTOS", "loss / bound",
-            "fallback steps", "step median / p99 [µs]"]
+            "fallback steps", "step median / p99 [µs, wall clock]"]
     if with_violations:
         head.append("limit violations")
     violations_note = (" Limit violations: setpoints of the generator outside â, v̂ or ŷ "
                        "(every step is checked; must be 0)." if with_violations else "")
+    timing = step_time_note(steps, run.get("machine"))
     figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n'
                      f'<img src="{html.escape(f)}" alt="{html.escape(t)}">'
                      for t, f in figures if f)
@@ -191,6 +231,7 @@ table {{ border-collapse: collapse; }}
 td, th {{ border: 1px solid #999; padding: 0.3em 0.6em; text-align: right; }}
 td:first-child {{ text-align: left; }}
 img {{ max-width: 100%; }}
+#step-time {{ border-left: 4px solid #0072B2; padding-left: 0.6em; }}
 </style>
 </head>
 <body>
@@ -207,6 +248,7 @@ window's end), plus standby; it misses only the hits no motion can make.{violati
 <tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr>
 {chr(10).join(rows)}
 </table>
+{timing}
 {figs}
 <p>Files: <a href="summary.json">summary.json</a>, <a href="hits.csv">hits.csv</a>,
 <a href="energy.csv">energy.csv</a>, <a href="zoom.csv">zoom.csv</a>.</p>

@@ -121,6 +121,12 @@ class PEOSTables:
         """Whether the tables were tuned from rest only (no start-velocity axis)."""
         return self.v_grid is None
 
+    @property
+    def pareto_points(self) -> int:
+        """The Pareto points the tables were averaged from, every start velocity's: the count
+        ``tune-peos`` prints and the Pareto figure's title gives."""
+        return int(len(self.pareto))
+
     def rest_maps(self) -> tuple[np.ndarray, np.ndarray]:
         """The ``(â, v̂)`` maps at start velocity 0 [m/s²], [m/s], shape ``(nt, ny)``
         (interpolated on the velocity axis if 0 is not a node), for display."""

@@ -340,6 +340,22 @@ def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = 
     return out
 
 
+def _machine() -> dict[str, object]:
+    """The machine the step times were taken on (run.json: the report names it)."""
+    import platform
+
+    cpu = platform.processor()
+    try:  # Linux names the model only here (platform.processor() is often empty)
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in fh
+                        if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"processor": cpu or platform.machine(), "machine": platform.machine(),
+            "cores": os.cpu_count(), "python": platform.python_version(),
+            "system": platform.system()}
+
+
 def _copier(src: Path) -> Callable[[str], None]:
     """``write(tmp)`` copying ``src`` into ``tmp``."""
     def write(tmp: str) -> None:
@@ -372,7 +388,8 @@ def _write_all(result: RallyResult, folder: Path) -> None:
         {"run_time_s": result.run_time_s, "eomotion": __version__,
          "zoom_hit": result.zoom_hit,
          "step_time_us": {name: {"median": run.step_us[0], "p99": run.step_us[1]}
-                          for name, run in result.runs.items() if name != "BOUND"}},
+                          for name, run in result.runs.items() if name != "BOUND"},
+         "machine": _machine()},
         indent=2) + "\n", encoding="utf-8")
     with open(folder / "energy.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from eomotion._io import dumps_json, write_atomic, write_text
-from eomotion.report import COLOURS
-from eomotion.study.runner import OUTPUTS, load_results, read_spec
+from eomotion.plots import style
+from eomotion.study.runner import OUTPUTS, SPEC_TEXT, load_results, read_spec
 from eomotion.study.spec import FACTORS
 
 CONFIDENCE = 0.95
@@ -188,8 +188,13 @@ def energy_figure(folder: Path, data: dict, gens: list[str]) -> str:
     values = [data["energy_kJ"][data["generator"] == g] for g in gens]
     parts = ax.violinplot([v if v.size else np.zeros(1) for v in values], showmedians=True)
     for body, g in zip(parts["bodies"], gens):
-        body.set_facecolor(COLOURS.get(g, "tab:gray"))
+        st = style(g)
+        body.set(facecolor=st.colour, edgecolor=st.colour, linestyle=st.linestyle,
+                 linewidth=1.5, alpha=0.5, label=g)
+    for key in ("cmedians", "cmins", "cmaxes", "cbars"):  # neutral: the bodies carry the style
+        parts[key].set(color="0.25", linewidth=1.0)
     ax.set_xticks(range(1, len(gens) + 1), gens)
+    ax.legend(fontsize="small")
     ax.set_ylabel("rally energy [kJ]")
     ax.set_title("Energy per rally, every sample and level combination")
     ax.grid(True, axis="y", alpha=0.3)
@@ -212,13 +217,14 @@ def saving_figure(folder: Path, summary: dict) -> str | None:
             m = np.array([np.nan if c["mean"] is None else c["mean"] for c in cis.values()])
             lo = np.array([np.nan if c["low"] is None else c["low"] for c in cis.values()])
             hi = np.array([np.nan if c["high"] is None else c["high"] for c in cis.values()])
-            ax.errorbar(x, 100 * m, yerr=100 * np.vstack([m - lo, hi - m]), fmt="o", capsize=4,
-                        label=key.replace("_vs_", " over "))
+            st = style(key.split("_vs_")[1])  # drawn in the style of the one it is against
+            ax.errorbar(x, 100 * m, yerr=100 * np.vstack([m - lo, hi - m]), capsize=4,
+                        label=key.replace("_vs_", " over "), **st.points())
             ax.set_xticks(np.arange(len(labels)), labels)
         ax.set_xlabel(f)
         ax.set_ylabel("saving [%]")
         ax.grid(True, alpha=0.3)
-    axes[0].legend()
+        ax.legend(fontsize="small")
     fig.suptitle("Paired saving per sample, mean and 95 % bootstrap interval")
     return _save(fig, folder / "saving.png")
 
@@ -235,9 +241,10 @@ def misses_figure(folder: Path, summary: dict, gens: list[str]) -> str:
         m = np.array([c["mean"] or 0.0 for c in cis])
         lo = np.array([c["low"] or 0.0 for c in cis])
         hi = np.array([c["high"] or 0.0 for c in cis])
+        st = style(g)
         ax.bar(np.arange(len(by)) + (j - (len(gens) - 1) / 2) * width, m, width,
-               yerr=np.vstack([m - lo, hi - m]), capsize=3, label=g,
-               color=COLOURS.get(g, "tab:gray"))
+               yerr=np.vstack([m - lo, hi - m]), capsize=3, label=g, color=st.colour,
+               edgecolor="k", linestyle=st.linestyle, linewidth=1.0)
     ax.set_xticks(np.arange(len(by)), list(by))
     ax.set_xlabel("vision regime")
     ax.set_ylabel("missed hits per 84")
@@ -245,6 +252,66 @@ def misses_figure(folder: Path, summary: dict, gens: list[str]) -> str:
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend()
     return _save(fig, folder / "misses_vision.png")
+
+
+def _cells(ci: dict, scale: float = 1.0, digits: int = 1) -> list[str]:
+    """Mean and 95 % interval of :func:`interval`'s result as two table cells."""
+    if ci.get("mean") is None:
+        return ["—", "—"]
+    f = f"{{:.{digits}f}}"
+    return [f.format(ci["mean"] * scale),
+            f"[{f.format(ci['low'] * scale)}, {f.format(ci['high'] * scale)}]"]
+
+
+def _table(head: list[str], rows: list[list[str]], caption: str) -> str:
+    """An HTML table; every cell escaped."""
+    def tr(cells: list[str], tag: str) -> str:
+        return "<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>"
+
+    return (f"<table><caption>{html.escape(caption)}</caption>" + tr(head, "th")
+            + "".join(tr(r, "td") for r in rows) + "</table>")
+
+
+def html_tables(summary: dict) -> str:
+    """The summary as HTML tables: per generator, per level of each varied factor, savings."""
+    gens = list(summary["generators"])
+    head = ["generator", "energy [kJ]", "95 % CI", f"misses per {SERIES_HITS} hits", "95 % CI",
+            "limit violations", "rows"]
+
+    def cells(st: dict) -> list[str]:
+        return (_cells(st["energy_kJ"]) + _cells(st["misses_per_84"], digits=2)
+                + [str(st["limit_violations"]), str(st["rows"])])
+
+    out = [_table(head, [[g] + cells(summary["generators"][g]) for g in gens],
+                  "Every sample and level combination")]
+    for f, levels in summary["by_level"].items():
+        out.append(_table([head[0], f] + head[1:],
+                          [[g, level] + cells(by_gen[g]) for g in gens
+                           for level, by_gen in levels.items()], f"By {f}"))
+    saves = []
+    for key, sv in summary["savings"].items():
+        a, b = key.split("_vs_")
+        saves.append([f"{a} over {b}", "all"] + _cells(sv["all"], 100) + [str(sv["all"]["n"])])
+        for f, levels in sv["by_level"].items():
+            saves += [[f"{a} over {b}", f"{f} = {level}"] + _cells(ci, 100) + [str(ci["n"])]
+                      for level, ci in levels.items()]
+    if saves:
+        out.append(_table(["paired saving", "levels", "mean [%]", "95 % CI", "samples"],
+                          saves, "Paired saving 1 − E_A / E_B"))
+    return "\n".join(out)
+
+
+def spec_text(folder: str | os.PathLike) -> tuple[str, bool]:
+    """The study's spec as TOML and whether it is the text its user wrote.
+
+    The text is the folder's ``spec.toml`` (:data:`eomotion.study.runner.SPEC_TEXT`, written
+    by the run); a folder from before it holds only ``spec.json``, written here as TOML.
+    """
+    path = Path(folder) / SPEC_TEXT
+    try:
+        return path.read_text(encoding="utf-8"), True
+    except (FileNotFoundError, UnicodeDecodeError):
+        return read_spec(folder).to_toml(), False
 
 
 def write_report(folder: str | os.PathLike) -> dict:
@@ -261,15 +328,29 @@ def write_report(folder: str | os.PathLike) -> dict:
         f'<figure><img alt="{html.escape(f)}" src="data:image/png;base64,'
         f'{base64.b64encode((folder / f).read_bytes()).decode()}"></figure>'
         for f in figs if f)
-    spec_txt = html.escape(dumps_json(summary["spec"], indent=2))
+    text, as_written = spec_text(folder)
+    spec_note = (f"as written ({SPEC_TEXT})" if as_written else
+                 "from spec.json (this folder holds no spec.toml: the comments and layout of "
+                 "the original are not kept)")
+    st, tasks = summary["spec"]["study"], summary["tasks"]
     page = (
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>eomotion study</title>"
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        "<title>eomotion study</title>"
         "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto}"
-        "pre{background:#f4f4f4;padding:0.6em}img{max-width:100%}</style></head><body>"
+        "pre{background:#f4f4f4;padding:0.6em}img{max-width:100%}"
+        "table{border-collapse:collapse;margin:0 0 1.2em}"
+        "caption{text-align:left;font-weight:bold;padding:0.3em 0}"
+        "td,th{border:1px solid #999;padding:0.25em 0.6em;text-align:right}"
+        "td:first-child,th:first-child{text-align:left}</style></head><body>"
         "<h1>eomotion study: robustness of the rally</h1>"
-        f"<p>{html.escape(summary['method'])}.</p>"
-        f"<pre>{html.escape(format_table(summary))}</pre>"
-        f"{imgs}<h2>Spec</h2><pre>{spec_txt}</pre>"
+        f"<p>{st['samples']} samples (rally seeds) × {tasks['total'] // st['samples']} level "
+        f"combinations, {st['hits']} hits per rally; {tasks['done']} of {tasks['total']} tasks "
+        f"done. Misses are scaled to {SERIES_HITS} hits (the paper's series).</p>"
+        f"<h2>Summary</h2><p>{html.escape(summary['method'])}.</p>"
+        f"{html_tables(summary)}"
+        f"<h2>Figures</h2>{imgs}"
+        f"<h2>Spec</h2><p>The spec {html.escape(spec_note)}:</p>"
+        f"<pre>{html.escape(text)}</pre>"
         f"<p>digest {summary['digest']}; {summary['rows']} result rows.</p></body></html>\n")
     write_text(folder / "report.html", page, overwrite=True)
     return summary

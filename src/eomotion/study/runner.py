@@ -4,6 +4,7 @@ Layout of a study folder ``DIR``:
 
 - ``spec.json`` — the spec (its canonical form and digest): a rerun with the same spec resumes,
   a changed one is refused unless ``force``;
+- ``spec.toml`` — the spec's text as its user wrote it (the last run's), which the report shows;
 - ``results.parquet/`` — a parquet dataset, one part file per task
   (``part-s{sample}-c{combo}.parquet``), each written to a hidden temporary name and renamed
   into place, so a part is either complete or absent; the tasks done are the parts present;
@@ -34,6 +35,9 @@ from eomotion.study.task import COLUMNS, run_task, scenario
 
 RESULTS = "results.parquet"
 SPEC_FILE = "spec.json"
+SPEC_TEXT = "spec.toml"
+"""The spec as its user wrote it (:attr:`StudySpec.text`), shown by the report; the spec that
+identifies the results is :data:`SPEC_FILE`'s."""
 _PART = re.compile(r"part-s(\d{6})-c(\d{5})\.parquet")
 _TMP = re.compile(r"\.part-s\d{6}-c\d{5}\.parquet\.[0-9a-f]+\.tmp")
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
@@ -100,6 +104,7 @@ def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> 
         old = read_spec(p)
         if old.digest() == spec.digest():
             (p / RESULTS).mkdir(exist_ok=True)
+            _write_spec_text(p, spec)
             return p
         if not force:
             raise ValueError(f"--out {str(out)!r} holds the results of another spec; refusing "
@@ -112,7 +117,15 @@ def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> 
     (p / RESULTS).mkdir(parents=True, exist_ok=True)
     _write_atomic(p / SPEC_FILE, (dumps_json({"spec": spec.to_dict(), "digest": spec.digest()},
                                              indent=2) + "\n").encode())
+    _write_spec_text(p, spec)
     return p
+
+
+def _write_spec_text(folder: Path, spec: StudySpec) -> None:
+    """Store the spec's TOML text (:data:`SPEC_TEXT`): the text of this run's spec file; a spec
+    built in code is written as TOML unless the folder holds a text already."""
+    if spec.text is not None or not (folder / SPEC_TEXT).is_file():
+        _write_atomic(folder / SPEC_TEXT, spec.to_toml().encode())
 
 
 def read_spec(folder: str | os.PathLike) -> StudySpec:
@@ -354,7 +367,7 @@ def _remove_ours(folder: Path) -> None:
         for f in res.iterdir():
             if _PART.fullmatch(f.name) or _TMP.fullmatch(f.name):
                 f.unlink()
-    for name in (*OUTPUTS, SPEC_FILE):
+    for name in (*OUTPUTS, SPEC_FILE, SPEC_TEXT):
         (folder / name).unlink(missing_ok=True)
 
 

@@ -15,7 +15,7 @@ import json
 import math
 import os
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from eomotion.badminton.vision import REGIMES
@@ -80,12 +80,16 @@ class StudySpec:
         Each factor of :data:`FACTORS` with its levels (numbers in :data:`RANGES`, vision
         regimes of :data:`eomotion.badminton.vision.REGIMES`), in :data:`FACTORS` order,
         every factor present (left-out ones at their default).
+    text : str or None
+        The TOML text it was read from (:func:`parse`), kept to show the spec as its user
+        wrote it; not part of the spec's value (:meth:`digest`, equality).
     """
 
     generators: tuple[str, ...]
     samples: int
     hits: int = 84
     factors: tuple[tuple[str, tuple], ...] = tuple((k, (v,)) for k, v in DEFAULTS.items())
+    text: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         gens = self.generators
@@ -128,6 +132,17 @@ class StudySpec:
         return {"study": {"generators": list(self.generators), "samples": self.samples,
                           "hits": self.hits},
                 "factors": {k: list(v) for k, v in self.factors}}
+
+    def to_toml(self) -> str:
+        """The spec as TOML text: the text it was read from, else its :meth:`to_dict` written
+        as TOML (which :func:`parse` reads back to an equal spec)."""
+        if self.text is not None:
+            return self.text
+        lines = []
+        for table, values in self.to_dict().items():
+            lines += [f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+            lines.append("")
+        return "\n".join(lines)
 
     def digest(self) -> str:
         """SHA-256 of the canonical JSON form (identifies the study's results) [hex]."""
@@ -172,7 +187,16 @@ def parse(text: str, source: str = "spec") -> StudySpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{source}: not valid TOML ({exc})") from None
-    return from_dict(data, source)
+    return replace(from_dict(data, source), text=text)
+
+
+def _toml_value(value: object) -> str:
+    """A TOML value of a spec: an integer, a float, a string or a list of them."""
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string (JSON's escapes are TOML's)
+    return repr(value)  # int or finite float (the ranges exclude inf and nan)
 
 
 def load(path: str | os.PathLike) -> StudySpec:
