@@ -109,13 +109,16 @@ def _plot(traces, folder: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from eomotion.plots import OTHER, style
+
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     for label in ("EOMPC", "RUCKIG-JIT"):
         tr = traces[("jerk", label, 1.0)]
-        ax[0].plot(tr.t, tr.y, label=label)
-        ax[1].plot(tr.t, tr.u_ff, label=label)
-        ax[2].plot(tr.t[1:], (tr.u_ff[1:] - tr.u_ff[:-1]) / tr.dt, label=label)
+        line = style(label).line()
+        ax[0].plot(tr.t, tr.y, label=label, **line)
+        ax[1].plot(tr.t, tr.u_ff, label=label, **line)
+        ax[2].plot(tr.t[1:], (tr.u_ff[1:] - tr.u_ff[:-1]) / tr.dt, label=label, **line)
     ax[0].set_ylabel("position [m]")
     ax[1].set_ylabel("feed-forward [m/s²]")
     ax[2].set_ylabel("jerk [m/s³]")
@@ -129,8 +132,10 @@ def _plot(traces, folder: Path) -> None:
     for (kind, label, _), tr in traces.items():
         if kind != "two":
             continue
-        ax[0].plot(tr.t, tr.y, label=label)
-        ax[1].plot(tr.t, (tr.y - 0.5) * 1e3, label=label)
+        # EOMPC planning on the rigid model: grey, EOMPC's style is the two-mass planner's
+        line = (OTHER if "rigid" in label else style(label.split()[0])).line()
+        ax[0].plot(tr.t, tr.y, label=label, **line)
+        ax[1].plot(tr.t, (tr.y - 0.5) * 1e3, label=label, **line)
     ax[1].set_xlim(0.7, 1.3)
     ax[1].set_ylim(-25, 25)
     ax[0].set_ylabel("load position [m]")
