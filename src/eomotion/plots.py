@@ -70,9 +70,11 @@ the rally's ``BOUND``: one table for every figure (rally, study, move). The ener
 neighbours (EOMPC, PEOS, RUCKIG-JIT, BOUND) and the time-optimal pair (TOMPC, PTOS) differ in
 hue and line style both. Yellow, hard to see on white, is left out."""
 
-COMPILED_LINESTYLES: dict[str, LineStyle] = {"C": (0, (3, 1, 1, 1)), "C32": (0, (1, 1))}
-"""Line style of a compiled generator (``EOMPC-C``, ``EOMPC-C32``): its source's colour, this
-line style and its source's marker hollow."""
+COMPILED_LINESTYLES: dict[str, LineStyle] = {"C": (0, (1, 4)),
+                                              "C32": (0, (10, 2, 1, 2, 1, 2, 1, 2))}
+"""Line style of a compiled generator (``EOMPC-C``: sparse dots; ``EOMPC-C32``: a long dash and
+three dots), none a source's: its source's colour, this line style and its source's marker
+hollow, so that a Python generator and its export drawn together stay apart."""
 
 OTHER = Style("#7F7F7F", "-", ".")
 """The style of a name outside :data:`STYLES` (grey)."""

@@ -130,7 +130,8 @@ def zoom_figure(folder: Path, names: tuple[str, str], filename: str) -> str | No
     axes = fig.subplots(5, 1, sharex=True)
     axes[0].plot(est["t_s"], est["time_to_go_estimate_s"], color="0.3")
     axes[0].set_ylabel("time to go [s]")
-    axes[1].plot(est["t_s"], est["y_estimate_m"], ":", color="0.4", label="estimate")
+    axes[1].plot(est["t_s"], est["y_estimate_m"], ".", color="0.4", ms=2,
+                 label="estimate")  # dots: dotted is PTOS's line style
     axes[1].axhline(est["y_true_m"][0], color="0.6", lw=0.8, label="true interception")
     for name in names:
         z = zoom[name]
