@@ -103,6 +103,9 @@ def errors_figure(folder: Path, tol: float) -> str:
     for ax in axes.flat[len(hits):]:
         ax.set_visible(False)
     axes.flat[0].set_yscale("log")
+    top = max([tol * 100] + [float(np.max(np.abs(h["error_ref_m"]))) * 100
+                             for h in hits.values() if h["error_ref_m"].size])
+    axes.flat[0].set_ylim(floor / 2, top * 4)  # room for the numbers of the misses
     for ax in axes[:, 0]:
         ax.set_ylabel("|error| [cm]")
     for ax in axes[-1, :]:
