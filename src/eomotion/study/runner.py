@@ -7,6 +7,7 @@ Layout of a study folder ``DIR``:
   resumes, a spec that extends it (more samples, more levels: :meth:`StudySpec.growth_problem`)
   grows the study — its new combinations numbered after the old, nothing stored is touched —
   and any other change is refused unless ``force``;
+- ``spec.toml`` — the spec's text as its user wrote it (the last run's), which the report shows;
 - ``results.parquet/`` — a parquet dataset, one part file per task
   (``part-s{sample}-c{combo}.parquet``, ``combo`` the folder's number of the combination),
   each written to a hidden temporary name and renamed into place, so a part is either
@@ -38,6 +39,9 @@ from eomotion.study.task import COLUMNS, run_task, scenario
 
 RESULTS = "results.parquet"
 SPEC_FILE = "spec.json"
+SPEC_TEXT = "spec.toml"
+"""The spec as its user wrote it (:attr:`StudySpec.text`), shown by the report; the spec that
+identifies the results is :data:`SPEC_FILE`'s."""
 _PART = re.compile(r"part-s(\d{6})-c(\d{5})\.parquet")
 _TMP = re.compile(r"\.part-s\d{6}-c\d{5}\.parquet\.[0-9a-f]+\.tmp")
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
@@ -107,12 +111,14 @@ def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> 
         old = read_spec(p)
         if old.digest() == spec.digest():
             (p / RESULTS).mkdir(exist_ok=True)
+            _write_spec_text(p, spec)
             return p
         why = spec.growth_problem(old)
         if why is None:  # grows: the stored combinations keep their numbers
             table = read_combos(p)
             table += [c for c in spec.combos() if c not in table]
             _write_spec(p, spec, table)
+            _write_spec_text(p, spec)
             (p / RESULTS).mkdir(exist_ok=True)
             return p
         if not force:
@@ -126,6 +132,7 @@ def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> 
                          f" name a new or empty folder")
     (p / RESULTS).mkdir(parents=True, exist_ok=True)
     _write_spec(p, spec, spec.combos())
+    _write_spec_text(p, spec)
     return p
 
 
@@ -152,6 +159,13 @@ def read_combos(folder: str | os.PathLike) -> list[dict[str, float | str]]:
         raise ValueError(f"{str(Path(folder) / SPEC_FILE)!r}: its combos are not the level "
                          f"combinations of its spec")
     return [{k: c[k] for k in want[0]} for c in table]
+
+
+def _write_spec_text(folder: Path, spec: StudySpec) -> None:
+    """Store the spec's TOML text (:data:`SPEC_TEXT`): the text of this run's spec file; a spec
+    built in code is written as TOML unless the folder holds a text already."""
+    if spec.text is not None or not (folder / SPEC_TEXT).is_file():
+        _write_atomic(folder / SPEC_TEXT, spec.to_toml().encode())
 
 
 def read_spec(folder: str | os.PathLike) -> StudySpec:
@@ -410,7 +424,7 @@ def _remove_ours(folder: Path) -> None:
         for f in res.iterdir():
             if _PART.fullmatch(f.name) or _TMP.fullmatch(f.name):
                 f.unlink()
-    for name in (*OUTPUTS, SPEC_FILE):
+    for name in (*OUTPUTS, SPEC_FILE, SPEC_TEXT):
         (folder / name).unlink(missing_ok=True)
 
 
