@@ -101,3 +101,87 @@ def test_json_refuses_nan_and_names_the_key(tmp_path: Path) -> None:
     (tmp_path / "n.json").write_text('{"c0": NaN}')
     with pytest.raises(ValueError, match=r"n\.json"):
         _io.read_json(tmp_path / "n.json", "power model file")
+
+
+# -- reading: only regular files, under a cap, never a read that blocks or never ends -------
+
+
+@pytest.fixture
+def alarm():
+    """Fail, not hang, if an open or a read blocks (a FIFO without a writer): SIGALRM after
+    10 s raises in the blocked call (PEP 475 retries only when the handler returns)."""
+    import signal
+
+    def expired(signum, frame):
+        raise TimeoutError("an input file blocked the reader")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.alarm(10)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+@pytest.mark.usefixtures("alarm")
+@pytest.mark.skipif(not hasattr(os, "mkfifo") or not os.path.exists("/dev/zero"),
+                    reason="POSIX FIFOs and /dev/zero")
+@pytest.mark.parametrize("kind,needle", [("fifo", "is a FIFO, not a regular file"),
+                                         ("zero", "is a device, not a regular file"),
+                                         ("folder", "is a folder, expected a file")])
+def test_reading_refuses_what_is_not_a_regular_file(tmp_path: Path, kind: str,
+                                                    needle: str) -> None:
+    import time
+
+    path = tmp_path / "input.json"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "zero":
+        path.symlink_to("/dev/zero")
+    else:
+        path.mkdir()
+    t0 = time.perf_counter()
+    # a small cap: were the kind not checked, /dev/zero would still stop at 1 MiB, not at
+    # the memory's end, and the message would be the cap's
+    for read in (lambda: _io.read_input_text(path, "model file", max_bytes=2**20),
+                 lambda: _io.read_json(path, "model file")):
+        with pytest.raises(ValueError, match=f"^model file '{path}' {needle}"):
+            read()
+    assert time.perf_counter() - t0 < 1.0
+
+
+def test_reading_refuses_a_file_over_the_cap_before_reading_it(tmp_path: Path,
+                                                               monkeypatch) -> None:
+    path = tmp_path / "big.json"
+    path.write_bytes(b"[" + b"0," * 600 + b"0]")  # 1203 bytes
+    assert _io.read_json(path, "table file") == [0] * 601
+    with pytest.raises(ValueError, match=r"'.*big\.json' is 0\.00115 MiB, more than "
+                                         r"0\.000954 MiB"):
+        _io.read_input_text(path, "table file", max_bytes=1000)
+    assert _io.read_input_text(path, "table file", max_bytes=1203).startswith("[0,")
+
+    # the cap holds while reading too: a file that grows after the size was read
+    real_fstat = os.fstat
+    monkeypatch.setattr(os, "fstat", lambda fd: os.stat_result(
+        real_fstat(fd)[:6] + (10,) + real_fstat(fd)[7:]))  # st_size 10, as /proc tells
+    with pytest.raises(ValueError, match=r"is larger than 0\.000954 MiB, the most"):
+        _io.read_input_text(path, "table file", max_bytes=1000)
+
+
+def test_the_caps_are_what_the_docs_say() -> None:
+    assert _io.MAX_TEXT_BYTES == 64 * 2**20 and _io.MAX_CSV_BYTES == 256 * 2**20
+    shipped = Path(_io.__file__).parent / "data" / "peos_tables.json"
+    assert shipped.stat().st_size * 20 < _io.MAX_TEXT_BYTES  # room for finer tables
+
+
+def test_reading_a_missing_or_empty_path_names_it(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"^log '.*nope\.csv' does not exist$"):
+        _io.read_input_text(tmp_path / "nope.csv", "log")
+    with pytest.raises(ValueError, match="empty string"):
+        _io.read_input_text("", "log")
+    with pytest.raises(TypeError, match="log must be a file path"):
+        _io.read_input_text(3, "log")  # type: ignore[arg-type]
+    (tmp_path / "b.json").write_bytes(b"\xff\xfe")
+    with pytest.raises(ValueError, match="not UTF-8 text"):
+        _io.read_input_text(tmp_path / "b.json", "log")
+    with pytest.raises(ValueError, match="not readable JSON"):
+        _io.read_json(tmp_path / "b.json", "log")

@@ -452,7 +452,7 @@ def test_bad_files_raise_value_error(tmp_path):
     p.write_text("{not json", encoding="utf-8")
     with pytest.raises(ValueError, match="is not JSON"):
         AxisModel.load(p)
-    with pytest.raises(ValueError, match="cannot read model file"):
+    with pytest.raises(ValueError, match=r"model file .*missing\.json' does not exist"):
         AxisModel.load(tmp_path / "missing.json")
     p.write_text('{"kind": "rigid", "vmax": -3}', encoding="utf-8")
     with pytest.raises(ValueError, match=r"^model file .*vmax"):

@@ -10,18 +10,35 @@ Every file eomotion writes goes through :func:`write_atomic`:
   (``fsync``) and then renamed onto the target with ``os.replace`` (atomic on POSIX and
   Windows): a reader sees the old file or the new one, never a mixture;
 - any error names the path the user gave, never the temporary file.
+
+Every file eomotion reads at a user's word goes through :func:`open_input` (or
+:func:`read_input_text`): only a regular file (or a link to one) is opened, never a device,
+a FIFO or a folder (they could block for ever or never end), and no more than a size cap is
+read (:data:`MAX_TEXT_BYTES` for JSON and TOML, :data:`MAX_CSV_BYTES` for logs).
 """
 
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import math
 import os
 import stat
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import BinaryIO
+
+MAX_TEXT_BYTES = 64 * 2**20
+"""The largest JSON or TOML input read [bytes]: 64 MiB. The largest such file eomotion
+writes is the PEOS tables, 2.1 MB at the shipped resolution (a tuning checkpoint and a model
+are smaller): the cap leaves 30 times that room, and parsing the most it admits takes about a
+second and well under 1 GB."""
+MAX_CSV_BYTES = 256 * 2**20
+"""The largest CSV log read [bytes]: 256 MiB, about 10 million rows of ``t, y, P`` (nearly
+3 h at 1 kHz, months at 1 Hz). Identification holds about ten float64 columns of every row
+(about 0.8 GB at the cap), what a laptop can spare."""
 
 
 def _shown(path: str | os.PathLike) -> str:
@@ -175,23 +192,131 @@ def write_json(path: str | os.PathLike, data: object, *, overwrite: bool = False
     return write_text(path, text, overwrite=overwrite)
 
 
+def _megabytes(n: int) -> str:
+    return f"{n / 2**20:.3g} MiB"
+
+
+def _refuse_kind(mode: int, what: str, shown: str) -> None:
+    if stat.S_ISDIR(mode):
+        raise ValueError(f"{what} {shown} is a folder, expected a file")
+    if not stat.S_ISREG(mode):
+        kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode)
+                else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a file")
+        raise ValueError(f"{what} {shown} is {kind}, not a regular file; refusing to read it")
+
+
+class _Capped(io.RawIOBase):
+    """A read-only file that refuses (``ValueError``) to yield more than ``limit`` bytes: the
+    cap holds for a file that grows while it is read, or one whose size its file system does
+    not tell (``/proc``)."""
+
+    def __init__(self, fh: io.RawIOBase, limit: int, what: str, shown: str) -> None:
+        super().__init__()
+        self._fh, self._left, self._limit = fh, limit, limit
+        self._what, self._shown = what, shown
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: bytearray | memoryview) -> int:  # type: ignore[override]
+        # one byte more than is left tells a file at the cap from one beyond it
+        view = memoryview(buffer).cast("B")[:self._left + 1]
+        n = self._fh.readinto(view) or 0
+        if n > self._left:
+            raise ValueError(f"{self._what} {self._shown} is larger than "
+                             f"{_megabytes(self._limit)}, the most an input file may be")
+        self._left -= n
+        return n
+
+    def close(self) -> None:
+        self._fh.close()
+        super().close()
+
+
+@contextlib.contextmanager
+def open_input(path: str | os.PathLike, what: str, *, max_bytes: int = MAX_TEXT_BYTES
+               ) -> Iterator[BinaryIO]:
+    """Open a file the user named for reading, in binary; refuse anything else at once.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; a symbolic link is followed.
+    what : str
+        What the file is, for the messages ("power model file").
+    max_bytes : int
+        The most that may be read [bytes]: a larger file is refused before it is read, and
+        a read that would pass the cap raises too.
+
+    Raises
+    ------
+    TypeError
+        ``path`` is not a path.
+    ValueError
+        ``path`` is empty, missing, unreadable, a folder, a device, a FIFO or a socket (those
+        are refused from a ``stat``, before any open or read that could block or never end),
+        or larger than ``max_bytes``; the message names ``what`` and the path.
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"{what} must be a file path (str or os.PathLike), got "
+                        f"{type(path).__name__} {path!r}")
+    if os.fspath(path) == "":
+        raise ValueError(f"{what} path is the empty string; name a file")
+    shown = _shown(path)
+    try:
+        _refuse_kind(os.stat(path).st_mode, what, shown)  # a stat never blocks
+        # O_NONBLOCK: a FIFO swapped in after the stat opens without waiting for a writer
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)
+                     | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0))
+    except FileNotFoundError:
+        raise ValueError(f"{what} {shown} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"{what} {shown} is a folder, expected a file") from None
+    except OSError as exc:
+        raise ValueError(f"{what} {shown} cannot be read: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)
+        _refuse_kind(st.st_mode, what, shown)  # what was opened, not what was stat'ed
+        if st.st_size > max_bytes:
+            raise ValueError(f"{what} {shown} is {_megabytes(st.st_size)}, more than "
+                             f"{_megabytes(max_bytes)}, the most an input file may be")
+        raw = io.FileIO(fd, "rb", closefd=True)  # closed with the reader below
+    except BaseException:
+        os.close(fd)
+        raise
+    with io.BufferedReader(_Capped(raw, max_bytes, what, shown)) as fh:
+        try:
+            yield fh
+        except OSError as exc:
+            raise ValueError(f"{what} {shown} cannot be read: {exc.strerror or exc}"
+                             ) from None
+
+
+def read_input_text(path: str | os.PathLike, what: str, *,
+                    max_bytes: int = MAX_TEXT_BYTES) -> str:
+    """The UTF-8 text of an input file, checked as :func:`open_input` does; text that is not
+    UTF-8 raises ``ValueError`` naming the file."""
+    with open_input(path, what, max_bytes=max_bytes) as fh:
+        data = fh.read()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{what} {_shown(path)} is not UTF-8 text: {exc}") from None
+
+
 def read_json(path: str | os.PathLike, what: str) -> object:
-    """Parse a JSON file; a missing or unreadable one raises ``ValueError`` naming it.
+    """Parse a JSON file (read as :func:`read_input_text` does); a missing, unreadable or
+    non-regular one raises ``ValueError`` naming it.
 
     ``NaN``/``Infinity`` literals (not JSON) are refused too.
     """
-    if os.fspath(path) == "":
-        raise ValueError(f"{what} path is the empty string; name a file")
-    p = Path(path)
+    with open_input(path, what) as fh:
+        data = fh.read()
 
     def _no_constant(name: str) -> float:
         raise ValueError(f"{name} is not a JSON number")
 
     try:
-        return json.loads(p.read_text(encoding="utf-8"), parse_constant=_no_constant)
-    except FileNotFoundError:
-        raise ValueError(f"{what} {str(p)!r} does not exist") from None
-    except IsADirectoryError:
-        raise ValueError(f"{what} {str(p)!r} is a folder, expected a file") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ValueError(f"{what} {str(p)!r} is not readable JSON: {exc}") from None
+        return json.loads(data.decode("utf-8"), parse_constant=_no_constant)
+    except ValueError as exc:
+        raise ValueError(f"{what} {_shown(path)} is not readable JSON: {exc}") from None

@@ -27,8 +27,10 @@ fed at the loop rate from the drive's meter, for a model that drifts while the a
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +40,7 @@ from scipy import stats
 from scipy.signal import lfilter, savgol_filter
 
 from eomotion import _checks
+from eomotion._io import MAX_CSV_BYTES, open_input
 from eomotion.energy import COEFF_MAX, PowerModel
 
 TERMS = ("1", "v", "a", "|v|", "v^2", "a^2", "a*v", "a*|v|", "v*|v|")
@@ -130,49 +133,32 @@ def read_log(path: str | os.PathLike) -> Log:
     """Read and check a CSV log; any problem raises ``ValueError`` naming the file."""
     p = Path(path)
     name = f"log {str(p)!r}"
-    try:
-        with open(p, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            header = [h.strip() for h in next(reader)]
-            rows = list(reader)
-    except FileNotFoundError:
-        raise ValueError(f"{name} does not exist") from None
-    except StopIteration:
-        raise ValueError(f"{name} is empty") from None
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise ValueError(f"{name} is not a readable CSV file: {exc}") from None
-    has_y = {"t", "y", "P"} <= set(header)
+    header, data, row = _read_rows(p, name)
     has_va = {"t", "v", "a", "P"} <= set(header)
-    if not (has_y or has_va):
-        raise ValueError(f"{name} needs columns t, y, P or t, v, a, P; it has "
-                         f"{', '.join(header) or 'none'}")
-    try:
-        data = np.array([[float(x) for x in r] for r in rows if r], dtype=float)
-    except ValueError as exc:
-        raise ValueError(f"{name} has a value that is not a number: {exc}") from None
-    if data.ndim != 2 or data.shape[0] < MIN_SAMPLES or data.shape[1] != len(header):
-        raise ValueError(f"{name} has {data.shape[0] if data.ndim == 2 else 0} complete rows; "
-                         f"at least {MIN_SAMPLES} are needed")
+    if data.shape[0] < MIN_SAMPLES:
+        raise ValueError(f"{name} has {data.shape[0]} rows; at least {MIN_SAMPLES} are "
+                         f"needed")
     col = {h: data[:, i] for i, h in enumerate(header)}
     for h in ("t", "P") + (("v", "a") if has_va else ("y",)):
         bad = np.flatnonzero(~np.isfinite(col[h]))
         if bad.size:
-            raise ValueError(f"{name}: column {h} is not finite at row {bad[0] + 2}")
+            raise ValueError(f"{name}: column {h} is not finite at row {row[bad[0]]}")
     t = col["t"]
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
         what = "duplicate" if dt[k] == 0 else "decreasing"
-        raise ValueError(f"{name}: time is {what} at row {k + 3} (t = {float(t[k + 1])!r})")
+        raise ValueError(f"{name}: time is {what} at row {row[k + 1]} "
+                         f"(t = {float(t[k + 1])!r})")
     if dt.min() < MIN_STEP_S:
         k = int(np.argmin(dt))
         raise ValueError(f"{name}: time steps must be >= {MIN_STEP_S:g} s (a meter's sampling), "
-                         f"got {float(dt[k]):g} s at row {k + 3}")
+                         f"got {float(dt[k]):g} s at row {row[k + 1]}")
     for h, hi in LOG_RANGES.items():
         if h in col and np.max(np.abs(col[h])) > hi:
             k = int(np.argmax(np.abs(col[h])))
             raise ValueError(f"{name}: column {h} must be within ±{hi:g} (a servo axis' "
-                             f"{LOG_UNITS[h]}), got {float(col[h][k]):g} at row {k + 2}")
+                             f"{LOG_UNITS[h]}), got {float(col[h][k]):g} at row {row[k]}")
     if has_va:
         v, a = col["v"], col["a"]
     else:
@@ -181,6 +167,50 @@ def read_log(path: str | os.PathLike) -> Log:
                              f"from {dt.min():g} to {dt.max():g} s")
         v, a = differentiate(col["y"], float(np.median(dt)))
     return Log(t=t, v=v, a=a, P=col["P"], source=name)
+
+
+def _read_rows(p: Path, name: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """The header, the rows as floats (one row a line) and each row's line number in the
+    file (the header's is 1); blank lines are skipped, any other row must have the header's
+    fields, all of them numbers. Streams the file (a log may be hundreds of MB): the text of
+    one row at a time, the numbers as float64."""
+    values, lines = array("d"), array("q")
+    try:
+        with open_input(p, "log", max_bytes=MAX_CSV_BYTES) as raw, \
+                io.TextIOWrapper(raw, encoding="utf-8", newline="") as fh:
+            reader = csv.reader(fh)
+            header = [h.strip() for h in next(reader)]
+            if not ({"t", "y", "P"} <= set(header) or {"t", "v", "a", "P"} <= set(header)):
+                raise ValueError(f"{name} needs columns t, y, P or t, v, a, P; it has "
+                                 f"{', '.join(header) or 'none'}")
+            width = len(header)
+            for fields in reader:
+                if not fields:
+                    continue
+                if len(fields) != width:
+                    raise ValueError(
+                        f"{name}: row {reader.line_num} has {len(fields)} fields, the header "
+                        f"({', '.join(header)}) has {width}")
+                try:
+                    values.extend([float(x) for x in fields])
+                except ValueError:
+                    h, x = next((h, x) for h, x in zip(header, fields) if not _is_number(x))
+                    raise ValueError(f"{name}: row {reader.line_num}, column {h}: {x!r} is "
+                                     f"not a number") from None
+                lines.append(reader.line_num)
+    except StopIteration:
+        raise ValueError(f"{name} is empty") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{name} is not a readable CSV file: {exc}") from None
+    return header, np.frombuffer(values, dtype=float).reshape(-1, width), np.asarray(lines)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def differentiate(y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -496,14 +496,15 @@ class AxisModel:
         """Read a model file (JSON of :meth:`to_dict`)."""
         import json
 
+        from eomotion._io import read_input_text
+
         p = _checks.path("path", path)
         assert p is not None
+        # only a regular file under the size cap (never a device, a FIFO or a folder)
+        text = read_input_text(p, "model file")
         try:
-            with open(p, encoding="utf-8") as fh:
-                data = json.load(fh)
-        except OSError as exc:
-            raise ValueError(f"cannot read model file {p}: {exc.strerror}") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
             raise ValueError(f"model file {p} is not JSON: {exc}") from None
         return cls.from_dict(data, source=f"model file {p}")
 

@@ -119,12 +119,14 @@ def read_spec(folder: str | os.PathLike) -> StudySpec:
     """The spec stored in a study folder."""
     import json
 
+    from eomotion._io import read_input_text
+
     path = Path(folder) / SPEC_FILE
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ValueError(f"{str(folder)!r} is not a study folder (no {SPEC_FILE})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    if not path.exists():
+        raise ValueError(f"{str(folder)!r} is not a study folder (no {SPEC_FILE})")
+    try:  # only a regular file under the size cap (never a device, a FIFO or a folder)
+        data = json.loads(read_input_text(path, "study record"))
+    except json.JSONDecodeError as exc:
         raise ValueError(f"{str(path)!r} is not valid JSON ({exc})") from None
     if not isinstance(data, dict) or "spec" not in data:
         raise ValueError(f"{str(path)!r} holds no spec")

@@ -16,7 +16,6 @@ import math
 import os
 import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 
 from eomotion.badminton.vision import REGIMES
 from eomotion.sim import PLANT_RANGES
@@ -177,12 +176,10 @@ def parse(text: str, source: str = "spec") -> StudySpec:
 
 def load(path: str | os.PathLike) -> StudySpec:
     """A spec from a TOML file."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise ValueError(f"spec {str(path)!r} is not UTF-8 text") from None
-    return parse(text, f"spec {str(path)!r}")
+    from eomotion._io import read_input_text
+
+    # only a regular file under the size cap (never a device, a FIFO or a folder)
+    return parse(read_input_text(path, "spec"), f"spec {os.fspath(path)!r}")
 
 
 def _integer(key: str, value: object, lo: int, hi: int) -> int:
