@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -19,12 +20,46 @@ EXPORT_CHOICES = ("ptos", "peos", "tompc", "eompc")
 COMPILED_PREFIX = "compiled:"
 """``--generator compiled:DIR``: the built C of the export in DIR."""
 
+DESCRIPTION = (
+    "Time- and energy-optimal point-to-point motion of servo axes. Simulate a move with "
+    "PTOS, PEOS, TOMPC, EOMPC or Ruckig on a rigid, jerk-limited or two-mass axis and see its "
+    "arrival, energy and limits; tune PEOS; identify a power model from a log; play the "
+    "paper's badminton rally; run Monte-Carlo studies; export a generator as C for a "
+    "real-time controller.")
+"""What ``eomotion --help`` says the tool is."""
+EPILOG = "Run 'eomotion COMMAND --help' for a command's options (docs: README.md, docs/)."
+SUMMARIES = {
+    "move": "simulate one point-to-point move in closed loop",
+    "tune-peos": "tune PEOS lookup tables with NSGA-II",
+    "tables": "inspect PEOS lookup tables",
+    "tables show": "print (and draw) a PEOS table file",
+    "simulate-log": "write a synthetic power log (CSV) of moves",
+    "identify": "fit a power model to a power log (CSV)",
+    "bench": "time EOMPC and TOMPC steps (DAQP; qpOASES with CasADi)",
+    "rally": "play the paper's badminton rally (Table 3, report)",
+    "study": "run a Monte-Carlo robustness study of the rally",
+    "export": "write a generator as C99 + CMake (and build it)",
+}
+"""Every sub-command's one-line summary: its line in ``eomotion --help`` and the first line
+of its own ``--help``."""
+
+
+def _command(sub: Any, name: str, **kwargs: Any) -> argparse.ArgumentParser:
+    """A sub-command's parser, with its summary as help and (unless given) description."""
+    summary = SUMMARIES[name]
+    kwargs.setdefault("description", summary[0].upper() + summary[1:] + ".")
+    return sub.add_parser(name.split()[-1], help=summary, **kwargs)
+
 
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+    def print_help(self, file: Any = None) -> None:
+        # argparse swallows a failed write: a reader gone away (| head) must reach main()
+        (sys.stdout if file is None else file).write(self.format_help())
 
 
 def _finite(text: str) -> float:
@@ -89,6 +124,7 @@ def _finite_or_inf(text: str) -> float:
 
 def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
                  ) -> argparse.ArgumentParser:
+    from eomotion import __version__
     from eomotion.axis import Axis
     from eomotion.badminton.play import GENERATOR_NAMES
     from eomotion.badminton.rally import RallySettings
@@ -97,10 +133,12 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     from eomotion.sim import Loop
     from eomotion.tuning import TuneSettings
 
-    p = _Parser(prog="eomotion", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = _Parser(prog="eomotion", description=DESCRIPTION, epilog=EPILOG)
+    p.add_argument("--version", action="version", version=f"eomotion {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                           metavar="COMMAND", title="commands")
 
-    m = sub.add_parser("move", help="simulate one point-to-point motion in closed loop")
+    m = _command(sub, "move")
     m.add_argument("--generator", default="ptos", type=_generator,
                    metavar="{" + ",".join(GENERATOR_CHOICES) + f",{COMPILED_PREFIX}DIR}}",
                    help="reference generator (default: ptos); compiled:DIR runs the built C "
@@ -157,7 +195,7 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     m.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     m.set_defaults(func=commands["move"])
 
-    t = sub.add_parser("tune-peos", help="NSGA-II tuning of PTOS limits → PEOS lookup tables")
+    t = _command(sub, "tune-peos")
     t.add_argument("--generations", type=_int_at_least(1), default=TuneSettings.generations,
                    help=f"NSGA-II generations (default {TuneSettings.generations})")
     t.add_argument("--population", type=_int_at_least(4), default=TuneSettings.population,
@@ -166,22 +204,23 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     t.add_argument("--out", type=_path, required=True, metavar="FILE.json", help="tables to write")
     t.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     t.add_argument("--plot", type=_path, default=None, metavar="DIR",
-                   help="also draw the â and v̂ maps and the Pareto front into DIR")
+                   help="also draw the â and v̂ maps and the Pareto front into DIR "
+                        "(created if need be)")
     t.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON (default: Table 1)")
     t.set_defaults(func=commands["tune"])
 
-    tb = sub.add_parser("tables", help="inspect PEOS lookup tables")
+    tb = _command(sub, "tables")
     tsub = tb.add_subparsers(dest="tables_command", required=True, parser_class=_Parser)
-    show = tsub.add_parser("show", help="print a table file readably")
+    show = _command(tsub, "tables show")
     show.add_argument("file", nargs="?", type=_path, default=None,
                       help="table file (default: the shipped tables)")
     show.add_argument("--plot", type=_path, default=None, metavar="DIR",
-                      help="draw the maps and the Pareto front into DIR")
+                      help="draw the maps and the Pareto front into DIR (created if need be)")
     show.add_argument("--force", action="store_true", help="overwrite existing figures")
     show.set_defaults(func=commands["tables_show"])
 
-    sl = sub.add_parser("simulate-log", help="a synthetic power log of point-to-point moves")
+    sl = _command(sub, "simulate-log")
     sl.add_argument("--out", type=_path, required=True, metavar="LOG.csv", help="log to write")
     sl.add_argument("--duration", type=_finite, default=500.0, help="seconds of log (500)")
     sl.add_argument("--seed", type=_int_at_least(0), default=0, help="random seed (0)")
@@ -192,8 +231,7 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     sl.add_argument("--force", action="store_true", help="overwrite an existing --out")
     sl.set_defaults(func=commands["simulate_log"])
 
-    idf = sub.add_parser("identify", help="fit a power model to a log (least squares, term "
-                                          "selection)")
+    idf = _command(sub, "identify")
     idf.add_argument("log", type=_path, help="CSV with t, y, P or t, v, a, P")
     idf.add_argument("--json", action="store_true", help="print one JSON object")
     idf.add_argument("--out", type=_path, default=None, metavar="MODEL.json",
@@ -205,12 +243,13 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
     idf.add_argument("--force", action="store_true", help="overwrite --out / --plot")
     idf.set_defaults(func=commands["identify"])
 
-    b = sub.add_parser("bench", help="per-step latency of EOMPC and TOMPC, DAQP vs qpOASES")
+    b = _command(sub, "bench", description="Time EOMPC's and TOMPC's steps with DAQP, and with "
+                 "qpOASES when CasADi is installed (pip install 'eomotion[qpoases]').")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--quick", action="store_true", help="Nmax 35 only, no 1 kHz row")
     b.set_defaults(func=commands["bench"])
 
-    r = sub.add_parser("rally", help="the badminton rally of the paper: Table 3, figures, report")
+    r = _command(sub, "rally")
     r.add_argument("--seed", type=_int_at_least(0), default=0,
                    help="seed of shots and measurements (0)")
     r.add_argument("--hits", type=_int_at_least(1), default=84,
@@ -250,8 +289,7 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
 
 
 def _export_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> None:
-    e = sub.add_parser("export", help="write a generator as C99 + CMake for a real-time "
-                                      "controller (and build it)")
+    e = _command(sub, "export")
     e.add_argument("--generator", required=True, type=str.lower, choices=EXPORT_CHOICES,
                    help="the generator to export")
     e.add_argument("--out", type=_path, required=True, metavar="DIR",
@@ -282,8 +320,7 @@ def _export_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> No
 
 
 def _study_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> None:
-    s = sub.add_parser("study", help="Monte-Carlo robustness study of the rally on Dask",
-                       description="eomotion study SPEC.toml --out DIR runs (or resumes) a "
+    s = _command(sub, "study", description="eomotion study SPEC.toml --out DIR runs (or resumes) a "
                                    "study; eomotion study DIR --report redraws its report; "
                                    "eomotion study --example prints an example spec.")
     s.add_argument("source", nargs="?", type=_path, default=None, metavar="SPEC_OR_DIR",

@@ -84,6 +84,27 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     return real
 
 
+def check_folder(path: str | os.PathLike, names: tuple[str, ...], *, overwrite: bool = False,
+                 what: str = "folder") -> None:
+    """Raise ``ValueError`` unless the files ``names`` can be written into the folder ``path``:
+    an existing folder in which each may be written (:func:`check_writable`), or one that can
+    be created (the nearest existing folder above it is writable, and nothing in the way is
+    a file). Creates nothing."""
+    p = Path(path)
+    if p.exists():
+        if not p.is_dir():
+            raise ValueError(f"{what} {_shown(path)} is a file, expected a folder")
+        for name in names:
+            check_writable(p / name, overwrite=overwrite)
+        return
+    ancestor = p.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ValueError(f"{what} {_shown(path)}: cannot create the folder in "
+                         f"{str(ancestor)!r} (not a writable folder)")
+
+
 def write_atomic(
     path: str | os.PathLike, write: Callable[[str], None], *, overwrite: bool = False
 ) -> Path:
@@ -234,7 +255,7 @@ class _Capped(io.RawIOBase):
 
 
 @contextlib.contextmanager
-def open_input(path: str | os.PathLike, what: str, *, max_bytes: int = MAX_TEXT_BYTES
+def open_input(path: str | os.PathLike, what: str, *, max_bytes: int | None = None
                ) -> Iterator[BinaryIO]:
     """Open a file the user named for reading, in binary; refuse anything else at once.
 
@@ -244,9 +265,9 @@ def open_input(path: str | os.PathLike, what: str, *, max_bytes: int = MAX_TEXT_
         The file; a symbolic link is followed.
     what : str
         What the file is, for the messages ("power model file").
-    max_bytes : int
-        The most that may be read [bytes]: a larger file is refused before it is read, and
-        a read that would pass the cap raises too.
+    max_bytes : int or None
+        The most that may be read [bytes] (None: :data:`MAX_TEXT_BYTES`): a larger file is
+        refused before it is read, and a read that would pass the cap raises too.
 
     Raises
     ------
@@ -263,6 +284,8 @@ def open_input(path: str | os.PathLike, what: str, *, max_bytes: int = MAX_TEXT_
     if os.fspath(path) == "":
         raise ValueError(f"{what} path is the empty string; name a file")
     shown = _shown(path)
+    if max_bytes is None:
+        max_bytes = MAX_TEXT_BYTES
     try:
         _refuse_kind(os.stat(path).st_mode, what, shown)  # a stat never blocks
         # O_NONBLOCK: a FIFO swapped in after the stat opens without waiting for a writer
@@ -293,7 +316,7 @@ def open_input(path: str | os.PathLike, what: str, *, max_bytes: int = MAX_TEXT_
 
 
 def read_input_text(path: str | os.PathLike, what: str, *,
-                    max_bytes: int = MAX_TEXT_BYTES) -> str:
+                    max_bytes: int | None = None) -> str:
     """The UTF-8 text of an input file, checked as :func:`open_input` does; text that is not
     UTF-8 raises ``ValueError`` naming the file."""
     with open_input(path, what, max_bytes=max_bytes) as fh:

@@ -6,7 +6,6 @@ meaningful on a noisy machine. Used by ``eomotion bench`` and ``bench/bench_mpc.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from dataclasses import asdict, dataclass
 
@@ -91,14 +90,24 @@ def _summary(name, gen, backend, n_max, lat, qps) -> Latency:
                    med * 1e-6 / gen.dt)
 
 
+def available_backends() -> tuple[str, ...]:
+    """The QP backends this installation can time: DAQP always, qpOASES when CasADi imports
+    (the ``[qpoases]`` extra)."""
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        return ("daqp",)
+    return ("daqp", "qpoases")
+
+
 def run(*, n_max_list: tuple[int, ...] = (35, 70, 140), with_1khz: bool = True,
         backends: tuple[str, ...] | None = None, with_models: bool = True) -> list[Latency]:
-    """Time EOMPC and TOMPC for each backend and Nmax; optionally EOMPC at Ts = 1 ms and both
-    on the jerk-limited axis (Nmax 35)."""
+    """Time EOMPC and TOMPC for each backend (default :func:`available_backends`) and Nmax;
+    optionally EOMPC at Ts = 1 ms and both on the jerk-limited axis (Nmax 35)."""
     axis = Axis()
     moves = standard_moves(axis)
     if backends is None:
-        backends = ("daqp", "qpoases") if importlib.util.find_spec("casadi") else ("daqp",)
+        backends = available_backends()
     rows = []
     for n_max in n_max_list:
         blocking = Blocking(n_max=n_max)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -37,10 +38,9 @@ def _cmd_move(args: argparse.Namespace) -> int:
     from eomotion.moves import run_move
     from eomotion.sim import Loop, Plant
 
-    args.plant_model = None
     compiled = _compiled_spec(args)
     model = compiled.axis if compiled is not None else _move_model(args)
-    plant_model = args.plant_model if args.plant is None else _model_file(args.plant, "--plant")
+    plant_model = None if args.plant is None else _model_file(args.plant, "--plant")
     if args.plot is not None:
         from eomotion.plots import check_figure_path
 
@@ -111,6 +111,7 @@ def _move_model(args: argparse.Namespace) -> Any:
     """The model ``move`` plans on: ``--axis``, or the rigid axis of ``--amax/--vmax/--ymax``
     (jerk-limited with ``--jmax`` for TOMPC and EOMPC)."""
     from eomotion.axis import Axis
+    from eomotion.generators.registry import kinds
     from eomotion.models import AxisModel
 
     given = [o for o, v in (("--amax", args.amax), ("--vmax", args.vmax), ("--ymax", args.ymax))
@@ -133,12 +134,15 @@ def _move_model(args: argparse.Namespace) -> Any:
                 raise ValueError(f"--jmax: the --axis file is a {model.kind} model; a "
                                  f"jerk-limited axis is its own kind of file")
             model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, args.jmax)
-    if model.acceleration is None and not model.is_rigid and args.generator in (
-            "ptos", "peos", "ruckig", "ruckig-jit"):
-        # these plan on the rigid axis of the limits, and drive the model as the plant
-        if args.plant is None:
-            args.plant_model = model
-        model = AxisModel.rigid(model.amax, model.vmax, model.ymax)
+    plans_on = kinds(args.generator)
+    if model.kind not in plans_on:  # never a quiet switch to another model than the file's
+        name = args.generator.upper()
+        how = (f"; to drive a {model.kind} plant with {name}, give the file as --plant ("
+               f"{name} then plans on the rigid axis of --amax/--vmax/--ymax, the plant's "
+               f"limits)" if model.acceleration is None else
+               " (TOMPC and EOMPC plan on any model)")
+        raise ValueError(f"--axis: {name} plans on {' or '.join(plans_on)} models only, got a "
+                         f"{model.kind} model{how}")
     return model
 
 
@@ -176,9 +180,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     settings = tuning.TuneSettings(generations=args.generations, population=args.population)
     check_writable(args.out, overwrite=args.force)
     if args.plot is not None:
-        _check_folder(args.plot)
-        for name in ("peos_amax.png", "peos_vmax.png", "peos_pareto.png"):
-            check_writable(Path(args.plot) / name, overwrite=args.force)
+        _check_plot_folder(args.plot, force=args.force)
     power = _power(args.power_model).check_spends(
         "the default power model" if args.power_model is None
         else f"--power-model {args.power_model!r}")
@@ -211,29 +213,37 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     checkpoint.unlink(missing_ok=True)  # only once the tables are safe
     print(f"wrote {args.out} ({len(tables.pareto)} Pareto points)")
     if args.plot is not None:
-        from eomotion.plots import plot_tables
-
-        for path in plot_tables(tables, args.plot, overwrite=args.force):
-            print(f"wrote {path}")
+        _plot_tables(tables, args.plot, force=args.force)
     return 0
 
 
-def _check_folder(path: str) -> None:
-    p = Path(path)
-    if not p.is_dir():
-        raise ValueError(f"--plot folder {path!r} does not exist")
+_TABLE_FIGURES = ("peos_amax.png", "peos_vmax.png", "peos_pareto.png")
+"""The figures ``--plot DIR`` draws of PEOS tables (:func:`eomotion.plots.plot_tables`)."""
+
+
+def _check_plot_folder(path: str, *, force: bool) -> None:
+    """The figures can go into ``path`` (created only when they are drawn: a run that fails
+    leaves no empty folder)."""
+    from eomotion._io import check_folder
+
+    check_folder(path, _TABLE_FIGURES, overwrite=force, what="--plot")
+
+
+def _plot_tables(tables: Any, folder: str, *, force: bool) -> None:
+    from eomotion.plots import plot_tables
+
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    for path in plot_tables(tables, folder, overwrite=force):
+        print(f"wrote {path}")
 
 
 def _cmd_tables_show(args: argparse.Namespace) -> int:
     tables = _tables(args.file, "file")
     if args.plot is not None:
-        _check_folder(args.plot)
+        _check_plot_folder(args.plot, force=args.force)
     print(tables.format(args.file or "shipped tables"))
     if args.plot is not None:
-        from eomotion.plots import plot_tables
-
-        for path in plot_tables(tables, args.plot, overwrite=args.force):
-            print(f"wrote {path}")
+        _plot_tables(tables, args.plot, force=args.force)
     return 0
 
 
@@ -305,8 +315,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from eomotion import benchmark
     from eomotion._io import dumps_json
 
+    backends = benchmark.available_backends()
+    if "qpoases" not in backends:
+        print("eomotion: note: CasADi is not installed, so the qpOASES rows are left out "
+              "(DAQP only); pip install 'eomotion[qpoases]' brings them", file=sys.stderr)
     rows = benchmark.run(n_max_list=(35,) if args.quick else (35, 70, 140),
-                         with_1khz=not args.quick)
+                         with_1khz=not args.quick, backends=backends)
     if args.json:
         print(dumps_json(benchmark.to_dict(rows), indent=None))
     else:
@@ -338,6 +352,9 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     if not names or unknown:
         raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
                          f"compiled:DIR, got {args.generators!r}")
+    if args.adapt and "EOMPC" not in names:  # as move --adapt: never a flag that does nothing
+        raise ValueError(f"--adapt needs EOMPC in --generators (the generator with a power "
+                         f"model to adapt), got --generators {args.generators}")
     for name in names:
         if is_compiled(name):  # an export that is not built fails now, not in a worker
             from eomotion.export.compiled import Compiled
@@ -465,13 +482,17 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``eomotion`` command.
 
     Returns the exit status: 0 done, 2 bad input or a failure explained in one line on
-    stderr, 130 interrupted (Ctrl-C). The library is imported inside the guard, so an
-    interrupt while it loads is one line too.
+    stderr, 130 interrupted (Ctrl-C), 141 the output's reader went away (``| head``). The
+    library is imported inside the guard, so an interrupt while it loads is one line too.
     """
     try:
-        return _main(argv)
+        code = _main(argv)
+        sys.stdout.flush()  # a reader gone away shows here, inside the guard, not at exit
+        return code
     except KeyboardInterrupt:
         return _interrupted()
+    except BrokenPipeError:
+        return _broken_pipe()
 
 
 _OPTIONS = {
@@ -510,6 +531,19 @@ def _as_option(message: str, command: str) -> str:
     return message
 
 
+def _broken_pipe() -> int:
+    """The reader of the output went away (``eomotion … | head``): stop quietly, as Unix tools
+    do, with the status a shell shows for one that SIGPIPE ended, 141 = 128 + 13 (so that
+    ``set -o pipefail`` still tells a cut output from a whole one)."""
+    try:  # what is still buffered goes nowhere, not into an error at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real stdout (embedded, tests)
+        pass
+    return 141
+
+
 def _interrupted() -> int:
     try:
         print("eomotion: interrupted", file=sys.stderr)
@@ -535,6 +569,8 @@ def _main(argv: list[str] | None) -> int:
         return int(args.func(args))
     except (ValueError, TypeError) as exc:  # bad input: the message names it
         return _fail(_as_option(str(exc), getattr(args.func, "__name__", "")))
+    except BrokenPipeError:  # the reader went away: quietly (see main)
+        raise
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         return _fail(f"{where}{exc.strerror or exc}")

@@ -209,3 +209,24 @@ def build(name: str, axis: Axis | AxisModel | None = None, *, power: PowerModel 
     """A fresh generator: ``GeneratorSpec(name, axis, …).build()`` (see :class:`GeneratorSpec`).
     """
     return GeneratorSpec(name, as_model(axis), power, tables, jmax, backend).build()
+
+
+def kinds(name: str) -> tuple[str, ...]:
+    """The :class:`~eomotion.models.AxisModel` kinds the generator ``name`` (one of
+    :data:`NAMES`, any case) plans on: its class's ``kinds``. A compiled generator plans on
+    the rigid axis of its export."""
+    from eomotion.generators.base import ReferenceModel
+    from eomotion.generators.mpc import EOMPC, TOMPC
+    from eomotion.generators.peos import PEOS
+    from eomotion.generators.ptos import PTOS
+    from eomotion.generators.ruckig_gen import RuckigGenerator
+
+    if is_compiled(name) or (isinstance(name, str) and name.lower() == COMPILED):
+        return ("rigid",)
+    classes: dict[str, type[ReferenceModel]] = {
+        "ptos": PTOS, "peos": PEOS, "tompc": TOMPC, "eompc": EOMPC,
+        "ruckig": RuckigGenerator, "ruckig-jit": RuckigGenerator}
+    if not isinstance(name, str) or name.lower() not in classes:
+        raise ValueError(f"generator must be one of {', '.join(NAMES)} or {COMPILED}:DIR, "
+                         f"got {name!r}")
+    return tuple(classes[name.lower()].kinds)
