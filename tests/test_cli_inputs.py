@@ -131,6 +131,25 @@ def test_every_input_file_is_refused_unless_a_regular_file(tmp_path: Path) -> No
         assert not r["out_made"], r  # nothing written before the input was refused
 
 
+@pytest.mark.skipif(not hasattr(os, "mkfifo") or not os.path.exists("/dev/zero"),
+                    reason="POSIX FIFOs and /dev/zero")
+def test_daqp_sources_that_are_no_regular_file_are_refused(capsys, tmp_path, monkeypatch):
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "zero").symlink_to("/dev/zero")
+    for name, needle in (("fifo", "is a FIFO"), ("zero", "is a device")):
+        code, out, err = run(capsys, "export", "--generator", "ptos", "--out",
+                             str(tmp_path / "out"), "--daqp-src", str(tmp_path / name))
+        one_line_exit_2(code, out, err)
+        assert f"--daqp-src '{tmp_path / name}' {needle}, not a regular file" in err
+        monkeypatch.setenv("EOMOTION_DAQP_SRC", str(tmp_path / name))
+        code, out, err = run(capsys, "export", "--generator", "ptos", "--out",
+                             str(tmp_path / "out"))
+        one_line_exit_2(code, out, err)
+        assert f"EOMOTION_DAQP_SRC '{tmp_path / name}' {needle}" in err
+        monkeypatch.delenv("EOMOTION_DAQP_SRC")
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_file_over_the_cap_is_refused_before_it_is_read(capsys, tmp_path, monkeypatch):
     from eomotion import _io, identify
 
