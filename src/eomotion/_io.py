@@ -84,6 +84,34 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     return real
 
 
+def stdout_reader_gone() -> bool:
+    """Whether the reader of stdout has gone (``… | head`` ended): its pipe or socket polls
+    as an error or a hang-up. True where that cannot be told (no ``poll``, no descriptor)."""
+    import sys
+
+    try:
+        import select
+
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (AttributeError, OSError, ValueError):
+        return True
+
+
+def discard_stdout() -> None:
+    """Point stdout's descriptor at the null device, so that what is still buffered for a
+    reader that has gone is dropped at exit instead of raising there."""
+    import sys
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real stdout (embedded, tests)
+        pass
+
+
 def check_folder(path: str | os.PathLike, names: tuple[str, ...], *, overwrite: bool = False,
                  what: str = "folder") -> None:
     """Raise ``ValueError`` unless the files ``names`` can be written into the folder ``path``:

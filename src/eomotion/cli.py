@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -534,13 +533,16 @@ def _as_option(message: str, command: str) -> str:
 def _broken_pipe() -> int:
     """The reader of the output went away (``eomotion … | head``): stop quietly, as Unix tools
     do, with the status a shell shows for one that SIGPIPE ended, 141 = 128 + 13 (so that
-    ``set -o pipefail`` still tells a cut output from a whole one)."""
-    try:  # what is still buffered goes nowhere, not into an error at exit
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-    except (OSError, ValueError, AttributeError):  # no real stdout (embedded, tests)
-        pass
+    ``set -o pipefail`` still tells a cut output from a whole one). A broken pipe that is not
+    the output's (a worker's) is a failure, said in one line."""
+    from eomotion._io import discard_stdout, stdout_reader_gone
+
+    if not stdout_reader_gone():
+        try:
+            return _fail("Broken pipe (a pipe to another process closed)")
+        except BrokenPipeError:  # stderr's reader went away
+            return 141
+    discard_stdout()  # what is still buffered goes nowhere, not into an error at exit
     return 141
 
 
