@@ -235,7 +235,7 @@ def test_daqp_not_found_says_how_to_point_at_it(tmp_path, monkeypatch):
     msg = str(exc.value)
     assert calls == [version]  # tried once
     assert "\n" not in msg and "no network" in msg and "--daqp-src" in msg
-    assert f"pip download --no-deps --no-binary :all: daqp=={version}" in msg
+    assert f"pip download --no-deps --no-binary daqp daqp=={version}" in msg
     assert not (tmp_path / "out").exists()
 
 

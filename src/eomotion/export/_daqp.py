@@ -9,8 +9,8 @@ in this order:
    the file ``daqp-<version>.tar.gz`` (or a folder holding it: ``pip download``'s ``-d``);
 2. the environment variable ``EOMOTION_DAQP_SRC``, read as ``daqp_src``;
 3. the cache ``$XDG_CACHE_HOME/eomotion/daqp-<version>/`` (default ``~/.cache``);
-4. once, ``python -m pip download --no-deps --no-binary :all: daqp==<version>``, unpacked
-   into the cache.
+4. once, ``python -m pip download --no-deps --no-binary daqp daqp==<version>`` (its progress
+   on stderr, at most :data:`DOWNLOAD_TIMEOUT_S`), unpacked into the cache.
 
 What is found must be of the installed version (its ``PKG-INFO``, or the name
 ``daqp-<version>``); a given source that is not is refused, not passed over.
@@ -22,12 +22,16 @@ import importlib.metadata
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tarfile
 import tempfile
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO
 
 SOURCES = ("api", "avi", "auxiliary", "bnb", "daqp", "daqp_prox", "eq_elim", "factorization",
            "hierarchical", "presolve", "utils")
@@ -37,8 +41,10 @@ HEADERS = ("api", "auxiliary", "avi", "bnb", "constants", "daqp", "daqp_prox", "
 """DAQP's headers (``include/<name>.h``)."""
 ENV = "EOMOTION_DAQP_SRC"
 """The environment variable read when no ``daqp_src`` is given."""
-DOWNLOAD_TIMEOUT_S = 300.0
-"""Longest wait for ``pip download`` [s]."""
+DOWNLOAD_TIMEOUT_S = 240.0
+"""Longest wait for ``pip download`` [s]: about 25 s here, so room for a slow network."""
+NOTE_EVERY_S = 15.0
+"""How long ``pip download`` may be silent before a note says it is still at work [s]."""
 
 
 @dataclass(frozen=True)
@@ -87,7 +93,7 @@ def cache_root() -> Path:
 
 def pip_command(version: str) -> str:
     """The command that fetches the sources, as the error messages print it."""
-    return f"python -m pip download --no-deps --no-binary :all: daqp=={version} -d DIR"
+    return f"python -m pip download --no-deps --no-binary daqp daqp=={version} -d DIR"
 
 
 def _hint(version: str) -> str:
@@ -265,18 +271,91 @@ def _unpack(tarball: Path, version: str, cache: Path) -> str:
 
 def _download(version: str, cache: Path) -> str:
     """``pip download`` the source distribution and unpack it into ``cache``. Returns "" or
-    what went wrong, in a few words."""
+    what went wrong, in a few words.
+
+    Only daqp itself is taken as source (``--no-binary daqp``): pip still prepares its
+    metadata, which runs the sdist's build backend in an isolated environment, and its build
+    requirements (setuptools, wheel, Cython) then come as wheels; ``--no-binary :all:`` compiled
+    Cython from source too (220 s to over 5 minutes, against about 25 s so). What it fetches and
+    why is said on stderr, then pip's own lines follow there as they come.
+    """
+    _say(f"eomotion: fetching DAQP {version}'s C sources for the export (the source "
+         f"distribution of the installed daqp, once, into {cache}) with pip download; "
+         f"--daqp-src DIR skips this")
     with tempfile.TemporaryDirectory(prefix="eomotion-daqp-") as tmp:
-        cmd = [sys.executable, "-m", "pip", "download", "--no-deps", "--no-binary", ":all:",
-               "--disable-pip-version-check", "-q", f"daqp=={version}", "-d", tmp]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True,
-                                  timeout=DOWNLOAD_TIMEOUT_S, check=False)
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            return f"pip download failed: {type(exc).__name__}"
+        cmd = [sys.executable, "-m", "pip", "download", "--no-deps", "--no-binary", "daqp",
+               "--prefer-binary", "--disable-pip-version-check", f"daqp=={version}",
+               "-d", tmp]
+        problem = _run_pip(cmd, DOWNLOAD_TIMEOUT_S, f"DAQP {version}")
+        if problem:
+            return problem
         tarball = Path(tmp) / f"daqp-{version}.tar.gz"
-        if proc.returncode != 0 or not tarball.is_file():
-            lines = [ln.strip() for ln in (proc.stderr or proc.stdout or "").splitlines()
-                     if ln.strip()]
-            return f"pip download failed: {lines[-1] if lines else f'exit {proc.returncode}'}"
+        if not tarball.is_file():
+            return f"pip download wrote no daqp-{version}.tar.gz"
         return _unpack(tarball, version, cache)
+
+
+def _say(line: str) -> None:
+    """One line of progress on stderr (the export's stdout is its summary, or JSON)."""
+    print(line, file=sys.stderr, flush=True)
+
+
+def _run_pip(cmd: list[str], timeout: float, what: str) -> str:
+    """Run ``cmd`` (pip), its output passed on to stderr line by line as it comes, and a note
+    when it has been silent for ``NOTE_EVERY_S``; stopped, with all it started, after
+    ``timeout`` [s] or an interrupt. Returns "" or what went wrong, in a few words."""
+    lines: list[str] = []
+    heard = [time.monotonic()]
+
+    def relay(stream: IO[str]) -> None:
+        for raw in stream:
+            line = raw.rstrip()
+            if line.strip():
+                lines.append(line.strip())
+                heard[0] = time.monotonic()
+                _say(f"  {line}")
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    start = time.monotonic()
+    try:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, errors="replace",
+                                env=env, start_new_session=True)
+    except OSError as exc:
+        return f"pip download could not start: {exc.strerror or exc}"
+    reader = threading.Thread(target=relay, args=(proc.stdout,), daemon=True)
+    reader.start()
+    try:
+        while True:
+            left = start + timeout - time.monotonic()
+            if left <= 0:
+                _stop(proc)
+                return f"pip download did not finish in {timeout:.0f} s"
+            try:
+                proc.wait(timeout=min(left, NOTE_EVERY_S))
+                break
+            except subprocess.TimeoutExpired:
+                if time.monotonic() - heard[0] >= NOTE_EVERY_S:
+                    _say(f"eomotion: still fetching {what} "
+                         f"({time.monotonic() - start:.0f} s, at most {timeout:.0f} s)")
+                    heard[0] = time.monotonic()
+    finally:
+        if proc.poll() is None:  # an interrupt: pip and its build environment go too
+            _stop(proc)
+        reader.join(timeout=5.0)
+        if not reader.is_alive() and proc.stdout is not None:
+            proc.stdout.close()
+    if proc.returncode != 0:
+        errors = [ln for ln in lines if ln.startswith("ERROR:")]
+        last = (errors or lines or [f"exit {proc.returncode}"])[-1]
+        return f"pip download failed: {last}"
+    return ""
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """Kill ``proc`` and the processes it started (its own session), and reap it."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (OSError, AttributeError):  # gone already, or no process groups (Windows)
+        proc.kill()
+    proc.wait()
