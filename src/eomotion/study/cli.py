@@ -1,7 +1,8 @@
 """``eomotion study``: run or resume a study, redraw its report, print the example spec.
 
 Kept apart from :mod:`eomotion.cli` (which only dispatches here) so that the study's imports
-(Dask, pyarrow) load only when it is asked for.
+(Dask, pyarrow) load only when it is asked for; without them (the extra ``eomotion[study]``)
+it says so in one line, exit 2. ``--example`` needs neither.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 def command(args: argparse.Namespace) -> int:
     """Run the ``study`` sub-command; bad input raises ``ValueError`` (one line, exit 2)."""
     from eomotion._io import dumps_json
+    from eomotion.study import missing
     from eomotion.study.spec import EXAMPLE
 
     if args.example:
@@ -22,6 +24,8 @@ def command(args: argparse.Namespace) -> int:
             raise ValueError("--example takes no spec, --out or --report")
         sys.stdout.write(EXAMPLE)
         return 0
+    if missing():  # Dask and pyarrow: the extra eomotion[study]
+        raise ValueError(missing())
     if args.source is None:
         raise ValueError("study needs a spec (eomotion study SPEC.toml --out DIR), a folder "
                          "with --report, or --example")

@@ -29,8 +29,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from eomotion._io import dumps_json
+from eomotion.study import require
 from eomotion.study.spec import StudySpec, from_dict
 from eomotion.study.task import COLUMNS, run_task, scenario
+
+require()  # Dask and pyarrow come with the extra eomotion[study]: say so, in one line
 
 RESULTS = "results.parquet"
 SPEC_FILE = "spec.json"
