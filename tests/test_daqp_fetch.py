@@ -123,6 +123,11 @@ def test_pips_error_line_is_the_one_reported(capsys):
     problem = _daqp._run_pip([sys.executable, "-c", script], 30.0, "DAQP 9.9")
     assert problem == "pip download failed: ERROR: No matching distribution found for daqp==9.9"
     assert "  note: a hint after the error" in capsys.readouterr().err
+    script = ("import sys; print('  Preparing metadata: finished with status error'); "
+              "print('error: metadata-generation-failed'); print('hint: See above'); "
+              "sys.exit(1)")
+    problem = _daqp._run_pip([sys.executable, "-c", script], 30.0, "DAQP 9.9")
+    assert problem == "pip download failed: error: metadata-generation-failed"
     assert _daqp._run_pip([sys.executable, "-c", "pass"], 30.0, "x") == ""
     missing = str(Path(sys.executable).with_name("no-such-python"))
     assert _daqp._run_pip([missing], 30.0, "x").startswith("pip download could not start")

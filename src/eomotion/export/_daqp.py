@@ -346,7 +346,7 @@ def _run_pip(cmd: list[str], timeout: float, what: str) -> str:
         if not reader.is_alive() and proc.stdout is not None:
             proc.stdout.close()
     if proc.returncode != 0:
-        errors = [ln for ln in lines if ln.startswith("ERROR:")]
+        errors = [ln for ln in lines if ln.lower().startswith("error")]  # ERROR:, error:
         last = (errors or lines or [f"exit {proc.returncode}"])[-1]
         return f"pip download failed: {last}"
     return ""
