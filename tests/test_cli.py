@@ -60,10 +60,11 @@ def test_interrupt_while_building_the_parser_is_one_line(capsys, monkeypatch):
     assert code == 130 and err.strip() == "eomotion: interrupted" and out == ""
 
 
-def test_move_without_deadline_measures_at_arrival(capsys):
+def test_move_without_deadline_has_no_error_at_a_deadline(capsys):
     code, out, _ = run(capsys, "move", "--from", "0.5", "--to", "-0.5", "--v0", "1", "--json")
     data = json.loads(out)
-    assert code == 0 and data["deadline_s"] is None and data["error_at_deadline_m"] <= 1e-3
+    assert code == 0 and data["deadline_s"] is None and data["error_at_deadline_m"] is None
+    assert data["final_error_m"] <= 1e-3
 
 
 def test_move_readable_summary(capsys):

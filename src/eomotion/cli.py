@@ -66,6 +66,8 @@ def _cmd_move(args: argparse.Namespace) -> int:
                              rng=args.seed, adapt=source)
     for note in report.notes:
         print(f"eomotion: note: {note}", file=sys.stderr)
+    for warning in report.warnings:
+        print(f"eomotion: warning: {warning}", file=sys.stderr)
     if args.plot is not None:
         from eomotion.plots import plot_move
 
@@ -143,19 +145,34 @@ def _move_model(args: argparse.Namespace) -> Any:
 
 
 def _print_move(out: dict) -> None:
-    arr = out["arrival_s"]
+    arr, deadline = out["arrival_s"], out["deadline_s"]
+    earliest = out["earliest_arrival_s"]
+
+    def kj(value: float | None, gap: float | None, none: str) -> str:
+        if value is None:
+            return none
+        return f"{value:.4f} kJ" + ("" if gap is None else f" (loss is {gap * 100:+.2f} % above)")
+
+    if deadline is None:
+        when = "as fast as possible"
+    else:
+        when = f"{deadline:.3f} s" + ("" if out["deadline_met"] else
+                                      " — cannot be met" if earliest is not None
+                                      and deadline < earliest else " — missed")
     rows = [
         ("generator", out["generator"].upper()),
         ("move", f"{out['from_m']:g} → {out['to_m']:g} m, v0 = {out['v0']:g} m/s"),
-        ("deadline", "as fast as possible" if out["deadline_s"] is None
-         else f"{out['deadline_s']:.3f} s"),
+        ("deadline", when),
+        ("earliest arrival", "—" if earliest is None else f"{earliest:.3f} s (time-optimal)"),
         ("arrival (±1 mm)", "not within the window" if arr is None else f"{arr:.3f} s"),
-        ("error at deadline", f"{out['error_at_deadline_m'] * 1e3:.2f} mm"),
+        ("error at deadline", f"{out['error_at_deadline_m'] * 1e3:.2f} mm")
+        if deadline is not None else ("final error", f"{out['final_error_m'] * 1e3:.2f} mm"),
         ("energy", f"{out['energy_kJ']:.4f} kJ over {out['window_s']:.3f} s"),
         ("loss (no standby)", f"{out['loss_kJ']:.4f} kJ"),
-        ("least possible", "—" if out["bound_kJ"] is None else
-         f"{out['bound_kJ']:.4f} kJ" + ("" if out["gap"] is None else
-                                        f" (loss is {out['gap'] * 100:+.1f} % above)")),
+        ("optimum", kj(out["optimum_kJ"], out["gap_to_optimum"],
+                       "— (none without a deadline: a slower move always costs less)"
+                       if deadline is None else "—")),
+        ("relaxed lower bound", kj(out["bound_kJ"], out["gap"], "—")),
         ("peaks", f"{out['peak_velocity']:.3f} m/s, {out['peak_acceleration']:.2f} m/s², "
                   f"{out['peak_jerk']:.4g} m/s³"),
         ("residual vibration", "—" if out["residual_vibration_m"] is None
@@ -165,6 +182,9 @@ def _print_move(out: dict) -> None:
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
+    if out["bound_kJ"] is not None:
+        print(f"{'':<{width}}  (the bound: within 1 mm at any speed from the "
+              f"{'arrival' if deadline is None else 'deadline'} on, at rest at the end)")
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:

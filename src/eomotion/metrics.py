@@ -14,7 +14,8 @@ ARRIVAL_TOL = 1e-3
 
 _REL = 1e-9  # relative slack on the limit checks (floating point only)
 VIBRATION_WINDOW_S = 0.5
-"""Window after the deadline (or arrival) over which residual vibration is measured [s]."""
+"""Window after the motion is done (arrival, or the deadline if later) over which residual
+vibration is measured [s]."""
 
 
 @dataclass(frozen=True)
@@ -28,8 +29,7 @@ class MoveMetrics:
     window_s : simulated window [s]
     arrival_s : first time the plant is within 1 mm of the target and stays there [s];
         None if it is not there at the end of the window
-    error_at_deadline_m : |y − target| at the deadline, or at arrival without one (or at the
-        window's end if it never arrives) [m]
+    error_at_deadline_m : |y − target| at the deadline [m]; None without a deadline
     peak_velocity : max |v| of the plant [m/s]
     peak_acceleration : max |a| of the plant [m/s²]
     limits_ok : plant position, velocity and acceleration (a force-limited plant: the drive's
@@ -37,20 +37,24 @@ class MoveMetrics:
     peak_jerk : max |Δu_ff|/dt of the feed-forward at the loop rate [m/s³] (of a jerk-limited
         reference at most its ĵ; of a held-acceleration reference the steps divided by dt)
     residual_vibration_m : peak-to-peak deviation [m] of the position of interest from the
-        target over the :data:`VIBRATION_WINDOW_S` after the deadline (or after arrival without
-        one; the window's end if shorter); None without a deadline and no arrival
+        target over the :data:`VIBRATION_WINDOW_S` from the moment the motion is done: arrival,
+        or the deadline if it comes later (a late move is measured from its arrival, not while
+        it still travels; the window's end if shorter); from the deadline if it never arrives;
+        None without a deadline and no arrival
+    final_error_m : |y − target| at the window's end [m]
     """
 
     energy_kJ: float
     loss_kJ: float
     window_s: float
     arrival_s: float | None
-    error_at_deadline_m: float
+    error_at_deadline_m: float | None
     peak_velocity: float
     peak_acceleration: float
     limits_ok: bool
     peak_jerk: float = 0.0
     residual_vibration_m: float | None = None
+    final_error_m: float = 0.0
 
     def to_dict(self) -> dict:
         """JSON-ready dict."""
@@ -76,13 +80,6 @@ def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None
     motor's acceleration — a two-mass plant, whose motor accelerates past â as its spring
     pulls."""
     arrival = arrival_time(trace, target)
-    if deadline is not None:
-        when = deadline
-    elif arrival is not None:
-        when = arrival
-    else:
-        when = float(trace.t[-1])
-    k = min(int(round(when / trace.dt)), trace.t.size - 1)
     peak_v = float(np.max(np.abs(trace.v)))
     peak_a = float(np.max(np.abs(trace.a)))
     ok = (
@@ -91,7 +88,13 @@ def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None
         <= axis.amax * (1 + _REL)
         and float(np.max(np.abs(trace.y))) <= axis.ymax * (1 + _REL)
     )
-    start = deadline if deadline is not None else arrival
+    error = None
+    if deadline is not None:
+        k = min(int(round(deadline / trace.dt)), trace.t.size - 1)
+        error = float(abs(trace.y[k] - target))
+    # from the moment the motion is done: a late arrival's own travel is no vibration
+    start = deadline if arrival is None else arrival if deadline is None \
+        else max(deadline, arrival)
     vibration = None
     if start is not None:
         k0 = min(int(round(start / trace.dt)), trace.t.size - 1)
@@ -104,10 +107,11 @@ def move_metrics(trace: Trace, axis: Axis, target: float, deadline: float | None
         loss_kJ=trace.loss_kJ,
         window_s=float(trace.t[-1] - trace.t[0]),
         arrival_s=arrival,
-        error_at_deadline_m=float(abs(trace.y[k] - target)),
+        error_at_deadline_m=error,
         peak_velocity=peak_v,
         peak_acceleration=peak_a,
         limits_ok=bool(ok),
         peak_jerk=jerk,
         residual_vibration_m=vibration,
+        final_error_m=float(abs(trace.y[-1] - target)),
     )
