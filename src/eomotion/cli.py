@@ -399,10 +399,14 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     s = result.summary
-    brief = dumps_json({"hits": s["hits"], "seed": s["seed"], "generators": {
+    brief = dumps_json({"hits": s["hits"], "seed": s["seed"], **{
+        k: s.get(k) for k in ("settings", "drift", "adapt", "power_model", "paper_comparable",
+                              "not_comparable")}, "generators": {
         name: {k: g.get(k) for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
                                      "max_abs_error_m", "fallback_steps", "gap_to_bound",
-                                     "loss_gap_to_bound", "limit_violations")
+                                     "loss_gap_to_bound", "limit_violations",
+                                     "paper_energy_kJ", "paper_missed_hits", "estimate",
+                                     "estimate_std", "true_model_end")
                if k in g}
         for name, g in s["generators"].items()}}, indent=None)
     folder = write_results(result, out, force=args.force)

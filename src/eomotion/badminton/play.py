@@ -8,6 +8,7 @@ into place), and :mod:`eomotion.report` draws and writes the HTML from those fil
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -120,8 +121,22 @@ def _run_one(spec: GeneratorSpec, hits, settings, power, zoom_hit, drift_spec=No
             return EOMPC(spec.axis.axis(), power=spec.power, adapt=source,
                          backend=spec.backend)
 
-    return run_generator(spec, hits, settings, power=power, zoom_hit=zoom_hit, progress=_tick,
-                         make=make, observer=observer, drift=drift)
+    run = run_generator(spec, hits, settings, power=power, zoom_hit=zoom_hit, progress=_tick,
+                        make=make, observer=observer, drift=drift)
+    if observer is None:
+        return run
+    return dataclasses.replace(run, estimate=final_estimate(observer))
+
+
+def final_estimate(source) -> dict:
+    """An adaptive source's estimate now, its one-sigma deviation and the meter's truth, each
+    ``{c0 … c3}`` (:attr:`GeneratorRun.estimate`)."""
+    est, true = source.model(), source.true_model()
+    names = ("c0", "c1", "c2", "c3")
+    std = source.estimator.std()
+    return {"estimate": {c: getattr(est, c) for c in names},
+            "estimate_std": {c: float(std[c]) for c in names},
+            "true_model_end": {c: getattr(true, c) for c in names}}
 
 
 def check_play_arguments(settings: RallySettings, generators: Sequence[str],
@@ -242,9 +257,7 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
     runs = {labels[name]: runs[labels[name]] for name in generators}
     if bound is not None:
         runs["BOUND"] = bound
-    summ = summary(runs, settings)
-    summ["drift"] = drift
-    summ["adapt"] = adapt
+    summ = summary(runs, settings, drift=drift, adapt=adapt, power=power)
     return RallyResult(settings, hits, runs, summ, zoom, time.perf_counter() - t_start)
 
 
@@ -404,30 +417,62 @@ def read_summary(folder: str | os.PathLike) -> dict:
     return json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8"))
 
 
+def scenario_line(summary: dict) -> str:
+    """The scenario in words: what differs from the default, drift and adapt included."""
+    settings = summary.get("settings", {})
+    words = [f"vision {settings.get('vision', 'default')}"]
+    words.append(f"drift {summary['drift']} (the plant's losses, over the rally)"
+                 if summary.get("drift") else "no drift")
+    words.append("adapt on (EOMPC estimates its power model online)" if summary.get("adapt")
+                 else "adapt off")
+    if summary.get("power_model", "table1") != "table1":
+        words.append("power model from --power-model")
+    return "Scenario: " + ", ".join(words)
+
+
 def format_table(summary: dict, run_time_s: float | None = None) -> str:
-    """The rally's table beside the paper's Table 3."""
+    """The rally's table, beside the paper's Table 3 where it is comparable (84 hits, the
+    default scenario); else the paper's columns are left out and the reason is said."""
+    comparable = summary.get("paper_comparable", False)
     lines = [(f"Rally: {summary['hits']} hits, seed {summary['seed']}, "
-             f"{summary['duration_s'] / 60:.1f} min"),
-             "",
-             (f"{'generator':<10} {'energy kJ':>10} {'paper':>7} {'missed':>7} {'paper':>6} "
-             f"{'mean err mm':>12} {'max err mm':>11} {'saving vs PTOS':>15} "
-             f"{'loss vs bound':>14}")]
+             f"{summary['duration_s'] / 60:.1f} min"), scenario_line(summary)]
+    if comparable:
+        lines.append("Paper (Table 3): comparable — 84 hits, the default scenario")
+    else:
+        why = ", ".join(summary.get("not_comparable", [])) or "an older summary"
+        lines.append(f"Paper (Table 3, 84 hits, the default scenario): not comparable ({why});"
+                     f" its columns are left out")
+
+    def paper(text: object, width: int) -> str:  # a paper column, or none
+        return f" {text:>{width}}" if comparable else ""
+
+    lines += ["", (f"{'generator':<10} {'energy kJ':>10}{paper('paper', 7)} {'missed':>7}"
+                   f"{paper('paper', 6)} {'mean err mm':>12} {'max err mm':>11} "
+                   f"{'saving vs PTOS':>15} {'loss vs bound':>14}")]
     with_violations = any("limit_violations" in g for g in summary["generators"].values())
     if with_violations:
         lines[-1] += f" {'limit violations':>17}"
     for name, g in summary["generators"].items():
-        paper_e = g.get("paper_energy_kJ")
-        paper_m = g.get("paper_missed_hits")
+        pe = g.get("paper_energy_kJ")
+        pm = g.get("paper_missed_hits")
         saving = g.get("saving_vs_ptos")
         lines.append(
-            f"{name:<10} {g['energy_kJ']:>10.1f} {'' if paper_e is None else f'{paper_e:.0f}':>7}"
-            f" {g['missed_hits']:>7d} {'' if paper_m is None else paper_m:>6}"
+            f"{name:<10} {g['energy_kJ']:>10.1f}{paper('' if pe is None else f'{pe:.0f}', 7)}"
+            f" {g['missed_hits']:>7d}{paper('' if pm is None else pm, 6)}"
             f" {g['mean_abs_error_m'] * 1e3:>12.1f} {g['max_abs_error_m'] * 1e3:>11.1f}"
             f" {'' if saving is None else f'{saving * 100:.0f} %':>15}"
             f" {_ratio(g.get('loss_gap_to_bound')):>14}")
         if with_violations:
             lv = g.get("limit_violations")
             lines[-1] += f" {'' if lv is None else lv:>17}"
+    for name, g in summary["generators"].items():
+        if "estimate" in g:
+            est, std, true = g["estimate"], g["estimate_std"], g["true_model_end"]
+            lines += ["", f"{name}'s power model at the end (estimate ± one sigma; the meter's "
+                          f"truth then):"]
+            lines += [f"  {c} = {est[c]:.5g} ± {std[c]:.2g} {unit}   (truth {true[c]:.5g})"
+                      for c, unit in (("c0", "kW"), ("c1", "kW s²/m²"), ("c2", "kW s³/m²"),
+                                      ("c3", "kW s⁴/m²"))]
     if run_time_s is not None:
         lines += ["", f"run time {run_time_s:.1f} s"]
     if "BOUND" in summary["generators"]:

@@ -54,6 +54,8 @@ MAX_HITS = 100_000
 PAPER_TABLE3 = {"EOMPC": (130.0, 2), "PEOS": (137.0, 7), "TOMPC": (238.0, 2),
                 "PTOS": (233.0, 2)}
 """The paper's Table 3: energy [kJ], missed hits of 84."""
+PAPER_HITS = 84
+"""Hits of the paper's series (Sect. 4)."""
 
 
 @dataclass(frozen=True)
@@ -224,6 +226,11 @@ class GeneratorRun:
     step_us: tuple[float, float] = (0.0, 0.0)
     """Median and p99 wall time of the generator's ``step()`` over the rally [µs] (a timing:
     not part of the deterministic summary)."""
+    estimate: dict | None = None
+    """An adapting generator's power model at the end of the rally: ``estimate``,
+    ``estimate_std`` (its one-sigma deviation, as the estimator reports it) and
+    ``true_model_end`` (what the meter amounted to then), each ``{c0 … c3}`` [kW, kW s²/m²,
+    kW s³/m², kW s⁴/m²]; None for a generator that does not adapt."""
 
     @property
     def limit_violations(self) -> int:
@@ -532,16 +539,54 @@ class HitSchedule:
         return y, max(self.est_t_hit[i] - t, 0.0)
 
 
-def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
-    """The rally's JSON summary (deterministic for a seed: no timings)."""
+def paper_differences(settings: RallySettings, *, drift: str | None = None,
+                      adapt: bool = False, power: PowerModel | None = None) -> list[str]:
+    """How a rally differs from the paper's series (84 hits, the default scenario, Table 1
+    power model, no drift, nothing adapting), in words; empty: its Table 3 is comparable."""
+    default = RallySettings(hits=settings.hits, seed=settings.seed)
+    out = []
+    if settings.hits != PAPER_HITS:
+        out.append(f"{settings.hits} hits, not {PAPER_HITS}")
+    if settings.vision != default.vision:
+        out.append(f"vision {settings.vision}")
+    if settings.homing_time != default.homing_time:
+        out.append(f"homing {settings.homing_time:g} s")
+    if tuple(settings.pause) != default.pause:
+        out.append(f"pauses {settings.pause[0]:g}–{settings.pause[1]:g} s")
+    if settings.home != default.home:
+        out.append(f"home {settings.home:g} m")
+    if drift is not None:
+        out.append(f"drift {drift}")
+    if adapt:
+        out.append("adaptive EOMPC")
+    if power is not None and power != PowerModel.table1():
+        out.append("another power model")
+    return out
+
+
+def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
+            drift: str | None = None, adapt: bool = False,
+            power: PowerModel | None = None) -> dict:
+    """The rally's JSON summary (deterministic for a seed: no timings).
+
+    ``drift``, ``adapt`` and ``power`` are how the rally was played (:func:`play`'s); they
+    decide whether the paper's Table 3 is comparable (:func:`paper_differences`): only then do
+    the rows carry its figures (``paper_energy_kJ``, ``paper_missed_hits``); ``not_comparable``
+    says why not.
+    """
     ptos = runs.get("PTOS")
     bound = runs.get("BOUND")
     generators: dict[str, dict] = {}
+    differences = paper_differences(settings, drift=drift, adapt=adapt, power=power)
     out = {"hits": settings.hits, "seed": settings.seed,
            "duration_s": round(next(iter(runs.values())).duration_s, 6) if runs else 0.0,
            "settings": {"homing_time_s": settings.homing_time, "pause_s": list(settings.pause),
                         "home_m": settings.home, "miss_tolerance_m": MISS_TOL,
                         "vision": settings.vision},
+           "drift": drift, "adapt": adapt,
+           "power_model": "table1" if power is None or power == PowerModel.table1()
+           else dataclasses.asdict(power),
+           "paper_comparable": not differences, "not_comparable": differences,
            "generators": generators}
     for name, run in runs.items():
         err = np.array([h.error_ref for h in run.hits])
@@ -559,7 +604,9 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings) -> dict:
                "gap_to_bound": None if bound is None else run.energy_kJ / bound.energy_kJ - 1,
                "loss_gap_to_bound": None if bound is None or bound.loss_kJ <= 0 else
                run.loss_kJ / bound.loss_kJ - 1}
-        if name in PAPER_TABLE3:
+        if name in PAPER_TABLE3 and not differences:
             row["paper_energy_kJ"], row["paper_missed_hits"] = PAPER_TABLE3[name]
+        if run.estimate is not None:
+            row.update(run.estimate)
         generators[name] = row
     return out
