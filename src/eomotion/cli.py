@@ -163,7 +163,7 @@ def _print_move(out: dict) -> None:
         ("generator", out["generator"].upper()),
         ("move", f"{out['from_m']:g} → {out['to_m']:g} m, v0 = {out['v0']:g} m/s"),
         ("deadline", when),
-        ("earliest arrival", "—" if earliest is None else f"{earliest:.3f} s (time-optimal)"),
+        ("time-optimal", "—" if earliest is None else f"{earliest:.3f} s (at rest at the target)"),
         ("arrival (±1 mm)", "not within the window" if arr is None else f"{arr:.3f} s"),
         ("error at deadline", f"{out['error_at_deadline_m'] * 1e3:.2f} mm")
         if deadline is not None else ("final error", f"{out['final_error_m'] * 1e3:.2f} mm"),

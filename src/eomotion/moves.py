@@ -73,7 +73,7 @@ class MoveReport:
     earliest_arrival_s : float or None
         The model's time-optimal time to rest at the target [s] (rigid: bang-bang; jerk-limited:
         Ruckig's; other models, only when the deadline cannot be met: the shortest duration
-        of a feasible fine-grid QP, to 1 ms). The stroke is not considered.
+        of a feasible fine-grid QP, to 2 ms). The stroke is not considered.
     deadline_met : bool or None
         The move was within 1 mm of the target from the deadline on (None without one).
     plant : AxisModel
@@ -332,7 +332,7 @@ def _optimum(model: AxisModel, power: PowerModel, y0: float, v0: float, target: 
 
 def _grid_earliest(model: AxisModel, power: PowerModel, y0: float, v0: float, target: float,
                    deadline: float) -> float | None:
-    """The shortest duration [s] (to 1 ms) in which the fine-grid QP is feasible, searched
+    """The shortest duration [s] (to 2 ms) in which the fine-grid QP is feasible, searched
     above ``deadline`` (infeasible); None if none up to :data:`MAX_WINDOW_S`."""
     from eomotion.reference import reference_optimum
 
@@ -343,12 +343,16 @@ def _grid_earliest(model: AxisModel, power: PowerModel, y0: float, v0: float, ta
             return False
 
     lo = max(deadline, model.min_time_bound(model.state(y0, v0), target))
-    hi = max(2.0 * lo, lo + 0.01)
+    # up from the lower bound in growing steps (a two-mass axis is a few % slower than its
+    # centre of mass), then halve the last one: 5–7 QPs of a few hundred steps
+    step = 0.05 * lo + 0.005
+    hi = lo + step
     while not feasible(hi):
-        lo, hi = hi, 2.0 * hi
+        lo, step = hi, 2.0 * step
+        hi = lo + step
         if hi > MAX_WINDOW_S:
             return None
-    while hi - lo > 1e-3:
+    while hi - lo > 2e-3:
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
     return hi

@@ -544,24 +544,17 @@ def paper_differences(settings: RallySettings, *, drift: str | None = None,
     """How a rally differs from the paper's series (84 hits, the default scenario, Table 1
     power model, no drift, nothing adapting), in words; empty: its Table 3 is comparable."""
     default = RallySettings(hits=settings.hits, seed=settings.seed)
-    out = []
-    if settings.hits != PAPER_HITS:
-        out.append(f"{settings.hits} hits, not {PAPER_HITS}")
-    if settings.vision != default.vision:
-        out.append(f"vision {settings.vision}")
-    if settings.homing_time != default.homing_time:
-        out.append(f"homing {settings.homing_time:g} s")
-    if tuple(settings.pause) != default.pause:
-        out.append(f"pauses {settings.pause[0]:g}–{settings.pause[1]:g} s")
-    if settings.home != default.home:
-        out.append(f"home {settings.home:g} m")
-    if drift is not None:
-        out.append(f"drift {drift}")
-    if adapt:
-        out.append("adaptive EOMPC")
-    if power is not None and power != PowerModel.table1():
-        out.append("another power model")
-    return out
+    return [why for differs, why in (
+        (settings.hits != PAPER_HITS, f"{settings.hits} hits, not {PAPER_HITS}"),
+        (settings.vision != default.vision, f"vision {settings.vision}"),
+        (settings.homing_time != default.homing_time, f"homing {settings.homing_time:g} s"),
+        (tuple(settings.pause) != default.pause,
+         f"pauses {settings.pause[0]:g}–{settings.pause[1]:g} s"),
+        (settings.home != default.home, f"home {settings.home:g} m"),
+        (drift is not None, f"drift {drift}"),
+        (adapt, "adaptive EOMPC"),
+        (power is not None and power != PowerModel.table1(), "another power model"))
+        if differs]
 
 
 def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
