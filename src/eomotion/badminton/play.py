@@ -439,7 +439,7 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
     if comparable:
         lines.append("Paper (Table 3): comparable — 84 hits, the default scenario")
     else:
-        why = ", ".join(summary.get("not_comparable", [])) or "an older summary"
+        why = "; ".join(summary.get("not_comparable", [])) or "an older summary"
         lines.append(f"Paper (Table 3, 84 hits, the default scenario): not comparable ({why});"
                      f" its columns are left out")
 
