@@ -245,6 +245,33 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
         and abs(float(trace.y[-1]) - target) <= 1e-3
     gap = None if bound is None or bound <= 0 or not met else metrics.loss_kJ / bound - 1
     planned = planned_model(spec)
+    optimum, earliest, warnings = _deadline_figures(planned, power, y0, v0, target, deadline,
+                                                    with_optimum, notes)
+    comparable = effects_free and plant.model == plant_of(planned)
+    gap_opt = None if optimum is None or optimum <= 0 or not met or not comparable \
+        else metrics.loss_kJ / optimum - 1
+    deadline_met = None if deadline is None else \
+        metrics.arrival_s is not None and metrics.arrival_s <= deadline + 1e-9
+    estimate = adapt.model() if adapt is not None else None
+    return MoveReport(spec, y0, v0, target, deadline, metrics, bound, gap, plant.model,
+                      tuple(notes), estimate, getattr(gen, "reweights", None)
+                      if adapt is not None else None, optimum, gap_opt, earliest, deadline_met,
+                      warnings), trace
+
+
+def planned_model(spec: GeneratorSpec) -> AxisModel:
+    """The model ``spec``'s generator plans on: its axis, jerk-limited by a finite ``jmax``
+    of a rigid axis (Ruckig's jerk limit)."""
+    model = spec.axis
+    if model.is_rigid and math.isfinite(spec.jmax):
+        return AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, spec.jmax)
+    return model
+
+
+def _deadline_figures(planned: AxisModel, power: PowerModel, y0: float, v0: float,
+                      target: float, deadline: float | None, with_optimum: bool,
+                      notes: list[str]) -> tuple[float | None, float | None, tuple[str, ...]]:
+    """The optimum [kJ], the earliest arrival [s] and the warnings of the move asked for."""
     earliest = _earliest(planned, y0, v0, target)
     optimum, possible = None, None  # possible: whether the move asked for can be made
     if deadline is not None:
@@ -260,31 +287,12 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
                              f"is {earliest:.4g} s)")
             else:
                 possible = feasible
-    warnings: list[str] = []
-    if possible is False:
-        assert deadline is not None
-        if earliest is None:  # a model without a closed-form time: the fine grid's
-            earliest = _grid_earliest(planned, power, y0, v0, target, deadline)
-        warnings.append(_late_warning(planned, y0, target, deadline, earliest))
-    comparable = effects_free and plant.model == plant_of(planned)
-    gap_opt = None if optimum is None or optimum <= 0 or not met or not comparable \
-        else metrics.loss_kJ / optimum - 1
-    deadline_met = None if deadline is None else \
-        metrics.arrival_s is not None and metrics.arrival_s <= deadline + 1e-9
-    estimate = adapt.model() if adapt is not None else None
-    return MoveReport(spec, y0, v0, target, deadline, metrics, bound, gap, plant.model,
-                      tuple(notes), estimate, getattr(gen, "reweights", None)
-                      if adapt is not None else None, optimum, gap_opt, earliest, deadline_met,
-                      tuple(warnings)), trace
-
-
-def planned_model(spec: GeneratorSpec) -> AxisModel:
-    """The model ``spec``'s generator plans on: its axis, jerk-limited by a finite ``jmax``
-    of a rigid axis (Ruckig's jerk limit)."""
-    model = spec.axis
-    if model.is_rigid and math.isfinite(spec.jmax):
-        return AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, spec.jmax)
-    return model
+    if possible is not False:
+        return optimum, earliest, ()
+    assert deadline is not None
+    if earliest is None:  # a model without a closed-form time: the fine grid's
+        earliest = _grid_earliest(planned, power, y0, v0, target, deadline)
+    return optimum, earliest, (_late_warning(planned, y0, target, deadline, earliest),)
 
 
 def _earliest(model: AxisModel, y0: float, v0: float, target: float) -> float | None:
