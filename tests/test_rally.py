@@ -70,6 +70,10 @@ def test_report_is_valid_html_and_references_only_existing_files(short_rally):
     assert parser.refs
     for ref in parser.refs:
         assert "://" not in ref and (short_rally / ref).is_file(), ref
+    # a 4-hit rally is not the paper's series: the page names its scenario and says so
+    page = (short_rally / "report.html").read_text()
+    assert "Scenario: vision default, no drift, adapt off" in page
+    assert "is not comparable (4 hits, not 84)" in page
 
 
 def test_energy_recomputed_from_the_per_hit_csv(short_rally):

@@ -221,6 +221,16 @@ def write_report(folder: str | os.PathLike) -> Path:
     violations_note = (" Limit violations: setpoints of the generator outside â, v̂ or ŷ "
                        "(every step is checked; must be 0)." if with_violations else "")
     timing = step_time_note(steps, run.get("machine"))
+    from eomotion.badminton.play import scenario_line
+
+    if summary.get("paper_comparable", False):
+        paper_note = "The paper's Table 3 is comparable: 84 hits, the default scenario."
+    else:
+        why = "; ".join(summary.get("not_comparable", [])) or "an older summary"
+        paper_note = (f"The paper's Table 3 (84 hits, the default scenario) is not comparable "
+                      f"({why}): its columns are left empty.")
+    scenario = (f'<p id="scenario">{html.escape(scenario_line(summary))}. '
+                f'{html.escape(paper_note)}</p>')
     figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n'
                      f'<img src="{html.escape(f)}" alt="{html.escape(t)}">'
                      for t, f in figures if f)
@@ -248,6 +258,7 @@ final interception reference, exceeds {tol * 100:g} cm. BOUND is a lower bound o
 of any motion within the same limits in each window, as the rally scores it (within
 {tol * 100:g} cm of that reference at the hit time, at any speed; at rest at home at the
 window's end), plus standby; it misses only the hits no motion can make.{violations_note}</p>
+{scenario}
 <table>
 <tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr>
 {chr(10).join(rows)}
