@@ -13,10 +13,11 @@ Each block runs in a fresh scratch folder, its commands one after the other in t
 doc shows (later commands read what earlier ones wrote: ``tune-peos --out tables.json``, then
 ``move --tables tables.json``). The folder holds a copy of the repository's ``examples/`` and
 ``bench/`` -- what a user standing in a clone's root has. Every command runs under
-``bash -o pipefail -c``, with ``XDG_CACHE_HOME`` a folder that is empty when the run starts
-(one cache for the whole run, as one machine has), ``MPLBACKEND=Agg`` and ``CI=1``, and a
-timeout (``--timeout``, 150 s by default). The ``eomotion`` and ``python`` a command finds are
-those on ``PATH``: run this inside the environment to test (the CI's fresh venv).
+``bash -o pipefail -c`` in its own process group (killed with it when done), with
+``XDG_CACHE_HOME`` a folder that is empty when the run starts (one cache for the whole run, as
+one machine has; ``EOMOTION_DAQP_SRC`` unset), ``MPLBACKEND=Agg``, ``CI=1`` and a timeout
+(``--timeout``, 150 s by default). The ``eomotion`` and ``python`` a command finds are those on
+``PATH``: run this inside the environment to test (the CI's fresh venv).
 
 A doc shows commands that are long by nature (a study of hours, a benchmark of minutes), that
 install, or that need what a CI machine lacks. ``RULES`` below lists each of those, keyed by the
@@ -38,6 +39,7 @@ import os
 import re
 import resource
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -333,6 +335,39 @@ def _last_line(*texts: str) -> str:
     return "(no output)"
 
 
+def _run(command: str, cwd: Path, env: dict[str, str], timeout: float) -> tuple[int, str]:
+    """Run one command under bash in its own process group; its exit status (-1: timed out)
+    and the last line of its stderr (or stdout). Whatever it leaves running -- after a
+    timeout, or a child it did not wait for -- is killed with the group."""
+    proc = subprocess.Popen(["bash", "-o", "pipefail", "-c", command], cwd=cwd, env=env,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, errors="replace",
+                            start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+        status, last = proc.returncode, _last_line(err, out)
+    except subprocess.TimeoutExpired:
+        _kill_group(proc.pid, signal.SIGTERM)
+        try:
+            out, err = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            _kill_group(proc.pid, signal.SIGKILL)
+            out, err = proc.communicate()
+        status, last = -1, f"timed out after {timeout:g} s: {_last_line(err, out)}"
+    except BaseException:
+        _kill_group(proc.pid, signal.SIGKILL)
+        raise
+    _kill_group(proc.pid, signal.SIGKILL)
+    return status, last
+
+
+def _kill_group(pgid: int, sig: int) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
 def _cpu() -> float:
     """CPU seconds (user + system) of the finished child processes so far: a command's cost
     that a loaded machine does not inflate as it does the wall time."""
@@ -343,6 +378,7 @@ def _cpu() -> float:
 def _env(cache: Path) -> dict[str, str]:
     env = dict(os.environ)
     env.update(XDG_CACHE_HOME=str(cache), MPLBACKEND="Agg", CI="1")
+    env.pop("EOMOTION_DAQP_SRC", None)  # a fresh machine has no DAQP sources of its own
     # A relative PYTHONPATH (``PYTHONPATH=src``) would not survive the change of folder.
     if env.get("PYTHONPATH"):
         env["PYTHONPATH"] = os.pathsep.join(
@@ -358,6 +394,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S",
                     help=f"seconds a command may take (default {DEFAULT_TIMEOUT_S:g})")
     ap.add_argument("--keep", action="store_true", help="keep the scratch folders")
+    ap.add_argument("--cache", metavar="DIR", type=Path,
+                    help="XDG_CACHE_HOME for the commands instead of an empty folder (to look "
+                    "past a slow first fetch locally; CI starts empty)")
     args = ap.parse_args(argv)
 
     steps, stale = plan(doc_blocks(), RULES)
@@ -376,8 +415,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     work = Path(tempfile.mkdtemp(prefix="docs-commands-"))
-    cache = work / "cache"
-    cache.mkdir()
+    cache = args.cache.resolve() if args.cache is not None else work / "cache"
+    cache.mkdir(exist_ok=True)
     env = _env(cache)
     probe = subprocess.run(
         [sys.executable, "-c", "import eomotion; print(eomotion.__file__)"],
@@ -408,15 +447,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             label = cmd.key if not reason else f"{cmd.key}\n         instead: {run} ({reason})"
             t0, c0 = time.perf_counter(), _cpu()
-            try:
-                res = subprocess.run(["bash", "-o", "pipefail", "-c", run], cwd=scratch, env=env,
-                                     capture_output=True, text=True, timeout=args.timeout,
-                                     stdin=subprocess.DEVNULL)
-                status, last = res.returncode, _last_line(res.stderr, res.stdout)
-            except subprocess.TimeoutExpired as exc:
-                status, last = -1, f"timed out after {args.timeout:g} s: " + _last_line(
-                    exc.stderr.decode() if isinstance(exc.stderr, bytes) else exc.stderr or "",
-                    exc.stdout.decode() if isinstance(exc.stdout, bytes) else exc.stdout or "")
+            status, last = _run(run, scratch, env, args.timeout)
             dt, cpu = time.perf_counter() - t0, _cpu() - c0
             ran += 1
             mark = "ok  " if status == 0 else "FAIL"

@@ -4,10 +4,12 @@ Nothing here runs a documented command; `bash -n` only parses them.
 """
 
 import importlib.util
+import os
 import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -145,3 +147,26 @@ def test_every_documented_command_is_bash_syntax():
     script = "\n".join(f"check() {{\n{t}\n}}" for t in texts)  # parsed, never called
     res = subprocess.run(["bash", "-n"], input=script, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.skipif(shutil.which("bash") is None or shutil.which("sleep") is None,
+                    reason="needs bash and sleep")
+def test_a_command_that_times_out_is_killed_with_what_it_started(tmp_path):
+    mark = tmp_path / "pid"
+    status, last = dc._run(f"echo started >&2; sleep 60 & echo $! > {mark}; wait", tmp_path,
+                           dict(os.environ), 0.5)
+    assert status == -1 and last == "timed out after 0.5 s: started"
+    pid = int(mark.read_text())
+    for _ in range(50):  # the background sleep is gone with the group (a zombie at worst)
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        stat = Path(f"/proc/{pid}/stat")
+        if stat.exists() and stat.read_text().split()[2] == "Z":
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail(f"process {pid} still runs")
+    assert dc._run("echo out; echo err >&2; exit 3", tmp_path, dict(os.environ), 10) == (3, "err")
+    assert dc._run("echo out", tmp_path, dict(os.environ), 10) == (0, "out")
