@@ -149,6 +149,9 @@ RULES: dict[str, Rule] = {
     "python bench/bench_adaptive.py --out adaptive.json": Rule(
         "about 9 minutes (rallies of seeds 0-4, three ways each); the adaptive rally runs in"
         " the commands above"),
+    "mkdir -p /tmp/bench-out": Rule(
+        "the benchmarks below write into the scratch folder, not into a /tmp other users share",
+        instead="mkdir -p bench-out"),
     f"{_BENCH}bench_sim.py --out /tmp/bench-out/bench_sim.json": Rule(
         "30 repeats are for timing; 2 show the script works",
         instead=f"{_BENCH}bench_sim.py --repeat 2 --out bench-out/bench_sim.json"),
@@ -156,9 +159,11 @@ RULES: dict[str, Rule] = {
         "three horizons and the 1 kHz row are minutes; its --quick mode",
         instead=f"{_BENCH}bench_mpc.py --quick --out bench-out/bench_mpc.json"),
     f"{_BENCH}bench_compare.py --out /tmp/bench-out/bench_compare.json": Rule(
-        "every generator on every move of its table, timed: minutes"),
+        "as written, into the scratch folder (7 s of CPU)",
+        instead=f"{_BENCH}bench_compare.py --out bench-out/bench_compare.json"),
     f"{_BENCH}peos_quality.py --out /tmp/bench-out/peos_quality.json": Rule(
-        "the reference optimum of every grid move: minutes"),
+        "the 2 ms reference optimum of every grid move: 22 s of CPU, 90 s on a loaded machine;"
+        " left out for the run's time"),
     f"{_BENCH}bench_tuning.py --out /tmp/bench-out/bench_tuning.json": Rule(
         "three full PEOS tunings, about 90 s; `eomotion tune-peos` runs the same tuning above"),
     f"{_BENCH}bench_rally.py --out /tmp/bench-out/bench_rally.json": Rule(
@@ -335,10 +340,12 @@ def _last_line(*texts: str) -> str:
     return "(no output)"
 
 
-def _run(command: str, cwd: Path, env: dict[str, str], timeout: float) -> tuple[int, str]:
+def _run(command: str, cwd: Path, env: dict[str, str], timeout: float,
+         log: Path | None = None) -> tuple[int, str]:
     """Run one command under bash in its own process group; its exit status (-1: timed out)
-    and the last line of its stderr (or stdout). Whatever it leaves running -- after a
-    timeout, or a child it did not wait for -- is killed with the group."""
+    and the last line of its stderr (or stdout); its whole output into ``log`` if given.
+    Whatever it leaves running -- after a timeout, or a child it did not wait for -- is killed
+    with the group."""
     proc = subprocess.Popen(["bash", "-o", "pipefail", "-c", command], cwd=cwd, env=env,
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, errors="replace",
@@ -358,6 +365,9 @@ def _run(command: str, cwd: Path, env: dict[str, str], timeout: float) -> tuple[
         _kill_group(proc.pid, signal.SIGKILL)
         raise
     _kill_group(proc.pid, signal.SIGKILL)
+    if log is not None:
+        log.write_text(f"$ {command}\n--- stdout\n{out}\n--- stderr\n{err}\n--- status {status}\n",
+                       encoding="utf-8")
     return status, last
 
 
@@ -393,7 +403,8 @@ def main(argv: list[str] | None = None) -> int:
                     "(the earlier commands of their block run too)")
     ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S",
                     help=f"seconds a command may take (default {DEFAULT_TIMEOUT_S:g})")
-    ap.add_argument("--keep", action="store_true", help="keep the scratch folders")
+    ap.add_argument("--keep", action="store_true",
+                    help="keep the scratch folders and each command's output (logs/)")
     ap.add_argument("--cache", metavar="DIR", type=Path,
                     help="XDG_CACHE_HOME for the commands instead of an empty folder (to look "
                     "past a slow first fetch locally; CI starts empty)")
@@ -423,6 +434,18 @@ def main(argv: list[str] | None = None) -> int:
         capture_output=True, text=True, env=env, cwd=work)
     print(f"docs_commands: eomotion at {shutil.which('eomotion', path=env.get('PATH'))}, "
           f"importing {probe.stdout.strip() or probe.stderr.strip()}; scratch {work}")
+    logs = work / "logs"
+    logs.mkdir()
+    try:
+        return _run_all(steps, args, work, env, logs)
+    finally:
+        if not args.keep:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+def _run_all(steps: list[tuple[Block, list[tuple[Command, str | None, str]]]],
+             args: argparse.Namespace, work: Path, env: dict[str, str], logs: Path) -> int:
+    """Run the plan; print each command's outcome and at the end the failures."""
     failed: list[tuple[Command, str, str]] = []
     skipped: list[tuple[Command, str]] = []
     ran = 0
@@ -447,17 +470,16 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             label = cmd.key if not reason else f"{cmd.key}\n         instead: {run} ({reason})"
             t0, c0 = time.perf_counter(), _cpu()
-            status, last = _run(run, scratch, env, args.timeout)
+            log = logs / f"{cmd.doc.replace('/', '_')}-{cmd.line}.log"
+            status, last = _run(run, scratch, env, args.timeout, log)
             dt, cpu = time.perf_counter() - t0, _cpu() - c0
             ran += 1
             mark = "ok  " if status == 0 else "FAIL"
             print(f"  {mark} {dt:6.1f} s (cpu {cpu:6.1f} s)  {cmd.where}: {label}", flush=True)
             if status != 0:
-                print(f"         exit {status}: {last}", flush=True)
+                print(f"         {f'exit {status}: ' if status >= 0 else ''}{last}", flush=True)
                 failed.append((cmd, f"exit {status}" if status >= 0 else "timeout", last))
     total, cpu_all = time.perf_counter() - t_all, _cpu() - cpu_start
-    if not args.keep:
-        shutil.rmtree(work, ignore_errors=True)
     print(f"docs_commands: {ran} commands ran in {total:.0f} s (cpu {cpu_all:.0f} s, load "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores), {len(failed)} failed, "
           f"{len(skipped)} skipped")
