@@ -26,7 +26,7 @@ it, with the reason, or run a cheaper command *instead*, with the reason. A rule
 name a program the command needs (``requires``): on ``PATH``, the command runs; otherwise it
 is skipped and the reason printed. A rule that matches no command in the docs is an error, so
 the list cannot outlive the commands it names: change a documented command and its rule goes
-with it.
+with it. A command that installs (``pip install ...``, ``PREFIX_RULES``) is never run.
 
 Exit status 0 when every command ran and exited 0; 1 otherwise, after a list of each command
 that failed with its exit status and the last line of its stderr (or of its stdout).
@@ -125,7 +125,8 @@ RULES: dict[str, Rule] = {
         ".ci/run installed the test extras and ran pytest just before this script"),
     # Benchmarks on the first page: the quick mode shows the command works.
     "eomotion bench": Rule(
-        "three horizons and the 1 kHz row, timed: minutes; its --quick mode (Nmax 35)",
+        "three horizons and the 1 kHz row, timed: over 150 s on a loaded 2-core machine; its"
+        " --quick mode (Nmax 35, 7 s of CPU)",
         instead="eomotion bench --quick"),
     # Studies of hours: the same commands on the example spec cut to 2 samples of 6 hits.
     "eomotion study --example > study.toml && eomotion study study.toml --out study1": Rule(
@@ -182,6 +183,12 @@ RULES: dict[str, Rule] = {
         " libnewlib-arm-none-eabi)", requires="arm-none-eabi-gcc"),
 }
 """Documented commands not run as written, each with its reason (see the module docstring)."""
+
+PREFIX_RULES: dict[str, Rule] = {
+    "pip install ": Rule("installs into the environment under test; .ci/run installed the"
+                         " project with pip install '.[test]'"),
+}
+"""Rules for every command that starts so and has no rule of its own in ``RULES``."""
 
 _DELIMS = ("&&", "||", "|")
 _HEREDOC = re.compile(r"<<(-?)\s*(['\"]?)([A-Za-z_][A-Za-z0-9_]*)\2")
@@ -319,6 +326,11 @@ def plan(blocks: list[Block], rules: dict[str, Rule]) -> tuple[
         for cmd in block.commands:
             rule = rules.get(cmd.key)
             if rule is None:
+                rule = next((r for pre, r in PREFIX_RULES.items() if cmd.key.startswith(pre)),
+                            None)
+                if rule is not None:
+                    steps.append((cmd, None, rule.reason))
+                    continue
                 steps.append((cmd, cmd.text, ""))
                 continue
             used.add(cmd.key)

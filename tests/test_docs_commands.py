@@ -110,7 +110,8 @@ def _step(steps, key):
 
 
 def test_rules_skip_replace_and_require_and_a_stale_rule_is_reported():
-    text = "\n".join(["```bash", "slow # hours", "long --x", "cross", "native", "plain", "```"])
+    text = "\n".join(["```bash", "slow # hours", "long --x", "cross", "native", "plain",
+                      "pip install 'eomotion[study]'", "```"])
     blocks = dc.blocks_of(text, "x.md")
     present = Path(shutil.which("sh") or "/bin/sh").name
     rules = {
@@ -128,6 +129,8 @@ def test_rules_skip_replace_and_require_and_a_stale_rule_is_reported():
     assert run is None and "no-such-program-for-docs-commands not on PATH" in reason
     assert _step(steps, "native") == ("native", "builds")
     assert _step(steps, "plain") == ("plain", "")
+    run, reason = _step(steps, "pip install 'eomotion[study]'")  # nothing is ever installed
+    assert run is None and "installs" in reason
 
 
 def test_every_rule_names_a_documented_command_with_a_reason():
