@@ -64,10 +64,13 @@ def test_bad_drift_specs_name_the_problem(spec, match):
 def test_standby_integral_is_exact(rel, duration, a, b):
     t0, t1 = min(a, b), max(a, b)
     d = Drift((("c0", rel),), duration)
-    ts = np.linspace(t0, t1, 20001)
-    c0 = P.c0 * (1 + rel * np.clip(ts / duration, 0, 1))
-    numeric = float(np.sum((c0[1:] + c0[:-1]) / 2 * np.diff(ts)))
-    assert d.standby(P, t0, t1) == pytest.approx(numeric, rel=1e-6, abs=1e-9)
+
+    def ramp(t: float) -> float:  # ∫_0^t clip(s/D, 0, 1) ds, in closed form
+        return t * t / (2 * duration) if t <= duration else duration / 2 + (t - duration)
+
+    # the analytic integral (a trapezoid rule across the ramp's kink was the inexact side)
+    exact = P.c0 * ((t1 - t0) + rel * (ramp(t1) - ramp(t0)))
+    assert d.standby(P, t0, t1) == pytest.approx(exact, rel=1e-12, abs=1e-12)
 
 
 def test_trace_energy_without_change_is_the_loop_s_and_with_c0_drift_adds_its_integral():
