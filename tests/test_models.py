@@ -74,7 +74,8 @@ def random_model(seed: int, n: int) -> AxisModel | None:
     b = rng.normal(size=n)
     try:
         return AxisModel.from_matrices(a, b, states=[f"x{i}" for i in range(n)], position=0,
-                                       velocity=1, state_max=[10.0] * n, input_max=1.0)
+                                       velocity=1, state_max=[0.2] + [1.0] * (n - 1),
+                                       input_max=10.0)  # limits in the accepted ranges
     except ValueError:
         return None
 
@@ -279,9 +280,9 @@ def test_step_cost_ignores_c0_and_is_linear_in_the_coefficients():
 
 
 @pytest.mark.parametrize(("f", "zeta", "s"), [(8.0, 0.02, 0.3), (35.0, 0.4, 0.8),
-                                              (2.0, 0.0, 0.05), (120.0, 0.9, 0.5)])
+                                              (2.0, 0.0, 0.05), (40.0, 0.9, 0.5)])
 def test_two_mass_modes_are_analytic(f, zeta, s):
-    model = AxisModel.two_mass(30.0, 3.0, 1.9, f, zeta, s)
+    model = AxisModel.two_mass(10.0, 3.0, 1.0, f, zeta, s)
     a, b = model.A, model.B
     w = 2 * math.pi * f
     # characteristic polynomial s²(s² + 2ζω s + ω²) at a few points (det avoids the
@@ -349,8 +350,8 @@ def test_min_time_bound_is_the_rigid_time():
 
 # -- errors --------------------------------------------------------------------------------------
 
-GOOD: dict[str, Any] = {"states": ["y", "v"], "position": 0, "velocity": 1, "state_max": [1.0, 1.0],
-        "input_max": 1.0}
+GOOD: dict[str, Any] = {"states": ["y", "v"], "position": 0, "velocity": 1, "state_max": [0.5, 1.0],
+        "input_max": 10.0}
 
 
 @pytest.mark.parametrize(("a", "b", "kw", "match"), [

@@ -202,7 +202,7 @@ def test_stop_distance_is_greedy_sampled_braking_random(v, amax, dt):
         + amax * dt * dt / 8 + 1e-15
 
 
-@given(amax=st.floats(1.0, 200.0), vmax=st.floats(0.1, 6.0), ymax=st.floats(0.05, 2.5),
+@given(amax=st.floats(1.0, 200.0), vmax=st.floats(0.25, 6.0), ymax=st.floats(0.05, 2.5),
        dt=st.sampled_from([1e-3, 1e-2]), vfrac=st.floats(-1.0, 1.0), edge=st.floats(0.0, 3.0),
        u=st.floats(-1.0, 1.0), far=st.booleans())
 def test_admissible_input_keeps_a_stoppable_state_stoppable_random(amax, vmax, ymax, dt, vfrac,

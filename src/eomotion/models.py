@@ -37,6 +37,36 @@ from eomotion import _checks
 KINDS = ("rigid", "jerk_limited", "two_mass", "matrices")
 """The kinds of model, as written in a model file's ``"kind"``."""
 
+FREQUENCY_RANGE = (1.0, 40.0)
+"""Accepted two-mass mode frequencies [Hz]: up to 0.8 of the Nyquist rate of the MPCs'
+Ts = 10 ms; every eigenvalue of a user's ``A`` is held to ``2π·40`` rad/s likewise."""
+DAMPING_RANGE = (0.0, 1.0)
+"""Accepted two-mass damping ratios ζ [-]."""
+LOAD_SHARE_RANGE = (0.05, 0.95)
+"""Accepted two-mass load shares of the total mass [-]."""
+DEFLECTION_MAX = 0.1
+"""Most deflection of a two-mass spring under full force, as a share of the stroke ŷ."""
+MODEL_STROKE_TIME_MAX = 1.8
+"""Most time [s] of a model other than the rigid one for a move across its whole stroke,
+estimated as the rigid axis' time-optimal ``−ŷ → ŷ`` plus the jerk ramps ``2â/ĵ`` (or half
+a period ``1/(2f)`` of a two-mass mode): such a move stays inside the MPCs' longest horizon (2 s
+at Ts = 10 ms). Beyond it the model MPCs plan by their fallback, which is slow (hundreds
+of QPs a step) and not proven at these corners."""
+
+
+def _check_model_stroke(kind: str, amax: float, vmax: float, ymax: float,
+                        extra: float) -> None:
+    """``ValueError`` if a stroke-long move of a ``kind`` model exceeds
+    :data:`MODEL_STROKE_TIME_MAX` (the rigid time-optimal time plus ``extra`` [s])."""
+    from eomotion.axis import min_time
+
+    t = min_time(amax, vmax, -ymax, 0.0, ymax) + extra
+    if t > MODEL_STROKE_TIME_MAX:
+        raise ValueError(f"the stroke time of a {kind} model (−ymax → ymax time-optimally, "
+                         f"{t:.3g} s with amax {amax:g} m/s², vmax {vmax:g} m/s, ymax "
+                         f"{ymax:g} m) must be at most {MODEL_STROKE_TIME_MAX:g} s, the MPCs' "
+                         f"horizon: a shorter stroke or higher limits")
+
 
 def _tuple2(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(x) for x in row) for row in a)
@@ -94,9 +124,12 @@ class AxisModel:
     @classmethod
     def rigid(cls, amax: float = 30.0, vmax: float = 3.0, ymax: float = 1.9) -> AxisModel:
         """The double integrator ``(y, v)`` with input acceleration, |u| <= â [m/s²],
-        |v| <= v̂ [m/s], |y| <= ŷ [m]: the paper's axis (``Axis()``)."""
-        amax, vmax, ymax = (_checks.positive(n, x) for n, x in
-                            (("amax", amax), ("vmax", vmax), ("ymax", ymax)))
+        |v| <= v̂ [m/s], |y| <= ŷ [m]: the paper's axis (``Axis()``). The limits must lie
+        in the ranges of :func:`eomotion.axis.check_limits` (``ValueError`` naming the field,
+        its value and the range)."""
+        from eomotion.axis import check_limits
+
+        amax, vmax, ymax = check_limits(amax, vmax, ymax)
         return cls("rigid", ((0.0, 1.0), (0.0, 0.0)), (0.0, 1.0), ("y", "v"), "u",
                    0, 0, 1, None, (ymax, vmax), amax,
                    (("amax", amax), ("vmax", vmax), ("ymax", ymax)))
@@ -105,10 +138,16 @@ class AxisModel:
     def jerk_limited(cls, amax: float = 30.0, vmax: float = 3.0, ymax: float = 1.9,
                      jmax: float = 2000.0) -> AxisModel:
         """The triple integrator ``(y, v, a)`` with input jerk: |j| <= ĵ [m/s³], |a| <= â,
-        |v| <= v̂, |y| <= ŷ. At rest means ``v = a = 0``."""
-        amax, vmax, ymax, jmax = (_checks.positive(n, x) for n, x in
-                                  (("amax", amax), ("vmax", vmax), ("ymax", ymax),
-                                   ("jmax", jmax)))
+        |v| <= v̂, |y| <= ŷ. At rest means ``v = a = 0``.
+
+        The limits as for :meth:`rigid`, the ramp ``â/ĵ`` in
+        :data:`~eomotion.axis.JERK_RAMP_RANGE`, and the stroke time as
+        :data:`MODEL_STROKE_TIME_MAX` says (with the two ramps ``2â/ĵ``)."""
+        from eomotion.axis import check_jerk, check_limits
+
+        amax, vmax, ymax = check_limits(amax, vmax, ymax)
+        jmax = check_jerk(jmax, amax)
+        _check_model_stroke("jerk_limited", amax, vmax, ymax, 2.0 * amax / jmax)
         a = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
         return cls("jerk_limited", a, (0.0, 0.0, 1.0), ("y", "v", "a"), "j", 0, 0, 1, 2,
                    (ymax, vmax, amax), jmax,
@@ -131,24 +170,34 @@ class AxisModel:
         ----------
         frequency_hz : float
             Frequency ``f`` [Hz] of the mode (of the motor held by the load and vice versa:
-            ``2πf = √(k/μ)``), in (0, 1000].
+            ``2πf = √(k/μ)``), in :data:`FREQUENCY_RANGE` (up to 0.8 of the MPCs' Nyquist
+            rate, 50 Hz at Ts = 10 ms).
         damping : float
-            Damping ratio ``ζ`` [-], in [0, 10].
+            Damping ratio ``ζ`` [-], in :data:`DAMPING_RANGE`.
         load_share : float
-            Load share of the total mass ``m_l`` [-], in (0, 1).
+            Load share of the total mass ``m_l`` [-], in :data:`LOAD_SHARE_RANGE`.
+
+        The limits as for :meth:`rigid`; the deflection full force holds,
+        ``â/((2πf)²·m_m)``, at most :data:`DEFLECTION_MAX`·ŷ; the stroke time as
+        :data:`MODEL_STROKE_TIME_MAX` says (with ``1/(2f)`` for the mode).
         """
-        amax, vmax, ymax = (_checks.positive(n, x) for n, x in
-                            (("amax", amax), ("vmax", vmax), ("ymax", ymax)))
-        f = _checks.finite("frequency_hz", frequency_hz)
-        if not 0.0 < f <= 1000.0:
-            raise ValueError(f"frequency_hz must be in (0, 1000] Hz, got {frequency_hz!r}")
-        zeta = _checks.within("damping", damping, 0.0, 10.0)
-        s = _checks.within("load_share", load_share, 0.0, 1.0)
-        if not 0.0 < s < 1.0:
-            raise ValueError(f"load_share must be in (0, 1), got {load_share!r}")
+        from eomotion.axis import check_limits
+
+        amax, vmax, ymax = check_limits(amax, vmax, ymax)
+        f = _checks.within("frequency_hz", frequency_hz, *FREQUENCY_RANGE, "Hz")
+        zeta = _checks.within("damping", damping, *DAMPING_RANGE)
+        s = _checks.within("load_share", load_share, *LOAD_SHARE_RANGE)
         mm, ml = 1.0 - s, s
         mu = mm * ml
         w = 2.0 * math.pi * f
+        sag = amax / (w * w * mm)  # the deflection that full force holds
+        if sag > DEFLECTION_MAX * ymax:
+            raise ValueError(f"amax/((2π·frequency_hz)²·(1 − load_share)) (the spring's "
+                             f"deflection under full force) must be at most "
+                             f"{DEFLECTION_MAX:g}·ymax = {DEFLECTION_MAX * ymax:g} m, got "
+                             f"{sag:g} m (amax {amax:g} m/s², frequency_hz {f:g}, load_share "
+                             f"{s:g}): a stiffer spring or a lower amax")
+        _check_model_stroke("two_mass", amax, vmax, ymax, 0.5 / f)
         k, d = w * w * mu, 2.0 * zeta * w * mu
         a = ((0.0, 1.0, 0.0, 0.0),
              (-k / mm, -d / mm, k / mm, d / mm),
@@ -184,7 +233,12 @@ class AxisModel:
             Index of the equivalent-acceleration state (default: the input).
 
         Raises ``ValueError`` for shapes that do not match, NaN or infinite entries, an
-        uncontrollable pair, or no single rest direction with a nonzero position.
+        uncontrollable pair, no single rest direction with a nonzero position, or limits
+        outside the accepted ranges: the boxes of the position, the velocity and the
+        equivalent acceleration (the input's, without one) as for :meth:`rigid`, the input of a
+        model with an acceleration state as a jerk (:meth:`jerk_limited`), every eigenvalue
+        of ``a`` at most ``2π·40`` rad/s in size (:data:`FREQUENCY_RANGE`) and the stroke time
+        as :data:`MODEL_STROKE_TIME_MAX` says.
         """
         am = np.asarray(a, dtype=float)
         bm = np.asarray(b, dtype=float)
@@ -238,6 +292,7 @@ class AxisModel:
                      ("motor_position", motor_position), ("acceleration", acceleration),
                      ("input_name", str(input_name))))
         model.rest  # noqa: B018 -- raises if there is no single rest direction
+        _check_matrices(model)
         return model
 
     # -- what the model is -------------------------------------------------------------------
@@ -506,6 +561,26 @@ class AxisModel:
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ValueError(f"model file {p} is not JSON: {exc}") from None
         return cls.from_dict(data, source=f"model file {p}")
+
+
+def _check_matrices(model: AxisModel) -> None:
+    """The ranges of a user's model (see :meth:`AxisModel.from_matrices`)."""
+    from eomotion.axis import check_jerk, check_limits
+
+    acc = ("input_max" if model.acceleration is None
+           else f"state_max[{model.acceleration}]")
+    amax, vmax, ymax = check_limits(model.amax, model.vmax, model.ymax,
+                                    (acc, f"state_max[{model.velocity}]",
+                                     f"state_max[{model.position}]"))
+    if model.acceleration is not None:
+        check_jerk(model.input_max, amax, "input_max")
+    fastest = float(np.max(np.abs(np.linalg.eigvals(model.A))))
+    top = 2.0 * math.pi * FREQUENCY_RANGE[1]
+    if fastest > top:
+        raise ValueError(f"a must have eigenvalues of at most 2π·{FREQUENCY_RANGE[1]:g} = "
+                         f"{top:.4g} rad/s in size (0.8 of the MPCs' Nyquist rate at Ts = "
+                         f"10 ms), got one of {fastest:.4g} rad/s")
+    _check_model_stroke("matrices", amax, vmax, ymax, 0.0)
 
 
 def as_model(axis: Any) -> AxisModel:

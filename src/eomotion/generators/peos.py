@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 
 from eomotion import _checks
-from eomotion.axis import Axis
+from eomotion.axis import Axis, min_time
 from eomotion.generators.base import Setpoint, check_command
 from eomotion.generators.ptos import PTOS, PTOSLaw
 from eomotion.tables import PEOSTables
@@ -155,4 +155,5 @@ class PEOS(PTOS):
             t = (abs(v) - vmax) / amax
             y += math.copysign((abs(v) + vmax) / 2.0 * t, v)
             v = math.copysign(vmax, v)
-        return t + Axis(amax=amax, vmax=vmax).min_time(y, v, target) > ttg
+        # the looked-up limits need not lie in an Axis' ranges: the bare formula
+        return t + min_time(amax, vmax, y, v, target) > ttg

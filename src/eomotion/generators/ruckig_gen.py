@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 from eomotion import _checks
-from eomotion.axis import Axis
+from eomotion.axis import Axis, check_jerk
 from eomotion.generators.base import (
     ReferenceModel,
     Setpoint,
@@ -47,7 +47,8 @@ class RuckigGenerator(ReferenceModel):
     dt : float
         Update period [s]. Default 1 ms (Ruckig runs at the loop rate).
     jmax : float
-        Jerk limit [m/s³]. Default infinite (acceleration-limited).
+        Jerk limit [m/s³]. Default infinite (acceleration-limited); a finite one must make
+        the ramp ``â/ĵ`` lie in :data:`~eomotion.axis.JERK_RAMP_RANGE`.
     just_in_time : bool
         Stretch to the time to go with ``minimum_duration``. Default False.
     settle_tol : float
@@ -69,6 +70,8 @@ class RuckigGenerator(ReferenceModel):
                             f"{type(jmax).__name__} {jmax!r}")
         if not (jmax > 0 and not math.isnan(jmax)):
             raise ValueError(f"jmax must be > 0 (math.inf for none), got {jmax!r}")
+        if math.isfinite(jmax):  # a ramp â/ĵ in the range every generator is proven in
+            jmax = check_jerk(jmax, self._axis.amax)
         if self._model.kind == "jerk_limited":  # the model's ĵ, unless a lower one is given
             jmax = min(float(jmax), self._model.jmax)
         self.jmax = float(jmax)
