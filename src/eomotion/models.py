@@ -37,7 +37,7 @@ from eomotion import _checks
 KINDS = ("rigid", "jerk_limited", "two_mass", "matrices")
 """The kinds of model, as written in a model file's ``"kind"``."""
 
-FREQUENCY_RANGE = (1.0, 40.0)
+FREQUENCY_RANGE = (2.0, 40.0)
 """Accepted two-mass mode frequencies [Hz]: up to 0.8 of the Nyquist rate of the MPCs'
 Ts = 10 ms; every eigenvalue of a user's ``A`` is held to ``2π·40`` rad/s likewise."""
 DAMPING_RANGE = (0.0, 1.0)
