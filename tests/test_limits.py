@@ -327,8 +327,8 @@ def test_jerk_limits_just_outside_are_refused_by_name(kw, message):
 @pytest.mark.parametrize("kw,message", [
     ({"frequency_hz": 2.0 / 1.001}, "frequency_hz must be in [2, 40] Hz"),
     ({"frequency_hz": 40.0 * 1.001}, "frequency_hz must be in [2, 40] Hz"),
-    ({"damping": 1.001}, "damping must be in [0, 1]"),
-    ({"damping": -1e-9}, "damping must be in [0, 1]"),
+    ({"damping": 0.5 * 1.001}, "damping must be in [0, 0.5]"),
+    ({"damping": -1e-9}, "damping must be in [0, 0.5]"),
     ({"load_share": 0.05 / 1.001}, "load_share must be in [0.05, 0.95]"),
     ({"load_share": 0.95 * 1.001}, "load_share must be in [0.05, 0.95]"),
     ({"frequency_hz": 2.0, "load_share": 0.5, "ymax": 0.5},  # 30/(4π²·4·0.5) = 0.38 > 0.05

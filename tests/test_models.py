@@ -280,7 +280,7 @@ def test_step_cost_ignores_c0_and_is_linear_in_the_coefficients():
 
 
 @pytest.mark.parametrize(("f", "zeta", "s"), [(8.0, 0.02, 0.3), (35.0, 0.4, 0.8),
-                                              (2.0, 0.0, 0.05), (40.0, 0.9, 0.5)])
+                                              (2.0, 0.0, 0.05), (40.0, 0.5, 0.5)])
 def test_two_mass_modes_are_analytic(f, zeta, s):
     model = AxisModel.two_mass(10.0, 3.0, 1.0, f, zeta, s)
     a, b = model.A, model.B

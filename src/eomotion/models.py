@@ -40,8 +40,11 @@ KINDS = ("rigid", "jerk_limited", "two_mass", "matrices")
 FREQUENCY_RANGE = (2.0, 40.0)
 """Accepted two-mass mode frequencies [Hz]: up to 0.8 of the Nyquist rate of the MPCs'
 Ts = 10 ms; every eigenvalue of a user's ``A`` is held to ``2π·40`` rad/s likewise."""
-DAMPING_RANGE = (0.0, 1.0)
-"""Accepted two-mass damping ratios ζ [-]."""
+DAMPING_RANGE = (0.0, 0.5)
+"""Accepted two-mass damping ratios ζ [-]: up to where EOMPC's loss under the Table 1 power
+model stays convex at every corner (at 40 Hz with a load share of 0.5 it is not at ζ = 1,
+it is at 0.7: the damper's work makes the ``c2`` term count, see
+:attr:`AxisModel.work_is_kinetic`)."""
 LOAD_SHARE_RANGE = (0.05, 0.95)
 """Accepted two-mass load shares of the total mass [-]."""
 DEFLECTION_MAX = 0.1
