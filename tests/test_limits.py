@@ -400,3 +400,26 @@ def test_the_cli_refuses_out_of_range_limits_in_one_line(tmp_path, capsys, argv,
     for n in needles:
         assert n in lines[0], (n, lines[0])
     assert "please report" not in lines[0] and "Singular" not in lines[0]
+
+
+# -- the sample time --------------------------------------------------------------------------
+
+def test_ptos_refuses_a_period_its_linear_zone_is_unstable_at():
+    """``PTOS(Axis(), dt=0.01)`` rang for ever (never SETTLED in 20 s toward 0.5 m): its 2 mm
+    linear zone has ω = 169 rad/s, ω·dt = 1.69 > 1 sampled at 10 ms."""
+    from eomotion.generators.peos import PEOS
+    from eomotion.generators.ptos import PTOS, linear_zone_radius
+
+    for make in (PTOS, PEOS):
+        with pytest.raises(ValueError, match=r"^dt: PTOS's linear zone .* every 0.01 s is "
+                                             r"unstable at amax 30 m/s²"):
+            make(Axis(), dt=0.01)
+        make(Axis(), dt=0.005)
+        make(Axis(amax=1000.0))  # the top of the range at the default 1 ms: modulus 0.93
+    # the oracle: ξ = 1 puts a double pole where ω·dt = 1 makes the modulus 1
+    omega = math.sqrt(2 * 0.95 * 30.0 / 0.002)
+    law = PTOS(Axis()).law
+    assert linear_zone_radius(law, 0.999 / omega) < 1.0 < linear_zone_radius(law, 1.001 / omega)
+    gen = PTOS(Axis(), dt=0.9 / omega)
+    gen.reset(0.0)
+    assert any(gen.step(0.5).status is Status.SETTLED for _ in range(20_000))

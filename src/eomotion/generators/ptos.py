@@ -191,6 +191,14 @@ class PTOS(ReferenceModel):
         super().__init__(axis, dt)
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
         self.law = PTOSLaw(self._axis.amax, self._axis.vmax, y_l, xi, alpha)
+        radius = linear_zone_radius(self.law, self._dt)
+        if not radius < 1.0:
+            # the law's linear zone, sampled, would ring for ever: never SETTLED
+            raise ValueError(
+                f"dt: PTOS's linear zone (y_l {y_l:g} m, xi {xi:g}) sampled every {dt:g} s is "
+                f"unstable at amax {self._axis.amax:g} m/s² (its poles have modulus "
+                f"{radius:.3g} >= 1): a shorter dt or a wider y_l (with xi = 1 it needs "
+                f"y_l > 2·alpha·amax·dt² = {2 * alpha * self._axis.amax * dt * dt:.3g} m)")
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Advance the reference by ``dt`` toward ``target`` [m]; ``time_to_go`` is ignored."""
@@ -208,6 +216,16 @@ class PTOS(ReferenceModel):
         tol = self.settle_tol
         settled = abs(target - y) <= tol and abs(v) <= tol
         return Setpoint(y, v, u, Status.SETTLED if settled else Status.MOVING)
+
+
+def linear_zone_radius(law: PTOSLaw, dt: float) -> float:
+    """Largest pole modulus of the law's linear zone, sampled every ``dt`` [s] with the input
+    held: ``u = −â·k1·(y − y_des) − â·k2·v`` on the zero-order-hold double integrator. Below
+    1 the sampled zone settles; with ξ = 1 that is ``ω·dt < 1``, ``ω² = 2αâ/y_l``."""
+    k1, k2 = law.amax * law.k1, law.amax * law.k2
+    a_cl = np.array([[1.0 - k1 * dt * dt / 2.0, dt - k2 * dt * dt / 2.0],
+                     [-k1 * dt, 1.0 - k2 * dt]])
+    return float(np.max(np.abs(np.linalg.eigvals(a_cl))))
 
 
 def sampled_ptos(axis: Axis, dt: float, *, xi: float = 1.0, alpha: float = 0.95) -> PTOSLaw:
