@@ -1,12 +1,13 @@
 """The accepted limits: every generator works at every corner of them, and nothing outside.
 
-``eomotion.axis.check_limits`` (and the models' own ranges) accept â, v̂, ŷ in their ranges with
-``v̂/â`` and ``ŷ/v̂`` at most 10 s; a jerk ramp ``â/ĵ`` of 1e-4 to 0.2 s; two-mass modes of 2
-to 40 Hz. At every corner of that region (the vertices of the polytope it is in log space,
-computed here from the ranges), every generator of :data:`eomotion.generators.NAMES` that plans
-on the kind of model is built and driven through rest-to-rest moves across the whole stroke
-and re-targets (with and without a deadline); every setpoint must be finite and keep the
-limits (relative 1e-9, as ``test_contract.py``), and every move must report SETTLED within
+``eomotion.axis.check_limits`` (and the models' own ranges) accept â, v̂, ŷ in their ranges
+with ``v̂/â`` at most 10 s and ``ŷ/v̂`` at most 20 s; a jerk ramp ``â/ĵ`` of 1e-4 to 0.2 s;
+two-mass modes of 2 to 40 Hz. At every corner of that region (the vertices of the polytope
+it is in log space, computed here from the ranges), every generator of
+:data:`eomotion.generators.NAMES` that plans on the kind of model is built and driven through
+rest-to-rest moves across the whole stroke and re-targets (with and without a deadline);
+every setpoint must be finite and keep the limits (relative 1e-9, as ``test_contract.py``),
+and every move must report SETTLED within
 
 ``time_to_go + 2·T + 3 s``,
 
@@ -291,8 +292,8 @@ OUTSIDE = [
     ({"ymax": 100 * 1.001, "vmax": 10}, "ymax must be in [0.001, 100] m"),
     ({"amax": 0.1, "vmax": 1.001}, "vmax/amax (the time from rest to full speed) must be at "
                                    "most 10 s"),
-    ({"vmax": 0.1, "ymax": 1.001}, "ymax/vmax (the time to cross half the stroke at full "
-                                   "speed) must be at most 10 s"),
+    ({"vmax": 0.1, "ymax": 2.001}, "ymax/vmax (the time to cross half the stroke at full "
+                                   "speed) must be at most 20 s"),
 ]
 
 

@@ -21,9 +21,10 @@ YMAX_RANGE = (1e-3, 1e2)
 """Accepted strokes ŷ [m]."""
 TIME_TO_SPEED_MAX = 10.0
 """Most ``v̂/â`` [s]: the time from rest to full speed."""
-TIME_AT_SPEED_MAX = 10.0
+TIME_AT_SPEED_MAX = 20.0
 """Most ``ŷ/v̂`` [s]: the time to cross half the stroke at full speed. With the bound above,
-a time-optimal move across the whole stroke takes at most ``2ŷ/v̂ + v̂/â`` = 30 s."""
+a time-optimal move across the whole stroke takes at most ``2ŷ/v̂ + v̂/â`` = 50 s. (20 s admits
+the limits the PEOS tuner tries, down to v̂ = 0.1 m/s on the paper's 1.9 m stroke: 19 s.)"""
 JERK_RAMP_RANGE = (1e-4, 0.2)
 """Accepted ``â/ĵ`` [s] of a jerk limit ĵ: the time its ramp from 0 to â takes (Ts/100 to
 20·Ts at the MPCs' Ts = 10 ms)."""
