@@ -87,40 +87,20 @@ def _inside(a: float, v: float, y: float) -> tuple[float, float, float]:
     return a, v, y
 
 
-def _fit_stroke(a: float, v: float, y: float, extra: float) -> float | None:
-    """The largest stroke <= ``y`` whose model stroke time (``extra`` added) is inside the
-    models' cap, or None if even the least stroke is not."""
-    cap = md.MODEL_STROKE_TIME_MAX * (1 - 1e-9)
-    lo = ax_mod.YMAX_RANGE[0] * (1 + 1e-12)
-    if ax_mod.min_time(a, v, -lo, 0.0, lo) + extra > cap:
-        return None
-    if ax_mod.min_time(a, v, -y, 0.0, y) + extra <= cap:
-        return y
-    hi = y
-    for _ in range(80):
-        mid = math.sqrt(lo * hi)
-        lo, hi = (mid, hi) if ax_mod.min_time(a, v, -mid, 0.0, mid) + extra <= cap else (lo, mid)
-    return lo
-
-
 def jerk_corners() -> list[tuple[float, float, float, float]]:
-    """Rigid corners × the ramp's ends, the stroke cut to the models' cap where needed."""
+    """Rigid corners × the ramp's ends."""
     out = set()
     for (a, v, y), ramp in itertools.product(rigid_corners(), ax_mod.JERK_RAMP_RANGE):
         ramp = min(max(ramp, ax_mod.JERK_RAMP_RANGE[0] * (1 + 1e-12)),
                    ax_mod.JERK_RAMP_RANGE[1] * (1 - 1e-12))
-        y2 = _fit_stroke(a, v, y, 2.0 * ramp)
-        if y2 is not None:
-            out.add((a, v, y2, a / ramp))
+        out.add((a, v, y, a / ramp))
     return sorted(out)
 
 
 def two_mass_corners() -> list[tuple[float, float, float, float, float, float]]:
     """Every corner of (frequency, damping, load share) that the region holds, each on the
     longest stroke (of 0.8 m, halved until one is accepted) with â up to 20 m/s² (lowered to
-    the spring's deflection cap) and v̂ up to 2 m/s; a corner none of them fits is left out
-    (2 Hz with a load share of 0.95: its deflection cap, â <= 0.79·ŷ, leaves no stroke that
-    is crossed within the models' stroke time, 2·√(2ŷ/â) = 3.2 s > 1.8 s)."""
+    the spring's deflection cap) and v̂ up to 2 m/s; a corner none of them fits is left out."""
     out = []
     for f, z, s in itertools.product(md.FREQUENCY_RANGE, md.DAMPING_RANGE,
                                      md.LOAD_SHARE_RANGE):
@@ -314,15 +294,10 @@ def test_limits_just_outside_are_refused_by_name(make, kw, message):
     ({"jmax": 30 / 0.2 / 1.001}, "jmax must be in [150, 300000] m/s³ for amax 30 m/s²"),
     ({"jmax": 30 / 1e-4 * 1.001}, "jmax must be in [150, 300000] m/s³ for amax 30 m/s²"),
     ({"jmax": 1e-300}, "jmax must be in [150, 300000]"),
-    # stroke time 1 m / 1 m/s + 1 m/s / 2 m/s² = 1.5 s, and the ramps 2·2/ĵ: 0.3 s at ĵ = 40/3
-    ({"amax": 2.0, "vmax": 1.0, "ymax": 0.5, "jmax": 40.0 / 3.0 / 1.001},
-     "the stroke time of a jerk_limited model"),
 ])
 def test_jerk_limits_just_outside_are_refused_by_name(kw, message):
     with pytest.raises(ValueError, match="^" + message.replace("[", r"\[").replace("]", r"\]")):
         AxisModel.jerk_limited(**kw)
-    if "stroke" in message:
-        AxisModel.jerk_limited(**{**kw, "jmax": 40.0 / 3.0 * 1.001})  # just inside the cap
 
 
 @pytest.mark.parametrize("kw,message", [

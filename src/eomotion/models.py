@@ -49,28 +49,6 @@ LOAD_SHARE_RANGE = (0.05, 0.95)
 """Accepted two-mass load shares of the total mass [-]."""
 DEFLECTION_MAX = 0.1
 """Most deflection of a two-mass spring under full force, as a share of the stroke ŷ."""
-MODEL_STROKE_TIME_MAX = 1.8
-"""Most time [s] of a model other than the rigid one for a move across its whole stroke,
-estimated as the rigid axis' time-optimal ``−ŷ → ŷ`` plus the jerk ramps ``2â/ĵ`` (or half
-a period ``1/(2f)`` of a two-mass mode): such a move stays inside the MPCs' longest horizon (2 s
-at Ts = 10 ms). Beyond it the model MPCs plan by their fallback, which is slow (hundreds
-of QPs a step) and not proven at these corners."""
-
-
-def _check_model_stroke(kind: str, amax: float, vmax: float, ymax: float,
-                        extra: float) -> None:
-    """``ValueError`` if a stroke-long move of a ``kind`` model exceeds
-    :data:`MODEL_STROKE_TIME_MAX` (the rigid time-optimal time plus ``extra`` [s])."""
-    from eomotion.axis import min_time
-
-    t = min_time(amax, vmax, -ymax, 0.0, ymax) + extra
-    if t > MODEL_STROKE_TIME_MAX:
-        raise ValueError(f"the stroke time of a {kind} model (−ymax → ymax time-optimally, "
-                         f"{t:.3g} s with amax {amax:g} m/s², vmax {vmax:g} m/s, ymax "
-                         f"{ymax:g} m) must be at most {MODEL_STROKE_TIME_MAX:g} s, the MPCs' "
-                         f"horizon: a shorter stroke or higher limits")
-
-
 def _tuple2(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(x) for x in row) for row in a)
 
@@ -144,13 +122,11 @@ class AxisModel:
         |v| <= v̂, |y| <= ŷ. At rest means ``v = a = 0``.
 
         The limits as for :meth:`rigid`, the ramp ``â/ĵ`` in
-        :data:`~eomotion.axis.JERK_RAMP_RANGE`, and the stroke time as
-        :data:`MODEL_STROKE_TIME_MAX` says (with the two ramps ``2â/ĵ``)."""
+        :data:`~eomotion.axis.JERK_RAMP_RANGE`."""
         from eomotion.axis import check_jerk, check_limits
 
         amax, vmax, ymax = check_limits(amax, vmax, ymax)
         jmax = check_jerk(jmax, amax)
-        _check_model_stroke("jerk_limited", amax, vmax, ymax, 2.0 * amax / jmax)
         a = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
         return cls("jerk_limited", a, (0.0, 0.0, 1.0), ("y", "v", "a"), "j", 0, 0, 1, 2,
                    (ymax, vmax, amax), jmax,
@@ -181,8 +157,7 @@ class AxisModel:
             Load share of the total mass ``m_l`` [-], in :data:`LOAD_SHARE_RANGE`.
 
         The limits as for :meth:`rigid`; the deflection full force holds,
-        ``â/((2πf)²·m_m)``, at most :data:`DEFLECTION_MAX`·ŷ; the stroke time as
-        :data:`MODEL_STROKE_TIME_MAX` says (with ``1/(2f)`` for the mode).
+        ``â/((2πf)²·m_m)``, at most :data:`DEFLECTION_MAX`·ŷ.
         """
         from eomotion.axis import check_limits
 
@@ -200,7 +175,6 @@ class AxisModel:
                              f"{DEFLECTION_MAX:g}·ymax = {DEFLECTION_MAX * ymax:g} m, got "
                              f"{sag:g} m (amax {amax:g} m/s², frequency_hz {f:g}, load_share "
                              f"{s:g}): a stiffer spring or a lower amax")
-        _check_model_stroke("two_mass", amax, vmax, ymax, 0.5 / f)
         k, d = w * w * mu, 2.0 * zeta * w * mu
         a = ((0.0, 1.0, 0.0, 0.0),
              (-k / mm, -d / mm, k / mm, d / mm),
@@ -240,8 +214,7 @@ class AxisModel:
         outside the accepted ranges: the boxes of the position, the velocity and the
         equivalent acceleration (the input's, without one) as for :meth:`rigid`, the input of a
         model with an acceleration state as a jerk (:meth:`jerk_limited`), every eigenvalue
-        of ``a`` at most ``2π·40`` rad/s in size (:data:`FREQUENCY_RANGE`) and the stroke time
-        as :data:`MODEL_STROKE_TIME_MAX` says.
+        of ``a`` at most ``2π·40`` rad/s in size (:data:`FREQUENCY_RANGE`).
         """
         am = np.asarray(a, dtype=float)
         bm = np.asarray(b, dtype=float)
@@ -573,7 +546,7 @@ def _check_matrices(model: AxisModel) -> None:
 
     acc = ("input_max" if model.acceleration is None
            else f"state_max[{model.acceleration}]")
-    amax, vmax, ymax = check_limits(model.amax, model.vmax, model.ymax,
+    amax, _, _ = check_limits(model.amax, model.vmax, model.ymax,
                                     (acc, f"state_max[{model.velocity}]",
                                      f"state_max[{model.position}]"))
     if model.acceleration is not None:
@@ -584,7 +557,6 @@ def _check_matrices(model: AxisModel) -> None:
         raise ValueError(f"a must have eigenvalues of at most 2π·{FREQUENCY_RANGE[1]:g} = "
                          f"{top:.4g} rad/s in size (0.8 of the MPCs' Nyquist rate at Ts = "
                          f"10 ms), got one of {fastest:.4g} rad/s")
-    _check_model_stroke("matrices", amax, vmax, ymax, 0.0)
 
 
 def as_model(axis: Any) -> AxisModel:

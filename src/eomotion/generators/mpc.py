@@ -368,6 +368,14 @@ class _TwoLayerMPC(ReferenceModel):
                     break
                 j, u = j - 1, u2
         else:
+            if not self._model.is_rigid and j < last:
+                # a model's k_lb is the rigid bound only: when the longest horizon cannot
+                # reach the target, none can (the approach takes over), and the search up
+                # would solve every horizon in between, each step
+                r_last, _ = fam.qps[last].solve_state(state, target, stroke)
+                qps += 1
+                if r_last is not QPStatus.OPTIMAL:
+                    return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
             while result is not QPStatus.OPTIMAL and j < last:  # a failure too: try longer
                 j += 1
                 result, u = fam.qps[j].solve_state(state, target, stroke)
