@@ -216,6 +216,14 @@ def test_a_model_corner_works(name):
     drive(name, AxisModel.jerk_limited(a, v, y, j))
 
 
+@pytest.mark.parametrize("name", ["tompc", "eompc"])
+def test_a_model_corner_beyond_the_horizon_works(name):
+    # the shortest stroke time above the MPCs' 2 s horizon: crossed by the fallback's approach
+    beyond = [c for c in jerk_corners() if ax_mod.min_time(c[0], c[1], -c[2], 0.0, c[2]) > 2.0]
+    a, v, y, j = min(beyond, key=lambda c: ax_mod.min_time(c[0], c[1], -c[2], 0.0, c[2]))
+    drive(name, AxisModel.jerk_limited(a, v, y, j))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("limits", rigid_corners(), ids=lambda c: "a{:g}-v{:g}-y{:g}".format(*c))
 def test_every_generator_works_at_every_rigid_corner(limits):

@@ -304,11 +304,17 @@ class _TwoLayerMPC(ReferenceModel):
         room = v * v / m.amax + v * (m.amax / m.jmax if math.isfinite(m.jmax) else 0.0)
         room += 0.01 * m.ymax
         for grow in (1.0, 2.0, 4.0):
-            plan = self._fastest(x, aim, 0, Status.FALLBACK, 0, stroke=excursion + grow * room)
+            stroke = excursion + grow * room
+            plan = self._fastest(x, aim, 0, Status.FALLBACK, 0, stroke=stroke)
             if plan.u.size:
                 self._tail = np.repeat(plan.u, plan.blocks)[1:]
                 self._tail_target = target
                 return float(plan.u[0])
+            # a target no horizon reaches, from the stroke's edge (where the QPs' narrowed
+            # boxes do not hold the start): the approach, the stroke widened as much
+            status, w = self._approach.solve_state(x, aim, stroke)
+            if status is QPStatus.OPTIMAL:
+                return float(w[0])
         return 0.0
 
     # -- Problem B -------------------------------------------------------------------------

@@ -51,9 +51,9 @@ def interval(values: np.ndarray) -> dict:
     mean = float(v.mean())
     if v.size < 2 or float(np.ptp(v)) == 0.0:
         return {"mean": mean, "low": mean, "high": mean, "n": int(v.size)}
-    sem = float(v.std(ddof=1)) / np.sqrt(v.size)
-    low, high = stats.t.interval(CONFIDENCE, v.size - 1, loc=mean, scale=sem)
-    return {"mean": mean, "low": min(float(low), mean), "high": max(float(high), mean),
+    sem = float(v.std(ddof=1)) / np.sqrt(v.size)  # 0 for a spread below the subnormals
+    half = float(stats.t.ppf(0.5 + CONFIDENCE / 2.0, v.size - 1)) * sem
+    return {"mean": mean, "low": min(mean - half, mean), "high": max(mean + half, mean),
             "n": int(v.size)}
 
 
