@@ -326,3 +326,17 @@ def test_the_issue_s_rally_ends_within_its_reported_deviation():
     m, truth = est.model(), est.true_model()
     assert abs(m.c3 - truth.c3) / own["c3"] > 3.0  # the old deviation: overconfident
     assert np.max(z) <= 3.0
+
+
+def test_reported_deviation_stays_bounded_over_a_long_rest():
+    # at rest nothing informs c1, c2, c3: the drift bias would grow with the age of the
+    # information (after 300 s, 153 % of c1's prior); it is capped like the variance, so that
+    # std() stays within √2·max_std of each prior
+    est = OnlineEstimator(P)
+    for _ in range(300):
+        est.rest(np.full(1000, P.c0))
+    std, prior = est.std(), {"c0": P.c0, "c1": P.c1, "c2": abs(P.c2), "c3": P.c3}
+    cap = est.settings.max_std * np.sqrt(2.0)
+    for name in ("c1", "c3"):
+        assert std[name] <= cap * prior[name] * (1 + 1e-9), (name, std[name], prior[name])
+    assert est.bias()["c1"] == pytest.approx(est.settings.max_std * P.c1, rel=1e-9)

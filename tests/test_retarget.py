@@ -94,18 +94,48 @@ def test_least_crossing_is_the_minimum_over_inputs(seed):
 
 
 @pytest.mark.parametrize("model", [AxisModel.rigid(), AxisModel.jerk_limited(),
-                                   AxisModel.two_mass()], ids=lambda m: m.kind)
-def test_crossing_bound_formula(model):
-    # documented closed forms: position â·h²/8, jerk-limited velocity ĵ·h²/8 (h = Ts/SUBSTEPS)
+                                   AxisModel.two_mass(),
+                                   AxisModel.two_mass(20.0, 2.0, 1.0, 20.0, 0.1, 0.5)],
+                         ids=lambda m: m.kind)
+def test_crossing_bound_is_the_largest_second_derivative_over_the_boxes(model):
+    # max |ẍ_i| over every vertex of the boxes and both input signs (ẍ = A²x + ABu is linear,
+    # so its extremes lie at vertices), times h²/8 (h = Ts/SUBSTEPS); closed forms: the
+    # position's â·h²/8, the jerk-limited velocity's ĵ·h²/8
+    import itertools
+
     h = 0.01 / SUBSTEPS
+    a = np.asarray(model.a_c)
+    b = np.asarray(model.b_c)
+    box = np.asarray(model.state_max)
+    worst = np.zeros(model.n)
+    for signs in itertools.product((-1.0, 1.0), repeat=model.n + 1):
+        x = np.asarray(signs[:-1]) * box
+        worst = np.maximum(worst, np.abs(a @ a @ x + a @ b * signs[-1] * model.input_max))
     bound = crossing_bound(model, 0.01)
-    assert bound[model.position] == pytest.approx(
-        (model.amax if model.kind != "two_mass" else bound[model.position] / h / h * 8) * h * h
-        / 8)
+    np.testing.assert_allclose(bound, worst * h * h / 8, rtol=1e-12, atol=0.0)
+    if model.kind in ("rigid", "jerk_limited"):
+        assert bound[model.position] == pytest.approx(model.amax * h * h / 8)
     if model.kind == "jerk_limited":
         assert bound[model.velocity] == pytest.approx(model.jmax * h * h / 8)
-    if model.kind == "two_mass":  # |v̈_m| over the boxes: the spring and damper at full stretch
-        a = np.asarray(model.a_c)
-        vdd = np.abs(a @ a)[1] @ np.asarray(model.state_max) + abs((a @ model.b_c)[1]) * \
-            model.amax
-        assert bound[1] == pytest.approx(vdd * h * h / 8)
+
+
+def test_the_issue_s_moves_keep_the_velocity_box_between_samples():
+    # the attack's case, replayed literally: before, 6.0e-3 relative over v̂ at step 2 of the
+    # last segment; the least any input could do from the state it reached was 2.5e-4
+    model = AxisModel.jerk_limited(232.93002138331286, 1.879136800925676, 3.593994513829823,
+                                   21790.38315997835)
+    power = PowerModel(0.005265304565574724, 1.6424747139236944, 0.1782416572512277,
+                       0.04679881593484365)
+    gen = build("eompc", model, power=power)
+    gen.reset(-1.2478768786933254, -1.879136800925676)
+    segments = [(0.37473, -3.11672, None), (0.56764, 1.87577, 1.90267),
+                (0.13827, 1.30445, 0.75411), (0.26690, -2.40196, 1.49161),
+                (0.77252, -2.47892, 0.22889), (1.0, 2.182752173053523, None)]
+    worst = -np.inf
+    x = model.state(-1.2478768786933254, -1.879136800925676)
+    for duration, target, ttg in segments:
+        for k in range(int(np.ceil(duration / gen.dt - 1e-9))):
+            sp = gen.step(target, None if ttg is None else max(ttg - k * gen.dt, 0.0))
+            worst = max(worst, _worst_crossing(model, x, sp.u, gen.dt))
+            x = np.asarray(sp.state)
+    assert worst <= 2.5e-4, worst

@@ -510,7 +510,8 @@ def main(argv: list[str] | None = None) -> int:
     """
     try:
         code = _main(argv)
-        sys.stdout.flush()  # a reader gone away shows here, inside the guard, not at exit
+        if sys.stdout is not None:  # None when the shell closed it (``>&-``)
+            sys.stdout.flush()  # a reader gone away shows here, inside the guard, not at exit
         return code
     except KeyboardInterrupt:
         return _interrupted()

@@ -356,8 +356,9 @@ class OnlineSettings:
         (10 W, twice the synthetic meter's 5 W: the lag and the Coulomb terms the model
         cannot hold are noise to it).
     max_std : float
-        Upper bound of every coefficient's standard deviation, relative to its prior [-]: a
-        direction no sample excites (c1, c2, c3 at rest) stops growing there. Default 0.3.
+        Upper bound of every coefficient's filter deviation and of its bias, relative to its
+        prior [-] (so ``std()`` is at most √2 of it): a direction no sample excites (c1, c2,
+        c3 at rest) stops growing there. Default 0.3.
     max_drift_rate : float
         Fastest linear drift of ``c0``, ``c1``, ``c3`` the reported deviation covers,
         relative to the prior per second [1/s] (:meth:`OnlineEstimator.bias`); it does not
@@ -479,8 +480,10 @@ class OnlineEstimator:
         return {f"c{i}": float(x) for i, x in enumerate(self._bias() * self._scale)}
 
     def _bias(self) -> np.ndarray:
-        return np.abs(self._lag_s) @ self._rate \
-            + np.abs(self._coulomb_s) * self.settings.max_coulomb
+        # capped at max_std like the filter's own deviation: a coefficient no sample has
+        # informed for long (c1 over a long rest) keeps std() at most √2·max_std of its prior
+        b = np.abs(self._lag_s) @ self._rate + np.abs(self._coulomb_s) * self.settings.max_coulomb
+        return np.minimum(b, self.settings.max_std)
 
     def update(self, v: np.ndarray, a: np.ndarray, p: np.ndarray) -> None:
         """Take in a block of consecutive samples.

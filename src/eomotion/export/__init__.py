@@ -296,7 +296,10 @@ def _install(target: Path, old: Path | None, files: dict[str, str | Path],
 def _owned(folder: Path) -> set[str]:
     """The files the export in ``folder`` wrote (its record's list and the record)."""
     try:
-        listed = json.loads((folder / MANIFEST).read_text(encoding="utf-8")).get("files", [])
+        from eomotion._io import read_input_text  # a regular file only: a FIFO never blocks
+
+        listed = json.loads(read_input_text(folder / MANIFEST, "export record")).get("files",
+                                                                                     [])
     except (OSError, ValueError, AttributeError):
         listed = []
     return {str(f) for f in listed if isinstance(f, str) and _inside(str(f))} | {MANIFEST}

@@ -153,6 +153,8 @@ class _TwoLayerMPC(ReferenceModel):
             if family is not None:
                 for qp in family.qps:
                     qp.cold_start()
+        if not self._model.is_rigid:
+            self._approach.cold_start()
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""
@@ -380,7 +382,7 @@ class _TwoLayerMPC(ReferenceModel):
                 # would solve every horizon in between, each step
                 r_last, _ = fam.qps[last].solve_state(state, target, stroke)
                 qps += 1
-                if r_last is not QPStatus.OPTIMAL:
+                if r_last is QPStatus.INFEASIBLE:  # (a solver failure: the others may solve)
                     return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
             while result is not QPStatus.OPTIMAL and j < last:  # a failure too: try longer
                 j += 1

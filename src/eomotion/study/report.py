@@ -64,9 +64,10 @@ def sample_warning(n: int) -> str | None:
     grow = "raise study.samples (the study grows: only the new samples run)"
     if n < 2:
         return f"only {n} sample: no interval can be given (shown as the mean itself); {grow}"
+    least = "53 %" if n == 2 else "75 %"  # Poisson(0.5) counts: 20,000 seeded draws
     return (f"only {n} samples: the {CONFIDENCE * 100:g} % intervals hold for normal "
             f"per-sample means, but below {MIN_SAMPLES} samples they can cover as little as "
-            f"75 % for skewed ones such as rare misses; {grow}")
+            f"{least} for skewed ones such as rare misses; {grow}")
 
 
 def _per_sample(sample: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -328,10 +329,14 @@ def spec_text(folder: str | os.PathLike) -> tuple[str, bool]:
     The text is the folder's ``spec.toml`` (:data:`eomotion.study.runner.SPEC_TEXT`, written
     by the run); a folder from before it holds only ``spec.json``, written here as TOML.
     """
+    from eomotion._io import read_input_text
+
     path = Path(folder) / SPEC_TEXT
-    try:
-        return path.read_text(encoding="utf-8"), True
-    except (FileNotFoundError, UnicodeDecodeError):
+    if not path.exists():
+        return read_spec(folder).to_toml(), False
+    try:  # only a regular file under the cap, like every file read
+        return read_input_text(path, "spec text"), True
+    except (ValueError, UnicodeDecodeError):
         return read_spec(folder).to_toml(), False
 
 
