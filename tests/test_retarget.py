@@ -39,17 +39,25 @@ def test_a_retarget_beyond_the_horizon_turns_at_once(model):
 def _worst_crossing(model: AxisModel, x0: np.ndarray, u: float, dt: float) -> float:
     """Largest relative excess over the boxes of the velocity and acceleration states over a held
     step, on 1000 points (scipy's expm)."""
-    n = model.n
-    aug = np.zeros((n + 1, n + 1))
-    aug[:n, :n], aug[:n, n] = model.a_c, model.b_c
+    phi, gam = _maps(model, dt)
     box = np.asarray(model.state_max)
     keep = ~model.position_states()
-    worst = -np.inf
-    for i in range(1, 1001):
-        e = expm(aug * dt * i / 1000)
-        x = e[:n, :n] @ x0 + e[:n, n] * u
-        worst = max(worst, float(np.max(np.abs(x[keep]) / box[keep] - 1.0)))
-    return worst
+    x = phi @ x0 + gam * u  # (1000, n)
+    return float(np.max(np.abs(x[:, keep]) / box[keep] - 1.0))
+
+
+_MAPS: dict[tuple[AxisModel, float], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _maps(model: AxisModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    if (model, dt) not in _MAPS:
+        n = model.n
+        aug = np.zeros((n + 1, n + 1))
+        aug[:n, :n], aug[:n, n] = model.a_c, model.b_c
+        maps = [expm(aug * dt * i / 1000) for i in range(1, 1001)]
+        _MAPS[model, dt] = (np.stack([e[:n, :n] for e in maps]),
+                            np.stack([e[:n, n] for e in maps]))
+    return _MAPS[model, dt]
 
 
 def test_no_input_keeps_the_velocity_box_the_least_crossing_is_taken():
