@@ -188,7 +188,11 @@ def test_ctrl_c_during_start_up_is_one_line():
     # interrupted while main() loads the library and builds the generator
     proc = subprocess.Popen([sys.executable, "-c", "from eomotion.cli import main; import sys; "
                              "print('ready', file=sys.stderr, flush=True); "
-                             "sys.exit(main(['move', '--to', '1']))"],
+                             # EOMPC's build (about a second): the signal lands inside the
+                             # work even when this process is descheduled for a while (a
+                             # PTOS move was over before it on a loaded machine)
+                             "sys.exit(main(['move', '--generator', 'eompc', '--to', '1', "
+                             "'--time', '0.8']))"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stderr is not None
     assert proc.stderr.readline().strip() == "ready"
