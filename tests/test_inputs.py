@@ -186,7 +186,11 @@ def test_importing_the_command_line_loads_nothing_heavy():
 
 def test_ctrl_c_during_start_up_is_one_line():
     # interrupted while main() loads the library and builds the generator
-    proc = subprocess.Popen([sys.executable, "-c", "from eomotion.cli import main; import sys; "
+    # the child takes SIGINT as a terminal's Ctrl-C does, whatever it inherits (a shell's
+    # background job starts with SIGINT ignored, and Python then keeps ignoring it)
+    proc = subprocess.Popen([sys.executable, "-c", "import signal, sys; "
+                             "signal.signal(signal.SIGINT, signal.default_int_handler); "
+                             "from eomotion.cli import main; "
                              "print('ready', file=sys.stderr, flush=True); "
                              # EOMPC's build (about a second): the signal lands inside the
                              # work even when this process is descheduled for a while (a
