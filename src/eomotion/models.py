@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from eomotion import _checks
+from eomotion._zoh import _discrete, _power, _step_cost
 
 KINDS = ("rigid", "jerk_limited", "two_mass", "matrices")
 """The kinds of model, as written in a model file's ``"kind"``."""
@@ -577,44 +578,3 @@ def _check_blocks(blocks: Any) -> np.ndarray:
     if b.ndim != 1 or b.size == 0 or not np.issubdtype(b.dtype, np.integer) or np.any(b < 1):
         raise ValueError(f"blocks must be a non-empty sequence of integers >= 1, got {blocks!r}")
     return b
-
-
-def _power(ad: np.ndarray, bd: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
-    ak, bk = np.eye(ad.shape[0]), np.zeros(ad.shape[0])
-    for _ in range(m):
-        bk = bk + ak @ bd
-        ak = ak @ ad
-    return ak, bk
-
-
-@functools.lru_cache(maxsize=256)
-def _discrete(model: AxisModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    from scipy.signal import cont2discrete  # on use: keeps ``import eomotion`` light
-
-    n = model.n
-    ad, bd, *_ = cont2discrete((model.A, model.B[:, None], np.eye(n), np.zeros((n, 1))), dt,
-                               method="zoh")
-    ad, bd = np.asarray(ad), np.asarray(bd)[:, 0]
-    ad.setflags(write=False)
-    bd.setflags(write=False)
-    return ad, bd
-
-
-@functools.lru_cache(maxsize=256)
-def _step_cost(model: AxisModel, power: Any, dt: float) -> np.ndarray:
-    from scipy.linalg import expm
-
-    n = model.n
-    f = np.zeros((n + 1, n + 1))
-    f[:n, :n] = model.A
-    f[:n, n] = model.B
-    w = model.power_weights(power)
-    big = np.zeros((2 * (n + 1), 2 * (n + 1)))
-    big[:n + 1, :n + 1] = -f.T
-    big[:n + 1, n + 1:] = w
-    big[n + 1:, n + 1:] = f
-    e = expm(big * dt)
-    q = e[n + 1:, n + 1:].T @ e[:n + 1, n + 1:]
-    q = 0.5 * (q + q.T)
-    q.setflags(write=False)
-    return q

@@ -22,7 +22,6 @@ added analytically as ``c0·duration``.
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import functools
 import math
@@ -33,6 +32,7 @@ import numpy as np
 
 from eomotion import _checks
 from eomotion.axis import Axis
+from eomotion.badminton.schedule import HitSchedule
 from eomotion.badminton.shots import draw_shot
 from eomotion.badminton.shuttle import TERMINAL_SPEED
 from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, regime
@@ -495,48 +495,6 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
     curve_e.append(energy)
     return GeneratorRun("BOUND", tuple(results), duration, energy, loss, np.array(curve_t),
                         np.array(curve_e), {})
-
-
-@dataclass(frozen=True)
-class HitSchedule:
-    """The interception logic of one hit's window, as a value: the latest estimate until the
-    hit, then home. ``schedule(t) -> (target [m], time to go [s])`` with ``t`` from the first
-    estimate [s] (a :data:`eomotion.sim.Command`); the same ``t`` gives the same command,
-    whatever was asked before.
-
-    Attributes
-    ----------
-    est_t, est_y, est_t_hit : tuple of float
-        Times of the estimates [s], the estimated interception positions [m] and times [s].
-    t_hit : float
-        The shuttle's true interception time [s].
-    home, homing : float
-        Home position [m] and the time allowed to get there after the hit [s].
-    ymax : float
-        The stroke: estimates outside it are clipped to it [m].
-    """
-
-    est_t: tuple[float, ...]
-    est_y: tuple[float, ...]
-    est_t_hit: tuple[float, ...]
-    t_hit: float
-    home: float
-    homing: float
-    ymax: float
-
-    @classmethod
-    def of(cls, hit: Hit, axis: Axis, home: float, homing: float) -> HitSchedule:
-        """The schedule of ``hit``."""
-        return cls(tuple(hit.est_t.tolist()), tuple(hit.est_y.tolist()),
-                   tuple(hit.est_t_hit.tolist()), hit.t_hit, home, homing, axis.ymax)
-
-    def __call__(self, t_rel: float) -> tuple[float, float | None]:
-        t = self.est_t[0] + t_rel
-        if t >= self.t_hit:
-            return self.home, max(self.t_hit + self.homing - t, 0.0)
-        i = max(0, bisect.bisect_right(self.est_t, t + 1e-9) - 1)  # the latest estimate
-        y = min(max(self.est_y[i], -self.ymax), self.ymax)
-        return y, max(self.est_t_hit[i] - t, 0.0)
 
 
 def paper_differences(settings: RallySettings, *, drift: str | None = None,

@@ -1,0 +1,54 @@
+"""The interception logic of one hit's window as a value: :class:`HitSchedule`, the command
+the rally's loop follows (the latest estimate until the hit, then home)."""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from eomotion.axis import Axis
+    from eomotion.badminton.rally import Hit
+
+
+@dataclass(frozen=True)
+class HitSchedule:
+    """The interception logic of one hit's window, as a value: the latest estimate until the
+    hit, then home. ``schedule(t) -> (target [m], time to go [s])`` with ``t`` from the first
+    estimate [s] (a :data:`eomotion.sim.Command`); the same ``t`` gives the same command,
+    whatever was asked before.
+
+    Attributes
+    ----------
+    est_t, est_y, est_t_hit : tuple of float
+        Times of the estimates [s], the estimated interception positions [m] and times [s].
+    t_hit : float
+        The shuttle's true interception time [s].
+    home, homing : float
+        Home position [m] and the time allowed to get there after the hit [s].
+    ymax : float
+        The stroke: estimates outside it are clipped to it [m].
+    """
+
+    est_t: tuple[float, ...]
+    est_y: tuple[float, ...]
+    est_t_hit: tuple[float, ...]
+    t_hit: float
+    home: float
+    homing: float
+    ymax: float
+
+    @classmethod
+    def of(cls, hit: Hit, axis: Axis, home: float, homing: float) -> HitSchedule:
+        """The schedule of ``hit``."""
+        return cls(tuple(hit.est_t.tolist()), tuple(hit.est_y.tolist()),
+                   tuple(hit.est_t_hit.tolist()), hit.t_hit, home, homing, axis.ymax)
+
+    def __call__(self, t_rel: float) -> tuple[float, float | None]:
+        t = self.est_t[0] + t_rel
+        if t >= self.t_hit:
+            return self.home, max(self.t_hit + self.homing - t, 0.0)
+        i = max(0, bisect.bisect_right(self.est_t, t + 1e-9) - 1)  # the latest estimate
+        y = min(max(self.est_y[i], -self.ymax), self.ymax)
+        return y, max(self.est_t_hit[i] - t, 0.0)
