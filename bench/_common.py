@@ -22,7 +22,7 @@ from typing import TypeVar
 import numpy as np
 
 import eomotion
-from eomotion._io import check_writable, dumps_json, write_json
+from eomotion.core._io import check_writable, dumps_json, write_json
 
 _NOT_SETTINGS = ("out", "force", "json")
 T = TypeVar("T")

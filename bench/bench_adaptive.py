@@ -5,7 +5,7 @@ rally (``--drift``, default the issue's ``c3=+50%,c1=+20%``), every energy meter
 true drifting model, and four rows:
 
 - EOMPC with the fixed Table 1 model (what it does today);
-- EOMPC given the true model at every step (oracle: :class:`eomotion.adaptive.TrueModel`);
+- EOMPC given the true model at every step (oracle: :class:`eomotion.power.adaptive.TrueModel`);
 - adaptive EOMPC: the drive's meter (5 ms lag, 1 W resolution, 5 W noise, Coulomb friction)
   read into the online estimator (:func:`eomotion.badminton.play.adaptive_source`);
 - BOUND, the lower bound with the drifting model.
@@ -26,11 +26,11 @@ import numpy as np
 
 from _common import add_out_options, begin, finish
 from eomotion import PowerModel
-from eomotion.adaptive import MeteredEstimate, TrueModel
-from eomotion.axis import Axis
 from eomotion.badminton.play import adaptive_source, rally_drift
 from eomotion.badminton.rally import RallySettings, bound_run, make_scenario, run_generator
+from eomotion.core.axis import Axis
 from eomotion.generators import EOMPC
+from eomotion.power.adaptive import MeteredEstimate, TrueModel
 
 
 class RestProbe:

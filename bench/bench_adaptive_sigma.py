@@ -24,11 +24,11 @@ import numpy as np
 
 from _common import add_out_options, begin, finish
 from eomotion import PowerModel
-from eomotion.adaptive import MeteredEstimate
-from eomotion.axis import Axis
 from eomotion.badminton.play import adaptive_source, rally_drift
 from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+from eomotion.core.axis import Axis
 from eomotion.generators import EOMPC
+from eomotion.power.adaptive import MeteredEstimate
 
 DRIFTS = ("c3=+60%,c1=+40%", "c1=-50%,c0=+30%", "c3=-40%", "c3=+90%,c1=-45%,c0=-20%",
           "c1=+80%")

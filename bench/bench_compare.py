@@ -3,9 +3,10 @@
     python bench/bench_compare.py [--out PATH [--force]]
 
 For each generator and each move of a fixed table (distance x deadline, from rest), the loss
-in the 1 kHz closed loop, its ratio to the bound (least loss possible, ``eomotion.bounds``),
-the error at the deadline; then the per-step latency of ``step()`` over all the moves (median
-and p99, the generator alone, same process), with PTOS as the baseline.
+in the 1 kHz closed loop, its ratio to the bound (least loss possible,
+``eomotion.analysis.lower_bounds``), the error at the deadline; then the per-step latency of
+``step()`` over all the moves (median and p99, the generator alone, same process), with PTOS as the
+baseline.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections.abc import Sequence
 
 from _common import add_out_options, begin, finish, latency_us, step_times
 from eomotion import Axis, PowerModel, move_metrics, simulate
-from eomotion.bounds import move_bound
+from eomotion.analysis.lower_bounds import move_bound
 from eomotion.generators import NAMES, GeneratorSpec
 
 AXIS, POWER = Axis(), PowerModel.table1()

@@ -3,7 +3,7 @@ Python EOMPC (DAQP) and CasADi-qpOASES on the same moves, and the export + build
 
     python bench/bench_export.py [--json] [--quick] [--passes N] [--out PATH [--force]]
 
-The moves are ``eomotion.benchmark.standard_moves`` stepped as ``benchmark.time_generator``
+The moves are ``eomotion.analysis.benchmark.standard_moves`` stepped as ``benchmark.time_generator``
 steps them (the target switches to ``after`` at half the steps, ``ttg = max(deadline − k·dt,
 0)``); steps that solve no QP are left out of TOMPC's and EOMPC's figures. Every export is built
 into a temporary folder with its own CMake (Release); a C harness written here links its

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from _common import add_out_options, begin, finish
 from eomotion import AxisModel, GeneratorSpec, Plant, PowerModel, run_move
-from eomotion.reference import reference_optimum
+from eomotion.analysis.optimum import reference_optimum
 
 POWER = PowerModel.table1()
 JMAX = 2000.0
@@ -109,7 +109,7 @@ def _plot(traces, folder: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from eomotion.plots import OTHER, style
+    from eomotion.viz.plots import OTHER, style
 
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)

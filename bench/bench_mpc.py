@@ -2,7 +2,7 @@
 
     python bench/bench_mpc.py [--json] [--quick] [--out PATH [--force]]
 
-Same measurement as ``eomotion bench`` (``eomotion.benchmark``). qpOASES rows need CasADi
+Same measurement as ``eomotion bench`` (``eomotion.analysis.benchmark``). qpOASES rows need CasADi
 (``pip install 'eomotion[qpoases]'``). ``--json`` prints the record that ``--out`` writes.
 """
 

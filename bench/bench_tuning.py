@@ -18,9 +18,9 @@ import numpy as np
 
 from _common import add_out_options, begin, finish, median, timed, times
 from eomotion import Axis, PowerModel, simulate
+from eomotion.analysis.metrics import arrival_time
 from eomotion.generators import PTOS
-from eomotion.metrics import arrival_time
-from eomotion.tuning import TuneSettings, simulate_ptos_batch, tune
+from eomotion.generators.peos.tuning import TuneSettings, simulate_ptos_batch, tune
 
 BATCH, BATCH_REPEAT = 200, 5
 

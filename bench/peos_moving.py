@@ -21,9 +21,9 @@ import numpy as np
 
 from _common import add_out_options, begin, finish
 from eomotion import Axis, PowerModel, move_metrics, simulate
+from eomotion.analysis.optimum import reference_optimum
 from eomotion.generators import PEOS
-from eomotion.reference import reference_optimum
-from eomotion.tables import PEOSTables
+from eomotion.generators.peos.tables import PEOSTables
 
 ISSUE_MOVES = ((0.0, 2.0, 1.0, 0.8), (0.0, -1.5, 1.0, 1.0), (0.5, 1.5, -0.5, 1.2),
                (-1.0, 2.5, 0.2, 1.0))

@@ -13,9 +13,9 @@ from collections.abc import Sequence
 
 from _common import add_out_options, begin, finish
 from eomotion import Axis, PowerModel, move_metrics, simulate
+from eomotion.analysis.optimum import reference_optimum
 from eomotion.generators import PEOS, PTOS
-from eomotion.reference import reference_optimum
-from eomotion.tables import PEOSTables
+from eomotion.generators.peos.tables import PEOSTables
 
 
 def grid_rows(tables: PEOSTables, axis: Axis, power: PowerModel) -> list[dict]:

@@ -17,10 +17,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from _common import add_out_options, begin, finish
-from eomotion.axis import Axis
 from eomotion.badminton.rally import MISS_TOL, RallySettings, make_scenario, run_generator
+from eomotion.core.axis import Axis
 from eomotion.generators import PEOS
-from eomotion.tables import PEOSTables
+from eomotion.generators.peos.tables import PEOSTables
 from peos_moving import REST_TABLES
 
 

@@ -16,8 +16,8 @@ from collections.abc import Sequence
 
 from _common import add_out_options, begin, finish, median, step_times
 from eomotion import Axis, PowerModel, move_metrics, simulate
+from eomotion.analysis.optimum import reference_optimum
 from eomotion.generators import EOMPC, Blocking
-from eomotion.reference import reference_optimum
 
 
 def moves(axis: Axis, quick: bool):

@@ -13,13 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from eomotion import Axis, PowerModel, simulate
-from eomotion.adaptive import MeteredEstimate, TrueModel
-from eomotion.drift import Drift
+from eomotion.analysis.optimum import reference_optimum
+from eomotion.core.drift import Drift
 from eomotion.generators import EOMPC
-from eomotion.generators.qp import CondensedQP, QPStatus
-from eomotion.identify import OnlineEstimator, OnlineSettings
-from eomotion.reference import reference_optimum
-from eomotion.simlog import LiveMeter, Meter, make_log
+from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
+from eomotion.power.adaptive import MeteredEstimate, TrueModel
+from eomotion.power.identify import OnlineEstimator, OnlineSettings
+from eomotion.power.meter import LiveMeter, Meter
+from eomotion.power.synthetic import make_log
 
 P = PowerModel.table1()
 
@@ -301,9 +302,9 @@ def test_the_issue_s_rally_ends_within_its_reported_deviation():
     """Regression: ``rally --seed 2026 --hits 30 --drift 'c3=+80%,c1=-30%' --adapt`` ended
     2.4σ (c1) and 3.3σ (c3) off by the filter's own deviation; by ``std()`` within 3σ at
     every second, the estimate itself (so every energy) unchanged."""
-    from eomotion.axis import Axis
     from eomotion.badminton.play import adaptive_source, rally_drift
     from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+    from eomotion.core.axis import Axis
 
     settings = RallySettings(seed=2026, hits=30)
     hits = make_scenario(settings)

@@ -7,6 +7,15 @@ import numpy as np
 import pytest
 
 from eomotion import Axis, PowerModel
+from eomotion.analysis.lower_bounds import (
+    band_reachable,
+    cosh_bound,
+    interval_form,
+    move_bound,
+    reach_interval,
+    window_bound,
+)
+from eomotion.analysis.optimum import reference_optimum
 from eomotion.badminton.play import GENERATOR_NAMES
 from eomotion.badminton.rally import (
     MISS_TOL,
@@ -17,15 +26,6 @@ from eomotion.badminton.rally import (
     run_generator,
     window_of,
 )
-from eomotion.bounds import (
-    band_reachable,
-    cosh_bound,
-    interval_form,
-    move_bound,
-    reach_interval,
-    window_bound,
-)
-from eomotion.reference import reference_optimum
 
 AX, P = Axis(), PowerModel.table1()
 SOLVER_TOL = 1e-9

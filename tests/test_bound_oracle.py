@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eomotion.axis import Axis
+from eomotion.analysis.lower_bounds import move_bound
 from eomotion.badminton.rally import (
     MISS_TOL,
     REST_V,
@@ -22,8 +22,8 @@ from eomotion.badminton.rally import (
     hit_window_bound,
     window_of,
 )
-from eomotion.bounds import move_bound
-from eomotion.energy import PowerModel
+from eomotion.core.axis import Axis
+from eomotion.core.power import PowerModel
 
 AX = Axis()
 DT = 1e-3

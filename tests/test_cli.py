@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from eomotion import Axis
-from eomotion.cli import main
+from eomotion.cli.app import main
 
 KEYS = {"generator", "energy_kJ", "loss_kJ", "window_s", "arrival_s", "error_at_deadline_m",
         "peak_velocity", "peak_acceleration", "limits_ok"}
@@ -38,19 +38,19 @@ def test_move_without_deadline_has_a_bound_for_every_generator(capsys):
 
 
 def test_interrupt_is_one_line_and_exit_130(capsys, monkeypatch):
-    import eomotion.moves
+    import eomotion.analysis.moves
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(eomotion.moves, "simulate", interrupted)
+    monkeypatch.setattr(eomotion.analysis.moves, "simulate", interrupted)
     code, _, err = run(capsys, "move", "--to", "1")
     assert code == 130 and err.strip() == "eomotion: interrupted"
 
 
 def test_interrupt_while_building_the_parser_is_one_line(capsys, monkeypatch):
     """Ctrl-C while the library loads (the parser imports it) is one line, exit 130."""
-    import eomotion.cli as cli
+    import eomotion.cli.app as cli
 
     def interrupted(commands):
         raise KeyboardInterrupt
@@ -151,12 +151,12 @@ def test_tune_peos_small_budget_writes_tables_and_never_overwrites(capsys, tmp_p
 
 
 def test_tune_peos_interrupted_says_how_to_resume(capsys, tmp_path, monkeypatch):
-    import eomotion.tuning
+    import eomotion.generators.peos.tuning
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(eomotion.tuning, "tune", interrupted)
+    monkeypatch.setattr(eomotion.generators.peos.tuning, "tune", interrupted)
     out = tmp_path / "t.json"
     code, _, err = run(capsys, "tune-peos", "--out", str(out))
     assert code == 130 and "nothing kept" in err and not out.exists()
@@ -186,10 +186,11 @@ def test_peos_bad_input_is_one_line_and_exit_2(capsys, tmp_path, argv, needle):
 
 
 def test_console_script_entry_point():
-    proc = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "0.3", "--json"],
+    proc = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "0.3",
+                           "--json"],
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 0 and json.loads(proc.stdout)["generator"] == "ptos"
-    bad = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "9"],
+    bad = subprocess.run([sys.executable, "-m", "eomotion.cli.app", "move", "--to", "9"],
                          capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
 

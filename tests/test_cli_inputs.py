@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eomotion.cli import main
-from eomotion.models import KINDS, AxisModel
+from eomotion.cli.app import main
+from eomotion.core.models import KINDS, AxisModel
 
 TWO_MASS = {"kind": "two_mass", "amax": 30, "vmax": 3, "ymax": 1.9, "frequency_hz": 8,
             "damping": 0.02, "load_share": 0.3}
@@ -44,7 +44,7 @@ def _env() -> dict[str, str]:
 _DRIVER = textwrap.dedent('''
     import contextlib, faulthandler, io, json, os, sys, time
     from pathlib import Path
-    from eomotion.cli import main
+    from eomotion.cli.app import main
 
     root = Path(sys.argv[1])
     out = root / "out"
@@ -275,7 +275,7 @@ def test_a_short_row_in_the_middle_is_named_by_its_line(capsys, tmp_path):
 
 
 def test_a_good_log_still_fits_and_a_blank_line_is_skipped(capsys, tmp_path):
-    from eomotion.identify import read_log
+    from eomotion.power.identify import read_log
 
     rows = _log_rows(300)
     path = tmp_path / "ok.csv"
@@ -295,7 +295,7 @@ def test_a_closed_pipe_is_quiet_with_status_141(argv):
     read, write = os.pipe()
     os.close(read)
     try:
-        proc = subprocess.run([sys.executable, "-m", "eomotion.cli", *argv], stdout=write,
+        proc = subprocess.run([sys.executable, "-m", "eomotion.cli.app", *argv], stdout=write,
                               stderr=subprocess.PIPE, text=True, timeout=120, env=_env(),
                               check=False)
     finally:
@@ -321,8 +321,8 @@ def test_a_broken_pipe_in_process_is_quiet(capsys, monkeypatch):
 
 
 def test_tune_plot_creates_its_folder_and_never_overwrites(capsys, tmp_path, monkeypatch):
-    from eomotion import tuning
-    from eomotion.tables import PEOSTables
+    from eomotion.generators.peos import tuning
+    from eomotion.generators.peos.tables import PEOSTables
 
     calls = []
 
@@ -366,7 +366,7 @@ def test_tables_show_plot_creates_its_folder(capsys, tmp_path):
 
 def test_version_and_top_level_help(capsys):
     import eomotion
-    from eomotion._cli_args import SUMMARIES
+    from eomotion.cli._args import SUMMARIES
 
     code, out, _ = run(capsys, "--version")
     assert code == 0 and out.strip() == f"eomotion {eomotion.__version__}"
@@ -379,7 +379,7 @@ def test_version_and_top_level_help(capsys):
 
 
 def test_every_sub_command_has_a_one_line_summary(capsys):
-    from eomotion._cli_args import SUMMARIES
+    from eomotion.cli._args import SUMMARIES
 
     assert set(SUMMARIES) == {"move", "tune-peos", "tables", "tables show", "simulate-log",
                               "identify", "bench", "rally", "study", "export"}
@@ -395,7 +395,7 @@ def test_every_sub_command_has_a_one_line_summary(capsys):
 
 
 def test_bench_says_which_extra_brings_qpoases(capsys, monkeypatch):
-    from eomotion import benchmark
+    from eomotion.analysis import benchmark
 
     monkeypatch.setitem(sys.modules, "casadi", None)  # import casadi raises ImportError
     assert benchmark.available_backends() == ("daqp",)
@@ -419,7 +419,7 @@ def test_bench_says_which_extra_brings_qpoases(capsys, monkeypatch):
 
 def test_bench_with_casadi_times_both_and_says_nothing(capsys, monkeypatch):
     pytest.importorskip("casadi")
-    from eomotion import benchmark
+    from eomotion.analysis import benchmark
 
     assert benchmark.available_backends() == ("daqp", "qpoases")
     asked = []
@@ -431,7 +431,7 @@ def test_bench_with_casadi_times_both_and_says_nothing(capsys, monkeypatch):
 def test_a_broken_pipe_that_is_not_the_output_is_an_error():
     """A pipe to another process (a worker) that breaks while stdout is fine is a failure
     said in one line, exit 2: only the output's own reader going away is quiet."""
-    code = ("import sys, eomotion.cli as cli\n"
+    code = ("import sys, eomotion.cli.app as cli\n"
             "def broken(args):\n"
             "    raise BrokenPipeError(32, 'Broken pipe')\n"
             "cli._cmd_bench = broken\n"

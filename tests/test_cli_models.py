@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from eomotion.cli import main
+from eomotion.cli.app import main
 
 JERK = {"kind": "jerk_limited", "amax": 30, "vmax": 3, "ymax": 1.9, "jmax": 2000}
 TWO_MASS = {"kind": "two_mass", "amax": 30, "vmax": 3, "ymax": 1.9, "frequency_hz": 8,

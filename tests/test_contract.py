@@ -21,13 +21,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
+from eomotion.core.axis import Axis
+from eomotion.core.models import AxisModel
+from eomotion.core.power import PowerModel
 from eomotion.generators import NAMES, Status, build
 from eomotion.generators.base import stop_distance, stoppable
-from eomotion.models import AxisModel
-from eomotion.sim import simulate
-from eomotion.tables import PEOSTables
+from eomotion.generators.peos.tables import PEOSTables
+from eomotion.loop.sim import simulate
 
 CASES = 10_000 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 200
 REL = 1e-9
@@ -271,7 +271,7 @@ def test_every_generator_keeps_its_promises_on_models(name, model_key, data):
     statuses, last = [], len(segments) - 1
     y, v = y0, v0
     if name in MPCS:  # between the samples too, to within the stated bound
-        from eomotion.generators.mpc import crossing_bound
+        from eomotion.generators.mpc.two_layer import crossing_bound
 
         phi, gam = _dense_maps(model, gen.dt)
         over = box + crossing_bound(model, gen.dt) + 1e-12
@@ -334,7 +334,7 @@ def test_mpcs_take_a_target_beyond_the_horizon_as_a_new_move(name, key, data):
     at every sample: tests/time_optimal_ref.py) allows, plus 2 % and 2 samples — or at the
     deadline, if that is later and can be met — and never earlier than that reference (it is a
     lower bound). Every box holds at the samples, and between them to within crossing_bound."""
-    from eomotion.generators.mpc import crossing_bound
+    from eomotion.generators.mpc.two_layer import crossing_bound
     from time_optimal_ref import feasible
 
     model = SLOW_MODELS[key]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from eomotion.cli import main
+from eomotion.cli.app import main
 from eomotion.export import _daqp
 
 

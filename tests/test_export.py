@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eomotion.cli import main
-from eomotion.energy import PowerModel
+from eomotion.cli.app import main
+from eomotion.core.models import AxisModel
+from eomotion.core.power import PowerModel
 from eomotion.export import GENERATORS, MANIFEST, _daqp, build_export, export, read_record
 from eomotion.export._data import FIELDS
 from eomotion.generators import GeneratorSpec
 from eomotion.generators.base import stop_distance, stoppable
-from eomotion.models import AxisModel
-from eomotion.sim import simulate
+from eomotion.loop.sim import simulate
 
 C_DIR = Path(__file__).parents[1] / "src" / "eomotion" / "export" / "c"
 TOL = 1e-9
@@ -572,7 +572,7 @@ def test_build_failure_is_one_line_with_the_tools_last_words(tmp_path, daqp_src)
 
 
 def test_the_command_lines_names_are_the_librarys():
-    from eomotion._cli_args import EXPORT_CHOICES
+    from eomotion.cli._args import EXPORT_CHOICES
 
     assert set(EXPORT_CHOICES) == set(GENERATORS)
 
@@ -631,7 +631,7 @@ def test_the_arena_holds_the_largest_qp_at_every_n_max(tmp_path, daqp_src, n_max
     largest QP at the extremes of ``n_max``: init succeeds and reports what it used, and the
     single-precision steps follow the double ones of the same blocking."""
     from eomotion.export import Compiled
-    from eomotion.generators.mpc import EOMPC, Blocking
+    from eomotion.generators.mpc.two_layer import EOMPC, Blocking
 
     out = export(GeneratorSpec("eompc"), tmp_path / f"e{n_max}", precision="single",
                  daqp_src=daqp_src, n_max=n_max, build=True)

@@ -52,13 +52,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from eomotion.axis import Axis
-from eomotion.cli import main
+from eomotion.cli.app import main
+from eomotion.core.axis import Axis
 from eomotion.export import MANIFEST, Compiled, _daqp, export, read_record
 from eomotion.export.compiled import _structs, library_name
 from eomotion.generators import GeneratorSpec, Status
 from eomotion.generators.base import stop_distance, stoppable
-from eomotion.sim import simulate
+from eomotion.loop.sim import simulate
 from test_contract import MPCS, Case, _settle_time, cases
 
 TOL = 1e-9

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from eomotion.cli import main
+from eomotion.cli.app import main
 
 SRC = Path(__file__).parents[1] / "src" / "eomotion"
 HEAVY = ("dask", "distributed", "pyarrow")
@@ -95,7 +95,7 @@ for info in pkgutil.walk_packages(eomotion.__path__, "eomotion."):
         importlib.import_module(info.name)
     except Exception as exc:
         failed.append(f"{{info.name}}: {{exc!r}}")
-from eomotion.cli import main
+from eomotion.cli.app import main
 code = main(["move", "--generator", "ptos", "--to", "0.5", "--json"])
 loaded = sorted(m for m in sys.modules if m.split(".")[0] in HEAVY)
 print(repr((failed, code, loaded)))

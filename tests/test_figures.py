@@ -17,10 +17,10 @@ from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from eomotion import plots
-from eomotion.cli import main
+from eomotion.cli.app import main
 from eomotion.generators.registry import NAMES
-from eomotion.plots import OKABE_ITO, STYLES, style
+from eomotion.viz import plots
+from eomotion.viz.plots import OKABE_ITO, STYLES, style
 
 LABELS = [n.upper() for n in NAMES]
 
@@ -31,7 +31,7 @@ def _capture(monkeypatch) -> dict[str, Figure]:
     original = Figure.savefig
 
     def savefig(self, fname, *args, **kwargs):
-        # written to ".NAME.XXXX.tmp" beside NAME, then renamed (eomotion._io.write_atomic)
+        # written to ".NAME.XXXX.tmp" beside NAME, then renamed (eomotion.core._io.write_atomic)
         name = Path(str(fname)).name
         m = re.fullmatch(r"\.(.+)\.[^.]+\.tmp", name)
         figures[m.group(1) if m else name] = self
@@ -189,7 +189,7 @@ def test_rally_report_states_eompc_step_p99_as_this_machines_wall_clock(rally):
 
 
 def test_rally_report_without_eompc_or_machine_record(tmp_path):
-    from eomotion.report import step_time_note
+    from eomotion.viz.rally_report import step_time_note
 
     assert step_time_note({"PTOS": {"median": 1.0, "p99": 2.0}}, None) == ""
     note = step_time_note({"EOMPC": {"median": 30.0, "p99": 250.4}}, None)

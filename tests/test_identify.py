@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from eomotion.cli import main
-from eomotion.energy import PowerModel
-from eomotion.identify import Log, differentiate, fit, model_energy, read_log
-from eomotion.simlog import Meter, make_log, write_log
+from eomotion.cli.app import main
+from eomotion.core.power import PowerModel
+from eomotion.power.identify import Log, differentiate, fit, model_energy, read_log
+from eomotion.power.meter import Meter
+from eomotion.power.synthetic import make_log, write_log
 
 
 @pytest.fixture(scope="module")

@@ -18,9 +18,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from eomotion import Axis, Loop, Plant, PowerModel, _checks
-from eomotion.cli import main
-from eomotion.tables import PEOSTables
-from eomotion.tuning import TuneSettings, tune
+from eomotion.cli.app import main
+from eomotion.generators.peos.tables import PEOSTables
+from eomotion.generators.peos.tuning import TuneSettings, tune
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
@@ -116,14 +116,14 @@ def test_move_with_an_overflowing_power_model_names_file_and_coefficient(capsys,
 @pytest.mark.parametrize("failure", [OverflowError("math range error"),
                                      ZeroDivisionError("float division by zero"), math.nan])
 def test_a_failing_bound_is_a_note_and_null_not_a_traceback(capsys, monkeypatch, failure):
-    import eomotion.bounds
+    import eomotion.analysis.lower_bounds
 
     def bound(*args, **kwargs):
         if isinstance(failure, Exception):
             raise failure
         return failure
 
-    monkeypatch.setattr(eomotion.bounds, "move_bound", bound)
+    monkeypatch.setattr(eomotion.analysis.lower_bounds, "move_bound", bound)
     code, out, err = run(capsys, "move", "--to", "1", "--time", "0.8", "--json")
     assert code == 0
     data = strict_json(out)
@@ -141,8 +141,8 @@ def test_move_with_a_six_minute_deadline(capsys):
 
 
 def test_json_output_never_holds_nan(capsys, monkeypatch):
-    import eomotion.moves
-    from eomotion.metrics import move_metrics
+    import eomotion.analysis.moves
+    from eomotion.analysis.metrics import move_metrics
 
     class NaNEnergy:
         """The real metrics, but a NaN energy in what goes to the JSON."""
@@ -159,25 +159,25 @@ def test_json_output_never_holds_nan(capsys, monkeypatch):
     def nan_metrics(*args, **kwargs):
         return NaNEnergy(move_metrics(*args, **kwargs))
 
-    monkeypatch.setattr(eomotion.moves, "move_metrics", nan_metrics)
+    monkeypatch.setattr(eomotion.analysis.moves, "move_metrics", nan_metrics)
     code, out, err = run(capsys, "move", "--to", "1", "--json")
     one_line_exit_2(code, out, err)
     assert "energy_kJ" in err
 
 
 def test_typeerror_from_the_library_is_one_line(capsys, monkeypatch):
-    import eomotion.moves
+    import eomotion.analysis.moves
 
     def typed(*args, **kwargs):
         raise TypeError("target must be a real number, got str '1.0'")
 
-    monkeypatch.setattr(eomotion.moves, "simulate", typed)
+    monkeypatch.setattr(eomotion.analysis.moves, "simulate", typed)
     one_line_exit_2(*run(capsys, "move", "--to", "1"))
 
 
 def test_importing_the_command_line_loads_nothing_heavy():
     # the window before main()'s guard is this import: it must stay short
-    code = ("import sys, eomotion.cli; heavy = [m for m in ('numpy', 'scipy', 'matplotlib', "
+    code = ("import sys, eomotion.cli.app; heavy = [m for m in ('numpy', 'scipy', 'matplotlib', "
             "'daqp') if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
@@ -190,7 +190,7 @@ def test_ctrl_c_during_start_up_is_one_line():
     # background job starts with SIGINT ignored, and Python then keeps ignoring it)
     proc = subprocess.Popen([sys.executable, "-c", "import signal, sys; "
                              "signal.signal(signal.SIGINT, signal.default_int_handler); "
-                             "from eomotion.cli import main; "
+                             "from eomotion.cli.app import main; "
                              "print('ready', file=sys.stderr, flush=True); "
                              # EOMPC's build (about a second): the signal lands inside the
                              # work even when this process is descheduled for a while (a
@@ -248,7 +248,7 @@ def test_figures_leave_the_matplotlib_backend_alone(monkeypatch, tmp_path):
 
     from eomotion import simulate
     from eomotion.generators import PTOS
-    from eomotion.plots import plot_move
+    from eomotion.viz.plots import plot_move
 
     def forbidden(*args, **kwargs):
         raise AssertionError("matplotlib.use called: it switches a notebook's backend")
@@ -262,12 +262,12 @@ def test_figures_leave_the_matplotlib_backend_alone(monkeypatch, tmp_path):
 
 def test_tune_failing_its_own_check_leaves_no_checkpoint_to_resume(capsys, tmp_path,
                                                                     monkeypatch):
-    import eomotion.tuning
+    import eomotion.generators.peos.tuning
 
     def too_few(*args, **kwargs):  # the averaging's own check, as on a small Pareto set
         raise ValueError("the Pareto set must have at least neighbours = 50 points, got 42")
 
-    monkeypatch.setattr(eomotion.tuning, "spatial_average", too_few)
+    monkeypatch.setattr(eomotion.generators.peos.tuning, "spatial_average", too_few)
     out = tmp_path / "t.json"
     argv = ("tune-peos", "--generations", "1", "--population", "50", "--out", str(out))
     for _ in range(2):  # the rerun fails the same way afresh, not "resuming"
@@ -336,7 +336,7 @@ def test_rally_force_replaces_only_rally_files(tmp_path, small_rally):
 
 def test_report_shows_limit_violations_when_the_summary_has_them(tmp_path, small_rally):
     from eomotion.badminton.play import write_results
-    from eomotion.report import write_report
+    from eomotion.viz.rally_report import write_report
 
     out = write_results(small_rally, tmp_path / "r", report=False)
     summary = json.loads((out / "summary.json").read_text())

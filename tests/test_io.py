@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from eomotion import _io
+from eomotion.core import _io
 
 
 def _write(text: str):

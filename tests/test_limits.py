@@ -1,6 +1,6 @@
 """The accepted limits: every generator works at every corner of them, and nothing outside.
 
-``eomotion.axis.check_limits`` (and the models' own ranges) accept â, v̂, ŷ in their ranges
+``eomotion.core.axis.check_limits`` (and the models' own ranges) accept â, v̂, ŷ in their ranges
 with ``v̂/â`` at most 10 s and ``ŷ/v̂`` at most 20 s; a jerk ramp ``â/ĵ`` of 1e-4 to 0.2 s;
 two-mass modes of 2 to 40 Hz. At every corner of that region (the vertices of the polytope
 it is in log space, computed here from the ranges), every generator of
@@ -34,11 +34,11 @@ from hypothesis import strategies as st
 
 from eomotion import axis as ax_mod
 from eomotion import models as md
-from eomotion.axis import Axis, check_limits
-from eomotion.cli import main
+from eomotion.cli.app import main
+from eomotion.core.axis import Axis, check_limits
+from eomotion.core.models import AxisModel
 from eomotion.generators import NAMES, Status, build
-from eomotion.models import AxisModel
-from eomotion.tables import PEOSTables
+from eomotion.generators.peos.tables import PEOSTables
 
 REL = 1e-9
 SETTLE_EXTRA = 3.0
@@ -391,7 +391,7 @@ def test_the_cli_refuses_out_of_range_limits_in_one_line(tmp_path, capsys, argv,
 def test_ptos_refuses_a_period_its_linear_zone_is_unstable_at():
     """``PTOS(Axis(), dt=0.01)`` rang for ever (never SETTLED in 20 s toward 0.5 m): its 2 mm
     linear zone has ω = 169 rad/s, ω·dt = 1.69 > 1 sampled at 10 ms."""
-    from eomotion.generators.peos import PEOS
+    from eomotion.generators.peos.law import PEOS
     from eomotion.generators.ptos import PTOS, linear_zone_radius
 
     for make in (PTOS, PEOS):

@@ -27,15 +27,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
+from eomotion.analysis.optimum import reference_optimum
+from eomotion.core.axis import Axis
+from eomotion.core.models import AxisModel
+from eomotion.core.power import PowerModel
 from eomotion.generators.base import Setpoint, Status
-from eomotion.generators.model_qp import BOX_MARGIN, ModelQP
-from eomotion.generators.mpc import EOMPC, TOMPC, Blocking
-from eomotion.generators.qp import CondensedQP, QPStatus
-from eomotion.models import AxisModel
-from eomotion.reference import reference_optimum
-from eomotion.sim import Plant, simulate
+from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
+from eomotion.generators.mpc.model_qp import BOX_MARGIN, ModelQP
+from eomotion.generators.mpc.two_layer import EOMPC, TOMPC, Blocking
+from eomotion.loop.sim import Plant, simulate
 
 TS = 0.01
 POWER = PowerModel.table1()
@@ -58,7 +58,7 @@ class Recorder:
     def __init__(self, gen: EOMPC | TOMPC) -> None:
         self.gen, self.setpoints = gen, []  # type: ignore[var-annotated]
         self.dt, self.axis, self.model = gen.dt, gen.axis, gen.model
-        self.reference_model = gen.reference_model
+        self.setpoint_model = gen.setpoint_model
 
     def reset(self, y: float, v: float = 0.0) -> None:
         self.gen.reset(y, v)
@@ -524,7 +524,7 @@ def test_a_start_that_cannot_stop_gives_way_in_position_only_and_settles(kind, s
 
 
 def test_bad_arguments_of_the_model_oracles_and_mpcs_name_themselves():
-    from eomotion.reference import model_move_bound
+    from eomotion.analysis.optimum import model_move_bound
 
     with pytest.raises(TypeError, match="axis"):
         reference_optimum("x", POWER, 0.0, 0.0, 0.5, 1.0)  # type: ignore[arg-type]

@@ -1,7 +1,7 @@
 """AxisModel against oracles it does not compute itself.
 
 - ZOH: ``expm([[A, B], [0, 0]]·dt)`` (scipy.linalg) and, for the integrator chains, the
-  closed-form polynomials; the rigid model against :class:`eomotion.axis.Axis` (state order
+  closed-form polynomials; the rigid model against :class:`eomotion.core.axis.Axis` (state order
   ``(v, y)`` there, ``(y, v)`` here).
 - Blocking and the per-sample maps against repeated :meth:`AxisModel.step`.
 - The Van Loan step loss against a numerical integral of ``c1 v_m² + c2 a v_m + c3 a²``
@@ -28,9 +28,9 @@ from hypothesis import strategies as st
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
-from eomotion.models import AxisModel
+from eomotion.core.axis import Axis
+from eomotion.core.models import AxisModel
+from eomotion.core.power import PowerModel
 
 KIND_MODELS = [
     AxisModel.rigid(),

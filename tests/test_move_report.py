@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from eomotion import AxisModel, GeneratorSpec, PowerModel, run_move
-from eomotion.cli import main
-from eomotion.reference import reference_optimum
+from eomotion.analysis.optimum import reference_optimum
+from eomotion.cli.app import main
 
 P = PowerModel.table1()
 AMAX, VMAX, YMAX = 30.0, 3.0, 1.9

@@ -8,9 +8,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from eomotion import Axis, PowerModel, move_metrics, simulate
+from eomotion.analysis.optimum import reference_optimum
 from eomotion.generators import EOMPC, TOMPC, Blocking, Status
-from eomotion.generators.qp import CondensedQP, QPStatus
-from eomotion.reference import reference_optimum
+from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
 
 AX, P = Axis(), PowerModel.table1()
 REL = 1e-9
@@ -233,7 +233,7 @@ def test_unknown_backend():
 
 
 def test_eompc_refuses_a_power_model_that_cannot_pick_a_motion(tmp_path, capsys):
-    from eomotion.cli import main
+    from eomotion.cli.app import main
 
     with pytest.raises(ValueError, match="c1 > 0 or c3 > 0"):
         EOMPC(AX, power=PowerModel(0.1, 0.0, 0.05, 0.0))

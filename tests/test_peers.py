@@ -9,16 +9,16 @@ import pytest
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 from eomotion import Axis, PowerModel, move_metrics, simulate
+from eomotion.analysis.lower_bounds import cosh_bound, move_bound, window_bound
+from eomotion.analysis.optimum import reference_optimum
 from eomotion.badminton.rally import (
     RallySettings,
     bound_run,
     make_scenario,
     run_generator,
 )
-from eomotion.bounds import cosh_bound, move_bound, window_bound
-from eomotion.cli import main
+from eomotion.cli.app import main
 from eomotion.generators import EOMPC, PEOS, PTOS, TOMPC, RuckigGenerator, Status
-from eomotion.reference import reference_optimum
 
 AX, P = Axis(), PowerModel.table1()
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from eomotion import Axis, PowerModel, move_metrics, simulate
+from eomotion.analysis.optimum import reference_optimum
 from eomotion.generators import EOMPC, PEOS, PTOS
-from eomotion.reference import reference_optimum
-from eomotion.tables import PEOSTables
+from eomotion.generators.peos.tables import PEOSTables
 
 AX = Axis()
 REST_TABLES = PEOSTables.load(Path(__file__).parent / "data" / "peos_tables_v1.json")

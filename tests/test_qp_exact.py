@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
-from eomotion.generators.qp import CondensedQP, QPStatus
+from eomotion.core.axis import Axis
+from eomotion.core.power import PowerModel
+from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
 
 AX = Axis()
 P = PowerModel.table1()

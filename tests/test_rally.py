@@ -17,8 +17,8 @@ from eomotion.badminton.rally import (
     run_generator,
     summary,
 )
-from eomotion.cli import main
-from eomotion.generators.qp import CondensedQP, QPStatus
+from eomotion.cli.app import main
+from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
 
 P = PowerModel.table1()
 
@@ -174,7 +174,7 @@ def test_bad_rally_arguments(capsys, tmp_path, argv, needle):
 
 
 def test_tables_beyond_the_axis_fail_before_the_rally(capsys, tmp_path):
-    from eomotion.tables import PEOSTables
+    from eomotion.generators.peos.tables import PEOSTables
 
     t = PEOSTables.default()
     big = PEOSTables(t.t_grid, t.y_grid, t.amax * 2, t.vmax, t.meta, v_grid=t.v_grid)
@@ -238,7 +238,7 @@ def test_drift_meters_every_energy_with_the_drifting_model():
     """A standby that doubles linearly over the rally adds exactly c0·D/2 (D its length) to
     every generator's energy and to the bound's; a drift of nothing changes nothing."""
     from eomotion.badminton.rally import bound_run
-    from eomotion.drift import Drift
+    from eomotion.core.drift import Drift
 
     settings = RallySettings(hits=2, seed=1)
     hits = make_scenario(settings)

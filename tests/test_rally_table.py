@@ -16,7 +16,7 @@ from eomotion.badminton.rally import (
     run_generator,
     summary,
 )
-from eomotion.cli import main
+from eomotion.cli.app import main
 
 P = PowerModel.table1()
 

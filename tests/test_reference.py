@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from eomotion import Axis, PowerModel
-from eomotion.reference import reference_optimum
+from eomotion.analysis.optimum import reference_optimum
 
 AX, P = Axis(), PowerModel.table1()
 

@@ -9,10 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
-from eomotion.energy import PowerModel
+from eomotion.core.models import AxisModel
+from eomotion.core.power import PowerModel
 from eomotion.generators import build
-from eomotion.generators.mpc import SUBSTEPS, _interval, _least_crossing, crossing_bound
-from eomotion.models import AxisModel
+from eomotion.generators.mpc.two_layer import SUBSTEPS, _interval, _least_crossing, crossing_bound
 from time_optimal_ref import least_samples
 
 

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from eomotion import Axis, Loop, Plant, PowerModel, move_metrics, simulate
 from eomotion.generators import PTOS, Setpoint, Status
-from eomotion.sim import _plant_step, _viscous_coefficients
+from eomotion.loop.sim import _plant_step, _viscous_coefficients
 
 AX = Axis()
 

@@ -19,9 +19,9 @@ from hypothesis import strategies as st
 
 from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
 from eomotion.badminton.vision import REGIMES
-from eomotion.cli import main
-from eomotion.energy import PowerModel
-from eomotion.sim import Plant
+from eomotion.cli.app import main
+from eomotion.core.power import PowerModel
+from eomotion.loop.sim import Plant
 from eomotion.study import report, runner
 from eomotion.study.spec import DEFAULTS, EXAMPLE, FACTORS, StudySpec, from_dict, parse
 from eomotion.study.task import model_power, power_signs, run_task
@@ -342,7 +342,7 @@ def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
                 assert time.monotonic() < deadline, "the workers did not connect"
                 time.sleep(0.2)
         out = tmp_path / "remote"
-        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
+        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli.app", "study", str(spec_path),
                                 "--out", str(out), "--scheduler", address],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         # kill a worker as soon as the first result is stored (on an idle machine the
@@ -402,7 +402,7 @@ def test_lost_scheduler_keeps_what_is_stored_and_resumes(tmp_path):
             while len(c.scheduler_info(n_workers=-1)["workers"]) < 1:
                 assert time.monotonic() < deadline, "the worker did not connect"
                 time.sleep(0.2)
-        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
+        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli.app", "study", str(spec_path),
                                 "--out", str(out), "--scheduler", address],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         give_up = time.monotonic() + 120
@@ -506,8 +506,8 @@ def test_rally_vision_option(tmp_path, capsys):
 def test_power_model_error_retunes_peos_and_moves_eompc():
     """Re-tuning on Table 1 gives the shipped tables (oracle); a 30 % error changes the
     tables and EOMPC's energy, not the scenario, and the meter stays Table 1."""
+    from eomotion.generators.peos.tables import PEOSTables
     from eomotion.study.task import _peos_tables
-    from eomotion.tables import PEOSTables
 
     shipped = PEOSTables.default()
     again = _peos_tables(PowerModel.table1())

@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.interpolate import RegularGridInterpolator
 
-from eomotion.tables import REST_NOTE, PEOSTables
+from eomotion.generators.peos.tables import REST_NOTE, PEOSTables
 
 RNG = np.random.default_rng(2)
 TABLES = PEOSTables(t_grid=[0.75, 1.0, 1.25, 1.5], y_grid=[0.4, 0.6, 0.8, 1.0, 1.25],

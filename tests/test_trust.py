@@ -7,11 +7,11 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
+from eomotion.core.axis import Axis
+from eomotion.core.power import PowerModel
 from eomotion.generators import EOMPC, NAMES, PEOS, PTOS, TOMPC, RuckigGenerator, Status, build
 from eomotion.generators.base import admissible_input, stop_distance, stoppable
-from eomotion.sim import simulate
+from eomotion.loop.sim import simulate
 
 AX = Axis()
 
@@ -110,7 +110,7 @@ def test_step_takes_numbers_only(gen):
 
 
 def _tables_for(ax):
-    from eomotion.tables import PEOSTables
+    from eomotion.generators.peos.tables import PEOSTables
 
     t = PEOSTables.default()
     return PEOSTables(t.t_grid, t.y_grid, np.minimum(t.amax, ax.amax), np.minimum(t.vmax, ax.vmax),
@@ -118,8 +118,8 @@ def _tables_for(ax):
 
 
 def test_one_registry_names_every_generator_everywhere():
-    from eomotion._cli_args import GENERATOR_CHOICES
     from eomotion.badminton.play import GENERATOR_NAMES
+    from eomotion.cli._args import GENERATOR_CHOICES
 
     assert set(GENERATOR_CHOICES) == set(NAMES)
     assert {n.lower() for n in GENERATOR_NAMES} == set(NAMES)

@@ -8,9 +8,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from eomotion import Axis, PowerModel, simulate
+from eomotion.analysis.metrics import arrival_time
 from eomotion.generators import PTOS
-from eomotion.metrics import arrival_time
-from eomotion.tuning import (
+from eomotion.generators.peos.tuning import (
     TuneSettings,
     pareto_set,
     simulate_ptos_batch,

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.signal import cont2discrete
 
-from eomotion.models import AxisModel
+from eomotion.core.models import AxisModel
 
 
 def _maps(model: AxisModel, dt: float, k: int) -> tuple[np.ndarray, np.ndarray]:

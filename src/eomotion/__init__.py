@@ -3,7 +3,7 @@
 Energies are in kJ and powers in kW throughout (the paper's Table 1 read in kW).
 
 The names below are imported on first use, so that ``import eomotion`` (and the command line,
-whose Ctrl-C handling starts in ``eomotion.cli.main``) is quick.
+whose Ctrl-C handling starts in ``eomotion.cli.app.main``) is quick.
 """
 
 from __future__ import annotations
@@ -11,25 +11,26 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from eomotion.core._version import __version__ as __version__
+
 if TYPE_CHECKING:
-    from eomotion.axis import Axis
-    from eomotion.energy import PowerModel
+    from eomotion.analysis.metrics import MoveMetrics, move_metrics
+    from eomotion.analysis.moves import MoveReport, run_move
+    from eomotion.core.axis import Axis
+    from eomotion.core.models import AxisModel
+    from eomotion.core.power import PowerModel
     from eomotion.generators.registry import GeneratorSpec
-    from eomotion.metrics import MoveMetrics, move_metrics
-    from eomotion.models import AxisModel
-    from eomotion.moves import MoveReport, run_move
-    from eomotion.sim import Loop, Plant, Trace, simulate
+    from eomotion.loop.sim import Loop, Plant, Trace, simulate
 
 __all__ = ["Axis", "AxisModel", "GeneratorSpec", "Loop", "MoveMetrics", "MoveReport", "Plant",
            "PowerModel", "Trace", "move_metrics", "run_move", "simulate"]
-__version__ = "0.1.0"
 
-_HOME = {"Axis": "eomotion.axis", "PowerModel": "eomotion.energy",
-         "MoveMetrics": "eomotion.metrics", "move_metrics": "eomotion.metrics",
-         "Loop": "eomotion.sim", "Plant": "eomotion.sim", "Trace": "eomotion.sim",
-         "simulate": "eomotion.sim", "AxisModel": "eomotion.models",
-         "GeneratorSpec": "eomotion.generators.registry", "MoveReport": "eomotion.moves",
-         "run_move": "eomotion.moves"}
+_HOME = {"Axis": "eomotion.core.axis", "PowerModel": "eomotion.core.power",
+         "MoveMetrics": "eomotion.analysis.metrics", "move_metrics": "eomotion.analysis.metrics",
+         "Loop": "eomotion.loop.sim", "Plant": "eomotion.loop.sim", "Trace": "eomotion.loop.sim",
+         "simulate": "eomotion.loop.sim", "AxisModel": "eomotion.core.models",
+         "GeneratorSpec": "eomotion.generators.registry", "MoveReport": "eomotion.analysis.moves",
+         "run_move": "eomotion.analysis.moves"}
 
 
 def __getattr__(name: str) -> Any:

@@ -2,7 +2,7 @@
 
 Run → persist → report: :func:`play` computes, :func:`write_results` writes the per-hit CSV,
 the JSON summary and the curves into a new folder (atomically: a temporary folder renamed
-into place), and :mod:`eomotion.report` draws and writes the HTML from those files only.
+into place), and :mod:`eomotion.viz.rally_report` draws and writes the HTML from those files only.
 """
 
 from __future__ import annotations
@@ -21,8 +21,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from eomotion import _checks
-from eomotion._io import dumps_json, write_atomic
 from eomotion.badminton.rally import (
     MISS_TOL,
     GeneratorRun,
@@ -33,11 +31,14 @@ from eomotion.badminton.rally import (
     run_generator,
     summary,
 )
+from eomotion.core import _checks
+from eomotion.core._io import dumps_json, write_atomic
 from eomotion.generators.registry import NAMES, GeneratorSpec, is_compiled
+from eomotion.viz.rally_report import scenario_line
 
 if TYPE_CHECKING:
-    from eomotion.energy import PowerModel
-    from eomotion.tables import PEOSTables
+    from eomotion.core.power import PowerModel
+    from eomotion.generators.peos.tables import PEOSTables
 
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
 """Most worker processes a rally starts [-]: four per core."""
@@ -87,8 +88,8 @@ resolution on top of ``simlog.Meter``'s defaults (5 W noise, 1 N Coulomb frictio
 
 
 def rally_drift(spec: str | None, hits: Sequence[Hit]):
-    """The :class:`~eomotion.drift.Drift` of ``spec`` over the whole rally, or None."""
-    from eomotion.drift import Drift
+    """The :class:`~eomotion.core.drift.Drift` of ``spec`` over the whole rally, or None."""
+    from eomotion.core.drift import Drift
 
     if spec is None:
         return None
@@ -97,8 +98,8 @@ def rally_drift(spec: str | None, hits: Sequence[Hit]):
 
 def adaptive_source(power, drift, seed: int):
     """The model source of adaptive EOMPC in the rally: the meter read into the estimator."""
-    from eomotion.adaptive import MeteredEstimate
-    from eomotion.simlog import Meter
+    from eomotion.power.adaptive import MeteredEstimate
+    from eomotion.power.meter import Meter
 
     return MeteredEstimate(power, meter=Meter(lag=RALLY_METER_LAG,
                                               power_resolution=RALLY_METER_RESOLUTION),
@@ -107,7 +108,7 @@ def adaptive_source(power, drift, seed: int):
 
 def _run_one(spec: GeneratorSpec, hits, settings, power, zoom_hit, drift_spec=None,
              adapt=False):
-    from eomotion.energy import PowerModel
+    from eomotion.core.power import PowerModel
 
     drift = rally_drift(drift_spec, hits)
     make = observer = None
@@ -147,8 +148,8 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
     A wrong type raises ``TypeError`` naming the argument, a bad value ``ValueError``; the
     power model must spend energy (:meth:`PowerModel.check_spends`).
     """
-    from eomotion.energy import PowerModel
-    from eomotion.tables import PEOSTables
+    from eomotion.core.power import PowerModel
+    from eomotion.generators.peos.tables import PEOSTables
 
     _checks.instance("settings", settings, RallySettings)
     if isinstance(generators, (str, bytes)) or not isinstance(generators, Iterable):
@@ -183,7 +184,7 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
          adapt: bool = False) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
 
-    ``drift`` (``"c3=+50%,c1=+20%"``, :meth:`eomotion.drift.Drift.parse`) makes the plant's
+    ``drift`` (``"c3=+50%,c1=+20%"``, :meth:`eomotion.core.drift.Drift.parse`) makes the plant's
     power model drift linearly over the rally; every energy, the bound's too, is metered with
     the drifting model. ``adapt`` runs EOMPC with an online estimate of its model from the
     drive's meter (:func:`adaptive_source`).
@@ -212,7 +213,7 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
         raise ValueError(f"generators must name each generator once, got "
                          f"{list(labels.values())!r}")
     if drift is not None:
-        from eomotion.drift import Drift
+        from eomotion.core.drift import Drift
 
         Drift.parse(drift, 1.0)  # a bad spec fails here, not in a worker
     _checks.instance("adapt", adapt, bool)
@@ -315,7 +316,7 @@ def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = 
     Everything is written into a temporary folder first. A new ``out`` is that folder
     renamed into place. An existing one (``force``) keeps every file that is not rally
     output: the rally's own files (:data:`RALLY_FILES`) are replaced one by one, atomically
-    (:func:`eomotion._io.write_atomic`, through symbolic links), and those this run does not
+    (:func:`eomotion.core._io.write_atomic`, through symbolic links), and those this run does not
     write (e.g. a zoom figure of a generator not played) are removed.
     """
     out = check_output_folder(out, force=force)
@@ -332,7 +333,7 @@ def write_results(result: RallyResult, out: str | os.PathLike, *, force: bool = 
     try:
         _write_all(result, staging)
         if report:
-            from eomotion.report import write_report
+            from eomotion.viz.rally_report import write_report
 
             write_report(staging)
         written = sorted(p.name for p in staging.iterdir())
@@ -395,7 +396,7 @@ def _write_all(result: RallyResult, folder: Path) -> None:
     # NaN/Infinity are not JSON: refused with the key named, before anything is installed
     (folder / "summary.json").write_text(dumps_json(result.summary, indent=2) + "\n",
                                          encoding="utf-8")
-    from eomotion import __version__
+    from eomotion.core._version import __version__
 
     (folder / "run.json").write_text(dumps_json(
         {"run_time_s": result.run_time_s, "eomotion": __version__,
@@ -432,19 +433,6 @@ def _write_all(result: RallyResult, folder: Path) -> None:
 def read_summary(folder: str | os.PathLike) -> dict:
     """The JSON summary of a written rally."""
     return json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8"))
-
-
-def scenario_line(summary: dict) -> str:
-    """The scenario in words: what differs from the default, drift and adapt included."""
-    settings = summary.get("settings", {})
-    words = [f"vision {settings.get('vision', 'default')}"]
-    words.append(f"drift {summary['drift']} (the plant's losses, over the rally)"
-                 if summary.get("drift") else "no drift")
-    words.append("adapt on (EOMPC estimates its power model online)" if summary.get("adapt")
-                 else "adapt off")
-    if summary.get("power_model", "table1") != "table1":
-        words.append("power model from --power-model")
-    return "Scenario: " + ", ".join(words)
 
 
 def format_table(summary: dict, run_time_s: float | None = None) -> str:

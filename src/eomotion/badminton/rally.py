@@ -12,7 +12,7 @@ y = 0) until the first estimate; then each step it is given the latest estimate,
 clipped to the stroke and the time to go ``t̂_hit − t``; at the hit time the position error is
 measured; then it returns home with the time to go counting down to ``t_hit + homing_time``
 (time-optimal generators ignore it and return as they always move). The closed loop of
-:func:`eomotion.sim.simulate` runs from the first estimate until the generator is at rest at
+:func:`eomotion.loop.sim.simulate` runs from the first estimate until the generator is at rest at
 home again; the idle stretches in between (axis at rest on the ideal plant, power = c0) are
 added analytically as ``c0·duration``.
 
@@ -30,18 +30,18 @@ from time import perf_counter
 
 import numpy as np
 
-from eomotion import _checks
-from eomotion.axis import Axis
+from eomotion.analysis.lower_bounds import WindowBound, band_distance, band_reachable, window_bound
 from eomotion.badminton.schedule import HitSchedule
 from eomotion.badminton.shots import draw_shot
 from eomotion.badminton.shuttle import TERMINAL_SPEED
 from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, regime
-from eomotion.bounds import WindowBound, band_distance, band_reachable, window_bound
-from eomotion.energy import PowerModel
+from eomotion.core import _checks
+from eomotion.core.axis import Axis
+from eomotion.core.models import as_model
+from eomotion.core.power import PowerModel
 from eomotion.generators.base import Status
 from eomotion.generators.registry import GeneratorSpec
-from eomotion.models import as_model
-from eomotion.sim import Plant, simulate
+from eomotion.loop.sim import Plant, simulate
 
 MISS_TOL = 0.03
 """A hit is missed when the error at the hit time exceeds this [m]."""
@@ -266,9 +266,9 @@ def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySet
     ``make`` (a callable returning a generator) replaces the construction (``name`` then only
     labels the run: e.g. PEOS without its guard, EOMPC with ``adapt=``, whose model source is
     a live object, not a value). ``observer`` (``observe(v, u)``, ``rest(duration)``;
-    :mod:`eomotion.adaptive`) is handed the loop's samples of every window
-    (:func:`~eomotion.sim.simulate`) and the idle stretches in between, in time order.
-    ``drift`` (:class:`~eomotion.drift.Drift`) makes the plant's true model drift from
+    :mod:`eomotion.power.adaptive`) is handed the loop's samples of every window
+    (:func:`~eomotion.loop.sim.simulate`) and the idle stretches in between, in time order.
+    ``drift`` (:class:`~eomotion.core.drift.Drift`) makes the plant's true model drift from
     ``power``: every energy is then metered with the drifting model.
     """
     power = power if power is not None else PowerModel.table1()
@@ -420,8 +420,8 @@ def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: Power
     -------
     (bool, WindowBound)
         Whether the hit can be made by any admissible motion
-        (:func:`eomotion.bounds.band_reachable`, and the relaxation feasible with it), and the
-        bound — without the hit condition when it cannot.
+        (:func:`eomotion.analysis.lower_bounds.band_reachable`, and the relaxation feasible with
+        it), and the bound — without the hit condition when it cannot.
     """
     home = settings.home
     y0 = home if y0 is None else y0
@@ -452,7 +452,7 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
               power: PowerModel | None = None, drift=None) -> GeneratorRun:
     """BOUND: per window, a lower bound of the loss of any motion within the limits.
 
-    With ``drift`` (:class:`~eomotion.drift.Drift`) each window is bounded with the
+    With ``drift`` (:class:`~eomotion.core.drift.Drift`) each window is bounded with the
     coefficient-wise least model over the window (still a lower bound: the loss grows with
     c1, c3 >= 0) and the standby is the drifting one.
 
@@ -460,10 +460,11 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
     first estimate to at rest at home (within the settled tolerance) at the window's end; the
     hit is made when ``|y − y_final| <= MISS_TOL`` at the scored loop instant, at any velocity
     — the rally's scoring. The bound of a window is the convex relaxation of
-    :func:`eomotion.bounds.window_bound` (≤ the least loss of any admissible motion). A hit
-    that no admissible motion can make (:func:`eomotion.bounds.band_reachable`) is missed: its
-    window is bounded without the hit, and its error is the least error any motion could have.
-    Standby is added over the whole rally.
+    :func:`eomotion.analysis.lower_bounds.window_bound` (≤ the least loss of any admissible
+    motion). A hit that no admissible motion can make
+    (:func:`eomotion.analysis.lower_bounds.band_reachable`) is missed: its window is bounded
+    without the hit, and its error is the least error any motion could have. Standby is added over
+    the whole rally.
     """
     axis = axis if axis is not None else Axis()
     power = power if power is not None else PowerModel.table1()

@@ -8,15 +8,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from eomotion.axis import Axis
     from eomotion.badminton.rally import Hit
+    from eomotion.core.axis import Axis
 
 
 @dataclass(frozen=True)
 class HitSchedule:
     """The interception logic of one hit's window, as a value: the latest estimate until the
     hit, then home. ``schedule(t) -> (target [m], time to go [s])`` with ``t`` from the first
-    estimate [s] (a :data:`eomotion.sim.Command`); the same ``t`` gives the same command,
+    estimate [s] (a :data:`eomotion.loop.sim.Command`); the same ``t`` gives the same command,
     whatever was asked before.
 
     Attributes

@@ -62,7 +62,7 @@ def _check_n_max(name: str, n_max: object) -> None:
 def _with_n_max(gen: Any, name: str, n_max: object) -> Any:
     """The MPC ``gen`` again with at most ``n_max`` blocks per horizon (its other settings
     kept)."""
-    from eomotion.generators.mpc import EOMPC, TOMPC
+    from eomotion.generators.mpc.two_layer import EOMPC, TOMPC
 
     _check_n_max(name, n_max)
     assert isinstance(n_max, int)
@@ -112,8 +112,8 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     The folder is written beside ``out`` under a temporary name and renamed into place at the
     end: after an error there is no half-written export, and an earlier one is untouched.
     """
-    from eomotion import __version__
-    from eomotion._checks import instance
+    from eomotion.core._checks import instance
+    from eomotion.core._version import __version__
     from eomotion.export import _daqp
     from eomotion.export._build_files import TOOLCHAIN, cmake_lists, readme
     from eomotion.export._data import api_header, collect, config_header, data_source
@@ -190,7 +190,7 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
 
     Raises ``ValueError`` if ``folder`` holds no export of this format.
     """
-    from eomotion._io import read_json
+    from eomotion.core._io import read_json
 
     path = Path(folder) / MANIFEST
     if not path.is_file():
@@ -258,7 +258,7 @@ def _install(target: Path, old: Path | None, files: dict[str, str | Path],
              record: dict[str, Any]) -> None:
     """Write ``files`` and the record into a temporary folder beside ``target``, then put it
     in place (replacing the export ``old``, carrying over what that export did not write)."""
-    from eomotion._io import dumps_json
+    from eomotion.core._io import dumps_json
 
     text = dumps_json(record) + "\n"  # NaN refused before anything is written
     try:
@@ -296,7 +296,7 @@ def _install(target: Path, old: Path | None, files: dict[str, str | Path],
 def _owned(folder: Path) -> set[str]:
     """The files the export in ``folder`` wrote (its record's list and the record)."""
     try:
-        from eomotion._io import read_input_text  # a regular file only: a FIFO never blocks
+        from eomotion.core._io import read_input_text  # a regular file only: a FIFO never blocks
 
         listed = json.loads(read_input_text(folder / MANIFEST, "export record")).get("files",
                                                                                      [])
@@ -386,7 +386,7 @@ def build_export(folder: str | os.PathLike, *, jobs: int = 2) -> float:
     RuntimeError
         CMake or the compiler failed: the message ends with the tool's last lines.
     """
-    from eomotion._checks import integer
+    from eomotion.core._checks import integer
 
     record = read_record(folder)
     integer("jobs", jobs, lo=1)

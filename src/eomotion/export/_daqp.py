@@ -158,7 +158,7 @@ def _from_given(given: str | os.PathLike, version: str, what: str) -> DaqpSource
         elif _layout(p) is None and _layout(p / f"daqp-{version}") is not None:
             p = p / f"daqp-{version}"
     if p.exists() and not p.is_dir():  # a tarball: a regular file under the cap, never a FIFO
-        from eomotion._io import open_input
+        from eomotion.core._io import open_input
 
         with open_input(p, what):
             pass

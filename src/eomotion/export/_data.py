@@ -80,7 +80,7 @@ class ExportData:
 
 def collect(name: str, gen: Any, precision: str) -> ExportData:
     """The numbers of ``gen`` (a built PTOS, PEOS, TOMPC or EOMPC on the rigid axis)."""
-    from eomotion.generators import qp
+    from eomotion.generators.mpc import condensed as qp
 
     ax = gen.axis
     values: dict[str, float | int] = {f: 0 for f, _ in FIELDS if _ != "ptr"}

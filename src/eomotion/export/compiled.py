@@ -18,9 +18,9 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from eomotion.axis import Axis
+from eomotion.core.axis import Axis
 from eomotion.generators.base import (
-    ReferenceModel,
+    GeneratorBase,
     Setpoint,
     Status,
     check_command,
@@ -65,7 +65,7 @@ def _structs(real: Any) -> tuple[type[ctypes.Structure], type[ctypes.Structure]]
     return Point, Info
 
 
-class Compiled(ReferenceModel):
+class Compiled(GeneratorBase):
     """The generator of an export, running its built shared library.
 
     Parameters

@@ -1,8 +1,8 @@
 """Reference/feed-forward generators behind one protocol (see :mod:`eomotion.generators.base`)."""
 
 from eomotion.generators.base import Generator, Setpoint, Status
-from eomotion.generators.mpc import EOMPC, TOMPC, Blocking, Plan
-from eomotion.generators.peos import PEOS
+from eomotion.generators.mpc.two_layer import EOMPC, TOMPC, Blocking, Plan
+from eomotion.generators.peos.law import PEOS
 from eomotion.generators.ptos import PTOS, PTOSLaw
 from eomotion.generators.registry import NAMES, GeneratorSpec, build
 from eomotion.generators.ruckig_gen import RuckigGenerator

@@ -18,11 +18,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
-from eomotion import _checks
-from eomotion.axis import Axis
+from eomotion.core import _checks
+from eomotion.core.axis import Axis
 
 if TYPE_CHECKING:
-    from eomotion.models import AxisModel
+    from eomotion.core.models import AxisModel
 
 
 class Status(enum.Enum):
@@ -55,7 +55,7 @@ class Setpoint:
         What produced the step.
     state : tuple of float
         The generator's full model state at the end of the step (an
-        :class:`~eomotion.models.AxisModel` other than the rigid one); empty for the rigid
+        :class:`~eomotion.core.models.AxisModel` other than the rigid one); empty for the rigid
         axis, whose state is ``(y, v)``.
     u : float
         The model's input held over the step (the jerk of a jerk-limited model, the force per
@@ -96,17 +96,17 @@ class Generator(Protocol):
         ...
 
 
-class ReferenceModel:
+class GeneratorBase:
     """What every generator here shares: its axis, its period and its reference state.
 
     Subclasses implement ``step``; ``reset`` may be extended (call ``super().reset``).
     """
 
     kinds: tuple[str, ...] = ("rigid",)
-    """The :class:`~eomotion.models.AxisModel` kinds the generator plans on."""
+    """The :class:`~eomotion.core.models.AxisModel` kinds the generator plans on."""
 
     def __init__(self, axis: Axis | AxisModel | None, dt: float) -> None:
-        from eomotion.models import AxisModel, as_model
+        from eomotion.core.models import AxisModel, as_model
 
         if axis is not None and not isinstance(axis, Axis | AxisModel):
             raise TypeError(f"axis must be an Axis, an AxisModel or None, got "
@@ -127,10 +127,10 @@ class ReferenceModel:
         return self._model
 
     @property
-    def reference_model(self) -> AxisModel:
+    def setpoint_model(self) -> AxisModel:
         """The model whose state and input its setpoints carry (the loop interpolates the
         reference with it): the rigid axis, unless the generator steps a model's own state."""
-        from eomotion.models import as_model
+        from eomotion.core.models import as_model
 
         return as_model(self._axis)
 

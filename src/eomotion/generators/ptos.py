@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from eomotion import _checks
-from eomotion.axis import Axis
+from eomotion.core import _checks
+from eomotion.core.axis import Axis
 from eomotion.generators.base import (
-    ReferenceModel,
+    GeneratorBase,
     Setpoint,
     Status,
     admissible_input,
@@ -149,7 +149,7 @@ class PTOSLaw:
                           self.y_l, _Scalar)
 
 
-class PTOS(ReferenceModel):
+class PTOS(GeneratorBase):
     """PTOS reference generator: time-optimal-like motion, ignores the interception time.
 
     Parameters

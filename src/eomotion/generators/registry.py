@@ -14,12 +14,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from eomotion import _checks
-from eomotion.axis import Axis
-from eomotion.energy import PowerModel
+from eomotion.core import _checks
+from eomotion.core.axis import Axis
+from eomotion.core.models import AxisModel, as_model
+from eomotion.core.power import PowerModel
 from eomotion.generators.base import Generator
-from eomotion.models import AxisModel, as_model
-from eomotion.tables import PEOSTables
+from eomotion.generators.peos.tables import PEOSTables
 
 NAMES = ("ptos", "peos", "tompc", "eompc", "ruckig", "ruckig-jit")
 """The generators, by their names (case-insensitive; reports write them in upper case)."""
@@ -141,8 +141,8 @@ class GeneratorSpec:
 
     def build(self) -> Generator:
         """A fresh generator."""
-        from eomotion.generators.mpc import EOMPC, TOMPC
-        from eomotion.generators.peos import PEOS
+        from eomotion.generators.mpc.two_layer import EOMPC, TOMPC
+        from eomotion.generators.peos.law import PEOS
         from eomotion.generators.ptos import PTOS
         from eomotion.generators.ruckig_gen import RuckigGenerator
 
@@ -212,18 +212,18 @@ def build(name: str, axis: Axis | AxisModel | None = None, *, power: PowerModel 
 
 
 def kinds(name: str) -> tuple[str, ...]:
-    """The :class:`~eomotion.models.AxisModel` kinds the generator ``name`` (one of
+    """The :class:`~eomotion.core.models.AxisModel` kinds the generator ``name`` (one of
     :data:`NAMES`, any case) plans on: its class's ``kinds``. A compiled generator plans on
     the rigid axis of its export."""
-    from eomotion.generators.base import ReferenceModel
-    from eomotion.generators.mpc import EOMPC, TOMPC
-    from eomotion.generators.peos import PEOS
+    from eomotion.generators.base import GeneratorBase
+    from eomotion.generators.mpc.two_layer import EOMPC, TOMPC
+    from eomotion.generators.peos.law import PEOS
     from eomotion.generators.ptos import PTOS
     from eomotion.generators.ruckig_gen import RuckigGenerator
 
     if is_compiled(name) or (isinstance(name, str) and name.lower() == COMPILED):
         return ("rigid",)
-    classes: dict[str, type[ReferenceModel]] = {
+    classes: dict[str, type[GeneratorBase]] = {
         "ptos": PTOS, "peos": PEOS, "tompc": TOMPC, "eompc": EOMPC,
         "ruckig": RuckigGenerator, "ruckig-jit": RuckigGenerator}
     if not isinstance(name, str) or name.lower() not in classes:

@@ -21,10 +21,11 @@ from __future__ import annotations
 
 import math
 
-from eomotion import _checks
-from eomotion.axis import Axis, check_jerk
+from eomotion.core import _checks
+from eomotion.core.axis import Axis, check_jerk
+from eomotion.core.models import AxisModel
 from eomotion.generators.base import (
-    ReferenceModel,
+    GeneratorBase,
     Setpoint,
     Status,
     admissible_input,
@@ -33,10 +34,9 @@ from eomotion.generators.base import (
     deadbeat_input,
 )
 from eomotion.generators.ptos import sampled_ptos
-from eomotion.models import AxisModel
 
 
-class RuckigGenerator(ReferenceModel):
+class RuckigGenerator(GeneratorBase):
     """Ruckig as a reference generator.
 
     Parameters
@@ -48,7 +48,7 @@ class RuckigGenerator(ReferenceModel):
         Update period [s]. Default 1 ms (Ruckig runs at the loop rate).
     jmax : float
         Jerk limit [m/s³]. Default infinite (acceleration-limited); a finite one must make
-        the ramp ``â/ĵ`` lie in :data:`~eomotion.axis.JERK_RAMP_RANGE`.
+        the ramp ``â/ĵ`` lie in :data:`~eomotion.core.axis.JERK_RAMP_RANGE`.
     just_in_time : bool
         Stretch to the time to go with ``minimum_duration``. Default False.
     settle_tol : float

@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from eomotion._io import dumps_json, write_atomic, write_text
-from eomotion.plots import style
+from eomotion.core._io import dumps_json, write_atomic, write_text
 from eomotion.study.runner import OUTPUTS, SPEC_TEXT, load_results, read_spec
 from eomotion.study.spec import FACTORS
+from eomotion.viz.plots import style
 
 CONFIDENCE = 0.95
 MIN_SAMPLES = 10
@@ -329,7 +329,7 @@ def spec_text(folder: str | os.PathLike) -> tuple[str, bool]:
     The text is the folder's ``spec.toml`` (:data:`eomotion.study.runner.SPEC_TEXT`, written
     by the run); a folder from before it holds only ``spec.json``, written here as TOML.
     """
-    from eomotion._io import read_input_text
+    from eomotion.core._io import read_input_text
 
     path = Path(folder) / SPEC_TEXT
     if not path.exists():

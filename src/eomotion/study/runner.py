@@ -33,7 +33,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from eomotion._io import dumps_json
+from eomotion.core._io import dumps_json
 from eomotion.study import require
 from eomotion.study.spec import FACTORS, StudySpec, from_dict
 from eomotion.study.task import COLUMNS, run_task, scenario
@@ -180,7 +180,7 @@ def read_spec(folder: str | os.PathLike) -> StudySpec:
 def _read_spec_file(folder: str | os.PathLike) -> dict:
     import json
 
-    from eomotion._io import read_input_text
+    from eomotion.core._io import read_input_text
 
     path = Path(folder) / SPEC_FILE
     if not path.exists():

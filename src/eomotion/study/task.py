@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 from eomotion.badminton.rally import MISS_TOL, Hit, RallySettings, make_scenario, run_generator
-from eomotion.energy import PowerModel
-from eomotion.sim import Plant
+from eomotion.core.power import PowerModel
+from eomotion.loop.sim import Plant
 from eomotion.study.spec import FACTORS, MAX_TASKS, StudySpec
 
 POWER_SIGN_STREAM = 0x5EED
@@ -73,8 +73,8 @@ def _peos_tables(model: PowerModel):
 
     On Table 1 itself this gives the shipped tables exactly (tested, slow).
     """
-    from eomotion.tables import PEOSTables
-    from eomotion.tuning import TuneSettings, tune
+    from eomotion.generators.peos.tables import PEOSTables
+    from eomotion.generators.peos.tuning import TuneSettings, tune
 
     meta = PEOSTables.default().meta
     fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v

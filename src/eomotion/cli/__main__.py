@@ -1,0 +1,3 @@
+from eomotion.cli.app import main
+
+raise SystemExit(main())

@@ -1,0 +1,70 @@
+"""``eomotion export``: the generator as C99 with a CMake build (:mod:`eomotion.export`);
+parse, call, print."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def command(args: argparse.Namespace) -> int:
+    """Run ``eomotion export``: write (and, with ``--build``, build) the generator as C."""
+    import os
+    import time
+
+    from eomotion.cli.app import _model_file, _power, _tables
+    from eomotion.core._io import dumps_json
+    from eomotion.core.models import AxisModel
+    from eomotion.export import BUILD_DIR, build_export, export, read_record
+    from eomotion.export.compiled import library_name
+    from eomotion.generators import GeneratorSpec
+
+    gen = args.generator
+    if args.power_model is not None and gen != "eompc":
+        raise ValueError(f"--power-model: only eompc has a power model, got --generator {gen}")
+    if args.tables is not None and gen != "peos":
+        raise ValueError(f"--tables: only peos has lookup tables, got --generator {gen}")
+    model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
+    if not model.is_rigid:
+        raise ValueError(f"--axis: export writes generators on the rigid axis only, got a "
+                         f"{model.kind} model")
+    power = None if args.power_model is None else _power(args.power_model)
+    tables = _tables(args.tables, "--tables", note=True) if gen == "peos" else None
+    spec = GeneratorSpec(gen, model, power=power, tables=tables)
+    t0 = time.perf_counter()
+    if args.n_max is not None and gen not in ("tompc", "eompc"):
+        raise ValueError(f"--n-max: only tompc and eompc have horizons of blocks, got "
+                         f"--generator {gen}")
+    out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
+                 force=args.force, n_max=args.n_max)
+    export_s = time.perf_counter() - t0
+    build_s = None if not args.build else build_export(out)
+    record = read_record(out)
+    libs = []
+    if build_s is not None:
+        build = Path(out) / BUILD_DIR
+        libs = [str(build / n) for n in (f"libeomotion_{gen}.a", library_name(gen))
+                if (build / n).is_file()]
+    summary = {"out": os.fspath(out), "generator": gen, "precision": args.precision,
+               "files": record["files"] + ["eomotion_export.json"], "daqp": record["daqp"],
+               "daqp_origin": record["daqp_origin"], "state_bytes": record["state_bytes"],
+               "export_s": round(export_s, 3),
+               "build_s": None if build_s is None else round(build_s, 3), "libraries": libs}
+    if args.json:
+        print(dumps_json(summary, indent=None))
+        return 0
+    tops: dict[str, list[str]] = {}
+    for f in summary["files"]:
+        tops.setdefault(f.split("/")[0], []).append(f)
+    print(f"wrote {os.fspath(out)} ({gen.upper()}, {args.precision} precision, "
+          f"{len(summary['files'])} files, in {export_s:.1f} s):")
+    print("  " + ", ".join(f"{t}/ ({len(fs)} files)" if len(fs) > 1 else fs[0]
+                           for t, fs in tops.items()))
+    print(f"  DAQP {record['daqp']} from {record['daqp_origin']}")
+    if build_s is not None:
+        print(f"built {', '.join(libs)} in {build_s:.1f} s")
+        print(f"run it: eomotion move --generator compiled:{os.fspath(out)} --to 1")
+    else:
+        print(f"build it: cmake -S {os.fspath(out)} -B {os.fspath(out)}/build && cmake --build "
+              f"{os.fspath(out)}/build  (or add --build)")
+    return 0

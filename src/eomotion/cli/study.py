@@ -1,0 +1,77 @@
+"""``eomotion study``: run or resume a study, redraw its report, print the example spec.
+
+Kept apart from :mod:`eomotion.cli.app` (which only dispatches here) so that the study's imports
+(Dask, pyarrow) load only when it is asked for; without them (the extra ``eomotion[study]``)
+it says so in one line, exit 2. ``--example`` needs neither.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+
+def command(args: argparse.Namespace) -> int:
+    """Run the ``study`` sub-command; bad input raises ``ValueError`` (one line, exit 2)."""
+    from eomotion.core._io import dumps_json
+    from eomotion.study import missing
+    from eomotion.study.spec import EXAMPLE
+
+    if args.example:
+        if args.source is not None or args.out is not None or args.report:
+            raise ValueError("--example takes no spec, --out or --report")
+        sys.stdout.write(EXAMPLE)
+        return 0
+    if missing():  # Dask and pyarrow: the extra eomotion[study]
+        raise ValueError(missing())
+    if args.source is None:
+        raise ValueError("study needs a spec (eomotion study SPEC.toml --out DIR), a folder "
+                         "with --report, or --example")
+    if args.report:
+        if args.out is not None or args.scheduler is not None or args.workers is not None:
+            raise ValueError("--report redraws from the stored results of SPEC_OR_DIR alone: "
+                             "no --out, --scheduler or --workers")
+        from eomotion.study.report import format_table, write_report
+        from eomotion.study.runner import read_spec
+
+        folder = Path(args.source)
+        if not folder.is_dir():
+            raise ValueError(f"--report needs a study folder, got {args.source!r}")
+        read_spec(folder)  # a clear error for a folder that is no study
+        summary = write_report(folder)
+        print(dumps_json(summary, indent=None) if args.json else format_table(summary))
+        if not args.json:
+            print(f"\nreport: {folder / 'report.html'}")
+        return 0
+    if args.out is None:
+        raise ValueError("--out DIR is required to run a study (a rerun into the same DIR "
+                         "resumes it)")
+    from eomotion.study.report import format_table, write_report
+    from eomotion.study.runner import run_study
+    from eomotion.study.spec import load
+
+    spec = load(args.source)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill stops it as Ctrl-C does
+    try:
+        run = run_study(spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                        force=args.force)
+    except KeyboardInterrupt:
+        print(f"eomotion: interrupted; the finished tasks are in {args.out!r} (rerun the same "
+              f"command to resume)", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    summary = write_report(run.folder)
+    if args.json:
+        print(dumps_json(summary, indent=None))
+    else:
+        print(format_table(summary))
+        print(f"\n{run.done} tasks run, {run.skipped} found done, in {run.wall_s:.1f} s on "
+              f"{run.workers} workers; report: {run.folder / 'report.html'}")
+    return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt

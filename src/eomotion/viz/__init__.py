@@ -1,0 +1,1 @@
+"""Figures and the rally's HTML report; they read traces and result files only."""
