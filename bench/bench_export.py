@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from _common import add_out_options, begin, finish, print_json, timed
-from eomotion import Axis, benchmark
+from eomotion import Axis
+from eomotion.analysis import benchmark
 from eomotion.generators.registry import GeneratorSpec
 
 QP_GENERATORS = ("tompc", "eompc")

@@ -12,7 +12,8 @@ import argparse
 from collections.abc import Sequence
 
 from _common import add_out_options, begin, finish, print_json
-from eomotion import Axis, benchmark
+from eomotion import Axis
+from eomotion.analysis import benchmark
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -151,7 +151,8 @@ def test_daqp_sources_that_are_no_regular_file_are_refused(capsys, tmp_path, mon
 
 
 def test_a_file_over_the_cap_is_refused_before_it_is_read(capsys, tmp_path, monkeypatch):
-    from eomotion import _io, identify
+    from eomotion.core import _io
+    from eomotion.power import identify
 
     axis = tmp_path / "axis.json"
     axis.write_text(json.dumps({"kind": "rigid", "amax": 30, "vmax": 3, "ymax": 1.9})

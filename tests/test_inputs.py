@@ -17,8 +17,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from eomotion import Axis, Loop, Plant, PowerModel, _checks
+from eomotion import Axis, Loop, Plant, PowerModel
 from eomotion.cli.app import main
+from eomotion.core import _checks
 from eomotion.generators.peos.tables import PEOSTables
 from eomotion.generators.peos.tuning import TuneSettings, tune
 

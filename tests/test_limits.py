@@ -32,9 +32,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from eomotion import axis as ax_mod
-from eomotion import models as md
 from eomotion.cli.app import main
+from eomotion.core import axis as ax_mod
+from eomotion.core import models as md
 from eomotion.core.axis import Axis, check_limits
 from eomotion.core.models import AxisModel
 from eomotion.generators import NAMES, Status, build
