@@ -151,7 +151,6 @@ class Meter:
         return rise
 
 
-@dataclass(frozen=True)
 class LiveMeter:
     """The synthetic meter read online, a block of samples at a time, for the estimator.
 
