@@ -31,7 +31,7 @@ from time import perf_counter
 import numpy as np
 
 from eomotion.analysis.lower_bounds import WindowBound, band_distance, band_reachable, window_bound
-from eomotion.badminton.schedule import HitSchedule
+from eomotion.badminton.schedule import Hit, HitSchedule
 from eomotion.badminton.shots import draw_shot
 from eomotion.badminton.shuttle import TERMINAL_SPEED
 from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, regime
@@ -102,40 +102,6 @@ class RallySettings:
                              f" got {self.pause!r}")
         _checks.within("home", self.home, -1.0, 1.0, "m")
         regime(self.vision)
-
-
-@dataclass(frozen=True)
-class Hit:
-    """One shuttle, as every generator sees it. Times are absolute, from the rally's start [s].
-
-    Attributes
-    ----------
-    index, kind : int, str
-    t_launch, t_hit : float
-        The opponent's shot and the true crossing of the robot's plane.
-    y_true : float
-        True interception point [m].
-    est_t, est_y, est_t_hit : ndarray
-        Frame times of the estimates, estimated interception point and time.
-    t_next : float
-        When the next shot is played (end of this cycle).
-    """
-
-    index: int
-    kind: str
-    t_launch: float
-    t_hit: float
-    y_true: float
-    est_t: np.ndarray
-    est_y: np.ndarray
-    est_t_hit: np.ndarray
-    t_next: float
-
-    @property
-    def y_final(self) -> float:
-        """The final interception reference: the last estimate before the hit [m]."""
-        before = np.flatnonzero(self.est_t < self.t_hit)
-        return float(self.est_y[before[-1]]) if before.size else float(self.est_y[0])
 
 
 def _one_flight(seed_seq: np.random.SeedSequence, vision: str = "default"

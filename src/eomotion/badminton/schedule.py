@@ -1,5 +1,6 @@
-"""The interception logic of one hit's window as a value: :class:`HitSchedule`, the command
-the rally's loop follows (the latest estimate until the hit, then home)."""
+"""One shuttle as every generator sees it (:class:`Hit`: its estimates over time) and the
+interception logic of its window as a value (:class:`HitSchedule`: the command the rally's loop
+follows, the latest estimate until the hit, then home)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,44 @@ import bisect
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 if TYPE_CHECKING:
-    from eomotion.badminton.rally import Hit
     from eomotion.core.axis import Axis
+
+
+@dataclass(frozen=True)
+class Hit:
+    """One shuttle, as every generator sees it. Times are absolute, from the rally's start [s].
+
+    Attributes
+    ----------
+    index, kind : int, str
+    t_launch, t_hit : float
+        The opponent's shot and the true crossing of the robot's plane.
+    y_true : float
+        True interception point [m].
+    est_t, est_y, est_t_hit : ndarray
+        Frame times of the estimates, estimated interception point and time.
+    t_next : float
+        When the next shot is played (end of this cycle).
+    """
+
+    index: int
+    kind: str
+    t_launch: float
+    t_hit: float
+    y_true: float
+    est_t: np.ndarray
+    est_y: np.ndarray
+    est_t_hit: np.ndarray
+    t_next: float
+
+    @property
+    def y_final(self) -> float:
+        """The final interception reference: the last estimate before the hit [m]."""
+        before = np.flatnonzero(self.est_t < self.t_hit)
+        return float(self.est_y[before[-1]]) if before.size else float(self.est_y[0])
 
 
 @dataclass(frozen=True)

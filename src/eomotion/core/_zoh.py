@@ -5,12 +5,23 @@ cost of a held step (Van Loan's ``expm``)."""
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from eomotion.core.models import AxisModel
+
+class LinearModel(Protocol):
+    """What the ZOH maths reads of a model (an :class:`~eomotion.core.models.AxisModel`,
+    hashable: the results are cached per model): ``x' = A x + B u`` and its power weights."""
+
+    @property
+    def n(self) -> int: ...
+    @property
+    def A(self) -> np.ndarray: ...
+    @property
+    def B(self) -> np.ndarray: ...
+
+    def power_weights(self, power: Any) -> np.ndarray: ...
 
 
 def _power(ad: np.ndarray, bd: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -22,7 +33,7 @@ def _power(ad: np.ndarray, bd: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarr
 
 
 @functools.lru_cache(maxsize=256)
-def _discrete(model: AxisModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def _discrete(model: LinearModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
     from scipy.signal import cont2discrete  # on use: keeps ``import eomotion`` light
 
     n = model.n
@@ -35,7 +46,7 @@ def _discrete(model: AxisModel, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=256)
-def _step_cost(model: AxisModel, power: Any, dt: float) -> np.ndarray:
+def _step_cost(model: LinearModel, power: Any, dt: float) -> np.ndarray:
     from scipy.linalg import expm
 
     n = model.n
