@@ -113,6 +113,7 @@ def _small(spec: str) -> str:
             f" && grep -q '^samples = 2 ' {spec} && grep -q '^hits = 6 ' {spec}")
 
 
+_RALLY_CUT = "the 84-hit rally runs in full above; 12 hits take the same code paths"
 _SMALL_COPY = f"cp examples/study.toml small.toml && {_small('small.toml')}"
 _BENCH = "nice -n 19 python bench/"
 
@@ -145,8 +146,32 @@ RULES: dict[str, Rule] = {
     "eomotion study examples/study.toml --out study200": Rule(
         "200 samples x 84 hits is hours; the example spec cut to 2 samples of 6 hits",
         instead=f"{_SMALL_COPY} && eomotion study small.toml --out study200"),
+    # Rallies beyond the Quick start's: the 84-hit rally runs in full above (and in .ci/run);
+    # these run 12 hits, the same code paths (drift, adapt, vision, power model, an export) in
+    # a seventh of the time.
+    "eomotion rally --seed 3 --out rally3 --json": Rule(
+        _RALLY_CUT, instead="eomotion rally --seed 3 --out rally3 --json --hits 12"),
+    "eomotion rally --power-model model.json": Rule(
+        _RALLY_CUT, instead="eomotion rally --power-model model.json --hits 12"),
+    "eomotion rally --drift 'c3=+50%,c1=+20%' --adapt": Rule(
+        _RALLY_CUT, instead="eomotion rally --drift 'c3=+50%,c1=+20%' --adapt --hits 12"),
+    "eomotion rally --drift 'c3=+50%,c1=+20%'": Rule(
+        _RALLY_CUT, instead="eomotion rally --drift 'c3=+50%,c1=+20%' --hits 12"),
+    "eomotion rally --vision paper": Rule(
+        _RALLY_CUT, instead="eomotion rally --vision paper --hits 12"),
+    "eomotion rally --generators EOMPC,compiled:eompc_c": Rule(
+        _RALLY_CUT, instead="eomotion rally --generators EOMPC,compiled:eompc_c --hits 12"),
+    # The tuning: the shipped 7 x 50 x 200 run is 44 s here; 7 x 10 x 20 runs the same code.
+    "eomotion tune-peos --out tables.json --plot figs/": Rule(
+        "the shipped tuning (7 x 50 x 200) is 44 s here; 7 x 10 x 20 takes the same code paths",
+        instead="eomotion tune-peos --out tables.json --plot figs/ --population 10"
+                " --generations 20"),
     # Benchmarks: minutes of timing each, meant for a quiet machine; their figures are not
     # checked here. Where a script has a quick mode, that runs instead.
+    "python bench/bench_adaptive_sigma.py --out sigma.json": Rule(
+        "nine 30-hit rallies, 110 s here; one 6-hit rally shows the script works",
+        instead="python bench/bench_adaptive_sigma.py --out sigma.json --seeds 11 --hits 6"
+                " --drifts 'c3=+50%'"),
     "python bench/bench_adaptive.py --out adaptive.json": Rule(
         "about 9 minutes (rallies of seeds 0-4, three ways each); the adaptive rally runs in"
         " the commands above"),
