@@ -190,7 +190,7 @@ def test_console_script_entry_point():
                            "--json"],
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 0 and json.loads(proc.stdout)["generator"] == "ptos"
-    bad = subprocess.run([sys.executable, "-m", "eomotion.cli.app", "move", "--to", "9"],
+    bad = subprocess.run([sys.executable, "-m", "eomotion.cli", "move", "--to", "9"],
                          capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
 

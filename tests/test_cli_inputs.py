@@ -296,7 +296,7 @@ def test_a_closed_pipe_is_quiet_with_status_141(argv):
     read, write = os.pipe()
     os.close(read)
     try:
-        proc = subprocess.run([sys.executable, "-m", "eomotion.cli.app", *argv], stdout=write,
+        proc = subprocess.run([sys.executable, "-m", "eomotion.cli", *argv], stdout=write,
                               stderr=subprocess.PIPE, text=True, timeout=120, env=_env(),
                               check=False)
     finally:

@@ -342,7 +342,7 @@ def test_distributed_kill_worker_equals_local_and_resume(tmp_path):
                 assert time.monotonic() < deadline, "the workers did not connect"
                 time.sleep(0.2)
         out = tmp_path / "remote"
-        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli.app", "study", str(spec_path),
+        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
                                 "--out", str(out), "--scheduler", address],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         # kill a worker as soon as the first result is stored (on an idle machine the
@@ -402,7 +402,7 @@ def test_lost_scheduler_keeps_what_is_stored_and_resumes(tmp_path):
             while len(c.scheduler_info(n_workers=-1)["workers"]) < 1:
                 assert time.monotonic() < deadline, "the worker did not connect"
                 time.sleep(0.2)
-        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli.app", "study", str(spec_path),
+        cli = subprocess.Popen([sys.executable, "-m", "eomotion.cli", "study", str(spec_path),
                                 "--out", str(out), "--scheduler", address],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         give_up = time.monotonic() + 120
