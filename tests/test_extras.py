@@ -89,7 +89,7 @@ sys.meta_path.insert(0, Refuse())
 import eomotion
 failed = []
 for info in pkgutil.walk_packages(eomotion.__path__, "eomotion."):
-    if info.name in {guarded!r}:
+    if info.name in {guarded!r} or info.name.endswith('.__main__'):  # runs the command
         continue
     try:
         importlib.import_module(info.name)

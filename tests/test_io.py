@@ -169,7 +169,7 @@ def test_reading_refuses_a_file_over_the_cap_before_reading_it(tmp_path: Path,
 
 def test_the_caps_are_what_the_docs_say() -> None:
     assert _io.MAX_TEXT_BYTES == 64 * 2**20 and _io.MAX_CSV_BYTES == 256 * 2**20
-    shipped = Path(_io.__file__).parent / "data" / "peos_tables.json"
+    shipped = Path(_io.__file__).parent.parent / "data" / "peos_tables.json"
     assert shipped.stat().st_size * 20 < _io.MAX_TEXT_BYTES  # room for finer tables
 
 
