@@ -20,7 +20,8 @@ from eomotion.analysis.lower_bounds import move_bound
 from eomotion.generators import NAMES, GeneratorSpec
 
 AXIS, POWER = Axis(), PowerModel.table1()
-MAKERS = {name.upper(): GeneratorSpec(name, power=POWER).build for name in NAMES}
+MAKERS = {name.upper(): GeneratorSpec(name).with_defaults(power=POWER).build
+          for name in NAMES}
 MOVES = [(d, t) for d in (0.4, 1.0, 1.8) for t in (0.75, 1.0, 1.5)]
 BASELINE = "PTOS"
 

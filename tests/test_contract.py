@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from eomotion.core.axis import Axis
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
-from eomotion.generators import NAMES, Status, build
+from eomotion.generators import NAMES, GeneratorSpec, Status, build
 from eomotion.generators.base import stop_distance, stoppable
 from eomotion.generators.peos.tables import PEOSTables
 from eomotion.loop.sim import simulate
@@ -116,7 +116,8 @@ def _check_setpoints(name: str, case: Case, y: np.ndarray, v: np.ndarray, a: np.
 
 
 def _drive_direct(name: str, case: Case) -> None:
-    gen = build(name, case.axis, power=case.power, tables=case.tables)
+    gen = GeneratorSpec(name, case.axis).with_defaults(power=case.power,
+                                                      tables=case.tables).build()
     dt = gen.dt
     gen.reset(case.y0, case.v0)
     ys, vs, accs = [case.y0], [case.v0], []
@@ -149,7 +150,8 @@ def _drive_direct(name: str, case: Case) -> None:
 
 
 def _drive_loop(name: str, case: Case) -> None:
-    gen = build(name, case.axis, power=case.power, tables=case.tables)
+    gen = GeneratorSpec(name, case.axis).with_defaults(power=case.power,
+                                                      tables=case.tables).build()
     starts, t = [], 0.0
     for duration, target, ttg in case.segments[:-1]:
         starts.append((t, target, ttg))

@@ -359,8 +359,10 @@ def test_huge_limits_are_refused_before_any_generator_sees_them(name):
 
 def test_ruckigs_own_jerk_limit_is_held_to_the_ramp_range():
     with pytest.raises(ValueError, match=r"^jmax must be in \[150, 300000\] m/s³"):
-        build("ruckig", Axis(), jmax=1e-300)
-    build("ruckig", Axis(), jmax=2000.0)
+        build("ruckig", AxisModel.jerk_limited(30.0, 3.0, 1.9, 1e-300))
+    build("ruckig", AxisModel.jerk_limited(30.0, 3.0, 1.9, 2000.0))
+    with pytest.raises(ValueError, match="jmax: the jerk limit is the model's"):
+        build("ruckig", Axis(), jmax=2000.0)  # carried by the model only
 
 
 @pytest.mark.parametrize("argv,needles", [

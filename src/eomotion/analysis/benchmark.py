@@ -12,7 +12,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from eomotion.core.axis import Axis
-from eomotion.generators.mpc.two_layer import EOMPC, TOMPC, Blocking
+from eomotion.core.models import AxisModel
+from eomotion.generators.mpc.blocking import Blocking
+from eomotion.generators.registry import GeneratorSpec
+
+MPCS = ("eompc", "tompc")
+"""The generators timed, in the table's order (built through the registry)."""
 
 
 @dataclass(frozen=True)
@@ -111,23 +116,24 @@ def run(*, n_max_list: tuple[int, ...] = (35, 70, 140), with_1khz: bool = True,
     rows = []
     for n_max in n_max_list:
         blocking = Blocking(n_max=n_max)
-        for cls in (EOMPC, TOMPC):
+        for name in MPCS:
             for backend in backends:
-                gen = cls(axis, blocking=blocking, backend=backend)
+                spec = GeneratorSpec(name, axis, blocking=blocking, backend=backend)
+                gen = spec.build()
                 lat, qps = time_generator(gen, moves)
-                rows.append(_summary(cls.__name__, gen, backend, n_max, lat, qps))
+                rows.append(_summary(spec.label, gen, backend, n_max, lat, qps))
     if with_models:  # Nmax 35 on the jerk-limited axis (ĵ = 2000 m/s³), DAQP
-        from eomotion.core.models import AxisModel
-
         model = AxisModel.jerk_limited(axis.amax, axis.vmax, axis.ymax, 2000.0)
-        for cls in (EOMPC, TOMPC):
-            gen = cls(model)
+        for name in MPCS:
+            spec = GeneratorSpec(name, model)
+            gen = spec.build()
             lat, qps = time_generator(gen, moves)
-            rows.append(_summary(f"{cls.__name__} jerk-limited", gen, "daqp", 35, lat, qps))
+            rows.append(_summary(f"{spec.label} jerk-limited", gen, "daqp", 35, lat, qps))
     if with_1khz:
-        gen = EOMPC(axis, ts=1e-3, blocking=Blocking(k_max=1500))
+        spec = GeneratorSpec(MPCS[0], axis, ts=1e-3, blocking=Blocking(k_max=1500))
+        gen = spec.build()
         lat, qps = time_generator(gen, moves)
-        rows.append(_summary("EOMPC", gen, "daqp", 35, lat, qps))
+        rows.append(_summary(spec.label, gen, "daqp", 35, lat, qps))
     return rows
 
 

@@ -114,9 +114,7 @@ class MoveReport:
                 "optimum_kJ": self.optimum_kJ, "gap_to_optimum": self.gap_to_optimum,
                 "bound_kJ": self.bound_kJ, "gap": self.gap,
                 "limits": {"amax": axis.amax, "vmax": axis.vmax, "ymax": axis.ymax,
-                           "jmax": None if math.isinf(self.spec.jmax if axis.is_rigid
-                                                      else axis.jmax)
-                           else (self.spec.jmax if axis.is_rigid else axis.jmax)},
+                           "jmax": None if math.isinf(axis.jmax) else axis.jmax},
                 "axis": axis.to_dict(), "plant": self.plant.to_dict(),
                 **({} if self.estimate is None else {
                     "estimate": {c: getattr(self.estimate, c) for c in ("c0", "c1", "c2", "c3")},
@@ -164,9 +162,10 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     with_optimum : bool
         Compute the optimum (a QP of at most :data:`OPTIMUM_STEPS` steps, 0.1–0.7 s).
     adapt : model source or None
-        Adaptive EOMPC (the spec must be ``eompc``): its power model is read from ``adapt``
-        before every step (:class:`eomotion.power.adaptive.MeteredEstimate`, which the loop also
-        feeds its samples).
+        A generator that adapts (EOMPC: :attr:`~eomotion.generators.registry.GeneratorInfo.adapts`)
+        reads its power model from ``adapt`` before every step
+        (:class:`eomotion.power.adaptive.MeteredEstimate`, which the loop also feeds its
+        samples).
     """
     _checks.instance("spec", spec, GeneratorSpec)
     power = _checks.instance("power", power, PowerModel, optional=True) or PowerModel.table1()
@@ -186,18 +185,8 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     y0 = _checks.within("y0", y0, -model.ymax, model.ymax, "m")
     target = _checks.within("target", target, -model.ymax, model.ymax, "m")
     v0 = _checks.within("v0", v0, -model.vmax, model.vmax, "m/s")
-    if spec.name == "eompc" and spec.power is None:
-        spec = GeneratorSpec(spec.name, model, power, spec.tables, spec.jmax, spec.backend)
-    if adapt is not None:
-        if spec.name != "eompc":
-            raise ValueError(f"adapt needs the eompc generator (the one with a power model "
-                             f"to adapt), got {spec.name}")
-        from eomotion.generators import EOMPC
-
-        gen: Any = EOMPC(model.axis() if model.is_rigid else model, power=spec.power,
-                         adapt=adapt, backend=spec.backend)
-    else:
-        gen = spec.build()
+    spec = spec.with_defaults(power=power)  # a power-model objective: the meter's by default
+    gen: Any = spec.build(adapt=adapt)
     observer = adapt if callable(getattr(adapt, "observe", None)) else None
     t_min = max(gen.dt, loop.dt)
     if deadline is not None:
@@ -244,7 +233,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
         and metrics.arrival_s <= horizon + 1e-9 and abs(float(trace.v[-1])) <= REST_TOL_V \
         and abs(float(trace.y[-1]) - target) <= 1e-3
     gap = None if bound is None or bound <= 0 or not met else metrics.loss_kJ / bound - 1
-    planned = planned_model(spec)
+    planned = spec.axis
     optimum, earliest, warnings = _deadline_figures(planned, power, y0, v0, target, deadline,
                                                     with_optimum, notes)
     comparable = effects_free and plant.model == plant_of(planned)
@@ -257,15 +246,6 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
                       tuple(notes), estimate, getattr(gen, "reweights", None)
                       if adapt is not None else None, optimum, gap_opt, earliest, deadline_met,
                       warnings), trace
-
-
-def planned_model(spec: GeneratorSpec) -> AxisModel:
-    """The model ``spec``'s generator plans on: its axis, jerk-limited by a finite ``jmax``
-    of a rigid axis (Ruckig's jerk limit)."""
-    model = spec.axis
-    if model.is_rigid and math.isfinite(spec.jmax):
-        return AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, spec.jmax)
-    return model
 
 
 def _deadline_figures(planned: AxisModel, power: PowerModel, y0: float, v0: float,

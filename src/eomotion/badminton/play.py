@@ -33,7 +33,7 @@ from eomotion.badminton.rally import (
 )
 from eomotion.core import _checks
 from eomotion.core._io import dumps_json, write_atomic
-from eomotion.generators.registry import NAMES, GeneratorSpec, is_compiled
+from eomotion.generators.registry import GeneratorSpec, has_argument, plain_names
 from eomotion.viz.rally_report import scenario_line
 
 if TYPE_CHECKING:
@@ -44,9 +44,19 @@ MAX_WORKERS = 4 * (os.cpu_count() or 1)
 """Most worker processes a rally starts [-]: four per core."""
 PAPER_GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS")
 """The paper's four, in its Table 3 order."""
-GENERATOR_NAMES = PAPER_GENERATORS + tuple(
-    n.upper() for n in NAMES if n.upper() not in PAPER_GENERATORS)
-"""Every generator the rally can play: the paper's four and the Ruckig peers."""
+
+
+def generator_names() -> tuple[str, ...]:
+    """Every generator the rally can play by its name: the paper's four, then the registry's
+    others (the Ruckig peers, and any a package registers)."""
+    return PAPER_GENERATORS + tuple(
+        n.upper() for n in plain_names() if n.upper() not in PAPER_GENERATORS)
+
+
+def __getattr__(name: str) -> object:
+    if name == "GENERATOR_NAMES":  # the registry's names of the moment
+        return generator_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -112,21 +122,35 @@ def _run_one(spec: GeneratorSpec, hits, settings, power, zoom_hit, drift_spec=No
 
     drift = rally_drift(drift_spec, hits)
     make = observer = None
-    if adapt and spec.name == "eompc":
-        from eomotion.generators import EOMPC
-
+    if adapt and spec.info.adapts:
         observer = adaptive_source(power or PowerModel.table1(), drift, settings.seed)
         source = observer
+        spec = spec.with_defaults(power=power)  # the objective: the meter's by default
 
         def make():  # the model source is a live object: built here, not in the spec
-            return EOMPC(spec.axis.axis(), power=spec.power, adapt=source,
-                         backend=spec.backend)
+            return spec.build(adapt=source)
 
     run = run_generator(spec, hits, settings, power=power, zoom_hit=zoom_hit, progress=_tick,
                         make=make, observer=observer, drift=drift)
     if observer is None:
         return run
     return dataclasses.replace(run, estimate=final_estimate(observer))
+
+
+def rally_spec(name: str, *, power: PowerModel | None = None,
+               tables: PEOSTables | None = None, jmax: float = math.inf) -> GeneratorSpec:
+    """The spec of the rally's generator ``name`` (a rally name or ``compiled:DIR``): its
+    options taken from the rally's (:meth:`GeneratorSpec.with_defaults`: EOMPC's objective,
+    PEOS's tables); a finite ``jmax`` makes the axis of a peer that plans on jerk-limited
+    models jerk-limited (:func:`play`)."""
+    from eomotion.core.models import AxisModel
+
+    spec = GeneratorSpec(name if has_argument(name) else name.lower())
+    if math.isfinite(jmax) and name not in PAPER_GENERATORS and \
+            spec.info.plans_on("jerk_limited") and spec.axis.is_rigid:
+        ax = spec.axis
+        spec = spec.replace(AxisModel.jerk_limited(ax.amax, ax.vmax, ax.ymax, jmax))
+    return spec.with_defaults(power=power, tables=tables)
 
 
 def final_estimate(source) -> dict:
@@ -156,10 +180,11 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
         raise TypeError(f"generators must be a sequence of names, got "
                         f"{type(generators).__name__} {generators!r}")
     names = list(generators)
+    known = generator_names()
     bad = [n for n in names if not isinstance(n, str)
-           or (n not in GENERATOR_NAMES and not is_compiled(n))]
+           or (n not in known and not has_argument(n))]
     if not names or bad:
-        raise ValueError(f"generators must be some of {', '.join(GENERATOR_NAMES)} or "
+        raise ValueError(f"generators must be some of {', '.join(known)} or "
                          f"compiled:DIR (an export built in DIR), got {names!r}")
     if len(set(names)) != len(names):
         raise ValueError(f"generators must name each generator once, got {names!r}")
@@ -177,7 +202,7 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
     return names
 
 
-def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *,
+def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
          tables: PEOSTables | None = None, power: PowerModel | None = None,
          workers: int | None = None, jmax: float = math.inf, with_bound: bool = True,
          progress: Callable[[int, int], None] | None = None, drift: str | None = None,
@@ -197,17 +222,23 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
     With ``with_bound`` the ``BOUND`` row, a lower bound of every generator's loss, is added
     (:func:`~eomotion.badminton.rally.bound_run`).
 
+    ``generators`` defaults to :func:`generator_names`. ``jmax`` (finite) is the jerk limit of
+    the axis of the peers (the generators beside the paper's four, which play on the rigid
+    axis as in the paper) that plan on a jerk-limited model: they are given
+    ``AxisModel.jerk_limited`` with it.
+
     ``progress(done, total)`` is called in this process as hits complete (scenario flights
     count as one unit each, generator hits as one each). Arguments are checked first
     (:func:`check_play_arguments`).
     """
     import multiprocessing as mp
 
-    generators = check_play_arguments(settings, generators, tables, power, workers, jmax,
+    generators = check_play_arguments(settings, generator_names() if generators is None
+                                      else generators, tables, power, workers, jmax,
                                       with_bound)
     # a compiled generator has everything fixed in its export; it plays as its label
-    specs = {name: GeneratorSpec(name) if is_compiled(name) else
-             GeneratorSpec(name, power=power, tables=tables, jmax=jmax) for name in generators}
+    specs = {name: rally_spec(name, power=power, tables=tables, jmax=jmax)
+             for name in generators}
     labels = {name: specs[name].label for name in generators}
     if len(set(labels.values())) != len(labels):
         raise ValueError(f"generators must name each generator once, got "

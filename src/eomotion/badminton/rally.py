@@ -37,7 +37,7 @@ from eomotion.badminton.shuttle import TERMINAL_SPEED
 from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, regime
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
-from eomotion.core.models import as_model
+from eomotion.core.models import AxisModel, as_model
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import Status
 from eomotion.generators.registry import GeneratorSpec
@@ -239,13 +239,19 @@ class GeneratorRun:
 
 
 def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=math.inf):
-    """A fresh generator by its rally name (the registry's name in upper case)."""
-    from eomotion.generators import NAMES, GeneratorSpec
+    """A fresh generator by its rally name (the registry's name in upper case): ``power`` and
+    ``tables`` go to the generator that takes them (EOMPC's objective, PEOS's tables), a
+    finite ``jmax`` makes its axis jerk-limited (:meth:`AxisModel.jerk_limited`)."""
+    from eomotion.generators.registry import plain_names
 
-    if not isinstance(name, str) or name != name.upper() or name.lower() not in NAMES:
-        raise ValueError(f"generator must be one of {', '.join(n.upper() for n in NAMES)}, "
-                         f"got {name!r}")
-    return GeneratorSpec(name, as_model(axis), power=power, tables=tables, jmax=jmax).build()
+    if not isinstance(name, str) or name != name.upper() or name.lower() not in plain_names():
+        raise ValueError(f"generator must be one of "
+                         f"{', '.join(n.upper() for n in plain_names())}, got {name!r}")
+    model = as_model(axis)
+    if math.isfinite(jmax):
+        model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, jmax)
+    return GeneratorSpec(name.lower(), model).with_defaults(power=power,
+                                                            tables=tables).build()
 
 
 def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySettings, *,
@@ -277,9 +283,7 @@ def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySet
                  if v is not None] + (["jmax"] if jmax != math.inf else [])
         if given:
             raise ValueError(f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
-        spec = name
-        if spec.name == "eompc" and spec.power is None:  # EOMPC's objective: the meter's
-            spec = dataclasses.replace(spec, power=power)
+        spec = name.with_defaults(power=power)  # a power-model objective: the meter's
         axis = spec.axis.axis()
         gen = _Timed(make() if make is not None else spec.build())
         name = spec.label

@@ -12,13 +12,31 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-GENERATOR_CHOICES = ("eompc", "peos", "ptos", "ruckig", "ruckig-jit", "tompc")
-"""``move --generator`` names: the registry's (``eomotion.generators.NAMES``; a test keeps them
-equal), written out so that this module imports nothing heavy."""
-EXPORT_CHOICES = ("ptos", "peos", "tompc", "eompc")
-"""``export --generator`` names (``eomotion.export.GENERATORS``; a test keeps them equal)."""
 COMPILED_PREFIX = "compiled:"
 """``--generator compiled:DIR``: the built C of the export in DIR."""
+
+
+def generator_choices() -> tuple[str, ...]:
+    """``move --generator`` names: the registry's built from their name alone, sorted
+    (imported when asked: this module imports nothing heavy)."""
+    from eomotion.generators.registry import plain_names
+
+    return tuple(sorted(plain_names()))
+
+
+def export_choices() -> tuple[str, ...]:
+    """``export --generator`` names: the registry's that export to C."""
+    from eomotion.generators.registry import which
+
+    return which(lambda g: g.exports)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "GENERATOR_CHOICES":
+        return generator_choices()
+    if name == "EXPORT_CHOICES":
+        return export_choices()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 DESCRIPTION = (
     "Time- and energy-optimal point-to-point motion of servo axes. Simulate a move with "
@@ -88,10 +106,11 @@ def _generator(text: str) -> str:
             raise argparse.ArgumentTypeError(f"compiled:DIR needs the export's folder, got "
                                              f"{text!r}")
         return COMPILED_PREFIX + text[len(COMPILED_PREFIX):]
-    if text.lower() in GENERATOR_CHOICES:
+    choices = generator_choices()
+    if text.lower() in choices:
         return text.lower()
     raise argparse.ArgumentTypeError(
-        f"invalid choice: {text!r} (choose from {', '.join(GENERATOR_CHOICES)}, or "
+        f"invalid choice: {text!r} (choose from {', '.join(choices)}, or "
         f"{COMPILED_PREFIX}DIR for an export built in DIR)")
 
 
@@ -125,7 +144,7 @@ def _finite_or_inf(text: str) -> float:
 def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
                  ) -> argparse.ArgumentParser:
     from eomotion.analysis.moves import SETTLE_MARGIN_S
-    from eomotion.badminton.play import GENERATOR_NAMES
+    from eomotion.badminton.play import generator_names
     from eomotion.badminton.rally import RallySettings
     from eomotion.badminton.vision import REGIMES
     from eomotion.core._version import __version__
@@ -140,7 +159,7 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
 
     m = _command(sub, "move")
     m.add_argument("--generator", default="ptos", type=_generator,
-                   metavar="{" + ",".join(GENERATOR_CHOICES) + f",{COMPILED_PREFIX}DIR}}",
+                   metavar="{" + ",".join(generator_choices()) + f",{COMPILED_PREFIX}DIR}}",
                    help="reference generator (default: ptos); compiled:DIR runs the built C "
                         "of the export in DIR (eomotion export)")
     m.add_argument("--from", dest="y0", type=_finite, default=0.0, metavar="Y0",
@@ -254,8 +273,9 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
                    help="seed of shots and measurements (0)")
     r.add_argument("--hits", type=_int_at_least(1), default=84,
                    help="shuttles to intercept (84)")
-    r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
-                   help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} and "
+    rally_names = generator_names()
+    r.add_argument("--generators", default=",".join(rally_names), metavar="LIST",
+                   help=f"comma-separated, of {', '.join(rally_names)} and "
                         f"compiled:DIR (an export built in DIR) (default: the named ones)")
     r.add_argument("--tables", type=_path, default=None, metavar="FILE",
                    help="PEOS lookup tables")
@@ -290,7 +310,7 @@ def build_parser(commands: dict[str, Callable[[argparse.Namespace], int]]
 
 def _export_parser(sub: Any, command: Callable[[argparse.Namespace], int]) -> None:
     e = _command(sub, "export")
-    e.add_argument("--generator", required=True, type=str.lower, choices=EXPORT_CHOICES,
+    e.add_argument("--generator", required=True, type=str.lower, choices=export_choices(),
                    help="the generator to export")
     e.add_argument("--out", type=_path, required=True, metavar="DIR",
                    help="folder to write (refused if it exists, unless --force)")

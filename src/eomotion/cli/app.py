@@ -31,10 +31,16 @@ def _power(path: str | None) -> Any:
     return PowerModel.load(path) if path is not None else PowerModel.table1()
 
 
+def _with_compiled() -> None:
+    """Register ``compiled:DIR`` (:mod:`eomotion.export.compiled`): the registry's entry point
+    does it in an installed eomotion; this keeps a source tree on ``PYTHONPATH`` working."""
+    import eomotion.export.compiled  # noqa: F401
+
+
 def _cmd_move(args: argparse.Namespace) -> int:
     from eomotion.analysis.moves import run_move
     from eomotion.core._io import dumps_json
-    from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import GeneratorSpec, info, which
     from eomotion.loop.sim import Loop, Plant
 
     compiled = _compiled_spec(args)
@@ -45,17 +51,18 @@ def _cmd_move(args: argparse.Namespace) -> int:
 
         check_figure_path(args.plot, overwrite=args.force, option="--plot")
     power = _power(args.power_model)
-    tables = _tables(args.tables, "--tables", note=True) if args.generator == "peos" else None
-    jmax = args.jmax if args.generator.startswith("ruckig") else math.inf
-    spec = compiled if compiled is not None else GeneratorSpec(
-        args.generator, model, power=power, tables=tables, jmax=jmax, backend=args.backend)
+    entry = info(args.generator)
+    tables = _tables(args.tables, "--tables", note=True) if entry.takes("tables") else None
+    spec = compiled if compiled is not None else GeneratorSpec(args.generator, model) \
+        .with_defaults(power=power, tables=tables, backend=args.backend)
     plant = Plant(mass_ratio=args.mass_ratio, viscous=args.viscous, coulomb=args.coulomb,
                   quantisation=args.quantisation, noise=args.noise, model=plant_model)
     source = None
     if args.adapt:
-        if args.generator != "eompc":
-            raise ValueError(f"--adapt needs --generator eompc (the generator with a power "
-                             f"model to adapt), got --generator {args.generator}")
+        if not entry.adapts:
+            raise ValueError(f"--adapt needs --generator {' or '.join(which(lambda g: g.adapts))}"
+                             f" (the generator with a power model to adapt), got --generator "
+                             f"{args.generator}")
         from eomotion.badminton.play import adaptive_source
 
         source = adaptive_source(power, None, args.seed)
@@ -84,10 +91,10 @@ def _cmd_move(args: argparse.Namespace) -> int:
 def _compiled_spec(args: argparse.Namespace) -> Any:
     """The spec of ``--generator compiled:DIR`` (None for the others); the options that shape
     a generator are fixed in the export and refused beside it."""
-    from eomotion.cli._args import COMPILED_PREFIX
-    from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import GeneratorSpec, has_argument
 
-    if not args.generator.startswith(COMPILED_PREFIX):
+    _with_compiled()
+    if not has_argument(args.generator):
         return None
     given = [o for o, v in (("--axis", args.axis), ("--amax", args.amax), ("--vmax", args.vmax),
                             ("--ymax", args.ymax), ("--tables", args.tables))
@@ -113,8 +120,9 @@ def _move_model(args: argparse.Namespace) -> Any:
     (jerk-limited with ``--jmax`` for TOMPC and EOMPC)."""
     from eomotion.core.axis import Axis
     from eomotion.core.models import AxisModel
-    from eomotion.generators.registry import kinds
+    from eomotion.generators.registry import info, which
 
+    entry = info(args.generator)
     given = [o for o, v in (("--amax", args.amax), ("--vmax", args.vmax), ("--ymax", args.ymax))
              if v is not None]
     if args.axis is not None:
@@ -126,18 +134,18 @@ def _move_model(args: argparse.Namespace) -> Any:
         model = AxisModel.rigid(Axis.amax if args.amax is None else args.amax,
                                 Axis.vmax if args.vmax is None else args.vmax,
                                 Axis.ymax if args.ymax is None else args.ymax)
-    if not math.isinf(args.jmax):
-        if args.generator in ("ptos", "peos"):
-            raise ValueError(f"--jmax: {args.generator.upper()} plans on the rigid axis, without "
-                             f"a jerk limit (tompc, eompc and ruckig take one)")
-        if args.generator in ("tompc", "eompc"):
-            if not model.is_rigid:
-                raise ValueError(f"--jmax: the --axis file is a {model.kind} model; a "
-                                 f"jerk-limited axis is its own kind of file")
-            model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, args.jmax)
-    plans_on = kinds(args.generator)
+    if not math.isinf(args.jmax):  # the jerk limit is the model's
+        if not entry.plans_on("jerk_limited"):
+            takers = ", ".join(which(lambda g: g.plans_on("jerk_limited")))
+            raise ValueError(f"--jmax: {entry.label} plans on {' or '.join(entry.kinds)} "
+                             f"models, without a jerk limit ({takers} take one)")
+        if not model.is_rigid:
+            raise ValueError(f"--jmax: the --axis file is a {model.kind} model; a "
+                             f"jerk-limited axis is its own kind of file")
+        model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, args.jmax)
+    plans_on = entry.kinds
     if model.kind not in plans_on:  # never a quiet switch to another model than the file's
-        name = args.generator.upper()
+        name = entry.label
         how = (f"; to drive a {model.kind} plant with {name}, give the file as --plant ("
                f"{name} then plans on the rigid axis of --amax/--vmax/--ymax, the plant's "
                f"limits)" if model.acceleration is None else
@@ -351,38 +359,42 @@ def _cmd_rally(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from eomotion.badminton.play import (
-        GENERATOR_NAMES,
         check_output_folder,
         format_table,
+        generator_names,
         new_output_folder,
         play,
         write_results,
     )
     from eomotion.badminton.rally import RallySettings
     from eomotion.core._io import dumps_json
-    from eomotion.generators import GeneratorSpec
-    from eomotion.generators.registry import is_compiled
+    from eomotion.generators.registry import GeneratorSpec, has_argument, info, which
 
+    _with_compiled()
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,
                              vision=args.vision)
-    names = list(dict.fromkeys(n.strip() if is_compiled(n.strip()) else n.strip().upper()
+    known = generator_names()
+    names = list(dict.fromkeys(n.strip() if has_argument(n.strip()) else n.strip().upper()
                                for n in args.generators.split(",") if n.strip()))
-    unknown = [n for n in names if n not in GENERATOR_NAMES and not is_compiled(n)]
+    unknown = [n for n in names if n not in known and not has_argument(n)]
     if not names or unknown:
-        raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
+        raise ValueError(f"--generators must list some of {', '.join(known)} or "
                          f"compiled:DIR, got {args.generators!r}")
-    if args.adapt and "EOMPC" not in names:  # as move --adapt: never a flag that does nothing
-        raise ValueError(f"--adapt needs EOMPC in --generators (the generator with a power "
-                         f"model to adapt), got --generators {args.generators}")
+    adapting = [n for n in names if info(n).adapts]
+    if args.adapt and not adapting:  # as move --adapt: never a flag that does nothing
+        takers = " or ".join(n.upper() for n in which(lambda g: g.adapts))
+        raise ValueError(f"--adapt needs {takers} in --generators (the generator with a "
+                         f"power model to adapt), got --generators {args.generators}")
     for name in names:
-        if is_compiled(name):  # an export that is not built fails now, not in a worker
-            from eomotion.export.compiled import Compiled
-
-            Compiled(name.split(":", 1)[1]).close()
+        if has_argument(name):  # an export that is not built fails now, not in a worker
+            close = getattr(GeneratorSpec(name).build(), "close", None)
+            if callable(close):
+                close()
     # everything a worker would read is checked here, before any simulation
-    if "PEOS" in names:  # the file, and the axis
-        GeneratorSpec("peos", tables=_tables(args.tables, "--tables", note=True)).build()
-    elif args.tables is not None:
+    with_tables = [n for n in names if info(n).takes("tables")]
+    for name in with_tables:  # the file, and the axis
+        GeneratorSpec(name.lower(), tables=_tables(args.tables, "--tables", note=True)).build()
+    if not with_tables and args.tables is not None:
         _tables(args.tables, "--tables")
     _power(args.power_model).check_spends(
         "the default power model" if args.power_model is None
@@ -391,9 +403,10 @@ def _cmd_rally(args: argparse.Namespace) -> int:
         from eomotion.core.drift import Drift
 
         Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
-    if "EOMPC" in names and args.power_model is not None:
-        # a model EOMPC refuses fails now
-        GeneratorSpec("eompc", power=_power(args.power_model)).build()
+    if args.power_model is not None:  # a model a generator's objective refuses fails now
+        for name in names:
+            if info(name).takes("power"):
+                GeneratorSpec(name.lower(), power=_power(args.power_model)).build()
     out = Path(args.out) if args.out is not None else new_output_folder()
     check_output_folder(out, force=args.force)
     bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",

@@ -17,23 +17,30 @@ def command(args: argparse.Namespace) -> int:
     from eomotion.core.models import AxisModel
     from eomotion.export import BUILD_DIR, build_export, export, read_record
     from eomotion.export.compiled import library_name
-    from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import GeneratorSpec, info, which
 
     gen = args.generator
-    if args.power_model is not None and gen != "eompc":
-        raise ValueError(f"--power-model: only eompc has a power model, got --generator {gen}")
-    if args.tables is not None and gen != "peos":
-        raise ValueError(f"--tables: only peos has lookup tables, got --generator {gen}")
+    entry = info(gen)
+
+    def only(option: str) -> str:
+        return " and ".join(which(lambda g: g.exports and g.takes(option)))
+
+    if args.power_model is not None and not entry.takes("power"):
+        raise ValueError(f"--power-model: only {only('power')} has a power model, got "
+                         f"--generator {gen}")
+    if args.tables is not None and not entry.takes("tables"):
+        raise ValueError(f"--tables: only {only('tables')} has lookup tables, got "
+                         f"--generator {gen}")
     model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
     if not model.is_rigid:
         raise ValueError(f"--axis: export writes generators on the rigid axis only, got a "
                          f"{model.kind} model")
     power = None if args.power_model is None else _power(args.power_model)
-    tables = _tables(args.tables, "--tables", note=True) if gen == "peos" else None
-    spec = GeneratorSpec(gen, model, power=power, tables=tables)
+    tables = _tables(args.tables, "--tables", note=True) if entry.takes("tables") else None
+    spec = GeneratorSpec(gen, model).with_defaults(power=power, tables=tables)
     t0 = time.perf_counter()
-    if args.n_max is not None and gen not in ("tompc", "eompc"):
-        raise ValueError(f"--n-max: only tompc and eompc have horizons of blocks, got "
+    if args.n_max is not None and not entry.takes("blocking"):
+        raise ValueError(f"--n-max: only {only('blocking')} have horizons of blocks, got "
                          f"--generator {gen}")
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
                  force=args.force, n_max=args.n_max)

@@ -29,10 +29,10 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from eomotion.export._data import GENERATORS, PRECISIONS
+from eomotion.export._data import PRECISIONS, generators
+from eomotion.export.compiled import Compiled  # importing it registers compiled:DIR
 
 if TYPE_CHECKING:
-    from eomotion.export.compiled import Compiled
     from eomotion.generators.registry import GeneratorSpec
 
 __all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "Compiled", "build_export",
@@ -47,33 +47,31 @@ BUILD_DIR = "build"
 
 
 def __getattr__(name: str) -> Any:
-    if name == "Compiled":
-        return importlib.import_module("eomotion.export.compiled").Compiled
+    if name == "GENERATORS":  # the registry's, of the moment
+        return generators()
     raise AttributeError(f"module 'eomotion.export' has no attribute {name!r}")
 
 
 def _check_n_max(name: str, n_max: object) -> None:
-    if name not in ("tompc", "eompc"):
-        raise ValueError(f"n_max: only tompc and eompc have horizons of blocks, got {name!r}")
+    from eomotion.generators.registry import info, which
+
+    if not info(name).takes("blocking"):
+        raise ValueError(f"n_max: only {' and '.join(which(lambda g: g.takes('blocking')))} "
+                         f"have horizons of blocks, got {name!r}")
     if isinstance(n_max, bool) or not isinstance(n_max, int) or not 2 <= n_max <= 200:
         raise ValueError(f"n_max must be an integer in [2, 200], got {n_max!r}")
 
 
-def _with_n_max(gen: Any, name: str, n_max: object) -> Any:
-    """The MPC ``gen`` again with at most ``n_max`` blocks per horizon (its other settings
-    kept)."""
-    from eomotion.generators.mpc.two_layer import EOMPC, TOMPC
-
-    _check_n_max(name, n_max)
+def _with_n_max(spec: GeneratorSpec, gen: Any, n_max: object) -> Any:
+    """The MPC of ``spec`` (built: ``gen``) again with at most ``n_max`` blocks per horizon
+    (its other settings kept)."""
+    _check_n_max(spec.name, n_max)
     assert isinstance(n_max, int)
     b = gen.blocking
     if b.fixed is not None:
         raise ValueError("n_max: the generator has a fixed blocking; give its blocks instead")
     blocking = dataclasses.replace(b, n_max=n_max, fine=min(b.fine, n_max - 1))
-    if name == "eompc":
-        return EOMPC(gen.axis, ts=gen.dt, blocking=blocking, power=gen.power,
-                     settle_tol=gen.settle_tol)
-    return TOMPC(gen.axis, ts=gen.dt, blocking=blocking, settle_tol=gen.settle_tol)
+    return spec.replace(blocking=blocking).build()
 
 
 def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "double",
@@ -120,15 +118,15 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     from eomotion.generators.registry import GeneratorSpec
 
     instance("spec", spec, GeneratorSpec)
-    if spec.name not in GENERATORS:
-        raise ValueError(f"spec: export writes the generators {', '.join(GENERATORS)}, got "
-                         f"{spec.name!r}")
+    if not spec.info.exports:
+        raise ValueError(f"spec: export writes the generators {', '.join(generators())}, "
+                         f"got {spec.name!r}")
     if not spec.axis.is_rigid:
         raise ValueError(f"spec: export writes generators on the rigid axis only, got a "
                          f"{spec.axis.kind} model")
-    if spec.backend != "daqp":
+    if spec.info.takes("backend") and spec.option("backend") != "daqp":
         raise ValueError(f"spec: the export solves its QPs with DAQP; the spec's backend is "
-                         f"{spec.backend!r} (use 'daqp')")
+                         f"{spec.option('backend')!r} (use 'daqp')")
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got "
                          f"{precision!r}")
@@ -140,7 +138,7 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     sources = _daqp.find_sources(daqp_src)
     gen = spec.build()
     if n_max is not None:
-        gen = _with_n_max(gen, spec.name, n_max)  # before anything is written
+        gen = _with_n_max(spec, gen, n_max)  # before anything is written
     data = collect(spec.name, gen, precision)
     state_bytes, arena_bytes = _sizes(spec.name, data.n_max, precision)
     name = spec.name
@@ -208,7 +206,7 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
         if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
             raise ValueError(f"{os.fspath(path)!r}: {key!r} is missing or not a "
                              f"{kind.__name__}")
-    if data["generator"] not in GENERATORS or data["precision"] not in PRECISIONS:
+    if data["generator"] not in generators() or data["precision"] not in PRECISIONS:
         raise ValueError(f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
                          f"{data['precision']!r} unknown")
     return data

@@ -233,19 +233,27 @@ the update period, the limits, the precision and the memory in use.
 """
 
 
+def _what(gen: str) -> tuple[str, str]:
+    """What the export of ``gen`` fixes, and what its data file stores, in words."""
+    from eomotion.generators.registry import info
+
+    entry = info(gen)
+    if entry.takes("blocking"):
+        if entry.takes("power"):
+            return ("the blocking of every horizon, the power model's c1, c3 and the fallback "
+                    "law", "the horizons' blockings and the objective")
+        return "the blocking of every horizon and the fallback law", "the horizons' blockings"
+    if entry.takes("tables"):
+        return "its law and the PEOS lookup tables", "the PTOS law and the lookup tables"
+    return "its law's linear zone, damping and deceleration discount", "the PTOS law"
+
+
 def readme(data: ExportData, version: str, daqp_version: str, state_bytes: int,
            arena_bytes: int) -> str:
     """``README.md`` of the export."""
     g, v = data.gen, data.values
-    what = {"ptos": "its law's linear zone, damping and deceleration discount",
-            "peos": "its law and the PEOS lookup tables",
-            "tompc": "the blocking of every horizon and the fallback law",
-            "eompc": "the blocking of every horizon, the power model's c1, c3 and the "
-                     "fallback law"}[g]
-    stored = {"ptos": "the PTOS law", "peos": "the PTOS law and the lookup tables",
-              "tompc": "the horizons' blockings", "eompc": "the horizons' blockings and "
-                                                       "the objective"}[g]
-    if g in ("ptos", "peos"):
+    what, stored = _what(g)
+    if data.n_max == 0:  # no QP
         memory = (f"{data.precision.capitalize()} precision. No QP: `step` is a few "
                   f"hundred flops, no heap anywhere, the state {state_bytes} bytes.")
     elif data.precision == "double":

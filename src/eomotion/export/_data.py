@@ -16,8 +16,14 @@ from typing import Any
 
 import numpy as np
 
-GENERATORS = ("ptos", "peos", "tompc", "eompc")
-"""The generators an export writes."""
+
+def generators() -> tuple[str, ...]:
+    """The generators an export writes: the registry's that export
+    (:attr:`eomotion.generators.registry.GeneratorInfo.exports`)."""
+    from eomotion.generators.registry import which
+
+    return which(lambda g: g.exports)
+
 PRECISIONS = ("double", "single")
 """The precisions of an export's numbers."""
 PRIMAL_TOL, ITER_LIMIT = 1e-7, 2000
@@ -81,16 +87,18 @@ class ExportData:
 def collect(name: str, gen: Any, precision: str) -> ExportData:
     """The numbers of ``gen`` (a built PTOS, PEOS, TOMPC or EOMPC on the rigid axis)."""
     from eomotion.generators.mpc import condensed as qp
+    from eomotion.generators.registry import info
 
+    entry = info(name)
     ax = gen.axis
     values: dict[str, float | int] = {f: 0 for f, _ in FIELDS if _ != "ptr"}
     values.update(dt=gen.dt, amax=ax.amax, vmax=ax.vmax, ymax=ax.ymax,
                   settle_tol=gen.settle_tol)
     arrays: list[Array] = []
-    if name in ("ptos", "peos"):
+    if not entry.takes("blocking"):  # the PTOS law
         law = gen.law
         values.update(y_l=law.y_l, xi=law.xi, alpha=law.alpha)
-    if name == "peos":
+    if entry.takes("tables"):
         tables = gen.tables
         values.update(retarget_tol=gen.retarget_tol, retime_tol=gen.retime_tol,
                       guard=int(bool(gen.guard)), brake_floor=int(bool(gen.brake_floor)),
@@ -102,7 +110,7 @@ def collect(name: str, gen: Any, precision: str) -> ExportData:
             arrays.append(Array("v_grid", "eo_real", _reals(tables.v_grid)))
         arrays += [Array("a_tab", "eo_real", _reals(tables.amax)),
                    Array("v_tab", "eo_real", _reals(tables.vmax))]
-    if name in ("tompc", "eompc"):
+    if entry.takes("blocking"):  # horizons of blocks, and the fallback law
         law = gen._fallback
         values.update(y_l=law.y_l, xi=law.xi, alpha=law.alpha)
         horizons = [np.asarray(h, dtype=int) for h in gen.blocking.horizons()]
@@ -118,8 +126,8 @@ def collect(name: str, gen: Any, precision: str) -> ExportData:
         offset = np.concatenate([[0], np.cumsum(n_blocks)[:-1]]).astype(int).tolist()
         settings = _daqp_settings(gen)
         values.update(n_horizons=len(horizons), n_max=max(n_blocks),
-                      c1=gen.power.c1 if name == "eompc" else 0.0,
-                      c3=gen.power.c3 if name == "eompc" else 0.0,
+                      c1=gen.power.c1 if entry.takes("power") else 0.0,
+                      c3=gen.power.c3 if entry.takes("power") else 0.0,
                       fast_effort=qp.FAST_EFFORT_WEIGHT,
                       primal_tol=settings.get("primal_tol", PRIMAL_TOL),
                       iter_limit=settings.get("iter_limit", ITER_LIMIT))
@@ -201,10 +209,6 @@ def data_source(data: ExportData, version: str) -> str:
     return "\n".join(out) + "\n"
 
 
-GEN_MACROS = {"ptos": "EO_GEN_PTOS", "peos": "EO_GEN_PEOS", "tompc": "EO_GEN_TOMPC",
-              "eompc": "EO_GEN_EOMPC"}
-
-
 def config_header(data: ExportData, version: str, arena_bytes: int) -> str:
     """``src/eomotion_config.h``: which generator, which names, which precision."""
     g, gu = data.gen, data.gen.upper()
@@ -215,7 +219,7 @@ def config_header(data: ExportData, version: str, arena_bytes: int) -> str:
         "#ifndef EOMOTION_CONFIG_H",
         "#define EOMOTION_CONFIG_H",
         "",
-        f"#define EOMOTION_GENERATOR {GEN_MACROS[g]} /* defined in eomotion_rt.h */",
+        f"#define EOMOTION_GENERATOR EO_GEN_{gu} /* defined in eomotion_rt.h */",
         f"#define EO_NAME(x) eomotion_{g}_##x",
         f"#define EO_DATA_NAME eomotion_{g}_data",
         f'#define EO_PUBLIC_HEADER "eomotion_{g}.h"',

@@ -8,7 +8,13 @@ size fails the build otherwise), and at init that the QP fits in the arena (init
 from __future__ import annotations
 
 _REAL_BYTES = {"double": 8, "single": 4}
-_MPC = ("tompc", "eompc")
+
+
+def _has_qps(gen: str) -> bool:
+    """Whether the export of ``gen`` solves QPs (a generator with horizons of blocks)."""
+    from eomotion.generators.registry import info
+
+    return info(gen).takes("blocking")
 
 
 def arena_bytes(gen: str, n_max: int, precision: str) -> int:
@@ -22,7 +28,7 @@ def arena_bytes(gen: str, n_max: int, precision: str) -> int:
     state that initialised never runs out; the slow test of tests/test_export.py initialises
     exports at n = 2 … 200.
     """
-    if gen not in _MPC or precision != "single":
+    if not _has_qps(gen) or precision != "single":
         return 0
     n = int(n_max)
     words = 5 * n * n + (n + 1) * (n + 2) // 2 + n * (n + 1) // 2 + 50 * n + 100
@@ -31,5 +37,5 @@ def arena_bytes(gen: str, n_max: int, precision: str) -> int:
 
 def state_bytes(gen: str, n_max: int, precision: str) -> int:
     """Bytes the public state type reserves: the runtime's scalars, the QP slot, the arena."""
-    base = 1024 if gen in _MPC else 512  # 344 bytes on a Cortex-M4, under 1 kB on 64 bits
+    base = 1024 if _has_qps(gen) else 512  # 344 bytes on a Cortex-M4, under 1 kB on 64 bits
     return -(-(base + arena_bytes(gen, n_max, precision)) // 16) * 16  # a multiple of 16

@@ -249,3 +249,66 @@ class Compiled(GeneratorBase):
     def __repr__(self) -> str:
         return (f"Compiled({os.fspath(self.folder)!r}: {self.generator.upper()}, "
                 f"{self.precision})")
+
+
+# -- the name compiled:DIR in the registry ----------------------------------------------------
+
+NAME = "compiled"
+"""The registry's name of an export's built C, given as ``compiled:DIR`` (DIR: the export's
+folder)."""
+
+
+def _library(name: str, value: Any) -> str:
+    if not isinstance(value, (str, os.PathLike)) or os.fspath(value).strip() == "":
+        raise ValueError(f"generator {NAME} needs the export's folder: {NAME}:DIR, got "
+                         f"{value!r}")
+    return os.fspath(value)
+
+
+def _prepare(model: Any, options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The export's own axis, and its folder made absolute (worker processes find it)."""
+    from eomotion.core.models import AxisModel
+    from eomotion.export import read_record
+
+    lib = options.get("library")
+    if lib is None:
+        raise ValueError(f"generator {NAME} needs the export's folder: {NAME}:DIR")
+    record = read_record(lib)
+    axis = record["axis"]
+    export_model = AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]),
+                                   float(axis["ymax"]))
+    if model != export_model and model != AxisModel.rigid():
+        raise ValueError(f"axis: the compiled {record['generator']} of {lib!r} plans on the "
+                         f"axis of its export (amax {export_model.amax:g}, vmax "
+                         f"{export_model.vmax:g}, ymax {export_model.ymax:g}); export again "
+                         f"for another")
+    return export_model, {**options,
+                          "library": os.path.abspath(os.path.expanduser(lib))}
+
+
+def _label(spec: Any) -> str:
+    """``EOMPC-C`` for a compiled EOMPC, ``EOMPC-C32`` in single precision."""
+    from eomotion.export import read_record
+
+    record = read_record(spec.options["library"])
+    bits = "32" if record.get("precision") == "single" else ""
+    return f"{str(record.get('generator')).upper()}-C{bits}"
+
+
+def _factory(model: Any, *, library: str) -> Compiled:
+    return Compiled(library)
+
+
+def register() -> None:
+    """Enter ``compiled`` (``compiled:DIR``) in :mod:`eomotion.generators.registry` (done when
+    this module is imported; the entry point ``eomotion.generators: compiled`` names it)."""
+    from eomotion.generators.registry import Option
+    from eomotion.generators.registry import register as enter
+
+    enter(NAME, _factory, kinds=("rigid",), accepts={"library": Option(None, _library)},
+          label=_label, argument="library", prepare=_prepare, replace=True,
+          hint=f"the {NAME} generator has them fixed in its export; export again to change "
+               f"them")
+
+
+register()

@@ -1,232 +1,640 @@
-"""Every generator eomotion ships, by name, and the value that builds one.
+"""The generators by name: a table of what each one is built from and what it can do.
 
-:class:`GeneratorSpec` is a frozen, serialisable description of a generator (its name and the
-values that shape it: the axis model it plans on, EOMPC's power model, PEOS's tables, Ruckig's
-jerk limit, the QP backend); :meth:`GeneratorSpec.build` constructs a fresh one. The CLI, the
-rally and its worker processes, ``simulate-log`` and the bench all build from it. A generator
-added to eomotion is added here, and the contract test (``tests/test_contract.py``) then holds
-it to the protocol's promises.
+Every generator eomotion knows is one entry of this table, made by :func:`register`; the
+CLI's choices and checks, the rally and its worker processes, ``move``, the bench and the
+export all ask the table (:func:`info`) instead of comparing names. A generator is built
+from a :class:`GeneratorSpec`: a frozen, picklable, JSON-able value of its name, the
+:class:`~eomotion.core.models.AxisModel` it plans on and its options, each checked against
+what the generator accepts.
+
+Adding a generator
+------------------
+One module with the generator (a class of the protocol of :mod:`eomotion.generators.base`),
+and one call::
+
+    from eomotion.generators.registry import Option, register
+
+    register("mine", lambda model, **options: Mine(model.axis(), **options),
+             kinds=("rigid",), accepts={"gain": Option(1.0, check=positive)},
+             deadline=True)
+
+``register(name, factory, *, kinds=("rigid",), accepts=None, deadline=True, adapts=False,
+exports=False, label=None, argument=None, prepare=None, hint="", replace=False) ->
+GeneratorInfo``:
+
+- ``factory(model, **options) -> Generator``: ``model`` an ``AxisModel`` of one of ``kinds``;
+  ``options`` those of the spec that differ from their default (an adapting generator is also
+  given ``adapt=source``, a live model source: :meth:`GeneratorSpec.build`);
+- ``kinds``: the ``AxisModel`` kinds it plans on (a spec on another is refused);
+- ``accepts``: option name -> :class:`Option` (its default, check and JSON form); any other
+  option is refused with a ``ValueError`` naming it. Whether a generator has a power-model
+  objective, PEOS tables, a QP backend or horizons of blocks is whether it accepts ``power``,
+  ``tables``, ``backend`` or ``blocking`` (:meth:`GeneratorInfo.takes`);
+- ``deadline``: whether it uses the time to go (False: time-optimal, it ignores it);
+- ``adapts``: whether it follows an online power model (``build(adapt=source)``);
+- ``exports``: whether :func:`eomotion.export.export` writes it as C;
+- ``label(spec) -> str``: its name in reports and tables (default the name in upper case);
+- ``argument``: the option a name ``NAME:ARG`` sets (``compiled:DIR`` sets ``library``);
+- ``prepare(model, options) -> (model, options)``: a last check of a spec (the compiled
+  generator reads its export's record there); ``hint``: words added to a refused option's
+  message.
+
+The six shipped generators (PTOS, PEOS, TOMPC, EOMPC, RUCKIG, RUCKIG-JIT) are registered in
+the table at the end of this module: the generator modules stay free of the registry (this
+module imports them; they never import it, so there is no cycle) and their factories import
+them only when one is built. Other packages register theirs where they live:
+``eomotion.export`` registers ``compiled`` when it is imported, and a package may declare an
+entry point in the group :data:`ENTRY_POINTS` (``[project.entry-points."eomotion.generators"]``,
+``name = "package.module"`` or ``"package.module:function"``), which the table loads, once,
+when it is asked about a name it does not hold (or lists its names): a worker process that
+unpickles a spec finds such a generator the same way. ``tests/test_contract.py`` holds every
+entry to the protocol's promises.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import types
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
-from eomotion.core.models import AxisModel, as_model
+from eomotion.core.models import KINDS, AxisModel, as_model
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import Generator
-from eomotion.generators.peos.tables import PEOSTables
 
-NAMES = ("ptos", "peos", "tompc", "eompc", "ruckig", "ruckig-jit")
-"""The generators, by their names (case-insensitive; reports write them in upper case)."""
-
-COMPILED = "compiled"
-"""The name of an exported generator's built C (:class:`eomotion.export.Compiled`), given as
-``compiled:DIR`` (DIR: the export's folder)."""
-
+ENTRY_POINTS = "eomotion.generators"
+"""The entry-point group of generators other packages register (loaded lazily)."""
 BACKENDS = ("daqp", "qpoases")
 """QP solvers of TOMPC and EOMPC."""
 
 
+def _same(value: Any) -> Any:
+    return value
+
+
+def _anything(name: str, value: Any) -> Any:
+    return value
+
+
 @dataclass(frozen=True)
+class Option:
+    """One option a generator accepts.
+
+    Parameters
+    ----------
+    default : object
+        Its value when not given (None: the generator's own default). A spec stores only the
+        options given with another value.
+    check : callable
+        ``check(name, value) -> value``: the value to store, or ``TypeError``/``ValueError``
+        naming ``name``, the value and what is allowed.
+    encode, decode : callable
+        The value to its JSON form and back (:meth:`GeneratorSpec.to_dict`, ``from_dict``).
+    doc : str
+        What it is, in a few words.
+    """
+
+    default: Any = None
+    check: Callable[[str, Any], Any] = _anything
+    encode: Callable[[Any], Any] = _same
+    decode: Callable[[Any], Any] = _same
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class GeneratorInfo:
+    """An entry of the table: what :func:`register` was given (see the module's docstring)."""
+
+    name: str
+    factory: Callable[..., Generator]
+    kinds: tuple[str, ...]
+    accepts: Mapping[str, Option]
+    deadline: bool
+    adapts: bool
+    exports: bool
+    label_of: Callable[[GeneratorSpec], str] | None = None
+    argument: str | None = None
+    prepare: Callable[[AxisModel, dict[str, Any]], tuple[AxisModel, dict[str, Any]]] | None \
+        = None
+    hint: str = ""
+
+    @property
+    def label(self) -> str:
+        """The name as reports write it (upper case)."""
+        return self.name.upper()
+
+    def takes(self, option: str) -> bool:
+        """Whether the generator accepts ``option`` (``"power"``: it has a power-model
+        objective; ``"tables"``: PEOS tables; ``"blocking"``: horizons of blocks)."""
+        return option in self.accepts
+
+    def plans_on(self, kind: str) -> bool:
+        """Whether it plans on ``AxisModel`` models of ``kind``."""
+        return kind in self.kinds
+
+
+_TABLE: dict[str, GeneratorInfo] = {}
+_PLUGINS_LOADED = False
+
+
+def register(name: str, factory: Callable[..., Generator], *,
+             kinds: tuple[str, ...] = ("rigid",), accepts: Mapping[str, Option] | None = None,
+             deadline: bool = True, adapts: bool = False, exports: bool = False,
+             label: Callable[[GeneratorSpec], str] | None = None, argument: str | None = None,
+             prepare: Callable[[AxisModel, dict[str, Any]],
+                               tuple[AxisModel, dict[str, Any]]] | None = None,
+             hint: str = "", replace: bool = False) -> GeneratorInfo:
+    """Enter the generator ``name`` in the table (see the module's docstring).
+
+    ``name``: lower case letters, digits and ``-``, not yet registered (unless ``replace``).
+    Returns the entry.
+    """
+    if not isinstance(name, str) or not name or name != name.lower() or not all(
+            c.isalnum() or c == "-" for c in name):
+        raise ValueError(f"name must be lower-case letters, digits and '-', got {name!r}")
+    if name in _TABLE and not replace:
+        raise ValueError(f"name: a generator {name!r} is registered already")
+    if not callable(factory):
+        raise TypeError(f"factory must be callable, got {type(factory).__name__}")
+    if isinstance(kinds, str) or not kinds or any(k not in KINDS for k in kinds):
+        raise ValueError(f"kinds must be a tuple of {', '.join(KINDS)}, got {kinds!r}")
+    accepts = dict(accepts or {})
+    bad = [k for k, v in accepts.items() if not isinstance(k, str) or not isinstance(v, Option)
+           or k in ("name", "axis")]
+    if bad:
+        raise TypeError(f"accepts must map option names (not 'name' or 'axis') to Option, "
+                        f"got {bad!r}")
+    if argument is not None and argument not in accepts:
+        raise ValueError(f"argument {argument!r} must be one of the accepted options")
+    for flag, value in (("deadline", deadline), ("adapts", adapts), ("exports", exports)):
+        _checks.instance(flag, value, bool)
+    entry = GeneratorInfo(name, factory, tuple(kinds), types.MappingProxyType(accepts),
+                          deadline, adapts, exports, label, argument, prepare, hint)
+    _TABLE[name] = entry
+    return entry
+
+
+def unregister(name: str) -> None:
+    """Remove ``name`` from the table (a test's toy generator)."""
+    _TABLE.pop(name, None)
+
+
+def _load_plugins() -> None:
+    """Import every entry point of :data:`ENTRY_POINTS` once (each registers its own)."""
+    global _PLUGINS_LOADED
+    if _PLUGINS_LOADED:
+        return
+    _PLUGINS_LOADED = True
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINTS):
+        if ep.name in _TABLE:
+            continue
+        loaded = ep.load()
+        if callable(loaded) and not isinstance(loaded, types.ModuleType):
+            loaded()
+
+
+def _split(name: object) -> tuple[str, str | None]:
+    """``NAME`` or ``NAME:ARG`` as (lower-case name, ARG or None)."""
+    if not isinstance(name, str):
+        raise TypeError(f"generator must be a name, got {type(name).__name__} {name!r}")
+    base, sep, arg = name.partition(":")
+    return base.strip().lower(), (arg if sep else None)
+
+
+def info(name: str) -> GeneratorInfo:
+    """The entry of the generator ``name`` (any case; ``NAME:ARG`` names its ``NAME``)."""
+    base, _ = _split(name)
+    if base not in _TABLE:
+        _load_plugins()
+    if base not in _TABLE:
+        raise ValueError(f"generator must be one of {', '.join(_choices())}, got {name!r}")
+    return _TABLE[base]
+
+
+def _choices() -> list[str]:
+    return [n if e.argument is None else f"{n}:{e.argument.upper()}" for n, e in _TABLE.items()]
+
+
+def names(*, plugins: bool = True) -> tuple[str, ...]:
+    """Every registered name, in registration order (the shipped ones first); with
+    ``plugins`` after loading the entry points. A name with an ``argument`` is given as
+    ``NAME:ARG``."""
+    if plugins:
+        _load_plugins()
+    return tuple(_TABLE)
+
+
+def plain_names() -> tuple[str, ...]:
+    """The generators built from their name alone (no ``NAME:ARG``), in order."""
+    return tuple(n for n in names() if _TABLE[n].argument is None)
+
+
+def argument_names() -> tuple[str, ...]:
+    """The generators named ``NAME:ARG`` (``compiled``), in order."""
+    return tuple(n for n in names() if _TABLE[n].argument is not None)
+
+
+def has_argument(name: object) -> bool:
+    """Whether ``name`` is of the form ``NAME:ARG`` of a registered generator with an
+    argument (``compiled:DIR``)."""
+    if not isinstance(name, str) or ":" not in name:
+        return False
+    try:
+        return info(name).argument is not None
+    except ValueError:
+        return False
+
+
+def which(predicate: Callable[[GeneratorInfo], bool]) -> tuple[str, ...]:
+    """The names whose entry satisfies ``predicate`` (e.g. ``lambda g: g.adapts``)."""
+    return tuple(n for n in names() if predicate(_TABLE[n]))
+
+
+def kinds(name: str) -> tuple[str, ...]:
+    """The :class:`~eomotion.core.models.AxisModel` kinds the generator ``name`` (any case;
+    ``compiled:DIR`` too) plans on."""
+    return info(name).kinds
+
+
+def _jmax_message(entry: GeneratorInfo) -> str:
+    takers = ", ".join(which(lambda g: g.plans_on("jerk_limited")))
+    return (f"jmax: the jerk limit is the model's: plan on AxisModel.jerk_limited(amax, vmax, "
+            f"ymax, jmax) ({takers} plan on one; {entry.label} plans on "
+            f"{' or '.join(entry.kinds)} models)")
+
+
 class GeneratorSpec:
-    """A generator as a value: what :meth:`build` needs to construct a fresh one.
+    """A generator as a value: its name, the model it plans on and its options.
 
     Parameters
     ----------
     name : str
-        One of :data:`NAMES` (case-insensitive; stored in lower case).
-    axis : AxisModel
+        A registered name (:func:`names`, any case; stored in lower case), or ``NAME:ARG``
+        for a generator with an argument (``compiled:DIR``: ``library`` = DIR).
+    axis : Axis or AxisModel or None
         The model it plans on (an ``Axis`` is taken as its rigid model). Default the rigid
-        axis. PTOS and PEOS plan on the rigid axis only, Ruckig on the rigid or jerk-limited
-        one (whose ĵ it takes); TOMPC and EOMPC on any.
-    power : PowerModel or None
-        EOMPC's objective (default ``PowerModel.table1()``); not used by the others.
-    tables : PEOSTables or None
-        PEOS's tables (default the shipped ones); not used by the others.
-    jmax : float
-        Ruckig's jerk limit [m/s³] on the rigid axis (``inf``: none).
-    backend : str
-        QP solver of TOMPC and EOMPC, one of :data:`BACKENDS`.
-    library : str or None
-        The export folder of a compiled generator: the name ``compiled:DIR`` sets it (to DIR,
-        made absolute, so that worker processes find it) and stores the name ``compiled``.
-        Its axis is the export's (an ``axis`` given must be that one or the default); power,
-        tables, jmax and backend are fixed in the export and may not be given.
+        axis. It must be of a kind the generator plans on (:func:`kinds`); the jerk limit is
+        the model's (``AxisModel.jerk_limited``), for Ruckig as for the MPCs.
+    options : mapping or None
+        The generator's options (what its entry ``accepts``: EOMPC's ``power``, PEOS's
+        ``tables``, the MPCs' ``backend``, ``blocking`` and ``ts``, …); also given as
+        keywords. Any other is refused with a ``ValueError`` naming it.
+
+    Attributes
+    ----------
+    options : mapping
+        The options given with another value than their default (read-only). An accepted
+        option also reads as an attribute (``spec.power``: given or default).
     """
 
-    name: str
-    axis: AxisModel = field(default_factory=AxisModel.rigid)
-    power: PowerModel | None = None
-    tables: PEOSTables | None = None
-    jmax: float = math.inf
-    backend: str = "daqp"
-    library: str | None = None
-    _record: dict[str, Any] | None = field(default=None, init=False, repr=False,
-                                           compare=False)
+    __slots__ = ("_axis", "_name", "_options")
 
-    def __post_init__(self) -> None:
-        if is_compiled(self.name):
-            if self.library is not None:
-                raise ValueError(f"generator {self.name!r}: give the folder once, as "
-                                 f"compiled:DIR or as library, not both")
-            object.__setattr__(self, "library", self.name[len(COMPILED) + 1:])
-            object.__setattr__(self, "name", COMPILED)
-        if isinstance(self.name, str) and self.name.lower() == COMPILED:
-            object.__setattr__(self, "name", COMPILED)
-            self._check_compiled()
-            return
-        if not isinstance(self.name, str) or self.name.lower() not in NAMES:
-            raise ValueError(f"generator must be one of {', '.join(NAMES)} or "
-                             f"{COMPILED}:DIR, got {self.name!r}")
-        if self.library is not None:
-            raise ValueError(f"library: only the generator {COMPILED} has one, got "
-                             f"{self.library!r} for {self.name!r}")
-        object.__setattr__(self, "name", self.name.lower())
-        if self.axis is not None and not isinstance(self.axis, Axis | AxisModel):
+    def __init__(self, name: str, axis: Axis | AxisModel | None = None,
+                 options: Mapping[str, Any] | None = None, **more: Any) -> None:
+        base, arg = _split(name)
+        entry = info(name)
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(f"options must be a mapping of option names to values, got "
+                            f"{type(options).__name__}")
+        given = dict(options or {})
+        clash = sorted(set(given) & set(more))
+        if clash:
+            raise ValueError(f"{', '.join(clash)}: given twice, in options and as a keyword")
+        given.update(more)
+        given = {k: v for k, v in given.items() if v is not None}  # None: not given
+        if arg is not None:
+            if entry.argument is None:
+                raise ValueError(f"generator {name!r}: {entry.label} takes no argument "
+                                 f"({base}, not {base}:…)")
+            if entry.argument in given:
+                raise ValueError(f"generator {name!r}: give the {entry.argument} once, as "
+                                 f"{base}:{entry.argument.upper()} or as {entry.argument}, "
+                                 f"not both")
+            given[entry.argument] = arg
+        if "jmax" in given and "jmax" not in entry.accepts:
+            if given["jmax"] == math.inf:
+                del given["jmax"]
+            else:
+                raise ValueError(_jmax_message(entry))
+        unknown = sorted(k for k in given if k not in entry.accepts)
+        if unknown:
+            took = ", ".join(entry.accepts) or "none"
+            raise ValueError(f"{', '.join(unknown)}: not an option of {entry.label} (it "
+                             f"accepts: {took})" + (f"; {entry.hint}" if entry.hint else ""))
+        stored = {}
+        for key, opt in entry.accepts.items():
+            if key not in given:
+                continue
+            value = opt.check(key, given[key])
+            if value is None or (isinstance(value, (str, int, float)) and value == opt.default
+                                 and type(value) is type(opt.default)):
+                continue
+            stored[key] = value
+        if axis is not None and not isinstance(axis, Axis | AxisModel):
             raise TypeError(f"axis must be an Axis or an AxisModel, got "
-                            f"{type(self.axis).__name__}")
-        object.__setattr__(self, "axis", as_model(self.axis))
-        _checks.instance("power", self.power, PowerModel, optional=True)
-        _checks.instance("tables", self.tables, PEOSTables, optional=True)
-        jmax = _checks._real("jmax", self.jmax)
-        if not jmax > 0:
-            raise ValueError(f"jmax must be > 0 (or inf) [m/s³], got {self.jmax!r}")
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, "
-                             f"got {self.backend!r}")
+                            f"{type(axis).__name__}")
+        model = as_model(axis)
+        if entry.prepare is not None:
+            model, stored = entry.prepare(model, stored)
+        if not entry.plans_on(model.kind):
+            raise ValueError(f"axis: {entry.label} plans on {' or '.join(entry.kinds)} models "
+                             f"only, got a {model.kind} model (TOMPC and EOMPC plan on any "
+                             f"model)")
+        object.__setattr__(self, "_name", entry.name)
+        object.__setattr__(self, "_axis", model)
+        object.__setattr__(self, "_options", types.MappingProxyType(stored))
 
-    def _check_compiled(self) -> None:
-        """A compiled generator: its folder holds an export; the rest is fixed in it."""
-        import os
+    # -- the value ---------------------------------------------------------------------
 
-        from eomotion.export import read_record
+    @property
+    def name(self) -> str:
+        """The registered name (lower case; ``compiled`` for ``compiled:DIR``)."""
+        return self._name
 
-        lib = self.library
-        if not isinstance(lib, str) or lib.strip() == "":
-            raise ValueError(f"generator {COMPILED} needs the export's folder: "
-                             f"{COMPILED}:DIR, got {lib!r}")
-        object.__setattr__(self, "library", os.path.abspath(os.path.expanduser(lib)))
-        record = read_record(lib)
-        axis = record["axis"]
-        model = AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]), float(axis["ymax"]))
-        given = as_model(self.axis)
-        if given != model and given != AxisModel.rigid():
-            raise ValueError(f"axis: the compiled {record['generator']} of {lib!r} plans on "
-                             f"the axis of its export (amax {model.amax:g}, vmax "
-                             f"{model.vmax:g}, ymax {model.ymax:g}); export again for another")
-        object.__setattr__(self, "axis", model)
-        fixed = [k for k, v in (("power", self.power), ("tables", self.tables))
-                 if v is not None] + (["jmax"] if self.jmax != math.inf else []) + (
-            ["backend"] if self.backend != "daqp" else [])
-        if fixed:
-            raise ValueError(f"{', '.join(fixed)}: the compiled {record['generator']} of "
-                             f"{lib!r} has them fixed in its export; export again to change "
-                             f"them")
-        object.__setattr__(self, "_record", record)
+    @property
+    def axis(self) -> AxisModel:
+        """The model it plans on."""
+        return self._axis
+
+    @property
+    def model(self) -> AxisModel:
+        """The model it plans on (as :attr:`axis`)."""
+        return self._axis
+
+    @property
+    def options(self) -> Mapping[str, Any]:
+        """The options given with another value than their default (read-only)."""
+        return self._options
+
+    @property
+    def info(self) -> GeneratorInfo:
+        """Its entry of the table: what it can do."""
+        return info(self._name)
+
+    def option(self, key: str) -> Any:
+        """The option ``key``: as given, else its default; ``ValueError`` if the generator
+        does not accept it."""
+        entry = self.info
+        if key not in entry.accepts:
+            raise ValueError(f"{key}: not an option of {entry.label} (it accepts: "
+                             f"{', '.join(entry.accepts) or 'none'})")
+        return self._options.get(key, entry.accepts[key].default)
+
+    def __getattr__(self, key: str) -> Any:
+        if key.startswith("_"):
+            raise AttributeError(key)
+        try:
+            entry = info(object.__getattribute__(self, "_name"))
+        except (AttributeError, ValueError):
+            raise AttributeError(key) from None
+        if key not in entry.accepts:
+            raise AttributeError(f"{type(self).__name__} of {entry.label} has no attribute "
+                                 f"{key!r} (its options: {', '.join(entry.accepts) or 'none'})")
+        return self._options.get(key, entry.accepts[key].default)
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        raise AttributeError(f"a GeneratorSpec is frozen (cannot set {key!r}); make another "
+                             f"with replace()")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GeneratorSpec):
+            return NotImplemented
+        return (self._name, self._axis, dict(self._options)) == (
+            other._name, other._axis, dict(other._options))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        opts = "".join(f", {k}={v!r}" for k, v in self._options.items())
+        return f"GeneratorSpec({self._name!r}, {self._axis!r}{opts})"
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # rebuilt through __init__ in a worker: the entry is looked up (and a plugin
+        # loaded) there
+        return (_rebuild, (self._name, self._axis, dict(self._options)))
 
     @property
     def label(self) -> str:
-        """The name as reports write it (upper case; ``EOMPC-C`` for a compiled EOMPC,
-        ``EOMPC-C32`` in single precision)."""
-        if self.name == COMPILED:
-            record = self._record or {}
-            bits = "32" if record.get("precision") == "single" else ""
-            return f"{str(record.get('generator')).upper()}-C{bits}"
-        return self.name.upper()
+        """The name as reports write it (upper case; ``EOMPC-C`` for a compiled EOMPC)."""
+        entry = self.info
+        return entry.label_of(self) if entry.label_of is not None else entry.label
 
-    def build(self) -> Generator:
-        """A fresh generator."""
-        from eomotion.generators.mpc.two_layer import EOMPC, TOMPC
-        from eomotion.generators.peos.law import PEOS
-        from eomotion.generators.ptos import PTOS
-        from eomotion.generators.ruckig_gen import RuckigGenerator
+    def replace(self, axis: Axis | AxisModel | None = None, **options: Any) -> GeneratorSpec:
+        """The spec with another model and/or options (an option given None returns to its
+        default)."""
+        merged = {**self._options, **options}
+        return GeneratorSpec(self._name, self._axis if axis is None else axis,
+                             {k: v for k, v in merged.items() if v is not None})
 
-        if self.name == COMPILED:
-            from eomotion.export.compiled import Compiled
+    def with_defaults(self, **offered: Any) -> GeneratorSpec:
+        """The spec with each ``offered`` option that the generator accepts and the spec
+        leaves at its default (None offers nothing); the others are ignored. The rally offers
+        its power model (EOMPC's objective) and tables (PEOS's) to every generator so."""
+        entry = self.info
+        take = {k: v for k, v in offered.items()
+                if v is not None and k in entry.accepts and k not in self._options}
+        return self.replace(**take) if take else self
 
-            assert self.library is not None
-            return Compiled(self.library)
-        axis: Axis | AxisModel = self.axis
-        if self.axis.is_rigid:
-            axis = self.axis.axis()  # the rigid generators' own value of the same limits
-        elif self.name in ("ptos", "peos"):
-            raise ValueError(f"axis: {self.label} plans on the rigid axis only, got a "
-                             f"{self.axis.kind} model (TOMPC and EOMPC plan on any model)")
-        if self.name == "ptos":
-            return PTOS(self.axis.axis())
-        if self.name == "peos":
-            return PEOS(self.axis.axis(), tables=self.tables)
-        if self.name == "tompc":
-            return TOMPC(axis, backend=self.backend)
-        if self.name == "eompc":
-            return EOMPC(axis, power=self.power, backend=self.backend)
-        return RuckigGenerator(axis, jmax=self.jmax, just_in_time=self.name == "ruckig-jit")
+    def build(self, *, adapt: Any = None) -> Generator:
+        """A fresh generator. ``adapt`` (a model source, ``model() -> PowerModel``) is handed
+        to a generator that adapts (:attr:`GeneratorInfo.adapts`); refused by the others."""
+        entry = self.info
+        if adapt is None:
+            return entry.factory(self._axis, **self._options)
+        if not entry.adapts:
+            raise ValueError(f"adapt needs a generator with a power model to adapt "
+                             f"({', '.join(which(lambda g: g.adapts))}), got {self._name}")
+        return entry.factory(self._axis, **self._options, adapt=adapt)
+
+    # -- JSON --------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as a JSON-able dict (tables and power model inline; ``library`` only for a
-        compiled generator)."""
-        out = {"name": self.name, "axis": self.axis.to_dict(),
-               "power": None if self.power is None else self.power.to_dict(),
-               "tables": None if self.tables is None else self.tables.to_dict(),
-               "jmax": None if math.isinf(self.jmax) else self.jmax,
-               "backend": self.backend}
-        if self.library is not None:
-            out["library"] = self.library
-        return out
+        """The spec as a JSON-able dict: ``name``, ``axis`` and the options given."""
+        entry = self.info
+        return {"name": self._name, "axis": self._axis.to_dict(),
+                **{k: entry.accepts[k].encode(v) for k, v in self._options.items()}}
 
     @classmethod
     def from_dict(cls, data: Any) -> GeneratorSpec:
-        """The spec of :meth:`to_dict`."""
-        if not isinstance(data, dict) or "name" not in data:
+        """The spec of :meth:`to_dict`; also of earlier eomotion's, which wrote ``power``,
+        ``tables``, ``jmax`` and ``backend`` for every generator (at their defaults for those
+        that do not take them, and Ruckig's jerk limit as ``jmax`` beside a rigid axis)."""
+        if not isinstance(data, dict) or not isinstance(data.get("name"), str):
             raise ValueError(f"a generator spec must be a dict with a 'name', got {data!r}")
-        unknown = set(data) - {"name", "axis", "power", "tables", "jmax", "backend", "library"}
-        if unknown:
-            raise ValueError(f"generator spec: unknown keys {sorted(unknown)}")
-        power = data.get("power")
-        tables = data.get("tables")
-        return cls(data["name"],
-                   AxisModel.from_dict(data["axis"]) if data.get("axis") else AxisModel.rigid(),
-                   None if power is None else PowerModel(
-                       **{k: power[k] for k in ("c0", "c1", "c2", "c3")}),
-                   None if tables is None else PEOSTables.from_dict(tables),
-                   math.inf if data.get("jmax") is None else data["jmax"],
-                   data.get("backend", "daqp"), data.get("library"))
+        entry = info(data["name"])
+        model = AxisModel.from_dict(data["axis"]) if data.get("axis") else AxisModel.rigid()
+        options: dict[str, Any] = {}
+        for key, value in data.items():
+            if key in ("name", "axis"):
+                continue
+            legacy_default = value is None or (key == "backend" and value == "daqp")
+            if key not in entry.accepts and key in _LEGACY and legacy_default:
+                continue  # an earlier eomotion's field of another generator, at its default
+            if key == "jmax" and "jmax" not in entry.accepts:
+                model = _jerk_model(entry, model, value)
+                continue
+            opt = entry.accepts.get(key)
+            if opt is None:
+                options[key] = value  # refused, by name, below
+            else:
+                options[key] = None if value is None else opt.decode(value)
+        try:
+            return cls(data["name"], model, options)
+        except ValueError as exc:
+            raise ValueError(f"generator spec: {exc}") from None
 
 
-def is_compiled(name: object) -> bool:
-    """Whether ``name`` is of the form ``compiled:DIR``."""
-    return isinstance(name, str) and name[:len(COMPILED) + 1].lower() == COMPILED + ":"
+_LEGACY = ("power", "tables", "jmax", "backend")
+"""The fields earlier eomotion wrote into every spec."""
 
 
-def build(name: str, axis: Axis | AxisModel | None = None, *, power: PowerModel | None = None,
-          tables: PEOSTables | None = None, jmax: float = math.inf,
-          backend: str = "daqp") -> Generator:
-    """A fresh generator: ``GeneratorSpec(name, axis, …).build()`` (see :class:`GeneratorSpec`).
-    """
-    return GeneratorSpec(name, as_model(axis), power, tables, jmax, backend).build()
+def _rebuild(name: str, axis: AxisModel, options: dict[str, Any]) -> GeneratorSpec:
+    return GeneratorSpec(name, axis, options)
 
 
-def kinds(name: str) -> tuple[str, ...]:
-    """The :class:`~eomotion.core.models.AxisModel` kinds the generator ``name`` (one of
-    :data:`NAMES`, any case) plans on: its class's ``kinds``. A compiled generator plans on
-    the rigid axis of its export."""
-    from eomotion.generators.base import GeneratorBase
-    from eomotion.generators.mpc.two_layer import EOMPC, TOMPC
-    from eomotion.generators.peos.law import PEOS
+def _jerk_model(entry: GeneratorInfo, model: AxisModel, jmax: Any) -> AxisModel:
+    """An earlier spec's ``jmax`` (Ruckig's jerk limit) as the model's."""
+    j = _checks._real("jmax", jmax)
+    if math.isinf(j) and j > 0:
+        return model
+    if not entry.plans_on("jerk_limited"):
+        raise ValueError(f"generator spec: {_jmax_message(entry)}")
+    if model.kind == "jerk_limited":
+        j = min(j, model.jmax)
+    elif not model.is_rigid:
+        raise ValueError(f"generator spec: jmax {j:g} beside a {model.kind} model")
+    return AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, j)
+
+
+def build(name: str, axis: Axis | AxisModel | None = None, **options: Any) -> Generator:
+    """A fresh generator: ``GeneratorSpec(name, axis, options).build()``."""
+    return GeneratorSpec(name, axis, options).build()
+
+
+def __getattr__(attr: str) -> Any:
+    if attr == "NAMES":  # the names of the moment (a plugin may have added some)
+        return plain_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {attr!r}")
+
+
+# -- the shipped generators -----------------------------------------------------------------
+
+def _power(name: str, value: Any) -> PowerModel:
+    return _checks.instance(name, value, PowerModel)
+
+
+def _tables(name: str, value: Any) -> Any:
+    from eomotion.generators.peos.tables import PEOSTables
+
+    return _checks.instance(name, value, PEOSTables)
+
+
+def _backend(name: str, value: Any) -> str:
+    if value not in BACKENDS:
+        raise ValueError(f"{name} must be one of {', '.join(BACKENDS)}, got {value!r}")
+    return str(value)
+
+
+def _blocking(name: str, value: Any) -> Any:
+    from eomotion.generators.mpc.blocking import Blocking
+
+    return _checks.instance(name, value, Blocking)
+
+
+def _ts(name: str, value: Any) -> float:
+    return _checks.positive(name, value)
+
+
+def _decode_power(data: Any) -> PowerModel:
+    if not isinstance(data, dict):
+        raise ValueError(f"power must be a power model's dict, got {data!r}")
+    return PowerModel(**{k: data[k] for k in ("c0", "c1", "c2", "c3")})
+
+
+def _decode_tables(data: Any) -> Any:
+    from eomotion.generators.peos.tables import PEOSTables
+
+    return PEOSTables.from_dict(data)
+
+
+def _encode_blocking(b: Any) -> dict[str, Any]:
+    import dataclasses
+
+    out = dataclasses.asdict(b)
+    out["fixed"] = None if b.fixed is None else list(b.fixed)
+    return out
+
+
+def _decode_blocking(data: Any) -> Any:
+    from eomotion.generators.mpc.blocking import Blocking
+
+    if not isinstance(data, dict):
+        raise ValueError(f"blocking must be a Blocking's dict, got {data!r}")
+    fixed = data.get("fixed")
+    return Blocking(**{**data, "fixed": None if fixed is None else tuple(fixed)})
+
+
+POWER = Option(None, _power, lambda p: p.to_dict(), _decode_power,
+               "the energy objective (default PowerModel.table1(), or the meter's)")
+TABLES = Option(None, _tables, lambda t: t.to_dict(), _decode_tables,
+                "PEOS's lookup tables (default the shipped ones)")
+BACKEND = Option("daqp", _backend, doc="the QP solver, one of " + ", ".join(BACKENDS))
+BLOCKING = Option(None, _blocking, _encode_blocking, _decode_blocking,
+                  "the horizons' blocking (default Blocking(): Nmax 35)")
+TS = Option(None, _ts, doc="the sample time and update period [s] (default 0.01)")
+
+
+def _rigid(model: AxisModel) -> Axis | AxisModel:
+    """The rigid generators' own value of a rigid model's limits (an ``Axis``)."""
+    return model.axis() if model.is_rigid else model
+
+
+def _ptos(model: AxisModel) -> Generator:
     from eomotion.generators.ptos import PTOS
+
+    return PTOS(model.axis())
+
+
+def _peos(model: AxisModel, **options: Any) -> Generator:
+    from eomotion.generators.peos.law import PEOS
+
+    return PEOS(model.axis(), **options)
+
+
+def _tompc(model: AxisModel, **options: Any) -> Generator:
+    from eomotion.generators.mpc.two_layer import TOMPC
+
+    return TOMPC(_rigid(model), **options)
+
+
+def _eompc(model: AxisModel, **options: Any) -> Generator:
+    from eomotion.generators.mpc.two_layer import EOMPC
+
+    return EOMPC(_rigid(model), **options)
+
+
+def _ruckig(model: AxisModel) -> Generator:
     from eomotion.generators.ruckig_gen import RuckigGenerator
 
-    if is_compiled(name) or (isinstance(name, str) and name.lower() == COMPILED):
-        return ("rigid",)
-    classes: dict[str, type[GeneratorBase]] = {
-        "ptos": PTOS, "peos": PEOS, "tompc": TOMPC, "eompc": EOMPC,
-        "ruckig": RuckigGenerator, "ruckig-jit": RuckigGenerator}
-    if not isinstance(name, str) or name.lower() not in classes:
-        raise ValueError(f"generator must be one of {', '.join(NAMES)} or {COMPILED}:DIR, "
-                         f"got {name!r}")
-    return tuple(classes[name.lower()].kinds)
+    return RuckigGenerator(_rigid(model))
+
+
+def _ruckig_jit(model: AxisModel) -> Generator:
+    from eomotion.generators.ruckig_gen import RuckigGenerator
+
+    return RuckigGenerator(_rigid(model), just_in_time=True)
+
+
+_MPC = {"backend": BACKEND, "blocking": BLOCKING, "ts": TS}
+register("ptos", _ptos, deadline=False, exports=True)
+register("peos", _peos, accepts={"tables": TABLES}, exports=True)
+register("tompc", _tompc, kinds=KINDS, accepts=_MPC, deadline=False, exports=True)
+register("eompc", _eompc, kinds=KINDS, accepts={"power": POWER, **_MPC}, adapts=True,
+         exports=True)
+register("ruckig", _ruckig, kinds=("rigid", "jerk_limited"), deadline=False)
+register("ruckig-jit", _ruckig_jit, kinds=("rigid", "jerk_limited"))

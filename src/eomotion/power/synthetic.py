@@ -38,14 +38,15 @@ def make_log(duration: float = 500.0, *, seed: int = 0, generators: tuple[str, .
              "peos"), meter: Meter | None = None, axis: Axis | None = None) -> SyntheticLog:
     """Simulate ``duration`` seconds of moves and read the meter."""
     from eomotion.core.models import as_model
-    from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import GeneratorSpec, plain_names
 
     meter = meter if meter is not None else Meter()
     axis = axis if axis is not None else Axis()
     duration = _checks.within("duration", duration, 1.0, 1e5, "s")
-    unknown = [g for g in generators if g not in ("ptos", "peos")]
+    known = plain_names()
+    unknown = [g for g in generators if g not in known]
     if not generators or unknown:
-        raise ValueError(f"generators must be some of ptos, peos, got {generators!r}")
+        raise ValueError(f"generators must be some of {', '.join(known)}, got {generators!r}")
     gens = [GeneratorSpec(g, as_model(axis)).build() for g in generators]
     rng = np.random.default_rng(seed)
     ys, vs, accs = [np.zeros(1)], [np.zeros(1)], []

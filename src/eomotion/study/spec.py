@@ -20,8 +20,20 @@ from dataclasses import dataclass, field, replace
 from eomotion.badminton.vision import REGIMES
 from eomotion.loop.sim import PLANT_RANGES
 
-GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS", "RUCKIG", "RUCKIG-JIT")
-"""Generators a study may play (the rally's names)."""
+
+def generators() -> tuple[str, ...]:
+    """Generators a study may play: the rally's names
+    (:func:`eomotion.badminton.play.generator_names`)."""
+    from eomotion.badminton.play import generator_names
+
+    return generator_names()
+
+
+def __getattr__(name: str) -> object:
+    if name == "GENERATORS":  # the registry's names of the moment
+        return generators()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 FACTORS = ("mass_ratio", "vision", "viscous", "coulomb", "encoder_noise", "power_model_error")
 """The factors, in the order of the result columns."""
 DEFAULTS: dict[str, float | str] = {"mass_ratio": 1.0, "vision": "default", "viscous": 0.0,
@@ -70,7 +82,7 @@ class StudySpec:
     Parameters
     ----------
     generators : tuple of str
-        Generators to play, each once, of :data:`GENERATORS`.
+        Generators to play, each once, of :func:`generators`.
     samples : int
         Rally seeds ``0 … samples − 1``, in [1, 100000].
     hits : int
@@ -94,9 +106,10 @@ class StudySpec:
         gens = self.generators
         if isinstance(gens, (str, bytes)) or not isinstance(gens, (tuple, list)):
             raise TypeError(f"study.generators must be a list of names, got {gens!r}")
-        bad = [g for g in gens if not isinstance(g, str) or g not in GENERATORS]
+        known = generators()
+        bad = [g for g in gens if not isinstance(g, str) or g not in known]
         if not gens or bad or len(set(gens)) != len(gens):
-            raise ValueError(f"study.generators must name some of {', '.join(GENERATORS)} "
+            raise ValueError(f"study.generators must name some of {', '.join(known)} "
                              f"once each, got {list(gens)!r}")
         object.__setattr__(self, "generators", tuple(gens))
         _integer("study.samples", self.samples, 1, MAX_SAMPLES)

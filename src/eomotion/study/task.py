@@ -18,6 +18,7 @@ import numpy as np
 
 from eomotion.badminton.rally import MISS_TOL, Hit, RallySettings, make_scenario, run_generator
 from eomotion.core.power import PowerModel
+from eomotion.generators.registry import info
 from eomotion.loop.sim import Plant
 from eomotion.study.spec import FACTORS, MAX_TASKS, StudySpec
 
@@ -131,7 +132,8 @@ def run_task(spec: StudySpec, sample: int, combo: int,
     model = model_power(true, error, signs) if error > 0.0 else None
     rows = []
     for name in spec.generators:
-        tables = _peos_tables(model) if name == "PEOS" and model is not None else None
+        takes_tables = info(name).takes("tables")  # PEOS's, re-tuned on the wrong model
+        tables = _peos_tables(model) if takes_tables and model is not None else None
         t0 = time.perf_counter()
         run = run_generator(name, hits_, settings, power=true, model_power=model, tables=tables,
                             plant=None if plant.nominal else plant, noise_seed=sample)
