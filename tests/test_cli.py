@@ -52,7 +52,7 @@ def test_interrupt_while_building_the_parser_is_one_line(capsys, monkeypatch):
     """Ctrl-C while the library loads (the parser imports it) is one line, exit 130."""
     import eomotion.cli.app as cli
 
-    def interrupted(commands):
+    def interrupted():
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "build_parser", interrupted)

@@ -432,10 +432,10 @@ def test_bench_with_casadi_times_both_and_says_nothing(capsys, monkeypatch):
 def test_a_broken_pipe_that_is_not_the_output_is_an_error():
     """A pipe to another process (a worker) that breaks while stdout is fine is a failure
     said in one line, exit 2: only the output's own reader going away is quiet."""
-    code = ("import sys, eomotion.cli.app as cli\n"
+    code = ("import sys, eomotion.cli.app as cli, eomotion.cli.bench as bench\n"
             "def broken(args):\n"
             "    raise BrokenPipeError(32, 'Broken pipe')\n"
-            "cli._cmd_bench = broken\n"
+            "bench.command = broken\n"
             "sys.exit(cli.main(['bench', '--quick']))\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120, env=_env(), check=False)

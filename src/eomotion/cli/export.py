@@ -5,6 +5,42 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
+
+from eomotion.cli._args import EXPORT_CHOICES, _command, _path
+from eomotion.cli._inputs import _model_file, _power, _tables
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``export`` to the sub-commands ``sub``."""
+    e = _command(sub, "export")
+    e.add_argument("--generator", required=True, type=str.lower, choices=EXPORT_CHOICES,
+                   help="the generator to export")
+    e.add_argument("--out", type=_path, required=True, metavar="DIR",
+                   help="folder to write (refused if it exists, unless --force)")
+    e.add_argument("--axis", type=_path, default=None, metavar="FILE.json",
+                   help='the rigid axis, e.g. {"kind": "rigid", "amax": 30, "vmax": 3, '
+                        '"ymax": 1.9} (default: the default axis)')
+    e.add_argument("--power-model", type=_path, default=None, metavar="FILE",
+                   help="eompc: power model JSON of its objective (default: Table 1)")
+    e.add_argument("--tables", type=_path, default=None, metavar="FILE",
+                   help="peos: lookup tables (default: the shipped ones)")
+    e.add_argument("--precision", default="double", choices=("double", "single"),
+                   help="double (default: the Python generator's arithmetic) or single "
+                        "(float, no heap at all)")
+    e.add_argument("--n-max", type=int, default=None, metavar="N",
+                   help="tompc, eompc: at most N blocks per horizon, in [2, 200] (default 35; "
+                        "30 keeps a single-precision EOMPC within 32 kB of RAM)")
+    e.add_argument("--daqp-src", type=_path, default=None, metavar="DIR",
+                   help="DAQP's C sources of the installed version (a folder, or "
+                        "daqp-<version>.tar.gz; default: $EOMOTION_DAQP_SRC, the cache, "
+                        "pip download)")
+    e.add_argument("--force", action="store_true",
+                   help="replace an earlier export in --out (what it did not write is kept)")
+    e.add_argument("--build", action="store_true",
+                   help="also build it with CMake into DIR/build")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=command)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -12,7 +48,6 @@ def command(args: argparse.Namespace) -> int:
     import os
     import time
 
-    from eomotion.cli.app import _model_file, _power, _tables
     from eomotion.core._io import dumps_json
     from eomotion.core.models import AxisModel
     from eomotion.export import BUILD_DIR, build_export, export, read_record

@@ -1,6 +1,6 @@
 """``eomotion study``: run or resume a study, redraw its report, print the example spec.
 
-Kept apart from :mod:`eomotion.cli.app` (which only dispatches here) so that the study's imports
+Its library imports sit inside :func:`command`, so that the study's imports
 (Dask, pyarrow) load only when it is asked for; without them (the extra ``eomotion[study]``)
 it says so in one line, exit 2. ``--example`` needs neither.
 """
@@ -11,6 +11,31 @@ import argparse
 import signal
 import sys
 from pathlib import Path
+from typing import Any
+
+from eomotion.cli._args import _command, _int_at_least, _path
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``study`` to the sub-commands ``sub``."""
+    s = _command(sub, "study", description="eomotion study SPEC.toml --out DIR runs (or resumes) a "
+                                   "study; eomotion study DIR --report redraws its report; "
+                                   "eomotion study --example prints an example spec.")
+    s.add_argument("source", nargs="?", type=_path, default=None, metavar="SPEC_OR_DIR",
+                   help="the spec (TOML), or with --report the study folder")
+    s.add_argument("--out", type=_path, default=None, metavar="DIR",
+                   help="study folder: results.parquet, summary.json, report.html")
+    s.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on an existing Dask cluster (default: a local one)")
+    s.add_argument("--workers", type=_int_at_least(1), default=None,
+                   help="local worker processes (default: one per core)")
+    s.add_argument("--force", action="store_true",
+                   help="replace the results of another spec in --out")
+    s.add_argument("--report", action="store_true",
+                   help="redraw summary and report of the study folder SPEC_OR_DIR")
+    s.add_argument("--example", action="store_true", help="print the example spec")
+    s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    s.set_defaults(func=command)
 
 
 def command(args: argparse.Namespace) -> int:

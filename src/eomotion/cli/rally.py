@@ -1,0 +1,141 @@
+"""``eomotion rally``: play the paper's badminton rally, write its results and report
+(:mod:`eomotion.badminton.play`)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from eomotion.cli._args import _command, _finite, _finite_or_inf, _int_at_least, _path
+from eomotion.cli._inputs import _power, _tables
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``rally`` to the sub-commands ``sub``."""
+    from eomotion.badminton.play import GENERATOR_NAMES
+    from eomotion.badminton.rally import RallySettings
+    from eomotion.badminton.vision import REGIMES
+
+    r = _command(sub, "rally")
+    r.add_argument("--seed", type=_int_at_least(0), default=0,
+                   help="seed of shots and measurements (0)")
+    r.add_argument("--hits", type=_int_at_least(1), default=84,
+                   help="shuttles to intercept (84)")
+    r.add_argument("--generators", default=",".join(GENERATOR_NAMES), metavar="LIST",
+                   help=f"comma-separated, of {', '.join(GENERATOR_NAMES)} and "
+                        f"compiled:DIR (an export built in DIR) (default: the named ones)")
+    r.add_argument("--tables", type=_path, default=None, metavar="FILE",
+                   help="PEOS lookup tables")
+    r.add_argument("--power-model", type=_path, default=None, metavar="FILE",
+                   help="power model JSON for EOMPC and the energies (default: Table 1)")
+    r.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
+                   help="jerk limit of the Ruckig generators [m/s³] (default: none)")
+    r.add_argument("--drift", default=None, metavar="SPEC",
+                   help="the plant's power model drifts linearly over the rally, e.g. "
+                        "'c3=+50%%,c1=+20%%' (c0, c1, c3); energies use the drifting model")
+    r.add_argument("--adapt", action="store_true",
+                   help="EOMPC estimates its power model online from the drive's meter")
+    r.add_argument("--no-bound", action="store_true", help="leave out the BOUND row")
+    r.add_argument("--homing", type=_finite, default=RallySettings.homing_time, metavar="S",
+                   help=f"homing time after a hit [s] (default {RallySettings.homing_time:g})")
+    r.add_argument("--out", type=_path, default=None, metavar="DIR",
+                   help="output folder (default: a new eomotion-out/rally-<time>)")
+    r.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    r.add_argument("--json", action="store_true", help="print the JSON summary")
+    r.add_argument("--workers", type=_int_at_least(1), default=None,
+                   help="parallel processes (default: one per core)")
+    r.add_argument("--vision", default="default", choices=tuple(REGIMES),
+                   help="vision regime: default (benign), paper (estimates from the "
+                        "opponent's hit on, as the paper describes), poor (docs/rally.md)")
+    r.set_defaults(func=command)
+
+
+def command(args: argparse.Namespace) -> int:
+    """Run ``eomotion rally``."""
+    from tqdm import tqdm
+
+    from eomotion.badminton.play import (
+        GENERATOR_NAMES,
+        check_output_folder,
+        format_table,
+        new_output_folder,
+        play,
+        write_results,
+    )
+    from eomotion.badminton.rally import RallySettings
+    from eomotion.core._io import dumps_json
+    from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import is_compiled
+
+    settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,
+                             vision=args.vision)
+    names = list(dict.fromkeys(n.strip() if is_compiled(n.strip()) else n.strip().upper()
+                               for n in args.generators.split(",") if n.strip()))
+    unknown = [n for n in names if n not in GENERATOR_NAMES and not is_compiled(n)]
+    if not names or unknown:
+        raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
+                         f"compiled:DIR, got {args.generators!r}")
+    if args.adapt and "EOMPC" not in names:  # as move --adapt: never a flag that does nothing
+        raise ValueError(f"--adapt needs EOMPC in --generators (the generator with a power "
+                         f"model to adapt), got --generators {args.generators}")
+    for name in names:
+        if is_compiled(name):  # an export that is not built fails now, not in a worker
+            from eomotion.export.compiled import Compiled
+
+            Compiled(name.split(":", 1)[1]).close()
+    # everything a worker would read is checked here, before any simulation
+    if "PEOS" in names:  # the file, and the axis
+        GeneratorSpec("peos", tables=_tables(args.tables, "--tables", note=True)).build()
+    elif args.tables is not None:
+        _tables(args.tables, "--tables")
+    _power(args.power_model).check_spends(
+        "the default power model" if args.power_model is None
+        else f"--power-model {args.power_model!r}")
+    if args.drift is not None:
+        from eomotion.core.drift import Drift
+
+        Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
+    if "EOMPC" in names and args.power_model is not None:
+        # a model EOMPC refuses fails now
+        GeneratorSpec("eompc", power=_power(args.power_model)).build()
+    out = Path(args.out) if args.out is not None else new_output_folder()
+    check_output_folder(out, force=args.force)
+    bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",
+               file=sys.stderr, disable=None)
+
+    def progress(done: int, total: int) -> None:
+        bar.n = done
+        bar.refresh()
+
+    try:
+        result = play(settings, names, tables=None if args.tables is None
+                      else _tables(args.tables, "--tables"), power=_power(args.power_model),
+                      workers=args.workers, jmax=args.jmax, with_bound=not args.no_bound,
+                      progress=progress, drift=args.drift, adapt=args.adapt)
+    except KeyboardInterrupt:
+        bar.close()
+        print("eomotion: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    finally:
+        bar.close()
+    s = result.summary
+    brief = dumps_json({"hits": s["hits"], "seed": s["seed"], **{
+        k: s.get(k) for k in ("settings", "drift", "adapt", "power_model", "paper_comparable",
+                              "not_comparable")}, "generators": {
+        name: {k: g.get(k) for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
+                                     "max_abs_error_m", "fallback_steps", "gap_to_bound",
+                                     "loss_gap_to_bound", "limit_violations",
+                                     "paper_energy_kJ", "paper_missed_hits", "estimate",
+                                     "estimate_std", "true_model_end")
+               if k in g}
+        for name, g in s["generators"].items()}}, indent=None)
+    folder = write_results(result, out, force=args.force)
+    if args.json:
+        print(brief)
+    else:
+        print(format_table(result.summary, result.run_time_s))
+        print(f"\nresults and report: {folder / 'report.html'}")
+    return 0
