@@ -33,7 +33,9 @@ def add_parser(sub: Any) -> None:
     r.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON for EOMPC and the energies (default: Table 1)")
     r.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",
-                   help="jerk limit of the Ruckig generators [m/s³] (default: none)")
+                   help="jerk limit [m/s³] of the axis of the peers that plan on a "
+                        "jerk-limited one, Ruckig (the paper's four play on the rigid axis) "
+                        "(default: none)")
     r.add_argument("--drift", default=None, metavar="SPEC",
                    help="the plant's power model drifts linearly over the rally, e.g. "
                         "'c3=+50%%,c1=+20%%' (c0, c1, c3); energies use the drifting model")

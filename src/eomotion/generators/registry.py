@@ -10,13 +10,19 @@ what the generator accepts.
 Adding a generator
 ------------------
 One module with the generator (a class of the protocol of :mod:`eomotion.generators.base`),
-and one call::
+and one call; here PTOS with its period as an option::
 
-    from eomotion.generators.registry import Option, register
+    from eomotion.generators.ptos import PTOS
+    from eomotion.generators.registry import GeneratorSpec, Option, register
 
-    register("mine", lambda model, **options: Mine(model.axis(), **options),
-             kinds=("rigid",), accepts={"gain": Option(1.0, check=positive)},
-             deadline=True)
+    def period(name, value):  # an option's check: the value kept, or an error naming it
+        if not 0.0 < value <= 0.01:
+            raise ValueError(f"{name} must be in (0, 0.01] s, got {value!r}")
+        return float(value)
+
+    register("ptos-slow", lambda model, **options: PTOS(model.axis(), **options),
+             kinds=("rigid",), accepts={"dt": Option(1e-3, period)}, deadline=False)
+    GeneratorSpec("ptos-slow", dt=2e-3).build()   # and move, the rally, the contract test
 
 ``register(name, factory, *, kinds=("rigid",), accepts=None, deadline=True, adapts=False,
 exports=False, label=None, argument=None, prepare=None, hint="", replace=False) ->
@@ -62,48 +68,15 @@ from typing import Any
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
 from eomotion.core.models import KINDS, AxisModel, as_model
-from eomotion.core.power import PowerModel
+from eomotion.generators._options import BACKEND, BACKENDS, BLOCKING, POWER, TABLES, TS, Option
 from eomotion.generators.base import Generator
 
 ENTRY_POINTS = "eomotion.generators"
 """The entry-point group of generators other packages register (loaded lazily)."""
-BACKENDS = ("daqp", "qpoases")
-"""QP solvers of TOMPC and EOMPC."""
 
-
-def _same(value: Any) -> Any:
-    return value
-
-
-def _anything(name: str, value: Any) -> Any:
-    return value
-
-
-@dataclass(frozen=True)
-class Option:
-    """One option a generator accepts.
-
-    Parameters
-    ----------
-    default : object
-        Its value when not given (None: the generator's own default). A spec stores only the
-        options given with another value.
-    check : callable
-        ``check(name, value) -> value``: the value to store, or ``TypeError``/``ValueError``
-        naming ``name``, the value and what is allowed.
-    encode, decode : callable
-        The value to its JSON form and back (:meth:`GeneratorSpec.to_dict`, ``from_dict``).
-    doc : str
-        What it is, in a few words.
-    """
-
-    default: Any = None
-    check: Callable[[str, Any], Any] = _anything
-    encode: Callable[[Any], Any] = _same
-    decode: Callable[[Any], Any] = _same
-    doc: str = ""
-
-
+__all__ = ["BACKENDS", "ENTRY_POINTS", "GeneratorInfo", "GeneratorSpec", "Option",
+           "argument_names", "build", "has_argument", "info", "kinds", "names", "plain_names",
+           "register", "unregister", "which"]
 @dataclass(frozen=True)
 class GeneratorInfo:
     """An entry of the table: what :func:`register` was given (see the module's docstring)."""
@@ -221,9 +194,8 @@ def _choices() -> list[str]:
 
 
 def names(*, plugins: bool = True) -> tuple[str, ...]:
-    """Every registered name, in registration order (the shipped ones first); with
-    ``plugins`` after loading the entry points. A name with an ``argument`` is given as
-    ``NAME:ARG``."""
+    """Every registered name, in registration order (the shipped ones first), ``compiled``
+    too; with ``plugins`` after loading the entry points (:data:`ENTRY_POINTS`)."""
     if plugins:
         _load_plugins()
     return tuple(_TABLE)
@@ -407,7 +379,8 @@ class GeneratorSpec:
         return (self._name, self._axis, dict(self._options)) == (
             other._name, other._axis, dict(other._options))
 
-    __hash__ = None  # type: ignore[assignment]
+    def __hash__(self) -> int:  # as a frozen value's (TypeError for unhashable options)
+        return hash((self._name, self._axis, tuple(sorted(self._options.items()))))
 
     def __repr__(self) -> str:
         opts = "".join(f", {k}={v!r}" for k, v in self._options.items())
@@ -523,71 +496,6 @@ def __getattr__(attr: str) -> Any:
 
 
 # -- the shipped generators -----------------------------------------------------------------
-
-def _power(name: str, value: Any) -> PowerModel:
-    return _checks.instance(name, value, PowerModel)
-
-
-def _tables(name: str, value: Any) -> Any:
-    from eomotion.generators.peos.tables import PEOSTables
-
-    return _checks.instance(name, value, PEOSTables)
-
-
-def _backend(name: str, value: Any) -> str:
-    if value not in BACKENDS:
-        raise ValueError(f"{name} must be one of {', '.join(BACKENDS)}, got {value!r}")
-    return str(value)
-
-
-def _blocking(name: str, value: Any) -> Any:
-    from eomotion.generators.mpc.blocking import Blocking
-
-    return _checks.instance(name, value, Blocking)
-
-
-def _ts(name: str, value: Any) -> float:
-    return _checks.positive(name, value)
-
-
-def _decode_power(data: Any) -> PowerModel:
-    if not isinstance(data, dict):
-        raise ValueError(f"power must be a power model's dict, got {data!r}")
-    return PowerModel(**{k: data[k] for k in ("c0", "c1", "c2", "c3")})
-
-
-def _decode_tables(data: Any) -> Any:
-    from eomotion.generators.peos.tables import PEOSTables
-
-    return PEOSTables.from_dict(data)
-
-
-def _encode_blocking(b: Any) -> dict[str, Any]:
-    import dataclasses
-
-    out = dataclasses.asdict(b)
-    out["fixed"] = None if b.fixed is None else list(b.fixed)
-    return out
-
-
-def _decode_blocking(data: Any) -> Any:
-    from eomotion.generators.mpc.blocking import Blocking
-
-    if not isinstance(data, dict):
-        raise ValueError(f"blocking must be a Blocking's dict, got {data!r}")
-    fixed = data.get("fixed")
-    return Blocking(**{**data, "fixed": None if fixed is None else tuple(fixed)})
-
-
-POWER = Option(None, _power, lambda p: p.to_dict(), _decode_power,
-               "the energy objective (default PowerModel.table1(), or the meter's)")
-TABLES = Option(None, _tables, lambda t: t.to_dict(), _decode_tables,
-                "PEOS's lookup tables (default the shipped ones)")
-BACKEND = Option("daqp", _backend, doc="the QP solver, one of " + ", ".join(BACKENDS))
-BLOCKING = Option(None, _blocking, _encode_blocking, _decode_blocking,
-                  "the horizons' blocking (default Blocking(): Nmax 35)")
-TS = Option(None, _ts, doc="the sample time and update period [s] (default 0.01)")
-
 
 def _rigid(model: AxisModel) -> Axis | AxisModel:
     """The rigid generators' own value of a rigid model's limits (an ``Axis``)."""
