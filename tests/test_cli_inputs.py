@@ -211,6 +211,8 @@ def test_kinds_are_what_the_generators_accept() -> None:
                 accepted = False
             assert accepted == (kind in kinds(name)), (name, kind)
     assert kinds("tompc") == kinds("eompc") == tuple(KINDS)
+    import eomotion.export  # noqa: F401  (registers compiled:DIR, as its entry point does)
+
     assert kinds("compiled:/any") == ("rigid",)
     with pytest.raises(ValueError, match="generator must be one of"):
         kinds("nope")
