@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from eomotion.core.axis import Axis
-from eomotion.generators.mpc.two_layer import EOMPC, TOMPC, Blocking
+from eomotion.generators.mpc.two_layer import EOMPC, TOMPC, Blocking, _TwoLayerMPC
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,8 @@ def standard_moves(axis: Axis) -> list[tuple[float, float, float, float, float]]
     return [c for c in cases if abs(c[0] + c[1] * abs(c[1]) / (2 * axis.amax)) < axis.ymax]
 
 
-def time_generator(gen, moves) -> tuple[np.ndarray, np.ndarray]:
+def time_generator(gen: _TwoLayerMPC, moves: list[tuple[float, float, float, float, float]]
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Per-step wall times [s] and QP counts of ``gen`` over ``moves``, up to each deadline."""
     lat, qps = [], []
     for y0, v0, target, deadline, after in moves:
@@ -80,7 +81,8 @@ def time_generator(gen, moves) -> tuple[np.ndarray, np.ndarray]:
     return np.array(lat), np.array(qps)
 
 
-def _summary(name, gen, backend, n_max, lat, qps) -> Latency:
+def _summary(name: str, gen: _TwoLayerMPC, backend: str, n_max: int, lat: np.ndarray,
+             qps: np.ndarray) -> Latency:
     # Steps that solve no QP (at rest at the target) would flatter the median: left out.
     lat, qps = lat[qps > 0], qps[qps > 0]
     us = lat * 1e6

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -54,19 +55,19 @@ class Crossing:
 
 
 def fly(state0: np.ndarray, t_end: float, *, u_inf: float = TERMINAL_SPEED,
-        t_eval: np.ndarray | None = None):
+        t_eval: np.ndarray | None = None) -> Any:
     """Integrate a flight from ``state0`` for ``t_end`` seconds (stops at the floor).
 
     Returns SciPy's solution object (DOP853, dense output on, ``rtol`` 1e-9).
     """
-    def floor(t, s):
+    def floor(t: float, s: np.ndarray) -> float:
         return s[2]
 
     # solve_ivp reads its event settings from attributes of the event function
     setattr(floor, "terminal", True)  # noqa: B010
     setattr(floor, "direction", -1)  # noqa: B010
 
-    def plane(t, s):
+    def plane(t: float, s: np.ndarray) -> float:
         return s[0]
 
     setattr(plane, "terminal", False)  # noqa: B010

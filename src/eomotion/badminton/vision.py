@@ -164,7 +164,7 @@ def measure(state0: np.ndarray, t_cross: float, rng: np.random.Generator,
     return frames, pos + rng.normal(0.0, 1.0, pos.shape) * sigma[:, None]
 
 
-def _acc(vx, vy, vz, k):
+def _acc(vx: float, vy: float, vz: float, k: float) -> tuple[float, float, float]:
     s = math.sqrt(vx * vx + vy * vy + vz * vz)
     return -k * s * vx, -k * s * vy, -k * s * vz - G
 

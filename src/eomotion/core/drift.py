@@ -16,6 +16,7 @@ from __future__ import annotations
 import itertools
 import re
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -27,6 +28,21 @@ DRIFTING = ("c0", "c1", "c3")
 CHANGE_RANGE = (-0.9, 10.0)
 """Allowed relative change at the end of the drift [-]: −90 % … +1000 %."""
 _ITEM = re.compile(r"^\s*(c[0-3])\s*=\s*([+-]?\d+(?:\.\d*)?(?:[eE][+-]?\d+)?)\s*(%?)\s*$")
+
+
+class _Sampled(Protocol):
+    """What :meth:`Drift.trace_energy` reads of a trace (:class:`eomotion.loop.sim.Trace`)."""
+
+    @property
+    def dt(self) -> float: ...
+    @property
+    def t(self) -> np.ndarray: ...
+    @property
+    def v(self) -> np.ndarray: ...
+    @property
+    def a(self) -> np.ndarray: ...
+    @property
+    def u(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -104,7 +120,7 @@ class Drift:
                                                     + float(self.factor("c0", b)))
                          for a, b in itertools.pairwise(pts)))
 
-    def trace_energy(self, base: PowerModel, trace, t0: float) -> np.ndarray:
+    def trace_energy(self, base: PowerModel, trace: _Sampled, t0: float) -> np.ndarray:
         """Cumulative energy [kJ] of a simulated window starting at time ``t0`` [s], metered
         with the drifting model: each step's exact terms (as ``PowerModel.step_losses``)
         with the coefficients at the step's start. Shape like ``trace.t``."""

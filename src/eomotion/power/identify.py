@@ -227,7 +227,8 @@ def regressors(v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
             "a*v": a * v, "a*|v|": a * av, "v*|v|": v * av}
 
 
-def _ols(x: np.ndarray, p: np.ndarray):
+def _ols(x: np.ndarray, p: np.ndarray
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
     n, k = x.shape
     coef, _, rank, _ = np.linalg.lstsq(x, p, rcond=None)
     if rank < k:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -75,7 +76,7 @@ def make_log(duration: float = 500.0, *, seed: int = 0, generators: tuple[str, .
 
 
 def write_log(log: SyntheticLog, path: str | os.PathLike, *, overwrite: bool = False,
-              with_va: bool = False):
+              with_va: bool = False) -> Path:
     """Write ``t, y, P`` (or ``t, v, a, P``) as CSV, atomically."""
     if with_va:
         cols, header = np.column_stack([log.t, log.v, log.a, log.P]), "t,v,a,P"

@@ -29,14 +29,19 @@ import os
 import re
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from eomotion.core._io import dumps_json
 from eomotion.study import require
 from eomotion.study.spec import FACTORS, StudySpec, from_dict
 from eomotion.study.task import COLUMNS, run_task, scenario
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+    from distributed import Client, LocalCluster
 
 require()  # Dask and pyarrow come with the extra eomotion[study]: say so, in one line
 
@@ -82,7 +87,7 @@ def part_name(sample: int, combo: int) -> str:
     return f"part-s{sample:06d}-c{combo:05d}.parquet"
 
 
-def schema():
+def schema() -> pa.Schema:
     """The results' pyarrow schema (:data:`eomotion.study.task.COLUMNS`)."""
     import pyarrow as pa
 
@@ -235,7 +240,7 @@ def write_part(folder: str | os.PathLike, sample: int, combo: int, rows: list[di
     return path
 
 
-def load_results(folder: str | os.PathLike):
+def load_results(folder: str | os.PathLike) -> pa.Table:
     """The stored results as one pyarrow Table, sorted by sample, the spec's order of the
     level combinations (:meth:`StudySpec.combos`) and its generator order."""
     import pyarrow as pa
@@ -276,7 +281,7 @@ def pending_tasks(spec: StudySpec, done: Iterable[tuple[int, int]],
     return sorted(todo, key=lambda t: (t[0], vision.index(combos[t[1]]["vision"]), t[1]))
 
 
-def local_cluster(workers: int):
+def local_cluster(workers: int) -> LocalCluster:
     """A ``LocalCluster`` of ``workers`` single-threaded processes on free ports, quiet."""
     from distributed import LocalCluster
 
@@ -381,8 +386,8 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
                     n_workers)
 
 
-def execute(client, spec: StudySpec, folder: Path, todo: list[tuple[int, int]],
-            tick=None) -> int:
+def execute(client: Client, spec: StudySpec, folder: Path, todo: list[tuple[int, int]],
+            tick: Callable[[int], object] | None = None) -> int:
     """Run ``todo`` on a connected Dask ``client``, writing each part as it completes.
 
     Returns the tasks completed. A failing task cancels the rest and raises

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,6 +20,9 @@ from eomotion.badminton.rally import MISS_TOL, Hit, RallySettings, make_scenario
 from eomotion.core.power import PowerModel
 from eomotion.loop.sim import Plant
 from eomotion.study.spec import FACTORS, MAX_TASKS, StudySpec
+
+if TYPE_CHECKING:
+    from eomotion.generators.peos.tables import PEOSTables
 
 POWER_SIGN_STREAM = 0x5EED
 """Second entry of the seed of the power-model error signs (``[sample, POWER_SIGN_STREAM]``)."""
@@ -68,7 +71,7 @@ def scenario(sample: int, hits: int, vision: str) -> tuple[Hit, ...]:
 
 
 @functools.lru_cache(maxsize=16)
-def _peos_tables(model: PowerModel):
+def _peos_tables(model: PowerModel) -> PEOSTables:
     """PEOS's tables re-tuned on a (wrong) power model, the shipped tables' seed and settings.
 
     On Table 1 itself this gives the shipped tables exactly (tested, slow).
