@@ -95,6 +95,8 @@ class Axis:
     ymax : float
         Stroke limit ŷ [m]: positions lie in [-ymax, ymax]. Default 1.9.
 
+    Notes
+    -----
     The limits must lie in the ranges of :func:`check_limits` (where every generator is
     proven to work); others raise ``ValueError`` naming the field, its value and the range.
     """

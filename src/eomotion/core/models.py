@@ -157,6 +157,8 @@ class AxisModel:
         load_share : float
             Load share of the total mass ``m_l`` [-], in :data:`LOAD_SHARE_RANGE`.
 
+        Notes
+        -----
         The limits as for :meth:`rigid`; the deflection full force holds,
         ``â/((2πf)²·m_m)``, at most :data:`DEFLECTION_MAX`·ŷ.
         """
@@ -210,6 +212,8 @@ class AxisModel:
         acceleration : int or None
             Index of the equivalent-acceleration state (default: the input).
 
+        Notes
+        -----
         Raises ``ValueError`` for shapes that do not match, NaN or infinite entries, an
         uncontrollable pair, no single rest direction with a nonzero position, or limits
         outside the accepted ranges: the boxes of the position, the velocity and the

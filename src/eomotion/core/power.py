@@ -46,6 +46,8 @@ class PowerModel:
     c3 : float
         Acceleration-squared coefficient [kW s⁴/m²] (copper loss). In [0, 1e3].
 
+    Notes
+    -----
     A real number is required (``TypeError`` otherwise, bools and strings included); a value
     outside its range raises ``ValueError`` naming the coefficient (:data:`COEFF_MAX`).
     """

@@ -115,6 +115,8 @@ class Plant:
     noise : float
         Encoder noise, standard deviation [m], in [0, 0.01]. Default 0.
 
+    Notes
+    -----
     The ranges are :data:`PLANT_RANGES`; a value outside raises ``ValueError`` naming it, a
     non-number ``TypeError``. A light plant (``mass_ratio < 1``) with a high
     ``Loop.bandwidth_hz`` can still make the loop unstable (0.5 above about 45 Hz).

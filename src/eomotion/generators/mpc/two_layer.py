@@ -420,6 +420,8 @@ class EOMPC(_TwoLayerMPC):
     adapt_tol : float
         Relative change of ``c1`` or ``c3`` that re-weights the objective. Default 1e-3.
 
+    Notes
+    -----
     With ``time_to_go=None``, or a deadline that cannot be met, EOMPC moves exactly as TOMPC.
     """
 

@@ -533,6 +533,8 @@ def spatial_average(x: np.ndarray, f: np.ndarray, settings: TuneSettings, *,
     settings : TuneSettings
         Grid, neighbour count, bounds (the clip range of the tables).
 
+    Notes
+    -----
     For each grid point ``(T_g, y_g[, v_g])`` the ``neighbours`` nearest points, every axis
     scaled by its grid range (so that seconds, metres and metres per second weigh alike), get
     one least-squares plane per map — ``p0 + p1 T + p2 y (+ p3 v0)`` — evaluated at the grid
