@@ -8,11 +8,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
 from eomotion.core.axis import Axis
-from eomotion.generators.mpc.two_layer import EOMPC, TOMPC, Blocking, _TwoLayerMPC
+from eomotion.core.models import AxisModel
+from eomotion.generators.mpc.blocking import Blocking
+from eomotion.generators.registry import GeneratorSpec
+
+MPCS = ("eompc", "tompc")
+"""The generators timed, in the table's order (built through the registry)."""
 
 
 @dataclass(frozen=True)
@@ -64,9 +70,10 @@ def standard_moves(axis: Axis) -> list[tuple[float, float, float, float, float]]
     return [c for c in cases if abs(c[0] + c[1] * abs(c[1]) / (2 * axis.amax)) < axis.ymax]
 
 
-def time_generator(gen: _TwoLayerMPC, moves: list[tuple[float, float, float, float, float]]
+def time_generator(gen: Any, moves: list[tuple[float, float, float, float, float]]
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-step wall times [s] and QP counts of ``gen`` over ``moves``, up to each deadline."""
+    """Per-step wall times [s] and QP counts of ``gen`` (an MPC: its ``step_plan``) over
+    ``moves``, up to each deadline."""
     lat, qps = [], []
     for y0, v0, target, deadline, after in moves:
         gen.reset(y0, v0)
@@ -81,7 +88,7 @@ def time_generator(gen: _TwoLayerMPC, moves: list[tuple[float, float, float, flo
     return np.array(lat), np.array(qps)
 
 
-def _summary(name: str, gen: _TwoLayerMPC, backend: str, n_max: int, lat: np.ndarray,
+def _summary(name: str, gen: Any, backend: str, n_max: int, lat: np.ndarray,
              qps: np.ndarray) -> Latency:
     # Steps that solve no QP (at rest at the target) would flatter the median: left out.
     lat, qps = lat[qps > 0], qps[qps > 0]
@@ -113,23 +120,24 @@ def run(*, n_max_list: tuple[int, ...] = (35, 70, 140), with_1khz: bool = True,
     rows = []
     for n_max in n_max_list:
         blocking = Blocking(n_max=n_max)
-        for cls in (EOMPC, TOMPC):
+        for name in MPCS:
             for backend in backends:
-                gen = cls(axis, blocking=blocking, backend=backend)
+                spec = GeneratorSpec(name, axis, blocking=blocking, backend=backend)
+                gen = spec.build()
                 lat, qps = time_generator(gen, moves)
-                rows.append(_summary(cls.__name__, gen, backend, n_max, lat, qps))
+                rows.append(_summary(spec.label, gen, backend, n_max, lat, qps))
     if with_models:  # Nmax 35 on the jerk-limited axis (ĵ = 2000 m/s³), DAQP
-        from eomotion.core.models import AxisModel
-
         model = AxisModel.jerk_limited(axis.amax, axis.vmax, axis.ymax, 2000.0)
-        for cls in (EOMPC, TOMPC):
-            gen = cls(model)
+        for name in MPCS:
+            spec = GeneratorSpec(name, model)
+            gen = spec.build()
             lat, qps = time_generator(gen, moves)
-            rows.append(_summary(f"{cls.__name__} jerk-limited", gen, "daqp", 35, lat, qps))
+            rows.append(_summary(f"{spec.label} jerk-limited", gen, "daqp", 35, lat, qps))
     if with_1khz:
-        gen = EOMPC(axis, ts=1e-3, blocking=Blocking(k_max=1500))
+        spec = GeneratorSpec(MPCS[0], axis, ts=1e-3, blocking=Blocking(k_max=1500))
+        gen = spec.build()
         lat, qps = time_generator(gen, moves)
-        rows.append(_summary("EOMPC", gen, "daqp", 35, lat, qps))
+        rows.append(_summary(spec.label, gen, "daqp", 35, lat, qps))
     return rows
 
 

@@ -5,6 +5,42 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
+
+from eomotion.cli._args import _command, _path, export_choices
+from eomotion.cli._inputs import _model_file, _power, _tables
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``export`` to the sub-commands ``sub``."""
+    e = _command(sub, "export")
+    e.add_argument("--generator", required=True, type=str.lower, choices=export_choices(),
+                   help="the generator to export")
+    e.add_argument("--out", type=_path, required=True, metavar="DIR",
+                   help="folder to write (refused if it exists, unless --force)")
+    e.add_argument("--axis", type=_path, default=None, metavar="FILE.json",
+                   help='the rigid axis, e.g. {"kind": "rigid", "amax": 30, "vmax": 3, '
+                        '"ymax": 1.9} (default: the default axis)')
+    e.add_argument("--power-model", type=_path, default=None, metavar="FILE",
+                   help="eompc: power model JSON of its objective (default: Table 1)")
+    e.add_argument("--tables", type=_path, default=None, metavar="FILE",
+                   help="peos: lookup tables (default: the shipped ones)")
+    e.add_argument("--precision", default="double", choices=("double", "single"),
+                   help="double (default: the Python generator's arithmetic) or single "
+                        "(float, no heap at all)")
+    e.add_argument("--n-max", type=int, default=None, metavar="N",
+                   help="tompc, eompc: at most N blocks per horizon, in [2, 200] (default 35; "
+                        "30 keeps a single-precision EOMPC within 32 kB of RAM)")
+    e.add_argument("--daqp-src", type=_path, default=None, metavar="DIR",
+                   help="DAQP's C sources of the installed version (a folder, or "
+                        "daqp-<version>.tar.gz; default: $EOMOTION_DAQP_SRC, the cache, "
+                        "pip download)")
+    e.add_argument("--force", action="store_true",
+                   help="replace an earlier export in --out (what it did not write is kept)")
+    e.add_argument("--build", action="store_true",
+                   help="also build it with CMake into DIR/build")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.set_defaults(func=command)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -12,28 +48,34 @@ def command(args: argparse.Namespace) -> int:
     import os
     import time
 
-    from eomotion.cli.app import _model_file, _power, _tables
     from eomotion.core._io import dumps_json
     from eomotion.core.models import AxisModel
     from eomotion.export import BUILD_DIR, build_export, export, read_record
     from eomotion.export.compiled import library_name
-    from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import GeneratorSpec, info, which
 
     gen = args.generator
-    if args.power_model is not None and gen != "eompc":
-        raise ValueError(f"--power-model: only eompc has a power model, got --generator {gen}")
-    if args.tables is not None and gen != "peos":
-        raise ValueError(f"--tables: only peos has lookup tables, got --generator {gen}")
+    entry = info(gen)
+
+    def only(option: str) -> str:
+        return " and ".join(which(lambda g: g.exports and g.takes(option)))
+
+    if args.power_model is not None and not entry.takes("power"):
+        raise ValueError(f"--power-model: only {only('power')} has a power model, got "
+                         f"--generator {gen}")
+    if args.tables is not None and not entry.takes("tables"):
+        raise ValueError(f"--tables: only {only('tables')} has lookup tables, got "
+                         f"--generator {gen}")
     model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
     if not model.is_rigid:
         raise ValueError(f"--axis: export writes generators on the rigid axis only, got a "
                          f"{model.kind} model")
     power = None if args.power_model is None else _power(args.power_model)
-    tables = _tables(args.tables, "--tables", note=True) if gen == "peos" else None
-    spec = GeneratorSpec(gen, model, power=power, tables=tables)
+    tables = _tables(args.tables, "--tables", note=True) if entry.takes("tables") else None
+    spec = GeneratorSpec(gen, model).with_defaults(power=power, tables=tables)
     t0 = time.perf_counter()
-    if args.n_max is not None and gen not in ("tompc", "eompc"):
-        raise ValueError(f"--n-max: only tompc and eompc have horizons of blocks, got "
+    if args.n_max is not None and not entry.takes("blocking"):
+        raise ValueError(f"--n-max: only {only('blocking')} have horizons of blocks, got "
                          f"--generator {gen}")
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
                  force=args.force, n_max=args.n_max)
