@@ -56,5 +56,12 @@ def run_section(blocks: list[tuple[int, str]], where: str) -> None:
 
 @pytest.mark.parametrize("title", sorted(SECTIONS))
 def test_section_runs(title: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from eomotion.generators import registry
+
     monkeypatch.chdir(tmp_path)
-    run_section(SECTIONS[title], str(DOC))
+    before = set(registry.names(plugins=False))
+    try:
+        run_section(SECTIONS[title], str(DOC))
+    finally:  # the page's generators leave the table as they found it (for the other tests)
+        for name in set(registry.names(plugins=False)) - before:
+            registry.unregister(name)
