@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,8 +70,10 @@ def standard_moves(axis: Axis) -> list[tuple[float, float, float, float, float]]
     return [c for c in cases if abs(c[0] + c[1] * abs(c[1]) / (2 * axis.amax)) < axis.ymax]
 
 
-def time_generator(gen, moves) -> tuple[np.ndarray, np.ndarray]:
-    """Per-step wall times [s] and QP counts of ``gen`` over ``moves``, up to each deadline."""
+def time_generator(gen: Any, moves: list[tuple[float, float, float, float, float]]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step wall times [s] and QP counts of ``gen`` (an MPC: its ``step_plan``) over
+    ``moves``, up to each deadline."""
     lat, qps = [], []
     for y0, v0, target, deadline, after in moves:
         gen.reset(y0, v0)
@@ -85,7 +88,8 @@ def time_generator(gen, moves) -> tuple[np.ndarray, np.ndarray]:
     return np.array(lat), np.array(qps)
 
 
-def _summary(name, gen, backend, n_max, lat, qps) -> Latency:
+def _summary(name: str, gen: Any, backend: str, n_max: int, lat: np.ndarray,
+             qps: np.ndarray) -> Latency:
     # Steps that solve no QP (at rest at the target) would flatter the median: left out.
     lat, qps = lat[qps > 0], qps[qps > 0]
     us = lat * 1e6
