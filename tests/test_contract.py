@@ -271,7 +271,7 @@ def test_every_generator_keeps_its_promises_on_models(name, model_key, data):
     statuses, last = [], len(segments) - 1
     y, v = y0, v0
     if name in MPCS:  # between the samples too, to within the stated bound
-        from eomotion.generators.mpc.two_layer import crossing_bound
+        from eomotion.generators.mpc.steps import crossing_bound
 
         phi, gam = _dense_maps(model, gen.dt)
         over = box + crossing_bound(model, gen.dt) + 1e-12
@@ -334,7 +334,7 @@ def test_mpcs_take_a_target_beyond_the_horizon_as_a_new_move(name, key, data):
     at every sample: tests/time_optimal_ref.py) allows, plus 2 % and 2 samples — or at the
     deadline, if that is later and can be met — and never earlier than that reference (it is a
     lower bound). Every box holds at the samples, and between them to within crossing_bound."""
-    from eomotion.generators.mpc.two_layer import crossing_bound
+    from eomotion.generators.mpc.steps import crossing_bound
     from time_optimal_ref import feasible
 
     model = SLOW_MODELS[key]

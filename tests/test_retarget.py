@@ -12,7 +12,7 @@ from scipy.linalg import expm
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators import build
-from eomotion.generators.mpc.two_layer import SUBSTEPS, _interval, _least_crossing, crossing_bound
+from eomotion.generators.mpc.steps import SUBSTEPS, _interval, _least_crossing, crossing_bound
 from time_optimal_ref import least_samples
 
 
@@ -72,7 +72,7 @@ def test_no_input_keeps_the_velocity_box_the_least_crossing_is_taken():
     gen = build("eompc", model, power=power)
     gen.reset(-2.16, 0.0)
     a0 = 4.51
-    gen._x = np.array([-2.16, model.vmax, a0])  # white box: the state under test
+    gen._step.x = np.array([-2.16, model.vmax, a0])  # white box: the state under test
     sp = gen.step(2.182752173053523, None)
     least = a0 * a0 / (2.0 * model.jmax) / model.vmax
     worst = _worst_crossing(model, np.array([-2.16, model.vmax, a0]), sp.u, gen.dt)
