@@ -57,8 +57,8 @@ def evaluate(blocking: Blocking, table, refs, axis, power) -> dict[str, float]:
         scale = ref.loss_kJ + power.c2 * v0 * v0 / 2
         # open loop: the first plan alone, before any re-planning corrects it
         plan = gen.plan(y0, v0, yt, t)
-        first = gen.qp_for(plan.samples)
-        plan_gaps.append((first.planned_loss(plan.u, v0) - ref.loss_kJ) / scale)
+        planned = power.loss(plan.u, plan.blocks * gen.dt, v0)  # the plan's exact loss
+        plan_gaps.append((planned - ref.loss_kJ) / scale)
         trace = simulate(gen, yt, duration=t + 0.3, y0=y0, v0=v0, deadline=t, power=power)
         m = move_metrics(trace, axis, yt, t)
         gaps.append((m.loss_kJ - ref.loss_kJ) / scale)

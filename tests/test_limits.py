@@ -407,3 +407,31 @@ def test_ptos_refuses_a_period_its_linear_zone_is_unstable_at():
     gen = PTOS(Axis(), dt=0.9 / omega)
     gen.reset(0.0)
     assert any(gen.step(0.5).status is Status.SETTLED for _ in range(20_000))
+
+
+def test_the_band_rule_on_arrays_is_the_scalar_rule_to_the_bit():
+    """The limits rule's steps 1-2 (``band_input``) on a batch (the PEOS tuner) equal the
+    rule on each float (the generators), bit for bit, and keep the limits they can keep."""
+    from eomotion.generators.base import band_input
+
+    rng = np.random.default_rng(7)
+    n, dt = 20000, 0.01
+    a = rng.uniform(0.5, 60.0, n)
+    vm = rng.uniform(0.1, 4.0, n)
+    v = rng.uniform(-6.0, 6.0, n)  # a third above the band: the lowered-v̂ case
+    u = rng.uniform(-100.0, 100.0, n)
+    u[:50] = a[:50]  # on the limit
+    batch = band_input(u, v, a, vm, dt)
+    one = np.array([band_input(float(ui), float(vi), float(ai), float(vmi), dt)
+                    for ui, vi, ai, vmi in zip(u, v, a, vm, strict=True)])
+    assert batch.tobytes() == one.tobytes()
+    assert np.all(np.abs(one) <= a)
+    inside = np.abs(v) <= vm
+    v1 = v + one * dt
+    back = np.abs(v) - vm <= a * dt * (1 - 1e-9)  # the band is within reach of one step
+    assert np.all(np.abs(v1[back]) <= vm[back] * (1 + 1e-12))
+    far = np.abs(v) - vm > a * dt * (1 + 1e-9)  # brought back at â, never faster
+    assert far.sum() > 1000
+    assert np.array_equal(one[far], np.where(v[far] > 0.0, -a[far], a[far]))
+    kept = inside & (np.abs(u) <= a) & (np.abs(v + u * dt) <= vm)
+    assert np.array_equal(one[kept], u[kept])  # an input that keeps the limits is kept

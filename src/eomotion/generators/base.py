@@ -16,7 +16,9 @@ import math
 import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
@@ -251,13 +253,7 @@ def admissible_input(axis: Axis, u: float, y: float, v: float, dt: float, *,
     a = a_ax if amax is None or amax > a_ax else amax
     if vmax is not None and vmax < vm:
         vm = vmax
-    lo = (-vm - v) / dt
-    hi = (vm - v) / dt
-    lo = -a if lo < -a else lo
-    hi = a if hi > a else hi
-    if lo > hi:  # outside the band (a lowered v̂): back into it at â, no harder
-        lo = hi = -a if v > 0.0 else a
-    u = lo if u < lo else (hi if u > hi else u)
+    u = band_input(u, v, a, vm, dt)
     # the stroke may ask for harder braking than the law's â, up to the axis'; outside the
     # stroke (after a start that could not stop) no excursion beyond the present one
     ym = axis.ymax
@@ -273,6 +269,41 @@ def admissible_input(axis: Axis, u: float, y: float, v: float, dt: float, *,
         lo_s = max(-a_ax, (-axis.vmax + v) / dt)
         return -_largest(lambda w: _reach(w, -y, -v, dt, a_ax) <= top, lo_s, -u)
     return u
+
+
+def band_input(u: Any, v: Any, amax: Any, vmax: Any, dt: float) -> Any:
+    """Steps 1 and 2 of the limits rule (:func:`admissible_input`): the input nearest ``u``
+    with ``|u| <= amax`` that ends the step of ``dt`` [s] with ``|v| <= vmax``; a velocity
+    above ``vmax`` (a lowered v̂) is brought back toward it at ``amax``, no harder.
+
+    Floats (the generators, every step) or arrays broadcast together (the PEOS tuner's
+    batches), with the same result to the last bit (``tests/test_limits.py``). The rule is
+    written twice here, once per form, because written once over numpy's ``maximum``,
+    ``minimum`` and ``where`` (or their float versions) it doubled the time of
+    :func:`admissible_input`, which every generator calls every step.
+
+    Parameters
+    ----------
+    u : float or ndarray
+        The law's input [m/s²].
+    v : float or ndarray
+        Velocity at the start of the step [m/s].
+    amax, vmax : float or ndarray
+        The law's limits [m/s²], [m/s] (> 0).
+    dt : float
+        Step [s].
+    """
+    if isinstance(v, np.ndarray):
+        lo = np.maximum((-vmax - v) / dt, -amax)
+        hi = np.minimum((vmax - v) / dt, amax)
+        return np.where(lo > hi, np.where(v > 0.0, -amax, amax), np.clip(u, lo, hi))
+    lo = (-vmax - v) / dt
+    hi = (vmax - v) / dt
+    lo = -amax if lo < -amax else lo
+    hi = amax if hi > amax else hi
+    if lo > hi:  # outside the band (a lowered v̂): back into it at â, no harder
+        return -amax if v > 0.0 else amax
+    return lo if u < lo else (hi if u > hi else u)
 
 
 def _largest(ok: Callable[[float], bool], lo: float, hi: float) -> float:

@@ -36,6 +36,7 @@ from eomotion.core import _checks
 from eomotion.core._io import read_json, write_json
 from eomotion.core.axis import ARRIVAL_TOL, Axis
 from eomotion.core.power import PowerModel
+from eomotion.generators.base import band_input
 from eomotion.generators.peos.tables import PEOSTables
 from eomotion.generators.ptos import ptos_accel, ptos_constants
 
@@ -207,10 +208,7 @@ def simulate_ptos_batch(amax, vmax, ydes, v0=0.0, *, power: PowerModel, y_l: flo
     for k in range(steps):
         u = ptos_accel(yd - y, v, a, vm, k2, jj, slope, root, y_l)
         # the limits rule of the generators (admissible_input, without the stroke)
-        lo = np.maximum((-vm - v) / dt, -a)
-        hi = np.minimum((vm - v) / dt, a)
-        out = lo > hi  # faster than v̂ (a moving start): back into the band at â
-        u = np.where(out, np.where(v > 0.0, -a, a), np.clip(u, lo, hi))
+        u = band_input(u, v, a, vm, dt)
         v1 = v + u * dt
         loss += dt * (c1 * (v * v + v * v1 + v1 * v1) / 3.0 + c2 * u * (v + v1) / 2.0
                       + c3 * u * u)
