@@ -10,13 +10,15 @@ from scipy.linalg import expm
 from scipy.optimize import linprog
 
 from eomotion import Axis
+from eomotion.core.models import AxisModel
 
 
 def _zoh_by_expm(dt):
-    # Van Loan: exp([[A, B], [0, 0]] dt) holds A_d and B_d; independent of cont2discrete.
+    # Van Loan: exp([[A, B], [0, 0]] dt) holds A_d and B_d; independent of the model's ZOH.
+    # The model's state order, x = (y, v).
     m = np.zeros((3, 3))
-    m[1, 0] = 1.0  # dy/dt = v
-    m[0, 2] = 1.0  # dv/dt = u
+    m[0, 1] = 1.0  # dy/dt = v
+    m[1, 2] = 1.0  # dv/dt = u
     e = expm(m * dt)
     return e[:2, :2], e[:2, 2]
 
@@ -27,14 +29,14 @@ def test_defaults_are_the_badminton_axis():
 
 
 def test_discrete_at_10ms_is_the_papers_model():
-    a, b = Axis.discrete(0.01)
-    np.testing.assert_allclose(a, [[1.0, 0.0], [0.01, 1.0]], atol=1e-15)
-    np.testing.assert_allclose(b, [0.01, 5e-5], atol=1e-15)
+    a, b = AxisModel.rigid().discrete(0.01)  # the paper's Eq. 2, in the order (y, v)
+    np.testing.assert_allclose(a, [[1.0, 0.01], [0.0, 1.0]], atol=1e-15)
+    np.testing.assert_allclose(b, [5e-5, 0.01], atol=1e-15)
 
 
 @given(st.floats(1e-4, 0.5))
 def test_discrete_matches_matrix_exponential(dt):
-    a, b = Axis.discrete(dt)
+    a, b = AxisModel.rigid().discrete(dt)
     a_ref, b_ref = _zoh_by_expm(dt)
     np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=1e-15)
@@ -44,9 +46,10 @@ def test_discrete_matches_matrix_exponential(dt):
        st.lists(st.floats(-30, 30), min_size=8, max_size=8))
 def test_blocked_model_equals_repeated_steps(blocks, y0, v0, us):
     ts = 0.01
-    ab, bb = Axis.blocked(ts, blocks)
-    a1, b1 = Axis.discrete(ts)
-    x_blk = np.array([v0, y0])
+    model = AxisModel.rigid()
+    ab, bb = model.blocked(ts, blocks)
+    a1, b1 = _zoh_by_expm(ts)
+    x_blk = np.array([y0, v0])
     x_fine = x_blk.copy()
     for k, n in enumerate(blocks):
         x_blk = ab[k] @ x_blk + bb[k] * us[k]
@@ -58,7 +61,7 @@ def test_blocked_model_equals_repeated_steps(blocks, y0, v0, us):
 @pytest.mark.parametrize("blocks", [[], [0], [1, -2], [1.5]])
 def test_blocked_rejects_bad_blocks(blocks):
     with pytest.raises(ValueError, match="blocks"):
-        Axis.blocked(0.01, blocks)
+        AxisModel.rigid().blocked(0.01, blocks)
 
 
 @pytest.mark.parametrize("field,value", [("amax", 0.0), ("vmax", -1.0), ("ymax", math.nan),

@@ -119,17 +119,17 @@ def test_zoh_of_random_matrices_matches_expm(seed, n, dt):
 
 
 @pytest.mark.parametrize("dt", [1e-3, 0.01])
-def test_rigid_model_is_the_axis_double_integrator(dt):
-    perm = np.array([[0, 1], [1, 0]])  # Axis orders (v, y), the model (y, v)
-    ad_axis, bd_axis = Axis.discrete(dt)
+def test_rigid_model_is_the_double_integrator(dt):
+    # the closed forms: y⁺ = y + t·v + t²/2·u, v⁺ = v + t·u over a step (or a block) of t
     ad, bd = AxisModel.rigid().discrete(dt)
-    np.testing.assert_allclose(ad, perm @ ad_axis @ perm, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(bd, perm @ bd_axis, rtol=0, atol=1e-18)
+    np.testing.assert_allclose(ad, [[1.0, dt], [0.0, 1.0]], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(bd, [dt * dt / 2, dt], rtol=0, atol=1e-18)
     blocks = [1, 2, 3, 7, 1, 12]
-    a_ax, b_ax = Axis.blocked(dt, blocks)
     a_m, b_m = AxisModel.rigid().blocked(dt, blocks)
-    np.testing.assert_allclose(a_m, perm @ a_ax @ perm, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(b_m, b_ax @ perm, rtol=1e-13, atol=1e-18)
+    for k, n in enumerate(blocks):
+        t = n * dt
+        np.testing.assert_allclose(a_m[k], [[1.0, t], [0.0, 1.0]], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(b_m[k], [t * t / 2, t], rtol=1e-13, atol=1e-18)
 
 
 @pytest.mark.parametrize("model", KIND_MODELS, ids=IDS)

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from eomotion import Axis, PowerModel, move_metrics, simulate
 from eomotion.analysis.optimum import reference_optimum
+from eomotion.core.models import AxisModel
 from eomotion.generators import EOMPC, TOMPC, Blocking, Status
 from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
 
@@ -70,13 +71,13 @@ def test_condensed_states_match_the_blocked_model():
     qp = CondensedQP(AX, 0.01, blocks, P)
     rng = np.random.default_rng(0)
     u = rng.uniform(-5, 5, blocks.size)
-    a_k, b_k = Axis.blocked(0.01, blocks)
-    x = np.array([0.4, -0.2])  # (v, y)
+    a_k, b_k = AxisModel.rigid().blocked(0.01, blocks)
+    x = np.array([-0.2, 0.4])  # (y, v)
     ys, vs = [], []
     for k in range(blocks.size):
         x = a_k[k] @ x + b_k[k] * u[k]
-        vs.append(x[0])
-        ys.append(x[1])
+        ys.append(x[0])
+        vs.append(x[1])
     np.testing.assert_allclose(qp.positions(u, -0.2, 0.4), ys, atol=1e-12)
     np.testing.assert_allclose(qp.velocities(u, 0.4), vs, atol=1e-12)
 

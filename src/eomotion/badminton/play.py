@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import math
 import os
 import shutil
@@ -428,11 +427,6 @@ def _write_all(result: RallyResult, folder: Path) -> None:
         for t, y, th in zip(hit.est_t, hit.est_y, hit.est_t_hit):
             w.writerow([f"{t:.4f}", f"{y:.6f}", f"{th - t:.6f}", f"{hit.y_true:.6f}",
                         f"{hit.t_hit:.6f}"])
-
-
-def read_summary(folder: str | os.PathLike) -> dict:
-    """The JSON summary of a written rally."""
-    return json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8"))
 
 
 def format_table(summary: dict, run_time_s: float | None = None) -> str:

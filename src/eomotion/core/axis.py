@@ -1,15 +1,13 @@
-"""The linear axis: its limits and the double-integrator model (Eq. 1, 2, 11-12 of the paper).
+"""The linear axis: its limits, and the analytic time-optimal motion of the double integrator.
 
-States are ordered as in the paper, ``x = (v, y)``: velocity first, then position. The input is
-the acceleration ``u`` [m/s²].
+Its dynamics as matrices (the ZOH and blocked models of Eq. 1, 2, 11-12 of the paper) are
+:meth:`eomotion.core.models.AxisModel.rigid`'s, in the order ``x = (y, v)``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-import numpy as np
 
 from eomotion.core import _checks
 
@@ -107,67 +105,6 @@ class Axis:
         values = check_limits(self.amax, self.vmax, self.ymax)
         for name, value in zip(("amax", "vmax", "ymax"), values, strict=True):
             object.__setattr__(self, name, value)
-
-    # -- the model ---------------------------------------------------------------------------
-
-    @staticmethod
-    def continuous() -> tuple[np.ndarray, np.ndarray]:
-        """Continuous-time model ``ẋ = A x + B u`` with ``x = (v, y)`` (Eq. 1).
-
-        Returns
-        -------
-        A : ndarray, shape (2, 2)
-        B : ndarray, shape (2,)
-        """
-        return np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([1.0, 0.0])
-
-    @classmethod
-    def discrete(cls, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Zero-order-hold discretisation for a step ``dt`` [s] (Eq. 2).
-
-        Computed by :func:`scipy.signal.cont2discrete`; at ``dt = 0.01`` this gives
-        ``A = [[1, 0], [0.01, 1]]`` and ``B = [0.01, 5e-5]``.
-        """
-        from scipy.signal import cont2discrete  # on use: keeps ``import eomotion`` light
-
-        dt = _checks.positive("dt", dt)
-        a, b = cls.continuous()
-        ad, bd, *_ = cont2discrete((a, b[:, None], np.eye(2), np.zeros((2, 1))), dt, method="zoh")
-        return np.asarray(ad), np.asarray(bd[:, 0])
-
-    @classmethod
-    def blocked(cls, ts: float, blocks: np.ndarray | list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """Blocked model of Eq. 11-12: block ``k`` lasts ``blocks[k]·ts`` with its input held.
-
-        ``A_k = A^{b_k}`` and ``B_k = Σ_{i<b_k} A^i B`` with ``(A, B)`` the ZOH model at ``ts``.
-
-        Parameters
-        ----------
-        ts : float
-            Base sample time [s].
-        blocks : sequence of int
-            Block lengths ``b_k >= 1`` [samples].
-
-        Returns
-        -------
-        A : ndarray, shape (n, 2, 2)
-        B : ndarray, shape (n, 2)
-        """
-        b = np.asarray(blocks)
-        if b.ndim != 1 or b.size == 0 or not np.issubdtype(b.dtype, np.integer) or np.any(b < 1):
-            raise ValueError(
-                f"blocks must be a non-empty sequence of integers >= 1, got {blocks!r}")
-        a1, b1 = cls.discrete(ts)
-        a_out = np.empty((b.size, 2, 2))
-        b_out = np.empty((b.size, 2))
-        for k, n in enumerate(b.tolist()):
-            ak = np.eye(2)
-            bk = np.zeros(2)
-            for _ in range(n):
-                bk = bk + ak @ b1
-                ak = ak @ a1
-            a_out[k], b_out[k] = ak, bk
-        return a_out, b_out
 
     # -- analytic time-optimal motion --------------------------------------------------------
 

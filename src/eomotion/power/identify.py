@@ -334,10 +334,6 @@ def validate(model: PowerModel, logs: Sequence[tuple[str, Log]]) -> list[Validat
 
 # -- online estimation ---------------------------------------------------------------------
 
-ONLINE_TERMS = ("1", "v^2", "a*v", "a^2")
-"""The terms of the online estimate: Eq. 4's, named as in the batch fit (c0, c1, c2, c3)."""
-
-
 @dataclass(frozen=True)
 class OnlineSettings:
     """Tuning of :class:`OnlineEstimator`, relative to the prior model.
