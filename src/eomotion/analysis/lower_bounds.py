@@ -373,27 +373,18 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
     step = _checks.positive("step", step)
     min_step = _checks.positive("min_step", min_step)
     refine = _checks.integer("refine", refine, 0)
-    infeasible = WindowBound(False, math.inf, np.zeros(0), np.zeros(0), np.zeros(0))
-    marks = []
+    marks: list[float] = []
     if band is not None:
         t_s, b_lo, b_hi = (float(x) for x in band)
         if not 0.0 <= t_s <= duration:
             raise ValueError(f"band time must be within [0, {duration:g}] s, got {t_s!r}")
         if t_s <= 0.0:
             if not b_lo <= y0 <= b_hi:
-                return infeasible
+                return WindowBound(False, math.inf, np.zeros(0), np.zeros(0), np.zeros(0))
             band = None
         else:
             band = (t_s, b_lo, b_hi)
-            marks.append(t_s)
-            if hold:  # nodes close enough that leaving the band between them costs
-                if hold_grid is None:
-                    n_hold = math.ceil((duration - t_s) / min_step - 1e-9)
-                    marks.extend(t_s + (duration - t_s) * np.arange(1, n_hold) / n_hold)
-                else:
-                    gap = max(1, round(min_step / hold_grid)) * hold_grid
-                    ks = np.arange(1, math.floor((duration - t_s) / gap + 1e-9) + 1)
-                    marks.extend(t_s + ks * gap)
+            marks = _band_nodes(t_s, duration, min_step, hold_grid) if hold else [t_s]
     # long windows: a coarser grid keeps the dense QP small (any grid is a valid bound)
     t = node_grid(duration, marks, max(step, duration / MAX_INTERVALS))
     best = None
@@ -409,16 +400,39 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
         split = bad & (hk > min_step * (1 + 1e-9))
         if rnd == refine or not split.any() or hk.size + 3 * split.sum() > 3 * MAX_INTERVALS:
             break
-        pieces = [t[:1]]
-        for k in range(hk.size):
-            if split[k]:
-                n = min(4, max(2, math.floor(hk[k] / min_step + 1e-9)))
-                pieces.append(t[k] + hk[k] * np.arange(1, n + 1) / n)
-            else:
-                pieces.append(t[k + 1:k + 2])
-        t = np.concatenate(pieces)
+        t = _split(t, split, min_step)
     assert best is not None
     return best
+
+
+def _band_nodes(t_s: float, duration: float, min_step: float, hold_grid: float | None
+                ) -> list[float]:
+    """The nodes [s] that carry a band held from ``t_s`` to ``duration``: ``t_s``, then nodes
+    close enough that leaving the band between them costs (at most ``min_step`` apart, on the
+    ``hold_grid`` if one is given)."""
+    marks = [t_s]
+    if hold_grid is None:
+        n_hold = math.ceil((duration - t_s) / min_step - 1e-9)
+        marks.extend(t_s + (duration - t_s) * np.arange(1, n_hold) / n_hold)
+    else:
+        gap = max(1, round(min_step / hold_grid)) * hold_grid
+        ks = np.arange(1, math.floor((duration - t_s) / gap + 1e-9) + 1)
+        marks.extend(t_s + ks * gap)
+    return marks
+
+
+def _split(t: np.ndarray, split: np.ndarray, min_step: float) -> np.ndarray:
+    """The grid ``t`` [s] with every interval marked in ``split`` cut into 2 to 4 equal
+    pieces (none shorter than ``min_step``)."""
+    hk = np.diff(t)
+    pieces = [t[:1]]
+    for k in range(hk.size):
+        if split[k]:
+            n = min(4, max(2, math.floor(hk[k] / min_step + 1e-9)))
+            pieces.append(t[k] + hk[k] * np.arange(1, n + 1) / n)
+        else:
+            pieces.append(t[k + 1:k + 2])
+    return np.concatenate(pieces)
 
 
 def _solve(axis: Axis, power: PowerModel, y0: float, v0: float, t: np.ndarray,

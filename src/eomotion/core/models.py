@@ -50,6 +50,38 @@ LOAD_SHARE_RANGE = (0.05, 0.95)
 """Accepted two-mass load shares of the total mass [-]."""
 DEFLECTION_MAX = 0.1
 """Most deflection of a two-mass spring under full force, as a share of the stroke ŷ."""
+
+def _square_pair(a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of :meth:`AxisModel.from_matrices` as float arrays, shapes (n, n) and (n,),
+    finite; else a ``ValueError`` naming the one at fault."""
+    am = np.asarray(a, dtype=float)
+    bm = np.asarray(b, dtype=float)
+    if am.ndim != 2 or am.shape[0] != am.shape[1] or am.shape[0] < 1:
+        raise ValueError(f"a must be a square matrix, got shape {am.shape}")
+    n = am.shape[0]
+    if bm.shape not in ((n,), (n, 1)):
+        raise ValueError(f"b must have shape ({n},) or ({n}, 1) to match a, "
+                         f"got {bm.shape}")
+    bm = bm.reshape(n)
+    if not (np.all(np.isfinite(am)) and np.all(np.isfinite(bm))):
+        raise ValueError("a and b must hold finite numbers (no NaN or infinity)")
+    return am, bm
+
+
+def _check_controllable(am: np.ndarray, bm: np.ndarray) -> None:
+    """A ``ValueError`` unless ``(A, B)`` is controllable (its controllability matrix of full
+    rank, and finite)."""
+    n = am.shape[0]
+    with np.errstate(all="ignore"):  # a huge entry overflows here: refused below
+        ctrb = np.column_stack([np.linalg.matrix_power(am, i) @ bm for i in range(n)])
+    if not np.all(np.isfinite(ctrb)):
+        raise ValueError("a and b must be of a servo axis' scale: their controllability "
+                         "matrix overflows")
+    if np.linalg.matrix_rank(ctrb) < n:
+        raise ValueError(f"(a, b) must be controllable: the controllability matrix has "
+                         f"rank {np.linalg.matrix_rank(ctrb)} < {n}")
+
+
 def _tuple2(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(x) for x in row) for row in a)
 
@@ -217,17 +249,8 @@ class AxisModel:
         model with an acceleration state as a jerk (:meth:`jerk_limited`), every eigenvalue
         of ``a`` at most ``2π·40`` rad/s in size (:data:`FREQUENCY_RANGE`).
         """
-        am = np.asarray(a, dtype=float)
-        bm = np.asarray(b, dtype=float)
-        if am.ndim != 2 or am.shape[0] != am.shape[1] or am.shape[0] < 1:
-            raise ValueError(f"a must be a square matrix, got shape {am.shape}")
+        am, bm = _square_pair(a, b)
         n = am.shape[0]
-        if bm.shape not in ((n,), (n, 1)):
-            raise ValueError(f"b must have shape ({n},) or ({n}, 1) to match a, "
-                             f"got {bm.shape}")
-        bm = bm.reshape(n)
-        if not (np.all(np.isfinite(am)) and np.all(np.isfinite(bm))):
-            raise ValueError("a and b must hold finite numbers (no NaN or infinity)")
         if not isinstance(states, list | tuple):
             raise TypeError(f"states must be a list of {n} names, got {type(states).__name__}")
         if not isinstance(input_name, str):
@@ -249,14 +272,7 @@ class AxisModel:
             if idx is not None and not np.isfinite(box[idx]):
                 raise ValueError(f"state_max must box the {name} state {names[idx]!r} "
                                  f"(a finite limit: the generators plan within it), got inf")
-        with np.errstate(all="ignore"):  # a huge entry overflows here: refused below
-            ctrb = np.column_stack([np.linalg.matrix_power(am, i) @ bm for i in range(n)])
-        if not np.all(np.isfinite(ctrb)):
-            raise ValueError("a and b must be of a servo axis' scale: their controllability "
-                             "matrix overflows")
-        if np.linalg.matrix_rank(ctrb) < n:
-            raise ValueError(f"(a, b) must be controllable: the controllability matrix has "
-                             f"rank {np.linalg.matrix_rank(ctrb)} < {n}")
+        _check_controllable(am, bm)
         model = cls("matrices", _tuple2(am), tuple(float(x) for x in bm), names,
                     str(input_name), int(position),
                     int(position if motor_position is None else motor_position), int(velocity),

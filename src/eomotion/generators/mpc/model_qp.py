@@ -69,7 +69,7 @@ class ModelQP:
                  objective: PowerModel | str, backend: str = "daqp", *,
                  free_end: bool = False) -> None:
         b = np.asarray(blocks, dtype=int)
-        m, n = b.size, model.n
+        m = b.size
         tau = b * ts
         self.model, self.ts, self.blocks, self.n = model, ts, b, m
         self.tau = tau
@@ -79,6 +79,36 @@ class ModelQP:
         ends = np.cumsum(b) - 1  # sample index of each block end
         self._phi_end, self._gam_end = phi[ends], gam[ends]
 
+        a_mat, p_mat, hi_arr, n_box = self._constraints(phi, gam, ends, free_end)
+        h, f = self._objective(objective, phi, gam, ends)
+        self.h = 0.5 * (h + h.T)
+        self.power = objective if isinstance(objective, PowerModel) else None
+
+        # the solver works on w = u/û (a jerk of thousands of m/s³ beside states of metres:
+        # scaled, its absolute tolerances mean the same on every row)
+        sc = self._scale = model.input_max
+        h_w, f_w, a_mat = self.h * sc * sc, f * sc, a_mat * sc
+        uc = -np.linalg.solve(h_w, f_w)
+        self._bu0 = np.concatenate([np.ones(m), hi_arr])
+        self._bl0 = -self._bu0
+        # [ũ; rows]: ũ + Uc p within ±û; A(ũ + Uc p) + P p within the boxes
+        self._g = -np.vstack([uc, a_mat @ uc + p_mat])
+        self._p_mat = p_mat
+        self._uc = uc
+        self.a_mat = a_mat / sc
+        self._bl, self._bu = np.empty(m + hi_arr.size), np.empty(m + hi_arr.size)
+        sense = np.zeros(m + hi_arr.size, dtype=np.intc)
+        sense[m + n_box:] = 5  # equalities
+        self.sense = sense
+        self._n_box = n_box
+        self._solver = _make_backend(backend, h_w, a_mat, self._bu0, self._bl0, sense)
+
+    def _constraints(self, phi: np.ndarray, gam: np.ndarray, ends: np.ndarray, free_end: bool
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """The constraint rows ``A u + P p`` (the state boxes, then the terminal equality) and
+        their upper bounds, with the number of box rows (the rows of the module docstring)."""
+        model, ts, b = self.model, self.ts, self.blocks
+        n = model.n
         # state rows: every sample for non-affine boxed states, block ends for affine ones
         box = np.asarray(model.state_max)
         affine = model.affine_states()
@@ -114,7 +144,15 @@ class ModelQP:
         a_mat = np.vstack([rows_g, end_g])
         p_mat = np.vstack([rows_p, end_p])
         hi_arr = np.concatenate([hi_box, np.zeros(end_g.shape[0])])
+        return a_mat, p_mat, hi_arr, n_box
 
+
+    def _objective(self, objective: PowerModel | str, phi: np.ndarray, gam: np.ndarray,
+                   ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``H`` and ``F`` of the objective ``½uᵀHu + (F p)ᵀu`` (the energy objective's parts
+        kept, for :meth:`set_power`)."""
+        model, tau = self.model, self.tau
+        m, n = self.n, model.n
         # objective ½uᵀHu + (F p)ᵀu
         f = np.zeros((m, n + 1))
         self.parts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -142,27 +180,7 @@ class ModelQP:
             f[:, 1:] = 2.0 * wt @ py
         else:
             raise ValueError(f"objective must be a PowerModel or 'fast', got {objective!r}")
-        self.h = 0.5 * (h + h.T)
-        self.power = objective if isinstance(objective, PowerModel) else None
-
-        # the solver works on w = u/û (a jerk of thousands of m/s³ beside states of metres:
-        # scaled, its absolute tolerances mean the same on every row)
-        sc = self._scale = model.input_max
-        h_w, f_w, a_mat = self.h * sc * sc, f * sc, a_mat * sc
-        uc = -np.linalg.solve(h_w, f_w)
-        self._bu0 = np.concatenate([np.ones(m), hi_arr])
-        self._bl0 = -self._bu0
-        # [ũ; rows]: ũ + Uc p within ±û; A(ũ + Uc p) + P p within the boxes
-        self._g = -np.vstack([uc, a_mat @ uc + p_mat])
-        self._p_mat = p_mat
-        self._uc = uc
-        self.a_mat = a_mat / sc
-        self._bl, self._bu = np.empty(m + hi_arr.size), np.empty(m + hi_arr.size)
-        sense = np.zeros(m + hi_arr.size, dtype=np.intc)
-        sense[m + n_box:] = 5  # equalities
-        self.sense = sense
-        self._n_box = n_box
-        self._solver = _make_backend(backend, h_w, a_mat, self._bu0, self._bl0, sense)
+        return h, f
 
     @staticmethod
     def _inner_rows(model: AxisModel, ts: float, blocks: np.ndarray, box: np.ndarray,
