@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -95,25 +96,7 @@ def reference_optimum(axis: Axis | AxisModel, power: PowerModel, y0: float, v0: 
     n = max(2, math.ceil(duration / dt * (1.0 - 1e-12)))  # 1e-12: T/dt a hair above an integer
     dt = duration / n
     m = n - 1  # unknowns v_1 … v_{n-1}
-    c1, c3 = power.c1, power.c3
-
-    # velocity at all grid points: V = e0 v0 + E w, with V_n = 0
-    e = np.zeros((n + 1, m))
-    e[1:n, :] = np.eye(m)
-    e0 = np.zeros(n + 1)
-    e0[0] = 1.0
-    d = (e[1:] - e[:-1]) / dt  # accelerations: D w + d0 v0
-    d0 = (e0[1:] - e0[:-1]) / dt
-    # loss = dt Σ c1 (V_k² + V_k V_{k+1} + V_{k+1}²)/3 + c3 a_k²  =  Vᵀ S V + dt c3 |a|²
-    s = np.zeros((n + 1, n + 1))
-    k = np.arange(n)
-    s[k, k] += c1 * dt / 3
-    s[k + 1, k + 1] += c1 * dt / 3
-    s[k, k + 1] += c1 * dt / 6
-    s[k + 1, k] += c1 * dt / 6
-    h = 2.0 * (e.T @ s @ e + c3 * dt * d.T @ d)
-    f = 2.0 * (e.T @ s @ e0 + c3 * dt * d.T @ d0) * v0
-    const = v0 * v0 * (e0 @ s @ e0 + c3 * dt * d0 @ d0) - power.c2 * v0 * v0 / 2.0
+    e, e0, d, d0, h, f, const = _grid_loss(n, dt, v0, power)
 
     # positions y_j = y0 + dt Σ_{k<j} (V_k + V_{k+1})/2, j = 1 … n
     trap = np.cumsum((e[:-1] + e[1:]) * dt / 2.0, axis=0)
@@ -144,6 +127,35 @@ def reference_optimum(axis: Axis | AxisModel, power: PowerModel, y0: float, v0: 
     a = d @ w + d0 * v0
     y = np.concatenate(([y0], trap @ w + trap0))
     return ReferenceOptimum(True, float(fval + const), duration, t, y, v, a)
+
+
+def _grid_loss(n: int, dt: float, v0: float, power: PowerModel
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                          np.ndarray, Any]:
+    """The loss on a grid of ``n`` steps of ``dt`` [s] as a QP in the inner velocities ``w``:
+    the maps ``V = e0·v0 + E w`` (velocities) and ``a = D w + d0·v0`` (accelerations), and
+    ``loss = ½wᵀHw + fᵀw + const`` [kJ] (the exact loss of a piecewise-linear velocity, the
+    ``c2`` term a constant of a rest-at-target motion)."""
+    m = n - 1
+    c1, c3 = power.c1, power.c3
+    # velocity at all grid points: V = e0 v0 + E w, with V_n = 0
+    e = np.zeros((n + 1, m))
+    e[1:n, :] = np.eye(m)
+    e0 = np.zeros(n + 1)
+    e0[0] = 1.0
+    d = (e[1:] - e[:-1]) / dt  # accelerations: D w + d0 v0
+    d0 = (e0[1:] - e0[:-1]) / dt
+    # loss = dt Σ c1 (V_k² + V_k V_{k+1} + V_{k+1}²)/3 + c3 a_k²  =  Vᵀ S V + dt c3 |a|²
+    s = np.zeros((n + 1, n + 1))
+    k = np.arange(n)
+    s[k, k] += c1 * dt / 3
+    s[k + 1, k + 1] += c1 * dt / 3
+    s[k, k + 1] += c1 * dt / 6
+    s[k + 1, k] += c1 * dt / 6
+    h = 2.0 * (e.T @ s @ e + c3 * dt * d.T @ d)
+    f = 2.0 * (e.T @ s @ e0 + c3 * dt * d.T @ d0) * v0
+    const = v0 * v0 * (e0 @ s @ e0 + c3 * dt * d0 @ d0) - power.c2 * v0 * v0 / 2.0
+    return e, e0, d, d0, h, f, const
 
 
 def _model_optimum(model: AxisModel, power: PowerModel, y0: float, v0: float, target: float,
