@@ -15,10 +15,10 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from eomotion.badminton.rally import (
     MISS_TOL,
@@ -236,21 +236,7 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
             bound = None
             if with_bound:
                 bound = bound_run(hits, settings, power=power, drift=rally_drift(drift, hits))
-            pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                while not queue.empty():
-                    queue.get_nowait()
-                    done += 1
-                if progress is not None:
-                    progress(done, total)
-                for f in finished:
-                    exc = f.exception()
-                    if exc is not None:  # stop the others at once, then re-raise
-                        for other in pending:
-                            other.cancel()
-                        pool.shutdown(wait=False, cancel_futures=True)
-                        raise exc
+            _wait_all(pool, set(futures), queue, progress, done, total)
             runs = {futures[f]: f.result() for f in futures}
     finally:
         manager.shutdown()
@@ -259,6 +245,27 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
         runs["BOUND"] = bound
     summ = summary(runs, settings, drift=drift, adapt=adapt, power=power)
     return RallyResult(settings, hits, runs, summ, zoom, time.perf_counter() - t_start)
+
+
+def _wait_all(pool: ProcessPoolExecutor, pending: set[Future], queue: Any,
+              progress: Callable[[int, int], None] | None, done: int, total: int) -> None:
+    """Wait for every future in ``pending``, reporting ``progress`` as the workers' hits come
+    in on ``queue`` (``done`` of ``total`` so far); the first failure stops the others at
+    once and is raised."""
+    while pending:
+        finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+        while not queue.empty():
+            queue.get_nowait()
+            done += 1
+        if progress is not None:
+            progress(done, total)
+        for f in finished:
+            exc = f.exception()
+            if exc is not None:  # stop the others at once, then re-raise
+                for other in pending:
+                    other.cancel()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise exc
 
 
 # -- persistence ---------------------------------------------------------------------------
