@@ -32,6 +32,7 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from eomotion.core._io import dumps_json
 from eomotion.study import require
@@ -309,19 +310,7 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
     from distributed import Client
     from tqdm import tqdm
 
-    if scheduler is not None:
-        if not isinstance(scheduler, str) or not re.fullmatch(r"(tcp|tls|inproc)://\S+",
-                                                               scheduler):
-            raise ValueError(f"scheduler must be an address like tcp://HOST:PORT, got "
-                             f"{scheduler!r}")
-        if workers is not None:
-            raise ValueError("workers must be None with a scheduler (the cluster has its own)")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or not 1 <= workers <= MAX_WORKERS):
-        raise ValueError(f"workers must be an integer in [1, {MAX_WORKERS}], got {workers!r}")
-    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
-                              or limit < 0):
-        raise ValueError(f"limit must be an integer >= 0, got {limit!r}")
+    _check_run_arguments(scheduler, workers, limit)
     folder = prepare(spec, out, force=force)
     _remove_leftovers(folder)
     t_start = time.perf_counter()
@@ -341,16 +330,8 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
     bar = tqdm(total=spec.tasks, initial=len(done), unit="task", desc="study",
                file=sys.stderr, disable=None if progress else True, dynamic_ncols=True)
     try:
-        if not todo:
-            pass
-        elif scheduler is None:
-            cluster = local_cluster(workers or (os.cpu_count() or 1))
-            client = Client(cluster)
-        else:
-            try:
-                client = Client(scheduler, timeout=10)
-            except OSError as exc:
-                raise OSError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        if todo:
+            cluster, client = _connect(Client, scheduler, workers)
         n_workers = 0 if client is None else \
             len(client.scheduler_info(n_workers=-1)["workers"])
         if client is not None:
@@ -379,6 +360,37 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
             q.setLevel(lv)
     return StudyRun(folder, spec.tasks, len(done), n_done, time.perf_counter() - t_start,
                     n_workers)
+
+
+def _check_run_arguments(scheduler: str | None, workers: int | None, limit: int | None
+                         ) -> None:
+    """The checks of :func:`run_study`'s ``scheduler``, ``workers`` and ``limit``."""
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not re.fullmatch(r"(tcp|tls|inproc)://\S+",
+                                                               scheduler):
+            raise ValueError(f"scheduler must be an address like tcp://HOST:PORT, got "
+                             f"{scheduler!r}")
+        if workers is not None:
+            raise ValueError("workers must be None with a scheduler (the cluster has its own)")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"workers must be an integer in [1, {MAX_WORKERS}], got {workers!r}")
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
+                              or limit < 0):
+        raise ValueError(f"limit must be an integer >= 0, got {limit!r}")
+
+
+def _connect(client_type: Any, scheduler: str | None, workers: int | None
+             ) -> tuple[Any, Any]:
+    """``(cluster, client)``: a local cluster of ``workers`` processes (default one per core)
+    and its client, or a client of the scheduler at ``scheduler`` (cluster None)."""
+    if scheduler is None:
+        cluster = local_cluster(workers or (os.cpu_count() or 1))
+        return cluster, client_type(cluster)
+    try:
+        return None, client_type(scheduler, timeout=10)
+    except OSError as exc:
+        raise OSError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
 
 
 def execute(client, spec: StudySpec, folder: Path, todo: list[tuple[int, int]],

@@ -191,6 +191,26 @@ def scenario_line(summary: dict) -> str:
     return "Scenario: " + ", ".join(words)
 
 
+def _table_row(name: str, g: dict, steps: dict, with_violations: bool) -> str:
+    """The report table's row of generator ``name`` (its summary ``g``, its step times)."""
+    pe = g.get("paper_energy_kJ")
+    pm = g.get("paper_missed_hits")
+    sv = g.get("saving_vs_ptos")
+    cells = [name, f"{g['energy_kJ']:.1f}", "" if pe is None else f"{pe:.0f}",
+             str(g["missed_hits"]), "" if pm is None else str(pm),
+             f"{g['loss_kJ']:.1f}", f"{g['mean_abs_error_m'] * 1e3:.1f}",
+             f"{g['max_abs_error_m'] * 1e3:.1f}", "" if sv is None else f"{sv * 100:.0f} %",
+             "" if g.get("loss_gap_to_bound") is None
+             else f"{g['loss_gap_to_bound'] + 1:.2f}",
+             str(g["fallback_steps"]),
+             f"{steps[name]['median']:.1f} / {steps[name]['p99']:.0f}" if name in steps
+             else ""]
+    if with_violations:
+        lv = g.get("limit_violations")
+        cells.append("" if lv is None else str(lv))
+    return "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>"
+
+
 def write_report(folder: str | os.PathLike) -> Path:
     """Draw the figures and write ``report.html`` in a rally folder."""
     folder = Path(folder)
@@ -208,24 +228,8 @@ def write_report(folder: str | os.PathLike) -> Path:
     steps = run.get("step_time_us", {})
     # the rally's per-step limit check (every setpoint against â, v̂, ŷ): shown when written
     with_violations = any("limit_violations" in g for g in summary["generators"].values())
-    rows = []
-    for name, g in summary["generators"].items():
-        pe = g.get("paper_energy_kJ")
-        pm = g.get("paper_missed_hits")
-        sv = g.get("saving_vs_ptos")
-        cells = [name, f"{g['energy_kJ']:.1f}", "" if pe is None else f"{pe:.0f}",
-                 str(g["missed_hits"]), "" if pm is None else str(pm),
-                 f"{g['loss_kJ']:.1f}", f"{g['mean_abs_error_m'] * 1e3:.1f}",
-                 f"{g['max_abs_error_m'] * 1e3:.1f}", "" if sv is None else f"{sv * 100:.0f} %",
-                 "" if g.get("loss_gap_to_bound") is None
-                 else f"{g['loss_gap_to_bound'] + 1:.2f}",
-                 str(g["fallback_steps"]),
-                 f"{steps[name]['median']:.1f} / {steps[name]['p99']:.0f}" if name in steps
-                 else ""]
-        if with_violations:
-            lv = g.get("limit_violations")
-            cells.append("" if lv is None else str(lv))
-        rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+    rows = [_table_row(name, g, steps, with_violations)
+            for name, g in summary["generators"].items()]
     head = ["generator", "energy [kJ]", "paper [kJ]", "missed", "paper missed", "loss [kJ]",
             "mean |error| [mm]", "max |error| [mm]", "saving vs PTOS", "loss / bound",
             "fallback steps", "step median / p99 [µs, wall clock]"]
