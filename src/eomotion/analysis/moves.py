@@ -136,7 +136,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
              plant: Plant | None = None, loop: Loop | None = None,
              power: PowerModel | None = None, rng: int | None = None,
              with_bound: bool = True, with_optimum: bool = True,
-             adapt=None) -> tuple[MoveReport, Trace]:
+             adapt: Any = None) -> tuple[MoveReport, Trace]:
     """Simulate one move of ``spec``'s generator and score it.
 
     Parameters
@@ -171,18 +171,9 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     _checks.instance("spec", spec, GeneratorSpec)
     power = _checks.instance("power", power, PowerModel, optional=True) or PowerModel.table1()
     loop = _checks.instance("loop", loop, Loop, optional=True) or Loop()
-    plant = _checks.instance("plant", plant, Plant, optional=True) or Plant()
     model = spec.axis
-    if plant.model is None:
-        plant = dataclasses.replace(plant, model=plant_of(model))
+    plant = _plant_for(plant, model, adapt is not None)
     assert plant.model is not None
-    limits = (plant.model.amax, plant.model.vmax, plant.model.ymax)
-    if limits != (model.amax, model.vmax, model.ymax):
-        raise ValueError(f"plant: its limits (amax, vmax, ymax) = {limits} differ from the "
-                         f"axis' {(model.amax, model.vmax, model.ymax)}: the limits are the "
-                         f"axis', give the same in both")
-    if adapt is not None and not (model.is_rigid and plant.model.is_rigid):
-        raise ValueError("adapt: adaptive EOMPC runs on the rigid axis and plant only")
     y0 = _checks.within("y0", y0, -model.ymax, model.ymax, "m")
     target = _checks.within("target", target, -model.ymax, model.ymax, "m")
     v0 = _checks.within("v0", v0, -model.vmax, model.vmax, "m/s")
@@ -199,50 +190,21 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     else:
         gen = spec.build()
     observer = adapt if callable(getattr(adapt, "observe", None)) else None
-    t_min = max(gen.dt, loop.dt)
     if deadline is not None:
         deadline = _checks.within(f"deadline (at least one {gen.dt * 1e3:g} ms period of "
-                                  f"{spec.label})", deadline, t_min, MAX_WINDOW_S, "s")
-    t_opt = model.axis().min_time(y0, v0, target)
-    if window is not None:
-        window = _checks.within("window", window, 1e-3, MAX_WINDOW_S, "s")
-        if deadline is not None and window < deadline:
-            raise ValueError(f"window must be >= the deadline ({deadline:g} s) so that the "
-                             f"error at the deadline is measured, got {window:g}")
-    else:
-        window = max(deadline or 0.0, t_opt) + SETTLE_MARGIN_S
-        if window > MAX_WINDOW_S:
-            raise ValueError(
-                f"the time-optimal move from {y0:g} to {target:g} m takes {t_opt:.4g} s with "
-                f"amax {model.amax:g} m/s² and vmax {model.vmax:g} m/s, longer than the "
-                f"{MAX_WINDOW_S:g} s a move may simulate: raise amax or vmax, or give a "
-                f"window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
+                                  f"{spec.label})", deadline, max(gen.dt, loop.dt),
+                                  MAX_WINDOW_S, "s")
+    window = _move_window(model, y0, v0, target, deadline, window)
     with np.errstate(all="ignore"):  # a diverging loop is reported below, in one line
         trace = simulate(gen, target, duration=window, y0=y0, v0=v0, deadline=deadline,
                          loop=loop, plant=plant, power=power, rng=rng, observer=observer)
-    if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
-            and np.all(np.abs(trace.y) < 1e6)):
-        raise ValueError(
-            f"the closed loop diverged: mass_ratio {plant.mass_ratio:g} with bandwidth_hz "
-            f"{loop.bandwidth_hz:g} Hz is unstable at the {1 / loop.dt:g} Hz loop rate (a "
-            f"light plant needs a lower bandwidth)")
+    _check_converged(trace, plant, loop)
     metrics = move_metrics(trace, model.axis(), target, deadline,
                            force_limited=not plant.model.is_rigid)
     notes: list[str] = []
-    bound = None
-    horizon = deadline if deadline is not None else metrics.arrival_s
     effects_free = dataclasses.replace(plant, model=None) == Plant()
-    # the bound is of the plant's own motions: defined where the plant follows the reference
-    # exactly (no unmodelled effects, the plan's own dynamics or the rigid axis)
-    if with_bound and horizon is not None and effects_free and (
-            plant.model.is_rigid or plant.model == model):
-        bound = _bound(model, plant.model, power, y0, v0, target, horizon, metrics.window_s,
-                       loop.dt, notes)
-    from eomotion.analysis.lower_bounds import REST_TOL_V
-
-    met = metrics.arrival_s is not None and horizon is not None \
-        and metrics.arrival_s <= horizon + 1e-9 and abs(float(trace.v[-1])) <= REST_TOL_V \
-        and abs(float(trace.y[-1]) - target) <= 1e-3
+    bound, met = _bound_of_move(model, plant.model, power, loop.dt, trace, metrics, y0, v0,
+                                target, deadline, with_bound and effects_free, notes)
     gap = None if bound is None or bound <= 0 or not met else metrics.loss_kJ / bound - 1
     planned = planned_model(spec)
     optimum, earliest, warnings = _deadline_figures(planned, power, y0, v0, target, deadline,
@@ -257,6 +219,76 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
                       tuple(notes), estimate, getattr(gen, "reweights", None)
                       if adapt is not None else None, optimum, gap_opt, earliest, deadline_met,
                       warnings), trace
+
+
+def _plant_for(plant: Plant | None, model: AxisModel, adaptive: bool) -> Plant:
+    """``plant`` (default ``Plant()``) with its model, by default :func:`plant_of` ``model``;
+    a ``ValueError`` if its limits are not the model's, or ``adaptive`` off the rigid axis."""
+    plant = _checks.instance("plant", plant, Plant, optional=True) or Plant()
+    if plant.model is None:
+        plant = dataclasses.replace(plant, model=plant_of(model))
+    assert plant.model is not None
+    limits = (plant.model.amax, plant.model.vmax, plant.model.ymax)
+    if limits != (model.amax, model.vmax, model.ymax):
+        raise ValueError(f"plant: its limits (amax, vmax, ymax) = {limits} differ from the "
+                         f"axis' {(model.amax, model.vmax, model.ymax)}: the limits are the "
+                         f"axis', give the same in both")
+    if adaptive and not (model.is_rigid and plant.model.is_rigid):
+        raise ValueError("adapt: adaptive EOMPC runs on the rigid axis and plant only")
+    return plant
+
+
+def _move_window(model: AxisModel, y0: float, v0: float, target: float,
+                 deadline: float | None, window: float | None) -> float:
+    """The simulated window [s]: ``window`` checked (>= the deadline), or by default the
+    deadline (or the time-optimal time) plus :data:`SETTLE_MARGIN_S`."""
+    t_opt = model.axis().min_time(y0, v0, target)
+    if window is not None:
+        window = _checks.within("window", window, 1e-3, MAX_WINDOW_S, "s")
+        if deadline is not None and window < deadline:
+            raise ValueError(f"window must be >= the deadline ({deadline:g} s) so that the "
+                             f"error at the deadline is measured, got {window:g}")
+        return window
+    window = max(deadline or 0.0, t_opt) + SETTLE_MARGIN_S
+    if window > MAX_WINDOW_S:
+        raise ValueError(
+            f"the time-optimal move from {y0:g} to {target:g} m takes {t_opt:.4g} s with "
+            f"amax {model.amax:g} m/s² and vmax {model.vmax:g} m/s, longer than the "
+            f"{MAX_WINDOW_S:g} s a move may simulate: raise amax or vmax, or give a "
+            f"window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
+    return window
+
+
+def _check_converged(trace: Trace, plant: Plant, loop: Loop) -> None:
+    """A ``ValueError`` in one line if the closed loop diverged (an unstable loop)."""
+    if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
+            and np.all(np.abs(trace.y) < 1e6)):
+        raise ValueError(
+            f"the closed loop diverged: mass_ratio {plant.mass_ratio:g} with bandwidth_hz "
+            f"{loop.bandwidth_hz:g} Hz is unstable at the {1 / loop.dt:g} Hz loop rate (a "
+            f"light plant needs a lower bandwidth)")
+
+
+def _bound_of_move(model: AxisModel, plant_model: AxisModel, power: PowerModel, dt: float,
+                   trace: Trace, metrics: MoveMetrics, y0: float, v0: float, target: float,
+                   deadline: float | None, wanted: bool, notes: list[str]
+                   ) -> tuple[float | None, bool]:
+    """The move's lower bound [kJ] (None where it is not defined or not ``wanted``; the
+    reason, if any, appended to ``notes``) and whether the move ended at rest at the target
+    by the deadline (or its arrival), where a gap to the bound means something."""
+    bound = None
+    horizon = deadline if deadline is not None else metrics.arrival_s
+    # the bound is of the plant's own motions: defined where the plant follows the reference
+    # exactly (no unmodelled effects, the plan's own dynamics or the rigid axis)
+    if wanted and horizon is not None and (plant_model.is_rigid or plant_model == model):
+        bound = _bound(model, plant_model, power, y0, v0, target, horizon, metrics.window_s,
+                       dt, notes)
+    from eomotion.analysis.lower_bounds import REST_TOL_V
+
+    met = metrics.arrival_s is not None and horizon is not None \
+        and metrics.arrival_s <= horizon + 1e-9 and abs(float(trace.v[-1])) <= REST_TOL_V \
+        and abs(float(trace.y[-1]) - target) <= 1e-3
+    return bound, met
 
 
 def planned_model(spec: GeneratorSpec) -> AxisModel:
