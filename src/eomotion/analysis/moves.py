@@ -76,8 +76,9 @@ class MoveReport:
         of a feasible fine-grid QP, to 2 ms). The stroke is not considered.
     deadline_met : bool or None
         The move was within 1 mm of the target from the deadline on (None without one).
-    plant : AxisModel
-        The plant's dynamics.
+    plant_model : AxisModel
+        The plant's dynamics (its model; the :class:`~eomotion.loop.sim.Plant` adds friction
+        and the encoder). ``to_dict`` writes it under the key ``"plant"``.
     notes : tuple of str
         Why a figure is missing, in words.
     warnings : tuple of str
@@ -95,7 +96,7 @@ class MoveReport:
     metrics: MoveMetrics
     bound_kJ: float | None
     gap: float | None
-    plant: AxisModel
+    plant_model: AxisModel
     notes: tuple[str, ...] = field(default=())
     estimate: PowerModel | None = None
     reweights: int | None = None
@@ -117,15 +118,15 @@ class MoveReport:
                            "jmax": None if math.isinf(self.spec.jmax if axis.is_rigid
                                                       else axis.jmax)
                            else (self.spec.jmax if axis.is_rigid else axis.jmax)},
-                "axis": axis.to_dict(), "plant": self.plant.to_dict(),
+                "axis": axis.to_dict(), "plant": self.plant_model.to_dict(),
                 **({} if self.estimate is None else {
                     "estimate": {c: getattr(self.estimate, c) for c in ("c0", "c1", "c2", "c3")},
                     "reweights": self.reweights})}
 
 
-def plant_of(model: AxisModel) -> AxisModel:
-    """The plant a model plans for: itself if force-driven, else the rigid axis of its limits
-    (a jerk limit is the generator's, not the mechanics')."""
+def plant_model_of(model: AxisModel) -> AxisModel:
+    """The model of the plant a model plans for: itself if force-driven, else the rigid axis
+    of its limits (a jerk limit is the generator's, not the mechanics')."""
     if model.acceleration is None:
         return model
     return AxisModel.rigid(model.amax, model.vmax, model.ymax)
@@ -153,7 +154,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
         Simulated window [s], >= the deadline; default the deadline (or the time-optimal
         time) plus :data:`SETTLE_MARGIN_S`.
     plant : Plant
-        The plant; its ``model`` defaults to :func:`plant_of` the spec's axis.
+        The plant; its ``model`` defaults to :func:`plant_model_of` the spec's axis.
     loop, power : Loop, PowerModel
         Defaults ``Loop()``, ``PowerModel.table1()`` (which meters the energy, and is EOMPC's
         objective unless the spec has its own).
@@ -209,7 +210,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     planned = planned_model(spec)
     optimum, earliest, warnings = _deadline_figures(planned, power, y0, v0, target, deadline,
                                                     with_optimum, notes)
-    comparable = effects_free and plant.model == plant_of(planned)
+    comparable = effects_free and plant.model == plant_model_of(planned)
     gap_opt = None if optimum is None or optimum <= 0 or not met or not comparable \
         else metrics.loss_kJ / optimum - 1
     deadline_met = None if deadline is None else \
@@ -222,11 +223,12 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
 
 
 def _plant_for(plant: Plant | None, model: AxisModel, adaptive: bool) -> Plant:
-    """``plant`` (default ``Plant()``) with its model, by default :func:`plant_of` ``model``;
-    a ``ValueError`` if its limits are not the model's, or ``adaptive`` off the rigid axis."""
+    """``plant`` (default ``Plant()``) with its model, by default :func:`plant_model_of`
+    ``model``; a ``ValueError`` if its limits are not the model's, or ``adaptive`` off the
+    rigid axis."""
     plant = _checks.instance("plant", plant, Plant, optional=True) or Plant()
     if plant.model is None:
-        plant = dataclasses.replace(plant, model=plant_of(model))
+        plant = dataclasses.replace(plant, model=plant_model_of(model))
     assert plant.model is not None
     limits = (plant.model.amax, plant.model.vmax, plant.model.ymax)
     if limits != (model.amax, model.vmax, model.ymax):
