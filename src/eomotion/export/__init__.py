@@ -113,10 +113,8 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     end: after an error there is no half-written export, and an earlier one is untouched.
     """
     from eomotion.core._checks import instance
-    from eomotion.core._version import __version__
     from eomotion.export import _daqp
-    from eomotion.export._build_files import TOOLCHAIN, cmake_lists, readme
-    from eomotion.export._data import api_header, collect, config_header, data_source
+    from eomotion.export._data import collect
     from eomotion.generators.registry import GeneratorSpec
 
     instance("spec", spec, GeneratorSpec)
@@ -144,6 +142,43 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     data = collect(spec.name, gen, precision)
     state_bytes, arena_bytes = _sizes(spec.name, data.n_max, precision)
     name = spec.name
+    files = _files(name, data, sources, state_bytes, arena_bytes)
+    record = _record(spec, gen, data, sources, precision, (state_bytes, arena_bytes), files)
+    _install(target, old, files, record)
+    if build:
+        build_export(target)
+    return Path(out)
+
+
+def _record(spec: GeneratorSpec, gen: Any, data: Any, sources: Any, precision: str,
+            sizes: tuple[int, int], files: dict[str, str | Path]) -> dict[str, Any]:
+    """The export's record (``eomotion_export.json``): what was exported, from what, when;
+    ``sizes`` are the state's and the arena's bytes."""
+    from eomotion.core._version import __version__
+
+    state_bytes, arena_bytes = sizes
+    return {"kind": KIND, "version": FORMAT, "generator": spec.name, "precision": precision,
+            "spec": spec.to_dict(), "eomotion": __version__, "daqp": sources.version,
+            "daqp_origin": sources.origin, "state_bytes": state_bytes,
+            "arena_bytes": arena_bytes, "n_max": data.n_max, "dt": data.values["dt"],
+            "blocking": (None if not hasattr(gen, "blocking") else
+                         dataclasses.asdict(gen.blocking)),
+            "axis": {k: data.values[k] for k in ("amax", "vmax", "ymax")},
+            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "files": sorted(files)}
+
+
+def _files(name: str, data: Any, sources: Any, state_bytes: int, arena_bytes: int
+           ) -> dict[str, str | Path]:
+    """The export of generator ``name``'s files, by path relative to its folder: a text to
+    write, or a file to copy (DAQP's sources). ``data`` is the generator's
+    :class:`~eomotion.export._data.ExportData`, ``sources`` DAQP's
+    (:func:`eomotion.export._daqp.find_sources`)."""
+    from eomotion.core._version import __version__
+    from eomotion.export import _daqp
+    from eomotion.export._build_files import TOOLCHAIN, cmake_lists, readme
+    from eomotion.export._data import api_header, config_header, data_source
+
     files: dict[str, str | Path] = {}  # relative path -> text, or a file to copy
     runtime = importlib.resources.files("eomotion.export").joinpath("c")
     template = runtime.joinpath("eomotion_api.h.in").read_text(encoding="utf-8")
@@ -162,19 +197,7 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     files["CMakeLists.txt"] = cmake_lists(data, __version__)
     files["cmake/arm-none-eabi.cmake"] = TOOLCHAIN
     files["README.md"] = readme(data, __version__, sources.version, state_bytes, arena_bytes)
-    record = {"kind": KIND, "version": FORMAT, "generator": name, "precision": precision,
-              "spec": spec.to_dict(), "eomotion": __version__, "daqp": sources.version,
-              "daqp_origin": sources.origin, "state_bytes": state_bytes,
-              "arena_bytes": arena_bytes, "n_max": data.n_max, "dt": data.values["dt"],
-              "blocking": (None if not hasattr(gen, "blocking") else
-                           dataclasses.asdict(gen.blocking)),
-              "axis": {k: data.values[k] for k in ("amax", "vmax", "ymax")},
-              "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-              "files": sorted(files)}
-    _install(target, old, files, record)
-    if build:
-        build_export(target)
-    return Path(out)
+    return files
 
 
 def _sizes(name: str, n_max: int, precision: str) -> tuple[int, int]:
