@@ -366,24 +366,17 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
     WindowBound
     """
     c1, c3 = power.c1, power.c3
-    if not (c1 >= 0.0 and c3 >= 0.0):
-        raise ValueError(f"the bound needs c1 >= 0 and c3 >= 0, got c1 = {c1!r}, c3 = {c3!r}")
-    y0, v0 = _checks.finite("y0", y0), _checks.finite("v0", v0)
-    duration = _checks.positive("duration", duration)
-    step = _checks.positive("step", step)
-    min_step = _checks.positive("min_step", min_step)
-    refine = _checks.integer("refine", refine, 0)
+    y0, v0, duration, step, min_step, refine = _checked_window(power, y0, v0, duration, step,
+                                                               min_step, refine)
     marks: list[float] = []
     if band is not None:
         t_s, b_lo, b_hi = (float(x) for x in band)
         if not 0.0 <= t_s <= duration:
             raise ValueError(f"band time must be within [0, {duration:g}] s, got {t_s!r}")
-        if t_s <= 0.0:
-            if not b_lo <= y0 <= b_hi:
-                return WindowBound(False, math.inf, np.zeros(0), np.zeros(0), np.zeros(0))
-            band = None
-        else:
-            band = (t_s, b_lo, b_hi)
+        if t_s <= 0.0 and not b_lo <= y0 <= b_hi:  # scored at the start, and missed
+            return WindowBound(False, math.inf, np.zeros(0), np.zeros(0), np.zeros(0))
+        band = None if t_s <= 0.0 else (t_s, b_lo, b_hi)
+        if t_s > 0.0:
             marks = _band_nodes(t_s, duration, min_step, hold_grid) if hold else [t_s]
     # long windows: a coarser grid keeps the dense QP small (any grid is a valid bound)
     t = node_grid(duration, marks, max(step, duration / MAX_INTERVALS))
@@ -403,6 +396,22 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
         t = _split(t, split, min_step)
     assert best is not None
     return best
+
+
+def _checked_window(power: PowerModel, y0: float, v0: float, duration: float, step: float,
+                    min_step: float, refine: int
+                    ) -> tuple[float, float, float, float, float, int]:
+    """:func:`window_bound`'s arguments checked (``power`` with ``c1, c3 >= 0``), as floats
+    and an int."""
+    c1, c3 = power.c1, power.c3
+    if not (c1 >= 0.0 and c3 >= 0.0):
+        raise ValueError(f"the bound needs c1 >= 0 and c3 >= 0, got c1 = {c1!r}, c3 = {c3!r}")
+    y0, v0 = _checks.finite("y0", y0), _checks.finite("v0", v0)
+    duration = _checks.positive("duration", duration)
+    step = _checks.positive("step", step)
+    min_step = _checks.positive("min_step", min_step)
+    refine = _checks.integer("refine", refine, 0)
+    return y0, v0, duration, step, min_step, refine
 
 
 def _band_nodes(t_s: float, duration: float, min_step: float, hold_grid: float | None

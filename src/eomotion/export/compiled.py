@@ -84,7 +84,7 @@ class Compiled(GeneratorBase):
     """
 
     def __init__(self, folder: str | os.PathLike) -> None:
-        from eomotion.export import BUILD_DIR, MANIFEST, read_record
+        from eomotion.export import MANIFEST, read_record
 
         if not isinstance(folder, (str, os.PathLike)):
             raise TypeError(f"folder must be an export folder path, got "
@@ -96,16 +96,8 @@ class Compiled(GeneratorBase):
         self.precision: str = record["precision"]
         self.record = record
         gen = self.generator
-        lib_path = self.folder / BUILD_DIR / library_name(gen)
         shown = os.fspath(folder)
-        if not lib_path.is_file():
-            raise ValueError(f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
-                             f"missing): build it with `cmake -S {shown} -B {shown}/build && "
-                             f"cmake --build {shown}/build` or `eomotion export … --build`")
-        if lib_path.stat().st_mtime_ns < (self.folder / MANIFEST).stat().st_mtime_ns:
-            raise ValueError(f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
-                             f"export ({MANIFEST}), built from an earlier one: build it again "
-                             f"with `cmake --build {shown}/build`")
+        lib_path = _built_library(self.folder, gen, shown)
         axis = record["axis"]
         # the axis, the period, the rigid model and the reference state, as every generator
         super().__init__(Axis(amax=float(axis["amax"]), vmax=float(axis["vmax"]),
@@ -249,3 +241,20 @@ class Compiled(GeneratorBase):
     def __repr__(self) -> str:
         return (f"Compiled({os.fspath(self.folder)!r}: {self.generator.upper()}, "
                 f"{self.precision})")
+
+
+def _built_library(folder: Path, gen: str, shown: str) -> Path:
+    """The built library of the export of ``gen`` in ``folder`` (``shown`` as the user gave
+    it); a ``ValueError`` saying how to build it if it is missing or older than the export."""
+    from eomotion.export import BUILD_DIR, MANIFEST
+
+    lib_path = folder / BUILD_DIR / library_name(gen)
+    if not lib_path.is_file():
+        raise ValueError(f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
+                         f"missing): build it with `cmake -S {shown} -B {shown}/build && "
+                         f"cmake --build {shown}/build` or `eomotion export … --build`")
+    if lib_path.stat().st_mtime_ns < (folder / MANIFEST).stat().st_mtime_ns:
+        raise ValueError(f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
+                         f"export ({MANIFEST}), built from an earlier one: build it again "
+                         f"with `cmake --build {shown}/build`")
+    return lib_path
