@@ -428,7 +428,7 @@ def test_target_at_the_stroke_end_settles(kind):
 @pytest.mark.parametrize("kind", list(MODELS))
 # regression (found by this test, now fixed): from a start reset(y, v) accepted by check_state
 #  that cannot stop inside the stroke (1.8 m at 3 m/s), the model MPCs glide on at v̂ forever
-#  (Status.FALLBACK; y = 10.8 m after 3 s): _model_fallback ends in 'hold' (u = 0) instead of
+#  (Status.FALLBACK; y = 10.8 m after 3 s): ModelStep.fallback ends in 'hold' (u = 0) instead of
 #  braking; the rigid MPC brakes at â and settles
 def test_unstoppable_start_brakes_and_comes_back(kind):
     model = MODELS[kind]
@@ -471,7 +471,7 @@ def test_jerk_reversal_at_the_stroke_stays_inside_between_samples():
 # regression (found by this test, now fixed): a small move from rest (1 mm jerk-limited, 3.9 mm
 #  two-mass; found by the long contract) never starts: the horizons with fewer blocks than states
 #  (K = 2, 3 < n) make DAQP's update fail, ModelQP reports FAILED (not INFEASIBLE), Problem B's
-#  search stops there instead of trying longer horizons, and _model_fallback holds u = 0:
+#  search stops there instead of trying longer horizons, and ModelStep.fallback holds u = 0:
 #  Status.FALLBACK forever
 def test_small_move_from_rest_settles(kind, distance):
     gen = generator(kind, "TOMPC")
