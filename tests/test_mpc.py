@@ -243,3 +243,27 @@ def test_eompc_refuses_a_power_model_that_cannot_pick_a_motion(tmp_path, capsys)
                  "--power-model", str(path)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "c1 > 0 or c3 > 0" in err
+
+
+def test_the_step_of_the_model_is_chosen_once_at_construction():
+    """One step on every model: the rigid axis' closed form (condensed QPs, setpoints of
+    (y, v) alone) or a model's own (its QPs, its state in every setpoint), chosen when the
+    generator is built, not per step."""
+    from eomotion.generators.mpc.model_qp import ModelQP
+    from eomotion.generators.mpc.steps import ModelStep, RigidStep
+
+    rigid = EOMPC(AX)
+    assert isinstance(rigid._step, RigidStep)
+    assert all(isinstance(qp, CondensedQP) for qp in rigid._fast.qps + rigid._energy.qps)
+    rigid.reset(-0.5)
+    sp = rigid.step(0.5, 0.8)
+    assert sp.state == () and sp.u == 0.0 and (sp.y, sp.v) == (rigid._y, rigid._v)
+    # its (y, v) advance by the exact ZOH of the double integrator with the applied input
+    assert sp.y == -0.5 + 0.5 * sp.a * 0.01 * 0.01 and sp.v == sp.a * 0.01
+    jerk = AxisModel.jerk_limited(AX.amax, AX.vmax, AX.ymax, 2000.0)
+    model = TOMPC(jerk)
+    assert isinstance(model._step, ModelStep)
+    assert all(isinstance(qp, ModelQP) for qp in model._fast.qps)
+    model.reset(-0.5)
+    sp = model.step(0.5)
+    assert len(sp.state) == 3 and sp.y == sp.state[jerk.position]
