@@ -27,7 +27,13 @@ import numpy as np
 from _common import add_out_options, begin, finish
 from eomotion import PowerModel
 from eomotion.badminton.play import adaptive_source, rally_drift
-from eomotion.badminton.rally import RallySettings, bound_run, make_scenario, run_generator
+from eomotion.badminton.rally import (
+    RallySettings,
+    RunSettings,
+    bound_run,
+    make_scenario,
+    run_generator,
+)
 from eomotion.core.axis import Axis
 from eomotion.generators import EOMPC
 from eomotion.power.adaptive import MeteredEstimate, TrueModel
@@ -65,14 +71,15 @@ def one_seed(seed: int, spec: str, settle: float) -> dict:
     drift = rally_drift(spec, hits)
     power = PowerModel.table1()
     axis = Axis()
-    fixed = run_generator("EOMPC", hits, settings, power=power, drift=drift)
+    run = RunSettings(power=power, drift=drift)
+    fixed = run_generator("EOMPC", hits, settings, run)
     oracle_src = TrueModel(power, drift=drift, record_every=0.0)
-    oracle = run_generator("EOMPC", hits, settings, power=power, drift=drift,
+    oracle = run_generator("EOMPC", hits, settings, run,
                            make=lambda: EOMPC(axis, power=power, adapt=oracle_src),
                            observer=oracle_src)
     est = adaptive_source(power, drift, seed)
     probe = RestProbe(est)
-    adaptive = run_generator("EOMPC", hits, settings, power=power, drift=drift,
+    adaptive = run_generator("EOMPC", hits, settings, run,
                              make=lambda: EOMPC(axis, power=power, adapt=est), observer=probe)
     bound = bound_run(hits, settings, power=power, drift=drift)
     hist = np.array(est.history)

@@ -25,7 +25,7 @@ import numpy as np
 from _common import add_out_options, begin, finish
 from eomotion import PowerModel
 from eomotion.badminton.play import adaptive_source, rally_drift
-from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+from eomotion.badminton.rally import RallySettings, RunSettings, make_scenario, run_generator
 from eomotion.core.axis import Axis
 from eomotion.generators import EOMPC
 from eomotion.power.adaptive import MeteredEstimate
@@ -74,7 +74,7 @@ def one_run(seed: int, hits: int, spec: str) -> tuple[dict, np.ndarray, np.ndarr
     power = PowerModel.table1()
     est = adaptive_source(power, drift, seed)
     probe = Probe(est)
-    run = run_generator("EOMPC", scenario, settings, power=power, drift=drift,
+    run = run_generator("EOMPC", scenario, settings, RunSettings(power=power, drift=drift),
                         make=lambda: EOMPC(Axis(), power=power, adapt=est), observer=probe)
     rows = np.array(probe.rows)
     z, zf = rows[:, 0:3] / rows[:, 3:6], rows[:, 0:3] / rows[:, 6:9]

@@ -17,6 +17,7 @@ from eomotion.analysis.optimum import reference_optimum
 from eomotion.core.drift import Drift
 from eomotion.generators import EOMPC
 from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
+from eomotion.metering import EnergyMeter
 from eomotion.power.adaptive import MeteredEstimate, TrueModel
 from eomotion.power.identify import OnlineEstimator, OnlineSettings
 from eomotion.power.meter import LiveMeter, Meter
@@ -74,11 +75,11 @@ def test_standby_integral_is_exact(rel, duration, a, b):
     assert d.standby(P, t0, t1) == pytest.approx(exact, rel=1e-12, abs=1e-12)
 
 
-def test_trace_energy_without_change_is_the_loop_s_and_with_c0_drift_adds_its_integral():
+def test_drift_metering_without_change_is_the_loop_s_and_with_c0_drift_adds_its_integral():
     trace = simulate(EOMPC(), 1.0, duration=1.2, deadline=0.8)
-    none = Drift((), 10.0).trace_energy(P, trace, 3.0)
+    none = EnergyMeter(P, Drift((), 10.0)).window(trace, 3.0).cumulative
     np.testing.assert_allclose(none, trace.energy, rtol=1e-12, atol=1e-15)
-    up = Drift((("c0", 1.0),), 10.0).trace_energy(P, trace, 3.0)
+    up = EnergyMeter(P, Drift((("c0", 1.0),), 10.0)).window(trace, 3.0).cumulative
     # c0·∫(t/10) dt over [3, 4.2] = c0·(4.2² − 3²)/20, up to the left-point rule of steps
     extra = P.c0 * (4.2**2 - 3.0**2) / 20.0
     assert up[-1] - none[-1] == pytest.approx(extra, rel=1e-3)
@@ -303,7 +304,7 @@ def test_the_issue_s_rally_ends_within_its_reported_deviation():
     2.4σ (c1) and 3.3σ (c3) off by the filter's own deviation; by ``std()`` within 3σ at
     every second, the estimate itself (so every energy) unchanged."""
     from eomotion.badminton.play import adaptive_source, rally_drift
-    from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+    from eomotion.badminton.rally import RallySettings, RunSettings, make_scenario, run_generator
     from eomotion.core.axis import Axis
 
     settings = RallySettings(seed=2026, hits=30)
@@ -321,7 +322,7 @@ def test_the_issue_s_rally_ends_within_its_reported_deviation():
         def rest(self, duration):
             est.rest(duration)
 
-    run_generator("EOMPC", hits, settings, power=P, drift=drift,
+    run_generator("EOMPC", hits, settings, RunSettings(power=P, drift=drift),
                   make=lambda: EOMPC(Axis(), power=P, adapt=est), observer=Probe())
     own = est.estimator.filter_std()
     m, truth = est.model(), est.true_model()

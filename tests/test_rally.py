@@ -13,6 +13,7 @@ from eomotion.badminton.play import play, write_results
 from eomotion.badminton.rally import (
     Hit,
     RallySettings,
+    RunSettings,
     make_scenario,
     run_generator,
     summary,
@@ -244,8 +245,8 @@ def test_drift_meters_every_energy_with_the_drifting_model():
     hits = make_scenario(settings)
     length = hits[-1].t_next
     base = run_generator("PTOS", hits, settings)
-    same = run_generator("PTOS", hits, settings, drift=Drift((), length))
-    up = run_generator("PTOS", hits, settings, drift=Drift((("c0", 1.0),), length))
+    same = run_generator("PTOS", hits, settings, RunSettings(drift=Drift((), length)))
+    up = run_generator("PTOS", hits, settings, RunSettings(drift=Drift((("c0", 1.0),), length)))
     assert same.energy_kJ == pytest.approx(base.energy_kJ, rel=1e-12)
     # steps use the coefficient at their start: the left-point rule is below the integral by
     # c0·(window time)·dt/(2D), a few 1e-6 kJ

@@ -10,7 +10,8 @@ from scipy.integrate import solve_ivp
 
 from eomotion import Axis, Loop, Plant, PowerModel, move_metrics, simulate
 from eomotion.generators import PTOS, Setpoint, Status
-from eomotion.loop.sim import _plant_step, _viscous_coefficients
+from eomotion.loop.plant import rigid_friction_step as _plant_step
+from eomotion.loop.plant import viscous_coefficients as _viscous_coefficients
 
 AX = Axis()
 

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+from eomotion.badminton.rally import RallySettings, RunSettings, make_scenario, run_generator
 from eomotion.badminton.vision import REGIMES
 from eomotion.cli.app import main
 from eomotion.core.power import PowerModel
@@ -136,7 +136,7 @@ def test_task_is_the_rally_and_pure():
         assert r["mass_ratio"] == 1.0 and r["vision"] == "default"
     heavy = run_task(spec, 1, spec.combos().index(
         {**spec.combos()[0], "mass_ratio": 1.2}))
-    direct = run_generator("PTOS", hits, settings, plant=Plant(mass_ratio=1.2))
+    direct = run_generator("PTOS", hits, settings, RunSettings(plant=Plant(mass_ratio=1.2)))
     assert next(r for r in heavy if r["generator"] == "PTOS")["energy_kJ"] == direct.energy_kJ
     with pytest.raises(ValueError, match="sample must be an integer in \\[0, 2\\]"):
         run_task(spec, 3, 0)

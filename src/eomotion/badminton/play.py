@@ -26,6 +26,7 @@ from eomotion.badminton.rally import (
     GeneratorRun,
     Hit,
     RallySettings,
+    RunSettings,
     bound_run,
     make_scenario,
     run_generator,
@@ -122,8 +123,9 @@ def _run_one(spec: GeneratorSpec, hits, settings, power, zoom_hit, drift_spec=No
             return EOMPC(spec.axis.axis(), power=spec.power, adapt=source,
                          backend=spec.backend)
 
-    run = run_generator(spec, hits, settings, power=power, zoom_hit=zoom_hit, progress=_tick,
-                        make=make, observer=observer, drift=drift)
+    run = run_generator(spec, hits, settings, RunSettings(
+        power=power if power is not None else PowerModel.table1(), drift=drift,
+        zoom_hit=zoom_hit), make=make, observer=observer, progress=_tick)
     if observer is None:
         return run
     return dataclasses.replace(run, estimate=final_estimate(observer))

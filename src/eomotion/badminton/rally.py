@@ -14,7 +14,8 @@ measured; then it returns home with the time to go counting down to ``t_hit + ho
 (time-optimal generators ignore it and return as they always move). The closed loop of
 :func:`eomotion.loop.sim.simulate` runs from the first estimate until the generator is at rest at
 home again; the idle stretches in between (axis at rest on the ideal plant, power = c0) are
-added analytically as ``c0·duration``.
+added analytically as ``c0·duration``. The energies are metered by the plant's
+:class:`~eomotion.metering.EnergyMeter` (:attr:`RunSettings.meter`), drifting or not.
 
 **Missed hit**: position error at the hit time, against the final interception reference
 (the last estimate before the hit: the paper's measure), above 3 cm.
@@ -25,23 +26,28 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from time import perf_counter
+from typing import Any
 
 import numpy as np
 
 from eomotion.analysis.lower_bounds import WindowBound, band_distance, band_reachable, window_bound
+from eomotion.badminton.run import RunSettings
 from eomotion.badminton.schedule import HitSchedule
 from eomotion.badminton.shots import draw_shot
 from eomotion.badminton.shuttle import TERMINAL_SPEED
 from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, regime
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
+from eomotion.core.drift import Drift
 from eomotion.core.models import as_model
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import Status
 from eomotion.generators.registry import GeneratorSpec
-from eomotion.loop.sim import Plant, simulate
+from eomotion.loop.sim import Trace, simulate
+from eomotion.metering import EnergyMeter, WindowEnergy
 
 MISS_TOL = 0.03
 """A hit is missed when the error at the hit time exceeds this [m]."""
@@ -248,96 +254,55 @@ def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=m
     return GeneratorSpec(name, as_model(axis), power=power, tables=tables, jmax=jmax).build()
 
 
-def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySettings, *,
-                  axis: Axis | None = None, power: PowerModel | None = None, tables=None,
-                  zoom_hit: int | None = None, jmax: float = math.inf, progress=None,
-                  make=None, observer=None, drift=None, plant: Plant | None = None,
-                  model_power: PowerModel | None = None, noise_seed: int = 0) -> GeneratorRun:
-    """Play the rally with one generator: a spec, or a rally name with ``axis``, ``tables``
-    and ``jmax``.
+def run_generator(generator: str | GeneratorSpec, hits: list[Hit], settings: RallySettings,
+                  run: RunSettings | None = None, *, make: Callable[[], Any] | None = None,
+                  observer: Any = None, progress: Callable[[], Any] | None = None
+                  ) -> GeneratorRun:
+    """Play the rally with one generator: a spec, or a rally name built as ``run`` says.
 
-    ``power`` is the meter's (the axis' true) power model and, unless ``model_power`` is
-    given (or the spec has its own), also EOMPC's objective; ``model_power`` is the
-    generator's own model (a wrong one for robustness studies). ``plant`` is the physical axis
-    (default the ideal one); its encoder noise in hit window ``k`` is drawn from
-    ``default_rng([noise_seed, k])``, the same for every generator. The idle stretches between
-    windows count as standby (``c0·duration``) whatever the plant.
-
-    ``make`` (a callable returning a generator) replaces the construction (``name`` then only
-    labels the run: e.g. PEOS without its guard, EOMPC with ``adapt=``, whose model source is
-    a live object, not a value). ``observer`` (``observe(v, u)``, ``rest(duration)``;
+    ``run`` (default ``RunSettings()``) is the plant and its meter. ``make`` (a callable
+    returning a generator) replaces the construction (``generator`` then only labels the run:
+    e.g. PEOS without its guard, EOMPC with ``adapt=``, whose model source is a live object,
+    not a value). ``observer`` (``observe(v, u)``, ``rest(duration)``;
     :mod:`eomotion.power.adaptive`) is handed the loop's samples of every window
     (:func:`~eomotion.loop.sim.simulate`) and the idle stretches in between, in time order.
-    ``drift`` (:class:`~eomotion.core.drift.Drift`) makes the plant's true model drift from
-    ``power``: every energy is then metered with the drifting model.
+    ``progress`` is called after every hit.
     """
-    power = power if power is not None else PowerModel.table1()
-    if isinstance(name, GeneratorSpec):
-        given = [k for k, v in (("axis", axis), ("tables", tables), ("model_power", model_power))
-                 if v is not None] + (["jmax"] if jmax != math.inf else [])
-        if given:
-            raise ValueError(f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
-        spec = name
-        if spec.name == "eompc" and spec.power is None:  # EOMPC's objective: the meter's
-            spec = dataclasses.replace(spec, power=power)
-        axis = spec.axis.axis()
-        gen = _Timed(make() if make is not None else spec.build())
-        name = spec.label
-    else:
-        axis = axis if axis is not None else Axis()
-        gen = _Timed(make() if make is not None else make_generator(
-            name, axis, model_power if model_power is not None else power, tables, jmax))
-    home, homing = settings.home, settings.homing_time
+    run = _checks.instance("run", run, RunSettings, optional=True) or RunSettings()
+    gen, axis, name = _build(generator, run, make)
+    meter = run.meter
     results, curve_t, curve_e = [], [0.0], [0.0]
     energy, loss, t_now = 0.0, 0.0, 0.0
-    zoom = {}
-    y_state, v_state = home, 0.0
+    zoom: dict = {}
+    y_state, v_state = settings.home, 0.0
     for hit in hits:
         t0 = float(hit.est_t[0])
         # idle at rest since the last window
-        energy += power.c0 * (t0 - t_now) if drift is None else drift.standby(power, t_now, t0)
+        energy += meter.standby(t_now, t0)
         if observer is not None:
             observer.rest(t0 - t_now)
         curve_t.append(t0)
         curve_e.append(energy)
-        # until at rest at home again, well before the next shot (the BOUND's window too)
-        duration = min(hit.t_hit + homing + 0.6, hit.t_next - 0.05) - t0
-        trace = simulate(gen, HitSchedule.of(hit, axis, home, homing), duration=duration,
-                         y0=y_state, v0=v_state, power=power, observer=observer, plant=plant,
-                         rng=None if plant is None or plant.noise == 0.0 else
-                         np.random.default_rng([noise_seed, hit.index]))
-        cum = trace.energy if drift is None else drift.trace_energy(power, trace, t0)
-        e_win = float(cum[-1])
-        l_win = trace.loss_kJ if drift is None else \
-            e_win - drift.standby(power, t0, t0 + float(trace.t[-1]))
-        k_hit = min(round((hit.t_hit - t0) / trace.dt), trace.t.size - 1)
-        y_robot = float(trace.y[k_hit])
-        n_sub = max(1, round(gen.dt / trace.dt))
-        statuses = trace.status[:-1]
-        rest = abs(float(trace.y[-1]) - home) < REST_Y and abs(float(trace.v[-1])) < REST_V
-        results.append(HitResult(
-            index=hit.index, y_robot=y_robot, error_ref=abs(y_robot - hit.y_final),
-            error_true=abs(y_robot - hit.y_true), energy_kJ=e_win,
-            loss_kJ=l_win, window_s=float(trace.t[-1]),
-            fallback_steps=int(np.sum(statuses == Status.FALLBACK)) // n_sub,
-            late_steps=int(np.sum(statuses == Status.LATE)) // n_sub, settled=rest,
-            limit_violations=setpoint_violations(trace, axis)))
+        trace = _window(gen, hit, settings, axis, run, y_state, v_state, observer)
+        metered = meter.window(trace, t0)
+        result = _score(hit, trace, metered, settings, axis, max(1, round(gen.dt / trace.dt)))
+        results.append(result)
         idx = np.arange(0, trace.t.size, 50)
         curve_t.extend((t0 + trace.t[idx]).tolist())
-        curve_e.extend((energy + cum[idx]).tolist())
-        energy += e_win
-        loss += l_win
-        if hit.index == zoom_hit:
+        curve_e.extend((energy + metered.cumulative[idx]).tolist())
+        energy += metered.energy_kJ
+        loss += metered.loss_kJ
+        if hit.index == run.zoom_hit:
             zoom = {"t": t0 + trace.t, "y": trace.y, "y_ref": trace.y_ref, "v": trace.v,
                     "a": trace.a, "power": trace.power, "target": trace.target}
         t_now = t0 + float(trace.t[-1])
         # the next window starts from here; the idle stretch in between counts as standby
-        y_state, v_state = (home, 0.0) if rest else (float(trace.y[-1]), float(trace.v[-1]))
+        y_state, v_state = (settings.home, 0.0) if result.settled else (
+            float(trace.y[-1]), float(trace.v[-1]))
         if progress is not None:
             progress()
     duration = hits[-1].t_next if hits else 0.0
-    energy += power.c0 * (duration - t_now) if drift is None else \
-        drift.standby(power, t_now, duration)
+    energy += meter.standby(t_now, duration)
     if observer is not None:
         observer.rest(duration - t_now)
     curve_t.append(duration)
@@ -347,6 +312,54 @@ def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySet
                         np.array(curve_e), zoom,
                         (float(np.median(times)), float(np.percentile(times, 99)))
                         if times.size else (0.0, 0.0))
+
+
+def _build(generator: str | GeneratorSpec, run: RunSettings,
+           make: Callable[[], Any] | None) -> tuple[_Timed, Axis, str]:
+    """The timed generator, its limits and its label."""
+    if isinstance(generator, GeneratorSpec):
+        given = [k for k in ("axis", "tables", "model_power") if getattr(run, k) is not None] \
+            + (["jmax"] if run.jmax != math.inf else [])
+        if given:
+            raise ValueError(f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
+        spec = generator
+        if spec.name == "eompc" and spec.power is None:  # EOMPC's objective: the meter's
+            spec = dataclasses.replace(spec, power=run.power)
+        return _Timed(make() if make is not None else spec.build()), spec.axis.axis(), spec.label
+    axis = run.axis if run.axis is not None else Axis()
+    gen = make() if make is not None else make_generator(
+        generator, axis, run.model_power if run.model_power is not None else run.power,
+        run.tables, run.jmax)
+    return _Timed(gen), axis, generator
+
+
+def _window(gen: _Timed, hit: Hit, settings: RallySettings, axis: Axis, run: RunSettings,
+            y0: float, v0: float, observer: Any) -> Trace:
+    """The simulated window of ``hit`` from ``(y0, v0)``: from the first estimate until at
+    rest at home again, well before the next shot (the BOUND's window too)."""
+    t0 = float(hit.est_t[0])
+    duration = min(hit.t_hit + settings.homing_time + 0.6, hit.t_next - 0.05) - t0
+    return simulate(gen, HitSchedule.of(hit, axis, settings.home, settings.homing_time),
+                    duration=duration, y0=y0, v0=v0, power=run.power, observer=observer,
+                    plant=run.plant, rng=run.rng(hit.index))
+
+
+def _score(hit: Hit, trace: Trace, metered: WindowEnergy, settings: RallySettings,
+           axis: Axis, n_sub: int) -> HitResult:
+    """What the window of ``hit`` amounts to (``n_sub`` loop steps per generator step)."""
+    t0 = float(hit.est_t[0])
+    k_hit = min(round((hit.t_hit - t0) / trace.dt), trace.t.size - 1)
+    y_robot = float(trace.y[k_hit])
+    statuses = trace.status[:-1]
+    home = settings.home
+    rest = abs(float(trace.y[-1]) - home) < REST_Y and abs(float(trace.v[-1])) < REST_V
+    return HitResult(
+        index=hit.index, y_robot=y_robot, error_ref=abs(y_robot - hit.y_final),
+        error_true=abs(y_robot - hit.y_true), energy_kJ=metered.energy_kJ,
+        loss_kJ=metered.loss_kJ, window_s=float(trace.t[-1]),
+        fallback_steps=int(np.sum(statuses == Status.FALLBACK)) // n_sub,
+        late_steps=int(np.sum(statuses == Status.LATE)) // n_sub, settled=rest,
+        limit_violations=setpoint_violations(trace, axis))
 
 
 def setpoint_violations(trace, axis: Axis, rtol: float = LIMIT_RTOL) -> int:
@@ -449,7 +462,7 @@ def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: Power
 
 
 def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = None,
-              power: PowerModel | None = None, drift=None) -> GeneratorRun:
+              power: PowerModel | None = None, drift: Drift | None = None) -> GeneratorRun:
     """BOUND: per window, a lower bound of the loss of any motion within the limits.
 
     With ``drift`` (:class:`~eomotion.core.drift.Drift`) each window is bounded with the
@@ -467,13 +480,13 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
     the whole rally.
     """
     axis = axis if axis is not None else Axis()
-    power = power if power is not None else PowerModel.table1()
+    meter = EnergyMeter(power if power is not None else PowerModel.table1(), drift)
+    standby = meter.standby
     results, curve_t, curve_e = [], [0.0], [0.0]
     loss = 0.0
     for hit in hits:
         t0, window, k_hit = window_of(hit, settings)
-        made, res = hit_window_bound(hit, settings, axis, power if drift is None
-                                     else drift.lowest(power, t0, t0 + window))
+        made, res = hit_window_bound(hit, settings, axis, meter.least(t0, t0 + window))
         j = res.loss_kJ
         t_s = k_hit * 1e-3
         y_hit = res.at(t_s)
@@ -481,17 +494,13 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
             err = min(abs(y_hit - hit.y_final), MISS_TOL)
         else:
             err = band_distance(axis, settings.home, 0.0, t_s, hit.y_final)
-        def standby(a: float, b: float) -> float:
-            return power.c0 * (b - a) if drift is None else drift.standby(power, a, b)
-
         results.append(HitResult(hit.index, y_hit, err, abs(y_hit - hit.y_true),
                                  j + standby(t0, t0 + window), j, window, 0, 0, True))
         curve_t += [t0, t0 + window]
         curve_e += [standby(0.0, t0) + loss, standby(0.0, t0 + window) + loss + j]
         loss += j
     duration = hits[-1].t_next if hits else 0.0
-    energy = loss + (power.c0 * duration if drift is None
-                     else drift.standby(power, 0.0, duration))
+    energy = loss + standby(0.0, duration)
     curve_t.append(duration)
     curve_e.append(energy)
     return GeneratorRun("BOUND", tuple(results), duration, energy, loss, np.array(curve_t),

@@ -2,9 +2,9 @@
 
 ``Drift.parse("c3=+50%,c1=+20%", duration)`` — the copper-loss coefficient 50 % and the
 viscous one 20 % higher at the end of ``duration`` seconds than at its start, linearly in
-between and held after. :meth:`Drift.model` gives the true model at a time; energies of a
-trace are metered with it step by step (:meth:`Drift.trace_energy`), the standby of idle
-stretches exactly (:meth:`Drift.standby`).
+between and held after. :meth:`Drift.model` gives the true model at a time, and
+:meth:`Drift.standby` the exact standby of a stretch at rest; the energies of traces under a
+drift are metered by :mod:`eomotion.metering` (:class:`~eomotion.metering.EnergyMeter`).
 
 Only ``c0`` (standby), ``c1`` (viscous and iron losses) and ``c3`` (copper loss) may drift:
 ``c2`` is the moving mass (the mechanical power ``F·v``), and a mass that changed would change
@@ -103,17 +103,3 @@ class Drift:
         return float(sum((b - a) * base.c0 * 0.5 * (float(self.factor("c0", a))
                                                     + float(self.factor("c0", b)))
                          for a, b in itertools.pairwise(pts)))
-
-    def trace_energy(self, base: PowerModel, trace, t0: float) -> np.ndarray:
-        """Cumulative energy [kJ] of a simulated window starting at time ``t0`` [s], metered
-        with the drifting model: each step's exact terms (as ``PowerModel.step_losses``)
-        with the coefficients at the step's start. Shape like ``trace.t``."""
-        dt = trace.dt
-        t = t0 + trace.t[:-1]
-        v, a, f = trace.v[:-1], trace.a[:-1], trace.u[:-1]
-        parts = [PowerModel(0.0, 1.0, 0.0, 0.0), PowerModel(0.0, 0.0, 1.0, 0.0),
-                 PowerModel(0.0, 0.0, 0.0, 1.0)]
-        l1, l2, l3 = (m.step_losses(v, a, dt, drive=f) for m in parts)
-        step = (base.c0 * self.factor("c0", t) * dt + base.c1 * self.factor("c1", t) * l1
-                + base.c2 * l2 + base.c3 * self.factor("c3", t) * l3)
-        return np.concatenate(([0.0], np.cumsum(step)))

@@ -1,30 +1,40 @@
 """The closed loop of Fig. 3 and Fig. 7: generator → ZOH → tracking controller → plant → Trace.
 
 The loop runs at ``Loop.dt`` (1 kHz by default). A generator with a longer period (the MPCs'
-10 ms) is sub-sampled: its command is read at its own instants and its acceleration is held in
-between, *between the two integrators* of the reference, so that ``y_ref`` is the exact
-integral of the held acceleration and stays smooth at the loop rate. The tracking controller
-adds position feedback (PID) to the acceleration feed-forward; the plant is the double
-integrator, optionally with unmodelled friction, a mass error and an imperfect encoder.
-Energy is integrated from the *plant's* velocity and the *drive's* force, as a meter would see
-it: the ``c1`` term of the plant's velocity, the ``c2`` (mechanical power) and ``c3`` (copper
-loss) terms of the controller's output ``u`` (force per nominal mass), which equals the plant's
-acceleration on the nominal plant.
+10 ms) is sub-sampled: its command is read at its own instants and its input is held in
+between, integrated by its own model (:mod:`eomotion.loop.setpoint`; on the rigid axis the
+acceleration *between the two integrators* of the reference), so that ``y_ref`` is exact
+and stays smooth at the loop rate. The tracking controller adds position feedback (PID) on
+the *motor side* to the feed-forward (the planned force per mass); the plant
+(:mod:`eomotion.loop.plant`) is the double integrator, optionally with unmodelled friction, a
+mass error and an imperfect encoder, or a force-driven model (a two-mass axis). There is one
+loop (:func:`simulate`); each model brings its own one-step update, the rigid axis a closed
+form on floats. What the trace calls ``y`` is the plant's position of interest (the load of a
+two-mass plant); ``v`` and ``a`` are the motor's, which the power model reads.
+
+Energy is metered (:mod:`eomotion.metering`) from the *plant's* velocity and the *drive's*
+force, as a meter would see it: the ``c1`` term of the plant's velocity, the ``c2``
+(mechanical power) and ``c3`` (copper loss) terms of the controller's output ``u`` (force per
+nominal mass), which equals the plant's acceleration on the nominal plant; a model plant's
+steps exactly by their quadratic form (Van Loan, :meth:`AxisModel.step_cost`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from eomotion import metering
 from eomotion.core import _checks
 from eomotion.core.models import AxisModel, as_model
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import Generator
+from eomotion.loop.plant import Plant, PlantStep, encoder_noise, plant_step
+from eomotion.loop.setpoint import SetpointHold, setpoint_hold
 
 Command = Callable[[float], tuple[float, float | None]]
 """A schedule of targets: ``command(t) -> (target [m], time_to_go [s] or None)``."""
@@ -34,17 +44,6 @@ MAX_STEPS = 20_000_000
 """Most loop steps of one simulation (5.5 h at 1 kHz; a trace of them takes ~2 GB)."""
 DT_RANGE = (1e-5, 0.1)
 """Allowed loop period [s]: 100 kHz to 10 Hz."""
-PLANT_RANGES: dict[str, tuple[float, float, str]] = {
-    "mass_ratio": (0.5, 5.0, ""),
-    "viscous": (0.0, 100.0, "1/s"),
-    "coulomb": (0.0, 100.0, "m/s²"),
-    "quantisation": (0.0, 0.01, "m"),
-    "noise": (0.0, 0.01, "m"),
-}
-"""Physically sensible ranges of the plant's effects ``(low, high, unit)``: a mass error up
-to a factor 2 lighter or 5 heavier, friction up to a few times the axis' acceleration, an
-encoder no coarser and no noisier than 1 cm. Outside them the model describes no servo axis
-(and ``mass_ratio = 1e-300`` or ``noise = 1e308`` only overflow)."""
 
 
 @dataclass(frozen=True)
@@ -91,68 +90,6 @@ class Loop:
         if self.integral:
             return 3.0 * w * w, 3.0 * w, w**3
         return w * w, 2.0 * w, 0.0
-
-
-@dataclass(frozen=True)
-class Plant:
-    """The physical axis the loop drives, in acceleration units of the nominal mass.
-
-    ``a = (u − viscous·v − coulomb·sgn(v)) / mass_ratio``; the encoder reports
-    ``round(y / quantisation)·quantisation`` plus Gaussian noise.
-
-    Parameters
-    ----------
-    mass_ratio : float
-        True mass over the nominal one [-], in [0.5, 5]. Default 1.
-    viscous : float
-        Unmodelled viscous friction [1/s] (force per nominal mass and velocity), in [0, 100].
-        Default 0.
-    coulomb : float
-        Unmodelled Coulomb friction [m/s²], in [0, 100]. Default 0. At rest it holds the axis
-        while ``|u| <= coulomb`` (stiction equal to sliding friction).
-    quantisation : float
-        Encoder resolution [m], in [0, 0.01]; 0 = ideal. Default 0.
-    noise : float
-        Encoder noise, standard deviation [m], in [0, 0.01]. Default 0.
-
-    The ranges are :data:`PLANT_RANGES`; a value outside raises ``ValueError`` naming it, a
-    non-number ``TypeError``. A light plant (``mass_ratio < 1``) with a high
-    ``Loop.bandwidth_hz`` can still make the loop unstable (0.5 above about 45 Hz).
-    """
-
-    mass_ratio: float = 1.0
-    viscous: float = 0.0
-    coulomb: float = 0.0
-    quantisation: float = 0.0
-    noise: float = 0.0
-    model: AxisModel | None = None
-    """The plant's dynamics (force per total mass in, like the rigid axis): None (default) is
-    the rigid axis of the generator's limits; a two-mass model makes the loop drive the motor
-    side of a compliant load. Only a force-driven model (``acceleration is None``) is a plant;
-    with one other than the rigid, viscous and Coulomb friction and the mass error must stay
-    at their defaults (their place in a multi-body plant is not defined)."""
-
-    def __post_init__(self) -> None:
-        for name, (lo, hi, unit) in PLANT_RANGES.items():
-            _checks.within(name, getattr(self, name), lo, hi, unit)
-        if self.model is not None:
-            _checks.instance("model", self.model, AxisModel)
-            if self.model.acceleration is not None:
-                raise ValueError(f"model: a plant is driven by force; a {self.model.kind} model "
-                                 f"(input {self.model.input_name!r}) is a planning model, not "
-                                 f"a plant (use its rigid axis)")
-            if not self.model.is_rigid and (self.viscous or self.coulomb
-                                            or self.mass_ratio != 1.0):
-                raise ValueError(f"model: a {self.model.kind} plant takes no viscous or Coulomb "
-                                 f"friction and no mass error (got viscous = {self.viscous!r}, "
-                                 f"coulomb = {self.coulomb!r}, mass_ratio = "
-                                 f"{self.mass_ratio!r})")
-
-    @property
-    def nominal(self) -> bool:
-        """True when the plant is the ideal double integrator with a perfect encoder."""
-        rigid = self.model is None or self.model.is_rigid
-        return rigid and dataclasses.replace(self, model=None) == Plant()
 
 
 def _array(x: np.ndarray) -> np.ndarray:
@@ -216,7 +153,8 @@ class Trace:
     @property
     def loss_kJ(self) -> float:
         """Energy without the standby term ``c0`` [kJ]."""
-        return float(self.energy[-1] - self.power_model.c0 * (self.t[-1] - self.t[0]))
+        return float(self.energy[-1] - metering.standby(self.power_model,
+                                                        self.t[-1] - self.t[0]))
 
 
 def fixed_target(target: float, deadline: float | None = None) -> Command:
@@ -300,23 +238,19 @@ def simulate(
     v0 = _checks.within("v0", v0, -ax.vmax, ax.vmax, "m/s")
     generator.reset(y0, v0)
     steps = max(1, round(duration / dt))
-    noise = _encoder_noise(plant, steps, rng)
     if observer is not None and not callable(getattr(observer, "observe", None)):
         raise TypeError(f"observer must have an observe(v, u) method, got "
                         f"{type(observer).__name__}")
-    ref_model = getattr(generator, "setpoint_model", None)
-    if not isinstance(ref_model, AxisModel):
-        ref_model = as_model(ax)
-    if ref_model.is_rigid and (plant.model is None or plant.model.is_rigid):
-        return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power,
-                    noise, observer)
-    if observer is not None:
-        raise ValueError("observer: the loop hands samples to an observer on the rigid axis "
-                         "only")
-    from eomotion.loop._model_loop import run_model
-
-    return run_model(generator, ref_model, command, steps, n_sub, float(y0), float(v0), loop,
-                     plant, power, noise)
+    model = getattr(generator, "setpoint_model", None)
+    if not isinstance(model, AxisModel):
+        model = as_model(ax)
+    pm = plant.model if plant.model is not None else AxisModel.rigid(ax.amax, ax.vmax, ax.ymax)
+    rigid = model.is_rigid and pm.is_rigid  # the whole loop on floats, in closed form
+    y0, v0 = float(y0), float(v0)
+    hold = setpoint_hold(model, dt, y0, v0, closed_form=rigid)
+    stepper = plant_step(plant, pm, dt, y0, v0, encoder_noise(plant, steps, rng),
+                         closed_form=rigid)
+    return _run(generator, command, steps, n_sub, y0, hold, stepper, loop, power, observer)
 
 
 def _check_rng(rng: object) -> np.random.Generator | int | None:
@@ -326,114 +260,72 @@ def _check_rng(rng: object) -> np.random.Generator | int | None:
     return _checks.integer("rng", rng, lo=0)  # type: ignore[arg-type]
 
 
-def _encoder_noise(plant: Plant, steps: int, rng) -> np.ndarray | None:
-    if plant.noise == 0.0:
-        return None
-    return np.random.default_rng(rng).normal(0.0, plant.noise, steps + 1)
-
-
-def _run(gen, command, steps, n_sub, y0, v0, loop, plant, power, noise, observer=None) -> Trace:
+def _run(gen: Generator, command: Command, steps: int, n_sub: int, y0: float,
+         hold: SetpointHold, plant: PlantStep, loop: Loop, power: PowerModel,
+         observer: Any) -> Trace:
+    """The one loop: ``steps`` loop periods of the generator (every ``n_sub``-th), its held
+    setpoint ``hold``, the tracking controller and the plant's step, from ``y0`` [m]."""
     dt = loop.dt
     kp, kd, ki = loop.gains()
-    n = steps + 1
-    t = np.arange(n) * dt
-    ys, vs, acc = np.empty(n), np.empty(n), np.empty(n)
-    yr, vr, uff, uu = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    tg = np.empty(n)
-    status = np.empty(n, dtype=object)
-
-    q, m, visc, coul = plant.quantisation, plant.mass_ratio, plant.viscous, plant.coulomb
-    ideal = plant.nominal
-    coeffs = _viscous_coefficients(visc / m, dt)
-
-    y, v = y0, v0  # plant
-    yb, vb = y0, v0  # reference at the start of the generator's current step
+    ys: list[float] = []
+    vs: list[float] = []
+    acc: list[float] = []
+    yr: list[float] = []
+    vr: list[float] = []
+    uff: list[float] = []
+    uu: list[float] = []
+    tg: list[float] = []
+    status: list[object] = []
+    step, at = plant.step, hold.at
+    y, v, y_m = plant.y0, plant.v0, plant.y_meas0
     sp = None
     # the first error as the previous one: no derivative kick from the first measurement
-    y_m0 = y0 if q == 0.0 else round(y0 / q) * q
-    err_prev = y0 - (y_m0 + (noise[0] if noise is not None else 0.0))
+    err_prev = y0 - y_m
     integ = 0.0
     seen = 0  # loop samples handed to the observer
     for k in range(steps):
         j = k % n_sub
         if j == 0:
             if observer is not None and k > seen:
-                observer.observe(vs[seen:k].copy(), uu[seen:k].copy())
+                observer.observe(np.array(vs[seen:k]), np.array(uu[seen:k]))
                 seen = k
-            if sp is not None:
-                yb, vb = sp.y, sp.v
             tgt, ttg = command(k * dt)
-            sp = gen.step(tgt, ttg)
-            a_ff = sp.a
+            previous, sp = sp, gen.step(tgt, ttg)
+            hold.start(previous, sp)
             stat = sp.status
-        tau = j * dt
-        y_ref = yb + (vb + 0.5 * a_ff * tau) * tau
-        v_ref = vb + a_ff * tau
-        ys[k], vs[k], yr[k], vr[k], uff[k], tg[k], status[k] = y, v, y_ref, v_ref, a_ff, tgt, stat
-        # tracking controller: PID on the measured position error plus the feed-forward
-        y_m = y if q == 0.0 else round(y / q) * q
-        if noise is not None:
-            y_m += noise[k]
-        err = y_ref - y_m
-        u = a_ff + kp * err + kd * (err - err_prev) / dt + ki * integ
+        y_ref, v_ref, ff, y_ref_motor = at(j)
+        ys.append(y)
+        vs.append(v)
+        yr.append(y_ref)
+        vr.append(v_ref)
+        uff.append(ff)
+        tg.append(tgt)
+        status.append(stat)
+        # tracking controller: PID on the measured motor position error plus the feed-forward
+        err = y_ref_motor - y_m
+        u = ff + kp * err + kd * (err - err_prev) / dt + ki * integ
         err_prev = err
         integ += err * dt
-        if ideal:
-            y, v = y + (v + 0.5 * u * dt) * dt, v + u * dt
-            a = u
-        else:
-            y_new, v_new = _plant_step(y, v, u, m, coeffs, coul)
-            a = (v_new - v) / dt
-            y, v = y_new, v_new
-        uu[k], acc[k] = u, a
-    tau = (j + 1) * dt
+        a, y, v, y_m = step(u)
+        uu.append(u)
+        acc.append(a)
     assert sp is not None  # steps >= 1: the generator stepped at least once
-    if j + 1 == n_sub:
-        y_ref, v_ref = sp.y, sp.v
-    else:
-        y_ref, v_ref = yb + (vb + 0.5 * a_ff * tau) * tau, vb + a_ff * tau
-    ys[steps], vs[steps], yr[steps], vr[steps] = y, v, y_ref, v_ref
-    uff[steps], tg[steps], status[steps] = a_ff, tgt, stat
-    uu[-1], acc[-1] = uu[-2], acc[-2]
+    y_ref, v_ref = hold.end(j, sp, j + 1 == n_sub)
+    ys.append(y)
+    vs.append(v)
+    yr.append(y_ref)
+    vr.append(v_ref)
+    uff.append(uff[-1])
+    tg.append(tgt)
+    status.append(stat)
+    uu.append(uu[-1])
+    acc.append(acc[-1])
     if observer is not None and steps > seen:
-        observer.observe(vs[seen:steps].copy(), uu[seen:steps].copy())
-    step_e = power.step_losses(vs[:-1], acc[:-1], dt, drive=uu[:-1]) + power.c0 * dt
-    energy = np.concatenate(([0.0], np.cumsum(step_e)))
-    return Trace(t=t, y=ys, v=vs, a=acc, y_ref=yr, v_ref=vr, u_ff=uff, u=uu, target=tg,
-                 status=status, power=power.power(vs, uu), energy=energy, power_model=power)
-
-
-def _viscous_coefficients(lam: float, dt: float) -> tuple[float, float, float]:
-    """Exact step of ``v' = f − λ v``: ``v1 = e·v0 + p1·f``, ``y1 = y0 + p1·v0 + p2·f``."""
-    x = lam * dt
-    if x < 1e-4:  # series, free of cancellation (λ = 0 included)
-        return (1.0 - x + x * x / 2, dt * (1 - x / 2 + x * x / 6),
-                dt * dt * (0.5 - x / 6 + x * x / 24))
-    p1 = -math.expm1(-x) / lam
-    return math.exp(-x), p1, (dt - p1) / lam
-
-
-def _plant_step(y, v, u, m, coeffs, coul):
-    """One step of the non-ideal plant with ``u`` held: exact in the viscous term.
-
-    Coulomb friction takes the sign of the velocity at the start of the step; a step in which
-    friction alone would reverse the motion ends at rest (stick).
-    """
-    if coul > 0.0:
-        if v > 0.0:
-            fc = coul
-        elif v < 0.0:
-            fc = -coul
-        else:
-            fc = max(-coul, min(coul, u))  # stiction holds up to coul
-    else:
-        fc = 0.0
-    f = (u - fc) / m  # acceleration at zero velocity
-    decay, p1, p2 = coeffs
-    v_new = decay * v + p1 * f
-    y_new = y + p1 * v + p2 * f
-    if fc != 0.0 and v != 0.0 and (v_new > 0.0) != (v > 0.0) and abs(u) <= coul:
-        # friction, not the drive, reversed the motion: it stops within the step
-        t_stop = p1 * abs(v) / max(abs(v - v_new), 1e-300)
-        y_new, v_new = y + 0.5 * v * t_stop, 0.0
-    return y_new, v_new
+        observer.observe(np.array(vs[seen:steps]), np.array(uu[seen:steps]))
+    v_a, a_a, u_a = np.array(vs), np.array(acc), np.array(uu)
+    status_a = np.empty(steps + 1, dtype=object)
+    status_a[:] = status
+    return Trace(t=np.arange(steps + 1) * dt, y=np.array(ys), v=v_a, a=a_a, y_ref=np.array(yr),
+                 v_ref=np.array(vr), u_ff=np.array(uff), u=u_a, target=np.array(tg),
+                 status=status_a, power=np.asarray(power.power(v_a, u_a)),
+                 energy=plant.meter(power, v_a, a_a, u_a), power_model=power)

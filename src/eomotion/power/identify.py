@@ -39,6 +39,7 @@ import numpy as np
 from scipy import stats
 from scipy.signal import lfilter, savgol_filter
 
+from eomotion import metering
 from eomotion.core import _checks
 from eomotion.core._io import MAX_CSV_BYTES, open_input
 from eomotion.core.power import COEFF_MAX, PowerModel
@@ -287,9 +288,7 @@ def model_energy(model: PowerModel, log: Log) -> tuple[np.ndarray, np.ndarray]:
     """Cumulative energy [kJ] of a log, model-based and measured (trapezoid in time)."""
     p_model = np.asarray(model.power(log.v, log.a), dtype=float)
     dt = np.diff(log.t)
-    e_model = np.concatenate(([0.0], np.cumsum(0.5 * (p_model[1:] + p_model[:-1]) * dt)))
-    e_meas = np.concatenate(([0.0], np.cumsum(0.5 * (log.P[1:] + log.P[:-1]) * dt)))
-    return e_model, e_meas
+    return metering.log_energy(p_model, dt), metering.log_energy(log.P, dt)
 
 
 @dataclass(frozen=True)

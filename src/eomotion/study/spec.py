@@ -18,7 +18,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 
 from eomotion.badminton.vision import REGIMES
-from eomotion.loop.sim import PLANT_RANGES
+from eomotion.loop.plant import PLANT_RANGES
 
 GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS", "RUCKIG", "RUCKIG-JIT")
 """Generators a study may play (the rally's names)."""
@@ -36,7 +36,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "power_model_error": (0.0, 0.9, ""),
 }
 """Allowed range of each numeric factor ``(low, high, unit)``: the plant's
-(:data:`eomotion.loop.sim.PLANT_RANGES`) and a relative power-model error below 90 %."""
+(:data:`eomotion.loop.plant.PLANT_RANGES`) and a relative power-model error below 90 %."""
 MAX_SAMPLES = 100_000
 """Most samples (rally seeds) of one study."""
 MAX_HITS = 1000

@@ -16,7 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from eomotion.badminton.rally import MISS_TOL, Hit, RallySettings, make_scenario, run_generator
+from eomotion.badminton.rally import (
+    MISS_TOL,
+    Hit,
+    RallySettings,
+    RunSettings,
+    make_scenario,
+    run_generator,
+)
 from eomotion.core.power import PowerModel
 from eomotion.loop.sim import Plant
 from eomotion.study.spec import FACTORS, MAX_TASKS, StudySpec
@@ -133,8 +140,9 @@ def run_task(spec: StudySpec, sample: int, combo: int,
     for name in spec.generators:
         tables = _peos_tables(model) if name == "PEOS" and model is not None else None
         t0 = time.perf_counter()
-        run = run_generator(name, hits_, settings, power=true, model_power=model, tables=tables,
-                            plant=None if plant.nominal else plant, noise_seed=sample)
+        run = run_generator(name, hits_, settings, RunSettings(
+            power=true, model_power=model, tables=tables,
+            plant=None if plant.nominal else plant, noise_seed=sample))
         wall = time.perf_counter() - t0
         err = np.array([h.error_ref for h in run.hits])
         row: dict = {"sample": sample, "combo": combo}

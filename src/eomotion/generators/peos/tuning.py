@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from eomotion import metering
 from eomotion.core import _checks
 from eomotion.core._io import read_json, write_json
 from eomotion.core.axis import ARRIVAL_TOL, Axis
@@ -198,11 +199,11 @@ def simulate_ptos_batch(amax, vmax, ydes, v0=0.0, *, power: PowerModel, y_l: flo
     v_start = v.copy()
     k2, jj, slope, root = ptos_constants(a, y_l, xi, alpha)
     y = np.zeros(a.shape)
-    loss = np.zeros(a.shape)
+    loss = metering.Running(power, a.shape)
     loss_at_t = np.zeros(a.shape)
     first_in = np.zeros(a.shape, dtype=int)  # sample after the last one outside the tolerance
     was_out = np.abs(yd) > ARRIVAL_TOL
-    c1, c2, c3 = power.c1, power.c2, power.c3
+    c2 = power.c2
     steps = int(round(t_max / dt))
     for k in range(steps):
         u = ptos_accel(yd - y, v, a, vm, k2, jj, slope, root, y_l)
@@ -211,21 +212,19 @@ def simulate_ptos_batch(amax, vmax, ydes, v0=0.0, *, power: PowerModel, y_l: flo
         hi = np.minimum((vm - v) / dt, a)
         out = lo > hi  # faster than v̂ (a moving start): back into the band at â
         u = np.where(out, np.where(v > 0.0, -a, a), np.clip(u, lo, hi))
-        v1 = v + u * dt
-        loss += dt * (c1 * (v * v + v * v1 + v1 * v1) / 3.0 + c2 * u * (v + v1) / 2.0
-                      + c3 * u * u)
+        so_far = loss.add(v, u, dt)
         y = y + (v + 0.5 * u * dt) * dt
-        v = v1
+        v = v + u * dt
         # sample k was outside: arrival is sample k + 1 at the earliest, with this step's loss
         first_in = np.where(was_out, k + 1, first_in)
-        loss_at_t = np.where(was_out, loss, loss_at_t)
+        loss_at_t = np.where(was_out, so_far, loss_at_t)
         was_out = np.abs(yd - y) > ARRIVAL_TOL
         # everyone inside the tolerance and (nearly) at rest: what is left is settling only
         if k % 50 == 49 and not was_out.any() and np.all(np.abs(v) < 1e-3):
             break
     arrived = ~was_out
     t_arr = np.where(arrived, first_in * dt, np.inf)
-    energy = np.where(arrived, loss_at_t + power.c0 * t_arr, np.inf)
+    energy = np.where(arrived, loss_at_t + metering.standby(power, t_arr), np.inf)
     loss_out = np.where(arrived, loss_at_t, np.inf)
     return BatchResult(arrival_s=t_arr, energy_kJ=energy, loss_kJ=loss_out,
                        dissipative_kJ=loss_out + c2 * v_start * v_start / 2.0)
