@@ -229,8 +229,9 @@ def test_the_rigid_plant_in_closed_form_and_by_its_zoh_agree_to_rounding():
     runs = []
     for closed in (True, False):
         ps = plant_step(Plant(), rigid, 1e-3, 0.1, -0.4, None, closed_form=closed)
-        out = [ps.step(float(u)) for u in us]
-        runs.append(np.array(out))
+        read = [ps.step(float(u)) for u in us]
+        acc = us if ps.a is None else ps.a  # the ideal axis in closed form: a = u
+        runs.append(np.column_stack([acc, ps.y[1:], ps.v[1:], read]))
     np.testing.assert_allclose(runs[0], runs[1], rtol=1e-9, atol=1e-12)
     y, v, exact = 0.1, -0.4, []  # the double integrator under held inputs
     for u in us.tolist():

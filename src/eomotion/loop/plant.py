@@ -107,10 +107,9 @@ class Plant:
         return rigid and dataclasses.replace(self, model=None) == Plant()
 
 
-Step = Callable[[float], tuple[float, float, float, float]]
-"""``step(u) -> (a, y, v, y_meas)``: hold ``u`` [m/s²] for one loop period; the mean motor
-acceleration over it [m/s²], then the position of interest [m], the motor velocity [m/s] and
-the encoder's reading of the motor position [m] at the step's end."""
+Step = Callable[[float], float]
+"""``step(u) -> y_meas``: hold ``u`` [m/s²] for one loop period; the encoder's reading of the
+motor position at the step's end [m]. The step records the plant's samples itself."""
 
 
 @dataclass(frozen=True)
@@ -120,21 +119,24 @@ class PlantStep:
     Attributes
     ----------
     step : Step
-        The one-step update (it keeps the plant's state).
-    y0, v0 : float
-        The position of interest [m] and motor velocity [m/s] at the start.
+        The one-step update (it keeps the plant's state and records its samples).
     y_meas0 : float
         The encoder's reading of the motor position at the start [m] (noise of sample 0
         included).
+    y, v, a : list of float
+        The samples so far: the position of interest [m] and the motor velocity [m/s] at the
+        start and after each step, the mean motor acceleration [m/s²] over each step (None:
+        it is the input, on the ideal rigid axis).
     meter : callable
         ``meter(power, v, a, u) -> cumulative energy`` [kJ] of the steps taken, from the
         trace's arrays (:mod:`eomotion.metering`).
     """
 
     step: Step
-    y0: float
-    v0: float
     y_meas0: float
+    y: list[float]
+    v: list[float]
+    a: list[float] | None
     meter: Callable[[PowerModel, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -171,34 +173,42 @@ def _rigid(plant: Plant, dt: float, y0: float, v0: float, noise: list[float] | N
     y_meas0 = _read(plant.quantisation, y0)
     if noise is not None:
         y_meas0 += noise[0]
+    ys: list[float] = [y0]
+    vs: list[float] = [v0]
+    acc: list[float] = []
+    ys_add, vs_add, acc_add = ys.append, vs.append, acc.append
 
-    def meter(power: PowerModel, vs: np.ndarray, acc: np.ndarray, uu: np.ndarray
+    def meter(power: PowerModel, v_a: np.ndarray, a_a: np.ndarray, u_a: np.ndarray
               ) -> np.ndarray:
-        return metering.held_energy(power, vs, acc, uu, dt)
+        return metering.held_energy(power, v_a, a_a, u_a, dt)
 
     if plant.nominal:
-        def ideal(u: float) -> tuple[float, float, float, float]:
+        def ideal(u: float) -> float:
             nonlocal y, v
             y, v = y + (v + 0.5 * u * dt) * dt, v + u * dt
-            return u, y, v, y
+            ys_add(y)
+            vs_add(v)
+            return y
 
-        return PlantStep(ideal, y0, v0, y_meas0, meter)
+        return PlantStep(ideal, y_meas0, ys, vs, None, meter)
     q, m, coul = plant.quantisation, plant.mass_ratio, plant.coulomb
     coeffs = viscous_coefficients(plant.viscous / m, dt)
     k = 0
 
-    def real(u: float) -> tuple[float, float, float, float]:
+    def real(u: float) -> float:
         nonlocal y, v, k
         y_new, v_new = rigid_friction_step(y, v, u, m, coeffs, coul)
-        a = (v_new - v) / dt
+        acc_add((v_new - v) / dt)
         y, v = y_new, v_new
+        ys_add(y)
+        vs_add(v)
         k += 1
         y_m = y if q == 0.0 else round(y / q) * q
         if noise is not None:
             y_m += noise[k]
-        return a, y, v, y_m
+        return y_m
 
-    return PlantStep(real, y0, v0, y_meas0, meter)
+    return PlantStep(real, y_meas0, ys, vs, acc, meter)
 
 
 def _linear(plant: Plant, pm: AxisModel, dt: float, y0: float, v0: float,
@@ -208,30 +218,38 @@ def _linear(plant: Plant, pm: AxisModel, dt: float, y0: float, v0: float,
     ip, iv, im = pm.position, pm.velocity, pm.motor_position
     xp = pm.state(y0, v0)
     states: list[np.ndarray] = []  # the state at the start of each step (the exact energy's)
+    ys: list[float] = [xp[ip]]
+    vs: list[float] = [xp[iv]]
+    acc: list[float] = []
+    x_add, ys_add, vs_add, acc_add = states.append, ys.append, vs.append, acc.append
     k = 0
 
-    def step(u: float) -> tuple[float, float, float, float]:
+    def step(u: float) -> float:
         nonlocal xp, k
-        states.append(xp)
+        x_add(xp)
         v_before = xp[iv]
         xp = ad @ xp + bd * u
+        v = xp[iv]
+        acc_add((v - v_before) / dt)
+        ys_add(xp[ip])
+        vs_add(v)
         k += 1
         y_m = xp[im]
         y_m = y_m if q == 0.0 else round(y_m / q) * q
         if noise is not None:
             y_m += noise[k]
-        return (xp[iv] - v_before) / dt, xp[ip], xp[iv], y_m
+        return y_m
 
-    def meter(power: PowerModel, vs: np.ndarray, acc: np.ndarray, uu: np.ndarray
+    def meter(power: PowerModel, v_a: np.ndarray, a_a: np.ndarray, u_a: np.ndarray
               ) -> np.ndarray:
         if pm.is_rigid:
-            return metering.held_energy(power, vs, acc, uu, dt)
-        return metering.model_energy(pm, power, np.array(states), uu[:-1], dt)
+            return metering.held_energy(power, v_a, a_a, u_a, dt)
+        return metering.model_energy(pm, power, np.array(states), u_a[:-1], dt)
 
     y_meas0 = _read(q, xp[im])
     if noise is not None:
         y_meas0 += noise[0]
-    return PlantStep(step, xp[ip], xp[iv], y_meas0, meter)
+    return PlantStep(step, y_meas0, ys, vs, acc, meter)
 
 
 def viscous_coefficients(lam: float, dt: float) -> tuple[float, float, float]:

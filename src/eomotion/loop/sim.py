@@ -267,17 +267,13 @@ def _run(gen: Generator, command: Command, steps: int, n_sub: int, y0: float,
     setpoint ``hold``, the tracking controller and the plant's step, from ``y0`` [m]."""
     dt = loop.dt
     kp, kd, ki = loop.gains()
-    ys: list[float] = []
-    vs: list[float] = []
-    acc: list[float] = []
-    yr: list[float] = []
-    vr: list[float] = []
-    uff: list[float] = []
     uu: list[float] = []
-    tg: list[float] = []
-    status: list[object] = []
-    step, at = plant.step, hold.at
-    y, v, y_m = plant.y0, plant.v0, plant.y_meas0
+    uu_add = uu.append
+    tg: list[float] = []  # per generator step: held over its loop periods
+    tg_add = tg.append
+    step, at, start = plant.step, hold.at, hold.start
+    vs = plant.v  # the plant's velocities so far (the observer's)
+    y_m = plant.y_meas0
     sp = None
     # the first error as the previous one: no derivative kick from the first measurement
     err_prev = y0 - y_m
@@ -291,41 +287,34 @@ def _run(gen: Generator, command: Command, steps: int, n_sub: int, y0: float,
                 seen = k
             tgt, ttg = command(k * dt)
             previous, sp = sp, gen.step(tgt, ttg)
-            hold.start(previous, sp)
-            stat = sp.status
-        y_ref, v_ref, ff, y_ref_motor = at(j)
-        ys.append(y)
-        vs.append(v)
-        yr.append(y_ref)
-        vr.append(v_ref)
-        uff.append(ff)
-        tg.append(tgt)
-        status.append(stat)
+            ff, y_ref_motor = start(previous, sp)
+            tg_add(tgt)
+        else:
+            ff, y_ref_motor = at(j)
         # tracking controller: PID on the measured motor position error plus the feed-forward
         err = y_ref_motor - y_m
         u = ff + kp * err + kd * (err - err_prev) / dt + ki * integ
         err_prev = err
         integ += err * dt
-        a, y, v, y_m = step(u)
-        uu.append(u)
-        acc.append(a)
+        y_m = step(u)
+        uu_add(u)
     assert sp is not None  # steps >= 1: the generator stepped at least once
-    y_ref, v_ref = hold.end(j, sp, j + 1 == n_sub)
-    ys.append(y)
-    vs.append(v)
-    yr.append(y_ref)
-    vr.append(v_ref)
-    uff.append(uff[-1])
-    tg.append(tgt)
-    status.append(stat)
-    uu.append(uu[-1])
-    acc.append(acc[-1])
+    hold.end(j, j + 1 == n_sub)
     if observer is not None and steps > seen:
         observer.observe(np.array(vs[seen:steps]), np.array(uu[seen:steps]))
-    v_a, a_a, u_a = np.array(vs), np.array(acc), np.array(uu)
-    status_a = np.empty(steps + 1, dtype=object)
-    status_a[:] = status
-    return Trace(t=np.arange(steps + 1) * dt, y=np.array(ys), v=v_a, a=a_a, y_ref=np.array(yr),
-                 v_ref=np.array(vr), u_ff=np.array(uff), u=u_a, target=np.array(tg),
-                 status=status_a, power=np.asarray(power.power(v_a, u_a)),
+    uu.append(uu[-1])
+    v_a, u_a = np.array(vs), np.array(uu)
+    if plant.a is None:  # the ideal rigid axis: the acceleration is the input
+        a_a = u_a.copy()
+    else:
+        plant.a.append(plant.a[-1])
+        a_a = np.array(plant.a)
+    held = np.minimum(np.arange(steps + 1) // n_sub, len(tg) - 1)  # the last sample: the last
+    status_a = np.empty(len(tg), dtype=object)
+    status_a[:] = [s.status for s in hold.setpoints()]
+    y_ref, v_ref, u_ff = hold.arrays(steps, n_sub)
+    return Trace(t=np.arange(steps + 1) * dt, y=np.array(plant.y), v=v_a, a=a_a,
+                 y_ref=y_ref, v_ref=v_ref, u_ff=u_ff, u=u_a,
+                 target=np.array(tg)[held], status=status_a[held],
+                 power=np.asarray(power.power(v_a, u_a)),
                  energy=plant.meter(power, v_a, a_a, u_a), power_model=power)
