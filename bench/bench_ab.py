@@ -10,7 +10,9 @@ run weighs on both alike. Cases:
 3. the MPC step: EOMPC on the rigid axis, the median ``step()`` of a 0 → 1 m move in 0.8 s;
 4. the wall time of ``eomotion rally --seed 0`` (the command, in its own process).
 
-Medians over the rounds, and the ratios B/A (below 1: this tree is faster).
+Cases 1–3 are timed in CPU time of the child (``time.process_time``: on a shared machine the
+waits for a core stay out), case 4 in wall time and in CPU time of the command and its worker
+processes. Medians over the rounds, and the ratios B/A (below 1: this tree is faster).
 
     python bench/bench_ab.py --baseline /work/wt/base/src [--rounds N] [--rally-rounds N]
                              [--json] [--out PATH [--force]]
@@ -41,7 +43,7 @@ MICRO = ("loop_rigid_us", "loop_rigid_only_us", "loop_model_us", "loop_model_onl
 
 def _child(repeat: int) -> dict[str, float]:
     """The micro cases in this process (whichever ``eomotion`` ``PYTHONPATH`` gives)."""
-    from time import perf_counter
+    from time import process_time as perf_counter  # CPU time: a loaded machine's waits out
 
     from eomotion import Axis, AxisModel, Plant, simulate
     from eomotion.generators import EOMPC, PTOS, TOMPC
@@ -122,17 +124,29 @@ def _run_child(src: Path, repeat: int) -> dict[str, float]:
     return json.loads(r.stdout)
 
 
-def _rally_wall(src: Path) -> float:
+def _rally(src: Path) -> tuple[float, float]:
+    """Wall time [s] of ``eomotion rally --seed 0`` and the CPU time [s] of it and its
+    workers."""
     env = dict(os.environ, PYTHONPATH=str(src))
     with tempfile.TemporaryDirectory() as tmp:
+        cpu0 = _children_cpu()
         t0 = time.perf_counter()
         r = subprocess.run([sys.executable, "-m", "eomotion.cli", "rally", "--seed", "0",
                             "--out", str(Path(tmp) / "rally"), "--json"], env=env,
                            capture_output=True, text=True, check=False)
         wall = time.perf_counter() - t0
+        cpu = _children_cpu() - cpu0
     if r.returncode:
         sys.exit(f"bench_ab.py: the rally on {src} failed: {r.stderr.strip()[-400:]}")
-    return wall
+    return wall, cpu
+
+
+def _children_cpu() -> float:
+    """User + system CPU time [s] of the finished child processes (and theirs)."""
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def _tree(path: str, what: str) -> Path:
@@ -165,15 +179,17 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.rounds < 1 or args.rally_rounds < 0 or args.repeat < 1:
         ap.error("--rounds and --repeat must be >= 1, --rally-rounds >= 0")
     trees = {"A": _tree(args.baseline, "--baseline"), "B": _tree(str(CURRENT_SRC), "this tree")}
-    samples: dict[str, dict[str, list[float]]] = {t: {k: [] for k in (*MICRO, "rally_s")}
-                                                  for t in trees}
+    samples: dict[str, dict[str, list[float]]] = {
+        t: {k: [] for k in (*MICRO, "rally_s", "rally_cpu_s")} for t in trees}
     for _ in range(args.rounds):
         for t, src in trees.items():
             for k, v in _run_child(src, args.repeat).items():
                 samples[t][k].append(v)
     for _ in range(args.rally_rounds):
         for t, src in trees.items():
-            samples[t]["rally_s"].append(_rally_wall(src))
+            wall, cpu = _rally(src)
+            samples[t]["rally_s"].append(wall)
+            samples[t]["rally_cpu_s"].append(cpu)
     medians = {t: {k: statistics.median(v) for k, v in s.items() if v}
                for t, s in samples.items()}
     ratios = {k: medians["B"][k] / medians["A"][k] for k in medians["B"]}
@@ -183,14 +199,16 @@ def main(argv: Sequence[str] | None = None) -> None:
                 "cases": {"loop_rigid": "PTOS on Axis(), 1 s move 0→1 m at 1 kHz",
                           "loop_model": "TOMPC on AxisModel.two_mass(), the same as plant",
                           "mpc_step": "EOMPC on Axis(), 0→1 m in 0.8 s, median step()",
-                          "rally_s": "eomotion rally --seed 0 --json, wall time"}}
+                          "rally_s": "eomotion rally --seed 0 --json, wall time",
+                          "rally_cpu_s": "the same, CPU time of it and its workers"},
+                "clock": "cases 1-3: process_time of the child"}
     record = finish(run, "bench_ab.py", settings, results)
     if args.json:
         print_json(record)
         return
     print(f"{'case':<22} {'baseline':>12} {'this tree':>12} {'new/base':>9}")
     for k in medians["B"]:
-        unit = "s" if k == "rally_s" else "µs"
+        unit = "s" if k.startswith("rally") else "µs"
         print(f"{k:<22} {medians['A'][k]:10.2f} {unit:<2}{medians['B'][k]:9.2f} {unit:<2} "
               f"{ratios[k]:8.3f}")
 

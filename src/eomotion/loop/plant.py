@@ -224,17 +224,20 @@ def _linear(plant: Plant, pm: AxisModel, dt: float, y0: float, v0: float,
     x_add, ys_add, vs_add, acc_add = states.append, ys.append, vs.append, acc.append
     k = 0
 
+    xl = xp.tolist()  # the state as floats: read faster than the array's items
+
     def step(u: float) -> float:
-        nonlocal xp, k
+        nonlocal xp, xl, k
         x_add(xp)
-        v_before = xp[iv]
+        v_before = xl[iv]
         xp = ad @ xp + bd * u
-        v = xp[iv]
+        xl = xp.tolist()
+        v = xl[iv]
         acc_add((v - v_before) / dt)
-        ys_add(xp[ip])
+        ys_add(xl[ip])
         vs_add(v)
         k += 1
-        y_m = xp[im]
+        y_m = xl[im]
         y_m = y_m if q == 0.0 else round(y_m / q) * q
         if noise is not None:
             y_m += noise[k]

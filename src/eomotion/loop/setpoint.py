@@ -116,6 +116,7 @@ class _ModelHold:
         ad, bd = model.discrete(dt)
         ip, iv, im = model.position, model.velocity, model.motor_position
         x, held = model.state(y0, v0), 0.0
+        xl = x.tolist()  # the state as floats: read faster than the array's items
         self.y: list[float] = []
         self.v: list[float] = []
         self.ff: list[float] = []
@@ -124,25 +125,28 @@ class _ModelHold:
             self.sps.append
 
         def start(previous: Setpoint | None, sp: Setpoint) -> tuple[float, float]:
-            nonlocal x, held
+            nonlocal x, xl, held
             if previous is not None:  # the step starts from the generator's own state
                 x = np.array(previous.state) if generic else np.array([previous.y, previous.v])
+                xl = x.tolist()
             held = sp.u if generic else sp.a
             sp_add(sp)
             return at(0)
 
         def at(j: int) -> tuple[float, float]:
-            nonlocal x
-            x_prev, x = x, ad @ x + bd * held
-            ff = (x[iv] - x_prev[iv]) / dt if jerk else held
+            nonlocal x, xl
+            x_prev = xl
+            x = ad @ x + bd * held
+            xl = x.tolist()
+            ff = (xl[iv] - x_prev[iv]) / dt if jerk else held
             y_add(x_prev[ip])
             v_add(x_prev[iv])
             ff_add(ff)
             return ff, x_prev[im]
 
         def end(j: int, whole: bool) -> None:
-            y_add(x[ip])
-            v_add(x[iv])
+            y_add(xl[ip])
+            v_add(xl[iv])
             ff_add(self.ff[-1])
 
         self.start, self.at, self.end = start, at, end
