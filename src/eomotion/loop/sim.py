@@ -309,7 +309,7 @@ def _run(gen: Generator, command: Command, steps: int, n_sub: int, y0: float,
     else:
         plant.a.append(plant.a[-1])
         a_a = np.array(plant.a)
-    held = np.minimum(np.arange(steps + 1) // n_sub, len(tg) - 1)  # the last sample: the last
+    held = np.minimum(np.arange(steps + 1) // n_sub, len(tg) - 1)  # the end repeats the last
     status_a = np.empty(len(tg), dtype=object)
     status_a[:] = [s.status for s in hold.setpoints()]
     y_ref, v_ref, u_ff = hold.arrays(steps, n_sub)
