@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from eomotion.export._data import PRECISIONS, generators
 from eomotion.export.compiled import Compiled  # importing it registers compiled:DIR
+from eomotion.export.record import BUILD_DIR, FORMAT, KIND, MANIFEST, read_record
 
 if TYPE_CHECKING:
     from eomotion.generators.registry import GeneratorSpec
@@ -38,12 +39,6 @@ if TYPE_CHECKING:
 __all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "Compiled", "build_export",
            "export", "read_record"]
 
-MANIFEST = "eomotion_export.json"
-"""The record of an export, in its folder."""
-KIND, FORMAT = "eomotion-export", 1
-"""The record's ``kind`` and ``version``."""
-BUILD_DIR = "build"
-"""Where :func:`build_export` builds (and :class:`Compiled` looks for the library)."""
 
 
 def __getattr__(name: str) -> Any:
@@ -204,35 +199,6 @@ def _sizes(name: str, n_max: int, precision: str) -> tuple[int, int]:
 
     return (int(_layout.state_bytes(name, n_max, precision)),
             int(_layout.arena_bytes(name, n_max, precision)))
-
-
-def read_record(folder: str | os.PathLike) -> dict[str, Any]:
-    """The record (``eomotion_export.json``) of the export in ``folder``.
-
-    Raises ``ValueError`` if ``folder`` holds no export of this format.
-    """
-    from eomotion.core._io import read_json
-
-    path = Path(folder) / MANIFEST
-    if not path.is_file():
-        raise ValueError(f"{os.fspath(folder)!r} is not an eomotion export (no {MANIFEST}); "
-                         f"write one with eomotion export --generator … --out DIR")
-    data = read_json(path, "export record")
-    if not isinstance(data, dict) or data.get("kind") != KIND:
-        raise ValueError(f"{os.fspath(path)!r} is not an eomotion export record (kind "
-                         f"{KIND!r})")
-    if data.get("version") != FORMAT:
-        raise ValueError(f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
-                         f"this eomotion reads version {FORMAT}: export again")
-    for key, kind in (("generator", str), ("precision", str), ("state_bytes", int),
-                      ("files", list), ("axis", dict), ("dt", float)):
-        if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
-            raise ValueError(f"{os.fspath(path)!r}: {key!r} is missing or not a "
-                             f"{kind.__name__}")
-    if data["generator"] not in generators() or data["precision"] not in PRECISIONS:
-        raise ValueError(f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
-                         f"{data['precision']!r} unknown")
-    return data
 
 
 # -- writing the folder: all or nothing, never over what is not ours -------------------------

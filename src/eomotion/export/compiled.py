@@ -84,7 +84,7 @@ class Compiled(GeneratorBase):
     """
 
     def __init__(self, folder: str | os.PathLike) -> None:
-        from eomotion.export import MANIFEST, read_record
+        from eomotion.export.record import MANIFEST, read_record
 
         if not isinstance(folder, (str, os.PathLike)):
             raise TypeError(f"folder must be an export folder path, got "
@@ -260,7 +260,7 @@ def _library(name: str, value: Any) -> str:
 def _prepare(model: Any, options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """The export's own axis, and its folder made absolute (worker processes find it)."""
     from eomotion.core.models import AxisModel
-    from eomotion.export import read_record
+    from eomotion.export.record import read_record
 
     lib = options.get("library")
     if lib is None:
@@ -280,7 +280,7 @@ def _prepare(model: Any, options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 
 def _label(spec: Any) -> str:
     """``EOMPC-C`` for a compiled EOMPC, ``EOMPC-C32`` in single precision."""
-    from eomotion.export import read_record
+    from eomotion.export.record import read_record
 
     record = read_record(spec.options["library"])
     bits = "32" if record.get("precision") == "single" else ""
@@ -307,7 +307,7 @@ register()
 def _built_library(folder: Path, gen: str, shown: str) -> Path:
     """The built library of the export of ``gen`` in ``folder`` (``shown`` as the user gave
     it); a ``ValueError`` saying how to build it if it is missing or older than the export."""
-    from eomotion.export import BUILD_DIR, MANIFEST
+    from eomotion.export.record import BUILD_DIR, MANIFEST
 
     lib_path = folder / BUILD_DIR / library_name(gen)
     if not lib_path.is_file():

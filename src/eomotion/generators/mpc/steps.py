@@ -21,7 +21,7 @@ on the model, and lives here:
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -31,8 +31,35 @@ from eomotion.generators.mpc.condensed import QPStatus
 from eomotion.generators.mpc.model_qp import BOX_MARGIN, ModelQP
 
 if TYPE_CHECKING:
+    from eomotion.core.axis import Axis
     from eomotion.core.models import AxisModel
-    from eomotion.generators.mpc.two_layer import _TwoLayerMPC
+    from eomotion.generators.ptos import PTOSLaw
+
+
+class _TwoLayerMPC(Protocol):
+    """What a step reads and sets of its MPC (:class:`~eomotion.generators.mpc.two_layer.
+    _TwoLayerMPC`): the reference state, the limits and period, the searches it calls."""
+
+    _y: float
+    _v: float
+    _dt: float
+    _axis: Axis
+    _fallback: PTOSLaw
+    _prev_samples: int
+    _fast: Any
+    settle_tol: float
+
+    @property
+    def model(self) -> AxisModel: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def backend(self) -> str: ...
+
+    def plan(self, y: float, v: float, target: float, time_to_go: float | None) -> Plan: ...
+    def _plan(self, state: Any, target: float, time_to_go: float | None, k_lb: int) -> Plan: ...
+    def _fastest(self, state: Any, target: float, k_lb: int, status: Status, qps: int,
+                 stroke: float | None = None) -> Plan: ...
 
 __all__ = ["SUBSTEPS", "ModelStep", "RigidStep", "crossing_bound"]
 
