@@ -167,13 +167,18 @@ def test_json_output_never_holds_nan(capsys, monkeypatch):
 
 
 def test_typeerror_from_the_library_is_one_line(capsys, monkeypatch):
+    # an input type error of the library names its argument: one line, exit 2, by the option
+    # (a plain TypeError is a bug: exit 1, tests/test_cli_errors.py)
     import eomotion.analysis.moves
+    from eomotion.core.errors import InputTypeError
 
     def typed(*args, **kwargs):
-        raise TypeError("target must be a real number, got str '1.0'")
+        raise InputTypeError("target", "must be a real number, got str '1.0'")
 
     monkeypatch.setattr(eomotion.analysis.moves, "simulate", typed)
-    one_line_exit_2(*run(capsys, "move", "--to", "1"))
+    code, out, err = run(capsys, "move", "--to", "1")
+    one_line_exit_2(code, out, err)
+    assert err.strip() == "eomotion: error: --to must be a real number, got str '1.0'"
 
 
 def test_importing_the_command_line_loads_nothing_heavy():

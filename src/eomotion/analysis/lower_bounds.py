@@ -114,7 +114,7 @@ def cosh_bound(power: PowerModel, distance: float, duration: float
     if d == 0.0:
         return 0.0, 0.0, 0.0
     if not (power.c3 > 0.0 and power.c1 > 0.0):
-        raise ValueError("the cosh bound needs c1 > 0 and c3 > 0")
+        raise _checks.InputError("power", message="the cosh bound needs c1 > 0 and c3 > 0")
     w = math.sqrt(power.c1 / power.c3)
     x = w * duration / 2.0
     denom = (2.0 / w) * _x_minus_tanh(x)  # = T − (2/ω) tanh(ωT/2) > 0
@@ -367,7 +367,8 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
     """
     c1, c3 = power.c1, power.c3
     if not (c1 >= 0.0 and c3 >= 0.0):
-        raise ValueError(f"the bound needs c1 >= 0 and c3 >= 0, got c1 = {c1!r}, c3 = {c3!r}")
+        raise _checks.InputError("power", message=f"the bound needs c1 >= 0 and c3 >= 0, got "
+                                                  f"c1 = {c1!r}, c3 = {c3!r}")
     y0, v0 = _checks.finite("y0", y0), _checks.finite("v0", v0)
     duration = _checks.positive("duration", duration)
     step = _checks.positive("step", step)
@@ -378,7 +379,8 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
     if band is not None:
         t_s, b_lo, b_hi = (float(x) for x in band)
         if not 0.0 <= t_s <= duration:
-            raise ValueError(f"band time must be within [0, {duration:g}] s, got {t_s!r}")
+            raise _checks.InputError("band", message=f"band time must be within [0, {duration:g}] "
+                                                     f"s, got {t_s!r}")
         if t_s <= 0.0:
             if not b_lo <= y0 <= b_hi:
                 return infeasible

@@ -27,6 +27,7 @@ import numpy as np
 
 from eomotion.analysis.metrics import MoveMetrics, move_metrics
 from eomotion.core import _checks
+from eomotion.core.errors import InputError
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators.registry import GeneratorSpec
@@ -178,11 +179,12 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     assert plant.model is not None
     limits = (plant.model.amax, plant.model.vmax, plant.model.ymax)
     if limits != (model.amax, model.vmax, model.ymax):
-        raise ValueError(f"plant: its limits (amax, vmax, ymax) = {limits} differ from the "
-                         f"axis' {(model.amax, model.vmax, model.ymax)}: the limits are the "
-                         f"axis', give the same in both")
+        raise InputError("plant", (
+            f": its limits (amax, vmax, ymax) = {limits} differ from the "
+            f"axis' {(model.amax, model.vmax, model.ymax)}: the limits are the "
+            f"axis', give the same in both"))
     if adapt is not None and not (model.is_rigid and plant.model.is_rigid):
-        raise ValueError("adapt: adaptive EOMPC runs on the rigid axis and plant only")
+        raise InputError("adapt", ": adaptive EOMPC runs on the rigid axis and plant only")
     y0 = _checks.within("y0", y0, -model.ymax, model.ymax, "m")
     target = _checks.within("target", target, -model.ymax, model.ymax, "m")
     v0 = _checks.within("v0", v0, -model.vmax, model.vmax, "m/s")
@@ -190,8 +192,8 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
         spec = GeneratorSpec(spec.name, model, power, spec.tables, spec.jmax, spec.backend)
     if adapt is not None:
         if spec.name != "eompc":
-            raise ValueError(f"adapt needs the eompc generator (the one with a power model "
-                             f"to adapt), got {spec.name}")
+            raise InputError("adapt", f"needs the eompc generator (the one with a power model "
+                                      f"to adapt), got {spec.name}")
         from eomotion.generators import EOMPC
 
         gen: Any = EOMPC(model.axis() if model.is_rigid else model, power=spec.power,
@@ -201,31 +203,33 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     observer = adapt if callable(getattr(adapt, "observe", None)) else None
     t_min = max(gen.dt, loop.dt)
     if deadline is not None:
-        deadline = _checks.within(f"deadline (at least one {gen.dt * 1e3:g} ms period of "
-                                  f"{spec.label})", deadline, t_min, MAX_WINDOW_S, "s")
+        deadline = _checks.within("deadline", deadline, t_min, MAX_WINDOW_S, "s",
+                                  note=f"(at least one {gen.dt * 1e3:g} ms period of "
+                                       f"{spec.label})")
     t_opt = model.axis().min_time(y0, v0, target)
     if window is not None:
         window = _checks.within("window", window, 1e-3, MAX_WINDOW_S, "s")
         if deadline is not None and window < deadline:
-            raise ValueError(f"window must be >= the deadline ({deadline:g} s) so that the "
-                             f"error at the deadline is measured, got {window:g}")
+            raise InputError("window", f"must be >= the deadline ({deadline:g} s) so that the "
+                                       f"error at the deadline is measured, got {window:g}")
     else:
         window = max(deadline or 0.0, t_opt) + SETTLE_MARGIN_S
         if window > MAX_WINDOW_S:
-            raise ValueError(
+            raise InputError("window", say=lambda n: (
                 f"the time-optimal move from {y0:g} to {target:g} m takes {t_opt:.4g} s with "
-                f"amax {model.amax:g} m/s² and vmax {model.vmax:g} m/s, longer than the "
-                f"{MAX_WINDOW_S:g} s a move may simulate: raise amax or vmax, or give a "
-                f"window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
+                f"{n('amax')} {model.amax:g} m/s² and {n('vmax')} {model.vmax:g} m/s, longer "
+                f"than the {MAX_WINDOW_S:g} s a move may simulate: raise {n('amax')} or "
+                f"{n('vmax')}, or give {n('window')} (<= {MAX_WINDOW_S:g} s) to simulate only "
+                f"its start"))
     with np.errstate(all="ignore"):  # a diverging loop is reported below, in one line
         trace = simulate(gen, target, duration=window, y0=y0, v0=v0, deadline=deadline,
                          loop=loop, plant=plant, power=power, rng=rng, observer=observer)
     if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
             and np.all(np.abs(trace.y) < 1e6)):
-        raise ValueError(
-            f"the closed loop diverged: mass_ratio {plant.mass_ratio:g} with bandwidth_hz "
-            f"{loop.bandwidth_hz:g} Hz is unstable at the {1 / loop.dt:g} Hz loop rate (a "
-            f"light plant needs a lower bandwidth)")
+        raise InputError("plant", say=lambda n: (
+            f"the closed loop diverged: {n('mass_ratio')} {plant.mass_ratio:g} with "
+            f"{n('bandwidth_hz')} {loop.bandwidth_hz:g} Hz is unstable at the {1 / loop.dt:g} Hz "
+            f"loop rate (a light plant needs a lower bandwidth)"))
     metrics = move_metrics(trace, model.axis(), target, deadline,
                            force_limited=not plant.model.is_rigid)
     notes: list[str] = []

@@ -24,6 +24,7 @@ import numpy as np
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.models import AxisModel, as_model
 from eomotion.core.power import PowerModel
 
@@ -83,7 +84,7 @@ def reference_optimum(axis: Axis | AxisModel, power: PowerModel, y0: float, v0: 
         Default 2 ms.
     """
     if not isinstance(axis, Axis | AxisModel):
-        raise TypeError(f"axis must be an Axis or an AxisModel, got {type(axis).__name__}")
+        raise InputTypeError("axis", f"must be an Axis or an AxisModel, got {type(axis).__name__}")
     if isinstance(axis, AxisModel) and not axis.is_rigid:
         return _model_optimum(axis, power, y0, v0, target, duration, dt)
     axis = as_model(axis).axis() if isinstance(axis, AxisModel) else axis
@@ -238,7 +239,7 @@ def model_move_bound(model: AxisModel, power: PowerModel, y0: float, v0: float, 
     """
     _checks.instance("model", model, AxisModel)
     if model.acceleration is not None:
-        raise ValueError(f"model must be force-driven (a plant); a {model.kind} model is not")
+        raise InputError("model", f"must be force-driven (a plant); a {model.kind} model is not")
     window = _checks.positive("window", window)
     sample_dt = _checks.positive("sample_dt", sample_dt)
     tol = _checks.nonnegative("tol", tol)

@@ -33,6 +33,7 @@ from eomotion.badminton.rally import (
 )
 from eomotion.core import _checks
 from eomotion.core._io import dumps_json, write_atomic
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.generators.registry import NAMES, GeneratorSpec, is_compiled
 from eomotion.viz.rally_report import scenario_line
 
@@ -153,16 +154,16 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
 
     _checks.instance("settings", settings, RallySettings)
     if isinstance(generators, (str, bytes)) or not isinstance(generators, Iterable):
-        raise TypeError(f"generators must be a sequence of names, got "
-                        f"{type(generators).__name__} {generators!r}")
+        raise InputTypeError("generators", f"must be a sequence of names, got "
+                                           f"{type(generators).__name__} {generators!r}")
     names = list(generators)
     bad = [n for n in names if not isinstance(n, str)
            or (n not in GENERATOR_NAMES and not is_compiled(n))]
     if not names or bad:
-        raise ValueError(f"generators must be some of {', '.join(GENERATOR_NAMES)} or "
-                         f"compiled:DIR (an export built in DIR), got {names!r}")
+        raise InputError("generators", f"must be some of {', '.join(GENERATOR_NAMES)} or "
+                                       f"compiled:DIR (an export built in DIR), got {names!r}")
     if len(set(names)) != len(names):
-        raise ValueError(f"generators must name each generator once, got {names!r}")
+        raise InputError("generators", f"must name each generator once, got {names!r}")
     _checks.instance("tables", tables, PEOSTables, optional=True)
     _checks.instance("power", power, PowerModel, optional=True)
     if workers is not None:
@@ -170,7 +171,7 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
         _checks.integer("workers", workers, lo=1, hi=MAX_WORKERS)
     jmax = _checks._real("jmax", jmax)
     if not jmax > 0:
-        raise ValueError(f"jmax must be > 0 (or inf) [m/s³], got {jmax!r}")
+        raise InputError("jmax", f"must be > 0 (or inf) [m/s³], got {jmax!r}")
     _checks.instance("with_bound", with_bound, bool)
     (power or PowerModel.table1()).check_spends(
         "the default power model" if power is None else "power")
@@ -210,8 +211,8 @@ def play(settings: RallySettings, generators: Sequence[str] = GENERATOR_NAMES, *
              GeneratorSpec(name, power=power, tables=tables, jmax=jmax) for name in generators}
     labels = {name: specs[name].label for name in generators}
     if len(set(labels.values())) != len(labels):
-        raise ValueError(f"generators must name each generator once, got "
-                         f"{list(labels.values())!r}")
+        raise InputError("generators", f"must name each generator once, got "
+                                       f"{list(labels.values())!r}")
     if drift is not None:
         from eomotion.core.drift import Drift
 
@@ -286,20 +287,21 @@ def check_output_folder(out: str | os.PathLike, *, force: bool) -> Path:
     """Raise unless ``out`` may be written: new, empty, or ``force``; checked before a run."""
     p = Path(out).resolve()
     if p.exists() and not p.is_dir():
-        raise ValueError(f"out {str(out)!r} is a file, expected a folder")
+        raise InputError("out", f"{str(out)!r} is a file, expected a folder")
     cwd = Path.cwd().resolve()
     if p == cwd or p in cwd.parents:
-        raise ValueError(f"out {str(out)!r} is the current folder or holds it; name a folder "
-                         f"for the results")
+        raise InputError("out", f"{str(out)!r} is the current folder or holds it; name a folder "
+                                f"for the results")
     if p.is_dir() and any(p.iterdir()) and not force:
-        raise ValueError(f"out {str(out)!r} is not empty; refusing to overwrite earlier "
-                         f"results (pass force=True)")
+        raise InputError("out", f"{str(out)!r} is not empty; refusing to overwrite earlier "
+                                f"results", allow="force")
     ancestor = p.parent
     while not ancestor.exists():
         ancestor = ancestor.parent
     if not ancestor.is_dir() or not os.access(ancestor, os.W_OK):
-        raise ValueError(f"folder {str(ancestor)!r} is not writable: cannot create the output "
-                         f"folder {str(out)!r}")
+        raise InputError("out", message=(
+            f"folder {str(ancestor)!r} is not writable: cannot create the output "
+            f"folder {str(out)!r}"))
     return p
 
 

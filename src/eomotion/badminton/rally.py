@@ -37,6 +37,7 @@ from eomotion.badminton.shuttle import TERMINAL_SPEED
 from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, regime
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError
 from eomotion.core.models import as_model
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import Status
@@ -92,14 +93,14 @@ class RallySettings:
     def __post_init__(self) -> None:
         if isinstance(self.hits, bool) or not isinstance(self.hits, int) or \
                 not 1 <= self.hits <= MAX_HITS:
-            raise ValueError(f"hits must be an integer in [1, {MAX_HITS}], got {self.hits!r}")
+            raise InputError("hits", f"must be an integer in [1, {MAX_HITS}], got {self.hits!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+            raise InputError("seed", f"must be an integer >= 0, got {self.seed!r}")
         _checks.within("homing_time", self.homing_time, 0.2, 10.0, "s")
         lo, hi = (_checks.positive("pause", p) for p in self.pause)
         if not self.homing_time + 0.5 <= lo <= hi:
-            raise ValueError(f"pause must be (low, high) with homing_time + 0.5 <= low <= high,"
-                             f" got {self.pause!r}")
+            raise InputError("pause", f"must be (low, high) with homing_time + 0.5 <= low <= high,"
+                                      f" got {self.pause!r}")
         _checks.within("home", self.home, -1.0, 1.0, "m")
         regime(self.vision)
 
@@ -243,8 +244,9 @@ def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=m
     from eomotion.generators import NAMES, GeneratorSpec
 
     if not isinstance(name, str) or name != name.upper() or name.lower() not in NAMES:
-        raise ValueError(f"generator must be one of {', '.join(n.upper() for n in NAMES)}, "
-                         f"got {name!r}")
+        raise InputError("generator", (
+            f"must be one of {', '.join(n.upper() for n in NAMES)}, "
+            f"got {name!r}"))
     return GeneratorSpec(name, as_model(axis), power=power, tables=tables, jmax=jmax).build()
 
 
@@ -276,7 +278,8 @@ def run_generator(name: str | GeneratorSpec, hits: list[Hit], settings: RallySet
         given = [k for k, v in (("axis", axis), ("tables", tables), ("model_power", model_power))
                  if v is not None] + (["jmax"] if jmax != math.inf else [])
         if given:
-            raise ValueError(f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
+            raise InputError(given[0], message=(
+                f"{', '.join(given)}: given with a GeneratorSpec, which holds them"))
         spec = name
         if spec.name == "eompc" and spec.power is None:  # EOMPC's objective: the meter's
             spec = dataclasses.replace(spec, power=power)
@@ -429,7 +432,7 @@ def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: Power
     box: tuple[float, float, float, float] | None
     if isinstance(end, str):
         if end != "settled":
-            raise ValueError(f"end must be 'settled', None or a box, got {end!r}")
+            raise InputError("end", f"must be 'settled', None or a box, got {end!r}")
         box = (home - REST_Y, home + REST_Y, -REST_V, REST_V)
     else:
         box = end

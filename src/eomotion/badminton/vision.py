@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eomotion.badminton.shuttle import TERMINAL_SPEED, G, fly
+from eomotion.core.errors import InputError, InputTypeError
 
 FRAME_DT = 0.01
 """Frame period [s] (100 Hz)."""
@@ -90,24 +91,25 @@ class VisionRegime:
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
-            raise TypeError(f"name must be a non-empty str, got {self.name!r}")
+            raise InputTypeError("name", f"must be a non-empty str, got {self.name!r}")
         for key, hi in (("x_view", 20.0), ("noise_base", 0.1), ("noise_per_m", 0.1),
                         ("drag_error", 0.5), ("accel_noise", 100.0)):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(f"{key} must be a number, got {type(value).__name__} {value!r}")
+                raise InputTypeError(key, f"must be a number, got {type(value).__name__} {value!r}")
             strict = key in ("x_view", "accel_noise")
             if not 0.0 <= value <= hi or (strict and value == 0.0):
-                raise ValueError(f"{key} must be in {'(0' if strict else '[0'}, {hi}], got "
-                                 f"{value!r}")
+                raise InputError(key, f"must be in {'(0' if strict else '[0'}, {hi}], got "
+                                      f"{value!r}")
         if self.noise_base == 0.0 and self.noise_per_m == 0.0:
-            raise ValueError("noise_base and noise_per_m must not both be 0 (the filter needs "
-                             "a measurement noise)")
+            raise InputError("noise_base", "and noise_per_m must not both be 0 (the filter needs "
+                                           "a measurement noise)")
         ps = self.publish_sigma
         if isinstance(ps, bool) or not isinstance(ps, (int, float)):
-            raise TypeError(f"publish_sigma must be a number, got {type(ps).__name__} {ps!r}")
+            raise InputTypeError("publish_sigma", (
+                f"must be a number, got {type(ps).__name__} {ps!r}"))
         if not ps > 0.0:
-            raise ValueError(f"publish_sigma must be in (0, inf] [m], got {ps!r}")
+            raise InputError("publish_sigma", f"must be in (0, inf] [m], got {ps!r}")
 
 
 REGIMES = {
@@ -125,7 +127,7 @@ def regime(name: str | VisionRegime) -> VisionRegime:
     if isinstance(name, VisionRegime):
         return name
     if not isinstance(name, str) or name not in REGIMES:
-        raise ValueError(f"vision must be one of {', '.join(REGIMES)}, got {name!r}")
+        raise InputError("vision", f"must be one of {', '.join(REGIMES)}, got {name!r}")
     return REGIMES[name]
 
 

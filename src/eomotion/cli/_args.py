@@ -17,6 +17,8 @@ GENERATOR_CHOICES = ("eompc", "peos", "ptos", "ruckig", "ruckig-jit", "tompc")
 equal), written out so that this module imports nothing heavy."""
 EXPORT_CHOICES = ("ptos", "peos", "tompc", "eompc")
 """``export --generator`` names (``eomotion.export.GENERATORS``; a test keeps them equal)."""
+PERMITS = {"overwrite": "--force", "force": "--force"}
+"""The library's arguments that permit replacing what exists, as every command's option."""
 COMPILED_PREFIX = "compiled:"
 """``--generator compiled:DIR``: the built C of the export in DIR."""
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from eomotion.core.errors import InputError
+
 
 def _tables(path: str | None, option: str, *, note: bool = False) -> Any:
     """The PEOS tables of ``path`` (the shipped ones for None); with ``note``, a note on stderr
@@ -34,4 +36,4 @@ def _model_file(path: str, option: str) -> Any:
     try:
         return AxisModel.load(path)
     except ValueError as exc:
-        raise ValueError(f"{option}: {exc}") from None
+        raise InputError(option, f": {exc}") from None

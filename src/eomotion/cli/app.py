@@ -2,7 +2,10 @@
 (:mod:`.move`, :mod:`.tables`, :mod:`.log`, :mod:`.identify`, :mod:`.bench`, :mod:`.rally`,
 :mod:`.study`, :mod:`.export`), each with its parser and its run function; here the dispatch.
 
-Bad input prints one line on stderr and exits with status 2; tracebacks are for bugs. An
+Bad input (an :class:`~eomotion.core.errors.InputError`, named by the command's option from
+its table ``OPTIONS``) prints one line on stderr and exits with status 2; an internal error
+(a bug) prints one line saying so and exits with status 1, its traceback with ``--debug`` or
+``EOMOTION_DEBUG=1``. An
 interrupt (Ctrl-C) prints one line and exits with status 130, at any moment after this module
 is imported: the library is imported inside :func:`main`'s guard, not here (the command
 modules import it inside their functions).
@@ -11,10 +14,17 @@ modules import it inside their functions).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 from eomotion.cli import bench, export, identify, log, move, rally, study, tables
-from eomotion.cli._args import DESCRIPTION, EPILOG, _Parser
+from eomotion.cli._args import DESCRIPTION, EPILOG, PERMITS, _Parser
+
+if TYPE_CHECKING:
+    from eomotion.core.errors import InputError, InputTypeError
 
 COMMANDS = (move, tables, log, identify, bench, rally, study, export)
 """The command modules, in the order ``eomotion --help`` lists their commands."""
@@ -26,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="eomotion", description=DESCRIPTION, epilog=EPILOG)
     p.add_argument("--version", action="version", version=f"eomotion {__version__}")
+    p.add_argument("--debug", action="store_true",
+                   help="print the traceback of an internal error (as EOMOTION_DEBUG=1)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser,
                            metavar="COMMAND", title="commands")
     for command in COMMANDS:
@@ -36,9 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``eomotion`` command.
 
-    Returns the exit status: 0 done, 2 bad input or a failure explained in one line on
-    stderr, 130 interrupted (Ctrl-C), 141 the output's reader went away (``| head``). The
-    library is imported inside the guard, so an interrupt while it loads is one line too.
+    Returns the exit status: 0 done, 1 an internal error (a bug, said in one line), 2 bad
+    input or a failure explained in one line on stderr, 130 interrupted (Ctrl-C), 141 the
+    output's reader went away (``| head``). The library is imported inside the guard, so an
+    interrupt while it loads is one line too.
     """
     try:
         code = _main(argv)
@@ -49,42 +62,6 @@ def main(argv: list[str] | None = None) -> int:
         return _interrupted()
     except BrokenPipeError:
         return _broken_pipe()
-
-
-_OPTIONS = {
-    "move": {"y0": "--from", "target": "--to", "v0": "--v0", "deadline": "--time",
-                  "window": "--window", "mass_ratio": "--mass-ratio",
-                  "bandwidth_hz": "--bandwidth", "viscous": "--viscous", "coulomb": "--coulomb",
-                  "quantisation": "--quantisation", "noise": "--noise", "amax": "--amax",
-                  "vmax": "--vmax", "ymax": "--ymax", "axis": "--axis", "model": "--plant",
-                  "plant": "--plant", "adapt": "--adapt", "jmax": "--jmax"},
-    "rally": {"hits": "--hits", "seed": "--seed", "homing_time": "--homing", "jmax": "--jmax",
-                   "workers": "--workers", "out": "--out"},
-    "simulate-log": {"duration": "--duration", "seed": "--seed"},
-    "study": {"workers": "--workers", "scheduler": "--scheduler"},
-    "export": {"out": "--out", "daqp_src": "--daqp-src", "precision": "--precision",
-                    "power": "--power-model", "tables": "--tables", "axis": "--axis",
-                    "n_max": "--n-max"},
-}
-"""Library argument names the sub-commands pass an option to, by the option's name."""
-_FLAGS = (("(pass overwrite=True)", "(use --force)"), ("(pass force=True)", "(use --force)"))
-"""What the library's messages tell a caller to pass, as the command line's options."""
-_PHRASES = {"move": (("with amax", "with --amax"), ("and vmax", "and --vmax"),
-                          ("raise amax or vmax", "raise --amax or --vmax"),
-                          ("give a window", "give --window"),
-                          ("mass_ratio ", "--mass-ratio "), ("bandwidth_hz ", "--bandwidth ")),
-            "export": (("daqp_src (--daqp-src)", "--daqp-src"),)}
-"""Library words inside a sub-command's messages, as its options."""
-
-
-def _as_option(message: str, command: str) -> str:
-    """``message`` with a leading library argument name replaced by the option the user gave."""
-    for lib, cli in _FLAGS + _PHRASES.get(command, ()):
-        message = message.replace(lib, cli)
-    for name, option in _OPTIONS.get(command, {}).items():
-        if message.startswith((f"{name} must", f"{name} (", f"{name} '", f"{name}:")):
-            return option + message[len(name):]
-    return message
 
 
 def _broken_pipe() -> int:
@@ -120,10 +97,12 @@ def _main(argv: list[str] | None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed on one line
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    from eomotion.core.errors import INPUT_ERRORS
+
     try:
         return int(args.func(args))
-    except (ValueError, TypeError) as exc:  # bad input: the message names it
-        return _fail(_as_option(str(exc), args.command))
+    except INPUT_ERRORS as exc:  # bad input: the message names it, by the command's option
+        return _fail(said(exc, getattr(args, "option_of", {})))
     except BrokenPipeError:  # the reader went away: quietly (see main)
         raise
     except OSError as exc:
@@ -131,11 +110,39 @@ def _main(argv: list[str] | None) -> int:
         return _fail(f"{where}{exc.strerror or exc}")
     except MemoryError:
         return _fail("out of memory")
-    except ArithmeticError as exc:  # an overflow the input checks did not foresee: say so
-        return _fail(f"numerical failure ({type(exc).__name__}: {exc}); please report the "
-                     f"command that caused it")
     except RuntimeError as exc:  # a solver or a worker process failed: say so, in one line
         return _fail(f"{type(exc).__name__}: {exc}")
+    except Exception as exc:  # anything else is a bug of eomotion, not of the input
+        return _internal(exc, debug=args.debug)
+
+
+def said(error: InputError | InputTypeError, option_of: Mapping[str, str]) -> str:
+    """The message of ``error`` with each library argument called by its option in
+    ``option_of`` (a command's table; the argument's own name where it has none), and the
+    permitting argument (``overwrite``, ``force``) as ``use --force``."""
+    table = {**PERMITS, **option_of}
+
+    def name(argument: str) -> str:
+        return table.get(argument, argument)
+
+    return error.message(name, allow=lambda option: f"use {option}")
+
+
+def _debugging() -> bool:
+    return os.environ.get("EOMOTION_DEBUG", "") not in ("", "0")
+
+
+def _internal(exc: Exception, *, debug: bool) -> int:
+    """An error no input check foresaw: a bug. One line saying so and how to see the
+    traceback; the traceback itself with ``--debug`` or ``EOMOTION_DEBUG=1``. Exit status 1."""
+    if debug or _debugging():
+        traceback.print_exception(exc, file=sys.stderr)
+    what = " ".join(f"{type(exc).__name__}: {exc}".split())
+    how = "" if debug or _debugging() else (
+        "; run it again with EOMOTION_DEBUG=1 (or eomotion --debug COMMAND …) for the traceback")
+    print(f"eomotion: internal error of eomotion ({what}), please report it{how}",
+          file=sys.stderr)
+    return 1
 
 
 def _fail(message: str) -> int:

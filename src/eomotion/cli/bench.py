@@ -8,6 +8,10 @@ from typing import Any
 
 from eomotion.cli._args import _command
 
+OPTIONS: dict[str, str] = {}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
+
 
 def add_parser(sub: Any) -> None:
     """Add ``bench`` to the sub-commands ``sub``."""
@@ -15,7 +19,7 @@ def add_parser(sub: Any) -> None:
                  "qpOASES when CasADi is installed (pip install 'eomotion[qpoases]').")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--quick", action="store_true", help="Nmax 35 only, no 1 kHz row")
-    b.set_defaults(func=command)
+    b.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:

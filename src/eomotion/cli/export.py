@@ -9,6 +9,14 @@ from typing import Any
 
 from eomotion.cli._args import EXPORT_CHOICES, _command, _path
 from eomotion.cli._inputs import _model_file, _power, _tables
+from eomotion.core.errors import InputError
+
+OPTIONS: dict[str, str] = {
+    "out": "--out", "daqp_src": "--daqp-src", "precision": "--precision",
+    "power": "--power-model", "tables": "--tables", "axis": "--axis", "n_max": "--n-max",
+}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
 
 def add_parser(sub: Any) -> None:
@@ -40,7 +48,7 @@ def add_parser(sub: Any) -> None:
     e.add_argument("--build", action="store_true",
                    help="also build it with CMake into DIR/build")
     e.add_argument("--json", action="store_true", help="print one JSON object")
-    e.set_defaults(func=command)
+    e.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -56,20 +64,24 @@ def command(args: argparse.Namespace) -> int:
 
     gen = args.generator
     if args.power_model is not None and gen != "eompc":
-        raise ValueError(f"--power-model: only eompc has a power model, got --generator {gen}")
+        raise InputError("--power-model", message=(
+            f"--power-model: only eompc has a power model, got --generator {gen}"))
     if args.tables is not None and gen != "peos":
-        raise ValueError(f"--tables: only peos has lookup tables, got --generator {gen}")
+        raise InputError("--tables", message=(
+            f"--tables: only peos has lookup tables, got --generator {gen}"))
     model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
     if not model.is_rigid:
-        raise ValueError(f"--axis: export writes generators on the rigid axis only, got a "
-                         f"{model.kind} model")
+        raise InputError("--axis", message=(
+            f"--axis: export writes generators on the rigid axis only, got a "
+            f"{model.kind} model"))
     power = None if args.power_model is None else _power(args.power_model)
     tables = _tables(args.tables, "--tables", note=True) if gen == "peos" else None
     spec = GeneratorSpec(gen, model, power=power, tables=tables)
     t0 = time.perf_counter()
     if args.n_max is not None and gen not in ("tompc", "eompc"):
-        raise ValueError(f"--n-max: only tompc and eompc have horizons of blocks, got "
-                         f"--generator {gen}")
+        raise InputError("--n-max", message=(
+            f"--n-max: only tompc and eompc have horizons of blocks, got "
+            f"--generator {gen}"))
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
                  force=args.force, n_max=args.n_max)
     export_s = time.perf_counter() - t0

@@ -8,6 +8,11 @@ from pathlib import Path
 from typing import Any
 
 from eomotion.cli._args import _command, _path
+from eomotion.core.errors import InputError
+
+OPTIONS: dict[str, str] = {}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
 
 def add_parser(sub: Any) -> None:
@@ -22,7 +27,7 @@ def add_parser(sub: Any) -> None:
     idf.add_argument("--plot", type=_path, default=None, metavar="FILE.png",
                      help="draw model-based against measured cumulative energy")
     idf.add_argument("--force", action="store_true", help="overwrite --out / --plot")
-    idf.set_defaults(func=command)
+    idf.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -41,7 +46,7 @@ def command(args: argparse.Namespace) -> int:
         check_figure_path(args.plot, overwrite=args.force, option="--plot")
     if (args.out is not None and args.plot is not None
             and os.path.realpath(args.out) == os.path.realpath(args.plot)):
-        raise ValueError(f"--out and --plot name the same file {args.out!r}")
+        raise InputError("--plot", message=f"--out and --plot name the same file {args.out!r}")
     log = read_log(args.log)
     validation = [read_log(p) for p in args.validate]
     result = fit(log)

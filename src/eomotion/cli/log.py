@@ -8,6 +8,10 @@ from typing import Any
 
 from eomotion.cli._args import _command, _finite, _int_at_least, _path
 
+OPTIONS: dict[str, str] = {"duration": "--duration", "seed": "--seed"}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
+
 
 def add_parser(sub: Any) -> None:
     """Add ``simulate-log`` to the sub-commands ``sub``."""
@@ -20,7 +24,7 @@ def add_parser(sub: Any) -> None:
     sl.add_argument("--with-va", action="store_true",
                     help="write t, v, a, P (true velocity and acceleration) instead of t, y, P")
     sl.add_argument("--force", action="store_true", help="overwrite an existing --out")
-    sl.set_defaults(func=command)
+    sl.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:

@@ -19,6 +19,17 @@ from eomotion.cli._args import (
     _path,
 )
 from eomotion.cli._inputs import _model_file, _power, _tables
+from eomotion.core.errors import InputError
+
+OPTIONS: dict[str, str] = {
+    "y0": "--from", "target": "--to", "v0": "--v0", "deadline": "--time", "window": "--window",
+    "mass_ratio": "--mass-ratio", "bandwidth_hz": "--bandwidth", "viscous": "--viscous",
+    "coulomb": "--coulomb", "quantisation": "--quantisation", "noise": "--noise",
+    "amax": "--amax", "vmax": "--vmax", "ymax": "--ymax", "axis": "--axis", "model": "--plant",
+    "plant": "--plant", "adapt": "--adapt", "jmax": "--jmax",
+}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
 
 def add_parser(sub: Any) -> None:
@@ -82,7 +93,7 @@ def add_parser(sub: Any) -> None:
     m.add_argument("--plot", type=_path, default=None, metavar="FILE.png",
                    help="draw position, velocity, acceleration and power")
     m.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
-    m.set_defaults(func=command)
+    m.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -109,8 +120,9 @@ def command(args: argparse.Namespace) -> int:
     source = None
     if args.adapt:
         if args.generator != "eompc":
-            raise ValueError(f"--adapt needs --generator eompc (the generator with a power "
-                             f"model to adapt), got --generator {args.generator}")
+            raise InputError("--adapt", message=(
+                f"--adapt needs --generator eompc (the generator with a power "
+                f"model to adapt), got --generator {args.generator}"))
         from eomotion.badminton.play import adaptive_source
 
         source = adaptive_source(power, None, args.seed)
@@ -148,8 +160,9 @@ def _compiled_spec(args: argparse.Namespace) -> Any:
              if v is not None] + (["--jmax"] if not math.isinf(args.jmax) else []) + (
         ["--backend"] if args.backend != "daqp" else []) + (["--adapt"] if args.adapt else [])
     if given:
-        raise ValueError(f"{', '.join(given)}: the compiled generator has its axis and "
-                         f"settings fixed in its export (export again to change them)")
+        raise InputError(given[0], message=(
+            f"{', '.join(given)}: the compiled generator has its axis and "
+            f"settings fixed in its export (export again to change them)"))
     return GeneratorSpec(args.generator)
 
 
@@ -164,8 +177,9 @@ def _move_model(args: argparse.Namespace) -> Any:
              if v is not None]
     if args.axis is not None:
         if given:
-            raise ValueError(f"{', '.join(given)}: give the limits in the --axis file, "
-                             f"not beside it")
+            raise InputError(given[0], message=(
+                f"{', '.join(given)}: give the limits in the --axis file, "
+                f"not beside it"))
         model = _model_file(args.axis, "--axis")
     else:
         model = AxisModel.rigid(Axis.amax if args.amax is None else args.amax,
@@ -173,12 +187,14 @@ def _move_model(args: argparse.Namespace) -> Any:
                                 Axis.ymax if args.ymax is None else args.ymax)
     if not math.isinf(args.jmax):
         if args.generator in ("ptos", "peos"):
-            raise ValueError(f"--jmax: {args.generator.upper()} plans on the rigid axis, without "
-                             f"a jerk limit (tompc, eompc and ruckig take one)")
+            raise InputError("--jmax", message=(
+                f"--jmax: {args.generator.upper()} plans on the rigid axis, without "
+                f"a jerk limit (tompc, eompc and ruckig take one)"))
         if args.generator in ("tompc", "eompc"):
             if not model.is_rigid:
-                raise ValueError(f"--jmax: the --axis file is a {model.kind} model; a "
-                                 f"jerk-limited axis is its own kind of file")
+                raise InputError("--jmax", message=(
+                    f"--jmax: the --axis file is a {model.kind} model; a "
+                    f"jerk-limited axis is its own kind of file"))
             model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, args.jmax)
     plans_on = kinds(args.generator)
     if model.kind not in plans_on:  # never a quiet switch to another model than the file's
@@ -187,8 +203,9 @@ def _move_model(args: argparse.Namespace) -> Any:
                f"{name} then plans on the rigid axis of --amax/--vmax/--ymax, the plant's "
                f"limits)" if model.acceleration is None else
                " (TOMPC and EOMPC plan on any model)")
-        raise ValueError(f"--axis: {name} plans on {' or '.join(plans_on)} models only, got a "
-                         f"{model.kind} model{how}")
+        raise InputError("--axis", message=(
+            f"--axis: {name} plans on {' or '.join(plans_on)} models only, got a "
+            f"{model.kind} model{how}"))
     return model
 
 

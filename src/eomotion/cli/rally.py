@@ -11,6 +11,14 @@ from typing import Any
 
 from eomotion.cli._args import _command, _finite, _finite_or_inf, _int_at_least, _path
 from eomotion.cli._inputs import _power, _tables
+from eomotion.core.errors import InputError
+
+OPTIONS: dict[str, str] = {
+    "hits": "--hits", "seed": "--seed", "homing_time": "--homing", "jmax": "--jmax",
+    "workers": "--workers", "out": "--out",
+}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
 
 def add_parser(sub: Any) -> None:
@@ -50,7 +58,7 @@ def add_parser(sub: Any) -> None:
     r.add_argument("--vision", default="default", choices=tuple(REGIMES),
                    help="vision regime: default (benign), paper (estimates from the "
                         "opponent's hit on, as the paper describes), poor (docs/rally.md)")
-    r.set_defaults(func=command)
+    r.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -76,11 +84,13 @@ def command(args: argparse.Namespace) -> int:
                                for n in args.generators.split(",") if n.strip()))
     unknown = [n for n in names if n not in GENERATOR_NAMES and not is_compiled(n)]
     if not names or unknown:
-        raise ValueError(f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
-                         f"compiled:DIR, got {args.generators!r}")
+        raise InputError("--generators", message=(
+            f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
+            f"compiled:DIR, got {args.generators!r}"))
     if args.adapt and "EOMPC" not in names:  # as move --adapt: never a flag that does nothing
-        raise ValueError(f"--adapt needs EOMPC in --generators (the generator with a power "
-                         f"model to adapt), got --generators {args.generators}")
+        raise InputError("--adapt", message=(
+            f"--adapt needs EOMPC in --generators (the generator with a power "
+            f"model to adapt), got --generators {args.generators}"))
     for name in names:
         if is_compiled(name):  # an export that is not built fails now, not in a worker
             from eomotion.export.compiled import Compiled

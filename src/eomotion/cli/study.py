@@ -14,6 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from eomotion.cli._args import _command, _int_at_least, _path
+from eomotion.core.errors import InputError
+
+OPTIONS: dict[str, str] = {"workers": "--workers", "scheduler": "--scheduler"}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
 
 def add_parser(sub: Any) -> None:
@@ -35,7 +40,7 @@ def add_parser(sub: Any) -> None:
                    help="redraw summary and report of the study folder SPEC_OR_DIR")
     s.add_argument("--example", action="store_true", help="print the example spec")
     s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    s.set_defaults(func=command)
+    s.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -46,24 +51,27 @@ def command(args: argparse.Namespace) -> int:
 
     if args.example:
         if args.source is not None or args.out is not None or args.report:
-            raise ValueError("--example takes no spec, --out or --report")
+            raise InputError("--example", message="--example takes no spec, --out or --report")
         sys.stdout.write(EXAMPLE)
         return 0
     if missing():  # Dask and pyarrow: the extra eomotion[study]
-        raise ValueError(missing())
+        raise InputError("study", message=missing())
     if args.source is None:
-        raise ValueError("study needs a spec (eomotion study SPEC.toml --out DIR), a folder "
-                         "with --report, or --example")
+        raise InputError("source", message=(
+            "study needs a spec (eomotion study SPEC.toml --out DIR), a folder "
+            "with --report, or --example"))
     if args.report:
         if args.out is not None or args.scheduler is not None or args.workers is not None:
-            raise ValueError("--report redraws from the stored results of SPEC_OR_DIR alone: "
-                             "no --out, --scheduler or --workers")
+            raise InputError("--report", message=(
+                "--report redraws from the stored results of SPEC_OR_DIR alone: "
+                "no --out, --scheduler or --workers"))
         from eomotion.study.report import format_table, write_report
         from eomotion.study.runner import read_spec
 
         folder = Path(args.source)
         if not folder.is_dir():
-            raise ValueError(f"--report needs a study folder, got {args.source!r}")
+            raise InputError("--report", message=(
+                f"--report needs a study folder, got {args.source!r}"))
         read_spec(folder)  # a clear error for a folder that is no study
         summary = write_report(folder)
         print(dumps_json(summary, indent=None) if args.json else format_table(summary))
@@ -71,8 +79,9 @@ def command(args: argparse.Namespace) -> int:
             print(f"\nreport: {folder / 'report.html'}")
         return 0
     if args.out is None:
-        raise ValueError("--out DIR is required to run a study (a rerun into the same DIR "
-                         "resumes it)")
+        raise InputError("--out", message=(
+            "--out DIR is required to run a study (a rerun into the same DIR "
+            "resumes it)"))
     from eomotion.study.report import format_table, write_report
     from eomotion.study.runner import run_study
     from eomotion.study.spec import load

@@ -11,6 +11,10 @@ from typing import Any
 from eomotion.cli._args import _command, _int_at_least, _Parser, _path
 from eomotion.cli._inputs import _power, _tables
 
+OPTIONS: dict[str, str] = {}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
+
 
 def add_parser(sub: Any) -> None:
     """Add ``tune-peos`` and ``tables`` (with ``tables show``) to the sub-commands ``sub``."""
@@ -29,7 +33,7 @@ def add_parser(sub: Any) -> None:
                         "(created if need be)")
     t.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON (default: Table 1)")
-    t.set_defaults(func=tune)
+    t.set_defaults(func=tune, option_of=OPTIONS)
 
     tb = _command(sub, "tables")
     tsub = tb.add_subparsers(dest="tables_command", required=True, parser_class=_Parser)
@@ -39,7 +43,7 @@ def add_parser(sub: Any) -> None:
     show.add_argument("--plot", type=_path, default=None, metavar="DIR",
                       help="draw the maps and the Pareto front into DIR (created if need be)")
     show.add_argument("--force", action="store_true", help="overwrite existing figures")
-    show.set_defaults(func=show_tables)
+    show.set_defaults(func=show_tables, option_of=OPTIONS)
 
 
 def tune(args: argparse.Namespace) -> int:

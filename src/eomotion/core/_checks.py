@@ -1,9 +1,11 @@
 """Argument checks that raise an error a person can act on.
 
 One rule everywhere in eomotion: **numbers only**. A value that is not a real number (a
-``bool``, a ``str``, ``None``, a complex number, an array) raises ``TypeError`` naming the
-argument and what it got; a real number outside its allowed range raises ``ValueError``
-naming the argument, the value and the range. Python ``int``/``float`` and numpy real
+``bool``, a ``str``, ``None``, a complex number, an array) raises
+:class:`~eomotion.core.errors.InputTypeError` (a ``TypeError``) naming the argument and what it
+got; a real number outside its allowed range raises :class:`~eomotion.core.errors.InputError`
+(a ``ValueError``) naming the argument, the value and the range. Both carry the argument's
+name as ``argument``. Python ``int``/``float`` and numpy real
 scalars (``np.float64``, ``np.int32``, …) are accepted.
 """
 
@@ -14,7 +16,10 @@ import numbers
 import os
 from typing import Any
 
-__all__ = ["finite", "instance", "integer", "nonnegative", "path", "positive", "within"]
+from eomotion.core.errors import InputError, InputTypeError
+
+__all__ = ["InputError", "InputTypeError", "finite", "instance", "integer", "nonnegative", "path",
+           "positive", "within"]
 
 
 def _describe(value: object) -> str:
@@ -30,7 +35,7 @@ def _real(name: str, value: object) -> float:
     # bool is an Integral; numpy.bool_ is not a Real but is refused explicitly anyway
     if isinstance(value, bool) or type(value).__name__ == "bool_" \
             or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {_describe(value)}")
+        raise InputTypeError(name, f"must be a real number, got {_describe(value)}")
     return float(value)
 
 
@@ -46,7 +51,7 @@ def finite(name: str, value: float) -> float:
     """
     x = _real(name, value)
     if not math.isfinite(x):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+        raise InputError(name, f"must be a finite number, got {value!r}")
     return x
 
 
@@ -54,7 +59,7 @@ def positive(name: str, value: float) -> float:
     """Return ``value`` as a float if it is finite and > 0 (else as :func:`finite`)."""
     x = finite(name, value)
     if x <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
+        raise InputError(name, f"must be > 0, got {value!r}")
     return x
 
 
@@ -62,19 +67,22 @@ def nonnegative(name: str, value: float) -> float:
     """Return ``value`` as a float if it is finite and >= 0 (else as :func:`finite`)."""
     x = finite(name, value)
     if x < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
+        raise InputError(name, f"must be >= 0, got {value!r}")
     return x
 
 
-def within(name: str, value: float, lo: float, hi: float, unit: str = "") -> float:
+def within(name: str, value: float, lo: float, hi: float, unit: str = "", *,
+           note: str = "") -> float:
     """Return ``value`` as a float if it is finite and in the closed interval ``[lo, hi]``.
 
-    ``unit`` (e.g. ``"m/s"``) is quoted in the message.
+    ``unit`` (e.g. ``"m/s"``) is quoted in the message, and ``note`` (e.g. ``"(at least one
+    period)"``, why the range is what it is) after the argument's name.
     """
     x = finite(name, value)
     if not lo <= x <= hi:
         u = f" {unit}" if unit else ""
-        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}]{u}, got {value!r}")
+        said = f"{note} " if note else ""
+        raise InputError(name, f"{said}must be in [{lo:g}, {hi:g}]{u}, got {value!r}")
     return x
 
 
@@ -84,7 +92,7 @@ def integer(name: str, value: int, lo: int | None = None, hi: int | None = None)
     ``None`` for ``lo`` or ``hi`` leaves that side open. numpy integer scalars are accepted.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer, got {_describe(value)}")
+        raise InputTypeError(name, f"must be an integer, got {_describe(value)}")
     n = int(value)
     if (lo is not None and n < lo) or (hi is not None and n > hi):
         if hi is None:
@@ -93,7 +101,7 @@ def integer(name: str, value: int, lo: int | None = None, hi: int | None = None)
             rng = f"<= {hi}"
         else:
             rng = f"in [{lo}, {hi}]"
-        raise ValueError(f"{name} must be an integer {rng}, got {value!r}")
+        raise InputError(name, f"must be an integer {rng}, got {value!r}")
     return n
 
 
@@ -108,7 +116,7 @@ def instance(name: str, value: Any, cls: type | tuple[type, ...], *,
     if not isinstance(value, cls):
         classes = cls if isinstance(cls, tuple) else (cls,)
         want = " or ".join(c.__name__ for c in classes) + (" or None" if optional else "")
-        raise TypeError(f"{name} must be {want}, got {_describe(value)}")
+        raise InputTypeError(name, f"must be {want}, got {_describe(value)}")
     return value
 
 
@@ -120,11 +128,11 @@ def path(name: str, value: Any, *, optional: bool = False) -> str | None:
     if optional and value is None:
         return None
     if not isinstance(value, (str, os.PathLike)):
-        raise TypeError(f"{name} must be a file path (str or os.PathLike), "
+        raise InputTypeError(name, f"must be a file path (str or os.PathLike), "
                         f"got {_describe(value)}")
     text = os.fspath(value)
     if not isinstance(text, str):
-        raise TypeError(f"{name} must be a str path, got {_describe(value)}")
+        raise InputTypeError(name, f"must be a str path, got {_describe(value)}")
     if text == "" or text.isspace():
-        raise ValueError(f"{name} must be a file path, got the empty string {value!r}")
+        raise InputError(name, f"must be a file path, got the empty string {value!r}")
     return text

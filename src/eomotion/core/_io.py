@@ -30,6 +30,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import BinaryIO
 
+from eomotion.core.errors import InputError, InputTypeError
+
 MAX_TEXT_BYTES = 64 * 2**20
 """The largest JSON or TOML input read [bytes]: 64 MiB. The largest such file eomotion
 writes is the PEOS tables, 2.1 MB at the shipped resolution (a tuning checkpoint and a model
@@ -53,34 +55,38 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     resolved: the returned path is its target.
     """
     if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__} "
-                        f"{path!r}")
+        raise InputTypeError("path", f"must be a str or os.PathLike, got {type(path).__name__} "
+                                     f"{path!r}")
     if os.fspath(path) == "":
-        raise ValueError("the output path is the empty string; name a file")
+        raise InputError("path", message="the output path is the empty string; name a file")
     real = Path(os.path.realpath(path))
     try:
         st = os.stat(real)
     except FileNotFoundError:
         st = None
     except OSError as exc:
-        raise ValueError(f"{_shown(path)} cannot be inspected: {exc.strerror}") from None
+        raise InputError("path", message=(
+            f"{_shown(path)} cannot be inspected: {exc.strerror}")) from None
     if st is not None:
         if stat.S_ISDIR(st.st_mode):
-            raise ValueError(f"{_shown(path)} is a folder, expected a file path")
+            raise InputError("path", message=f"{_shown(path)} is a folder, expected a file path")
         if not stat.S_ISREG(st.st_mode):
-            raise ValueError(f"{_shown(path)} exists and is not a regular file (a device, "
-                             f"FIFO or socket); refusing to write to it")
+            raise InputError("path", message=(
+                f"{_shown(path)} exists and is not a regular file (a device, "
+                f"FIFO or socket); refusing to write to it"))
         if not overwrite:
-            raise ValueError(f"{_shown(path)} exists already; refusing to overwrite it "
-                             f"(pass overwrite=True)")
+            raise InputError("path", message=f"{_shown(path)} exists already; refusing to "
+                                             f"overwrite it", allow="overwrite")
     parent = real.parent
     # the folder written into: the link's target's for a symbolic link
     shown_parent = str(parent) if Path(path).is_symlink() else str(Path(path).parent)
     via = f" (the target of the link {_shown(path)})" if Path(path).is_symlink() else ""
     if not parent.is_dir():
-        raise ValueError(f"folder {shown_parent!r} of {_shown(path)} does not exist{via}")
+        raise InputError("path", message=(
+            f"folder {shown_parent!r} of {_shown(path)} does not exist{via}"))
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"folder {shown_parent!r} of {_shown(path)} is not writable{via}")
+        raise InputError("path", message=(
+            f"folder {shown_parent!r} of {_shown(path)} is not writable{via}"))
     return real
 
 
@@ -121,7 +127,7 @@ def check_folder(path: str | os.PathLike, names: tuple[str, ...], *, overwrite: 
     p = Path(path)
     if p.exists():
         if not p.is_dir():
-            raise ValueError(f"{what} {_shown(path)} is a file, expected a folder")
+            raise InputError(what, f"{_shown(path)} is a file, expected a folder")
         for name in names:
             check_writable(p / name, overwrite=overwrite)
         return
@@ -129,8 +135,8 @@ def check_folder(path: str | os.PathLike, names: tuple[str, ...], *, overwrite: 
     while not ancestor.exists():
         ancestor = ancestor.parent
     if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ValueError(f"{what} {_shown(path)}: cannot create the folder in "
-                         f"{str(ancestor)!r} (not a writable folder)")
+        raise InputError(what, f"{_shown(path)}: cannot create the folder in "
+                               f"{str(ancestor)!r} (not a writable folder)")
 
 
 def write_atomic(
@@ -229,9 +235,10 @@ def dumps_json(data: object, *, indent: int | None = 2) -> str:
         return json.dumps(data, indent=indent, allow_nan=False)
     except ValueError:
         key = nonfinite_key(data)
-        raise ValueError(f"the result is not finite at {key!r} (NaN or infinity: "
-                         f"the input drives the simulation out of its numerical range)"
-                         ) from None
+        raise InputError("data", message=(
+            f"the result is not finite at {key!r} (NaN or infinity: "
+            f"the input drives the simulation out of its numerical range)"
+            )) from None
 
 
 def write_json(path: str | os.PathLike, data: object, *, overwrite: bool = False,
@@ -247,11 +254,11 @@ def _megabytes(n: int) -> str:
 
 def _refuse_kind(mode: int, what: str, shown: str) -> None:
     if stat.S_ISDIR(mode):
-        raise ValueError(f"{what} {shown} is a folder, expected a file")
+        raise InputError(what, f"{shown} is a folder, expected a file")
     if not stat.S_ISREG(mode):
         kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode)
                 else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a file")
-        raise ValueError(f"{what} {shown} is {kind}, not a regular file; refusing to read it")
+        raise InputError(what, f"{shown} is {kind}, not a regular file; refusing to read it")
 
 
 class _Capped(io.RawIOBase):
@@ -307,10 +314,10 @@ def open_input(path: str | os.PathLike, what: str, *, max_bytes: int | None = No
         or larger than ``max_bytes``; the message names ``what`` and the path.
     """
     if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"{what} must be a file path (str or os.PathLike), got "
-                        f"{type(path).__name__} {path!r}")
+        raise InputTypeError(what, f"must be a file path (str or os.PathLike), got "
+                                   f"{type(path).__name__} {path!r}")
     if os.fspath(path) == "":
-        raise ValueError(f"{what} path is the empty string; name a file")
+        raise InputError(what, "path is the empty string; name a file")
     shown = _shown(path)
     if max_bytes is None:
         max_bytes = MAX_TEXT_BYTES
@@ -320,17 +327,17 @@ def open_input(path: str | os.PathLike, what: str, *, max_bytes: int | None = No
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)
                      | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0))
     except FileNotFoundError:
-        raise ValueError(f"{what} {shown} does not exist") from None
+        raise InputError(what, f"{shown} does not exist") from None
     except IsADirectoryError:
-        raise ValueError(f"{what} {shown} is a folder, expected a file") from None
+        raise InputError(what, f"{shown} is a folder, expected a file") from None
     except OSError as exc:
-        raise ValueError(f"{what} {shown} cannot be read: {exc.strerror or exc}") from None
+        raise InputError(what, f"{shown} cannot be read: {exc.strerror or exc}") from None
     try:
         st = os.fstat(fd)
         _refuse_kind(st.st_mode, what, shown)  # what was opened, not what was stat'ed
         if st.st_size > max_bytes:
-            raise ValueError(f"{what} {shown} is {_megabytes(st.st_size)}, more than "
-                             f"{_megabytes(max_bytes)}, the most an input file may be")
+            raise InputError(what, f"{shown} is {_megabytes(st.st_size)}, more than "
+                                   f"{_megabytes(max_bytes)}, the most an input file may be")
         raw = io.FileIO(fd, "rb", closefd=True)  # closed with the reader below
     except BaseException:
         os.close(fd)
@@ -339,8 +346,8 @@ def open_input(path: str | os.PathLike, what: str, *, max_bytes: int | None = No
         try:
             yield fh
         except OSError as exc:
-            raise ValueError(f"{what} {shown} cannot be read: {exc.strerror or exc}"
-                             ) from None
+            raise InputError(what, f"{shown} cannot be read: {exc.strerror or exc}"
+                                   ) from None
 
 
 def read_input_text(path: str | os.PathLike, what: str, *,
@@ -352,7 +359,7 @@ def read_input_text(path: str | os.PathLike, what: str, *,
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{what} {_shown(path)} is not UTF-8 text: {exc}") from None
+        raise InputError(what, f"{_shown(path)} is not UTF-8 text: {exc}") from None
 
 
 def read_json(path: str | os.PathLike, what: str) -> object:
@@ -365,9 +372,9 @@ def read_json(path: str | os.PathLike, what: str) -> object:
         data = fh.read()
 
     def _no_constant(name: str) -> float:
-        raise ValueError(f"{name} is not a JSON number")
+        raise InputError(name, "is not a JSON number")
 
     try:
         return json.loads(data.decode("utf-8"), parse_constant=_no_constant)
     except ValueError as exc:
-        raise ValueError(f"{what} {_shown(path)} is not readable JSON: {exc}") from None
+        raise InputError(what, f"{_shown(path)} is not readable JSON: {exc}") from None

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eomotion.core import _checks
+from eomotion.core.errors import InputError
 
 AMAX_RANGE = (1e-2, 1e3)
 """Accepted acceleration limits â [m/s²]."""
@@ -54,13 +55,15 @@ def check_limits(amax: float, vmax: float, ymax: float,
     vmax = _checks.within(nv, vmax, *VMAX_RANGE, "m/s")
     ymax = _checks.within(ny, ymax, *YMAX_RANGE, "m")
     if vmax / amax > TIME_TO_SPEED_MAX:
-        raise ValueError(f"{nv}/{na} (the time from rest to full speed) must be at most "
-                         f"{TIME_TO_SPEED_MAX:g} s, got {vmax / amax:g} s ({nv} {vmax:g} m/s, "
-                         f"{na} {amax:g} m/s²)")
+        raise InputError(nv, message=(
+            f"{nv}/{na} (the time from rest to full speed) must be at most "
+            f"{TIME_TO_SPEED_MAX:g} s, got {vmax / amax:g} s ({nv} {vmax:g} m/s, "
+            f"{na} {amax:g} m/s²)"))
     if ymax / vmax > TIME_AT_SPEED_MAX:
-        raise ValueError(f"{ny}/{nv} (the time to cross half the stroke at full speed) must "
-                         f"be at most {TIME_AT_SPEED_MAX:g} s, got {ymax / vmax:g} s ({ny} "
-                         f"{ymax:g} m, {nv} {vmax:g} m/s)")
+        raise InputError(ny, message=(
+            f"{ny}/{nv} (the time to cross half the stroke at full speed) must "
+            f"be at most {TIME_AT_SPEED_MAX:g} s, got {ymax / vmax:g} s ({ny} "
+            f"{ymax:g} m, {nv} {vmax:g} m/s)"))
     return amax, vmax, ymax
 
 
@@ -73,9 +76,9 @@ def check_jerk(jmax: float, amax: float, name: str = "jmax") -> float:
     j = _checks.positive(name, jmax)
     lo, hi = amax / JERK_RAMP_RANGE[1], amax / JERK_RAMP_RANGE[0]
     if not lo <= j <= hi:
-        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}] m/s³ for amax {amax:g} m/s² "
-                         f"(a ramp amax/{name} of {JERK_RAMP_RANGE[0]:g} to "
-                         f"{JERK_RAMP_RANGE[1]:g} s), got {jmax!r}")
+        raise InputError(name, f"must be in [{lo:g}, {hi:g}] m/s³ for amax {amax:g} m/s² "
+                               f"(a ramp amax/{name} of {JERK_RAMP_RANGE[0]:g} to "
+                               f"{JERK_RAMP_RANGE[1]:g} s), got {jmax!r}")
     return j
 
 ARRIVAL_TOL = 1e-3
@@ -155,8 +158,8 @@ class Axis:
         """
         b = np.asarray(blocks)
         if b.ndim != 1 or b.size == 0 or not np.issubdtype(b.dtype, np.integer) or np.any(b < 1):
-            raise ValueError(
-                f"blocks must be a non-empty sequence of integers >= 1, got {blocks!r}")
+            raise InputError("blocks",
+                f"must be a non-empty sequence of integers >= 1, got {blocks!r}")
         a1, b1 = cls.discrete(ts)
         a_out = np.empty((b.size, 2, 2))
         b_out = np.empty((b.size, 2))

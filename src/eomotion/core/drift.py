@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eomotion.core import _checks
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.power import PowerModel
 
 DRIFTING = ("c0", "c1", "c3")
@@ -48,19 +49,21 @@ class Drift:
 
     def __post_init__(self) -> None:
         if not isinstance(self.changes, tuple):
-            raise TypeError(f"changes must be a tuple of (name, change) pairs, got "
-                            f"{type(self.changes).__name__}")
+            raise InputTypeError("changes", f"must be a tuple of (name, change) pairs, got "
+                                            f"{type(self.changes).__name__}")
         seen = set()
         clean = []
         for item in self.changes:
             if not (isinstance(item, tuple) and len(item) == 2):
-                raise TypeError(f"changes must hold (name, change) pairs, got {item!r}")
+                raise InputTypeError("changes", f"must hold (name, change) pairs, got {item!r}")
             name, rel = item
             if name not in DRIFTING:
-                raise ValueError(f"a drift may change {', '.join(DRIFTING)} (c2 is the moving "
-                                 f"mass: it would change the dynamics), got {name!r}")
+                raise InputError("changes", message=(
+                    f"a drift may change {', '.join(DRIFTING)} (c2 is the moving "
+                    f"mass: it would change the dynamics), got {name!r}"))
             if name in seen:
-                raise ValueError(f"coefficient {name} is given twice in the drift")
+                raise InputError("changes", message=(
+                    f"coefficient {name} is given twice in the drift"))
             seen.add(name)
             clean.append((name, _checks.within(name, rel, *CHANGE_RANGE, "(relative)")))
         object.__setattr__(self, "changes", tuple(clean))
@@ -70,13 +73,14 @@ class Drift:
     def parse(cls, spec: str, duration: float) -> Drift:
         """From ``"c3=+50%,c1=+20%"`` (percent, or a plain fraction ``c3=0.5``)."""
         if not isinstance(spec, str) or not spec.strip():
-            raise ValueError(f"drift must be like 'c3=+50%,c1=+20%', got {spec!r}")
+            raise InputError("drift", f"must be like 'c3=+50%,c1=+20%', got {spec!r}")
         changes = []
         for part in spec.split(","):
             m = _ITEM.match(part)
             if m is None:
-                raise ValueError(f"drift must be like 'c3=+50%,c1=+20%' (coefficients "
-                                 f"{', '.join(DRIFTING)}), got {part.strip()!r} in {spec!r}")
+                raise InputError("drift", (
+                    f"must be like 'c3=+50%,c1=+20%' (coefficients "
+                    f"{', '.join(DRIFTING)}), got {part.strip()!r} in {spec!r}"))
             value = float(m.group(2)) / (100.0 if m.group(3) else 1.0)
             changes.append((m.group(1), value))
         return cls(tuple(changes), duration)

@@ -34,6 +34,7 @@ import numpy as np
 
 from eomotion.core import _checks
 from eomotion.core._zoh import _discrete, _power, _step_cost
+from eomotion.core.errors import InputError, InputTypeError
 
 KINDS = ("rigid", "jerk_limited", "two_mass", "matrices")
 """The kinds of model, as written in a model file's ``"kind"``."""
@@ -171,11 +172,12 @@ class AxisModel:
         w = 2.0 * math.pi * f
         sag = amax / (w * w * mm)  # the deflection that full force holds
         if sag > DEFLECTION_MAX * ymax:
-            raise ValueError(f"amax/((2π·frequency_hz)²·(1 − load_share)) (the spring's "
-                             f"deflection under full force) must be at most "
-                             f"{DEFLECTION_MAX:g}·ymax = {DEFLECTION_MAX * ymax:g} m, got "
-                             f"{sag:g} m (amax {amax:g} m/s², frequency_hz {f:g}, load_share "
-                             f"{s:g}): a stiffer spring or a lower amax")
+            raise InputError("frequency_hz", message=(
+                f"amax/((2π·frequency_hz)²·(1 − load_share)) (the spring's "
+                f"deflection under full force) must be at most "
+                f"{DEFLECTION_MAX:g}·ymax = {DEFLECTION_MAX * ymax:g} m, got "
+                f"{sag:g} m (amax {amax:g} m/s², frequency_hz {f:g}, load_share "
+                f"{s:g}): a stiffer spring or a lower amax"))
         k, d = w * w * mu, 2.0 * zeta * w * mu
         a = ((0.0, 1.0, 0.0, 0.0),
              (-k / mm, -d / mm, k / mm, d / mm),
@@ -220,43 +222,47 @@ class AxisModel:
         am = np.asarray(a, dtype=float)
         bm = np.asarray(b, dtype=float)
         if am.ndim != 2 or am.shape[0] != am.shape[1] or am.shape[0] < 1:
-            raise ValueError(f"a must be a square matrix, got shape {am.shape}")
+            raise InputError("a", f"must be a square matrix, got shape {am.shape}")
         n = am.shape[0]
         if bm.shape not in ((n,), (n, 1)):
-            raise ValueError(f"b must have shape ({n},) or ({n}, 1) to match a, "
-                             f"got {bm.shape}")
+            raise InputError("b", f"must have shape ({n},) or ({n}, 1) to match a, "
+                                  f"got {bm.shape}")
         bm = bm.reshape(n)
         if not (np.all(np.isfinite(am)) and np.all(np.isfinite(bm))):
-            raise ValueError("a and b must hold finite numbers (no NaN or infinity)")
+            raise InputError("a", message="a and b must hold finite numbers (no NaN or infinity)")
         if not isinstance(states, list | tuple):
-            raise TypeError(f"states must be a list of {n} names, got {type(states).__name__}")
+            raise InputTypeError("states", (
+                f"must be a list of {n} names, got {type(states).__name__}"))
         if not isinstance(input_name, str):
-            raise TypeError(f"input_name must be a string, got {type(input_name).__name__}")
+            raise InputTypeError("input_name", f"must be a string, got {type(input_name).__name__}")
         names = tuple(states)
         if len(names) != n or not all(isinstance(s, str) and s for s in names):
-            raise ValueError(f"states must name the {n} states, got {states!r}")
+            raise InputError("states", f"must name the {n} states, got {states!r}")
         for name, idx in (("position", position), ("velocity", velocity),
                           ("motor_position", motor_position), ("acceleration", acceleration)):
             if idx is not None:
                 _checks.integer(name, idx, lo=0, hi=n - 1)
         box = np.asarray(state_max, dtype=float)
         if box.shape != (n,) or np.any(np.isnan(box)) or np.any(box <= 0.0):
-            raise ValueError(f"state_max must hold {n} numbers > 0 (inf for none), "
-                             f"got {state_max!r}")
+            raise InputError("state_max", f"must hold {n} numbers > 0 (inf for none), "
+                                          f"got {state_max!r}")
         input_max = _checks.positive("input_max", input_max)
         for name, idx in (("position", position), ("velocity", velocity),
                           ("acceleration", acceleration)):
             if idx is not None and not np.isfinite(box[idx]):
-                raise ValueError(f"state_max must box the {name} state {names[idx]!r} "
-                                 f"(a finite limit: the generators plan within it), got inf")
+                raise InputError("state_max", (
+                    f"must box the {name} state {names[idx]!r} "
+                    f"(a finite limit: the generators plan within it), got inf"))
         with np.errstate(all="ignore"):  # a huge entry overflows here: refused below
             ctrb = np.column_stack([np.linalg.matrix_power(am, i) @ bm for i in range(n)])
         if not np.all(np.isfinite(ctrb)):
-            raise ValueError("a and b must be of a servo axis' scale: their controllability "
-                             "matrix overflows")
+            raise InputError("a", message=(
+                "a and b must be of a servo axis' scale: their controllability "
+                "matrix overflows"))
         if np.linalg.matrix_rank(ctrb) < n:
-            raise ValueError(f"(a, b) must be controllable: the controllability matrix has "
-                             f"rank {np.linalg.matrix_rank(ctrb)} < {n}")
+            raise InputError("a", message=(
+                f"(a, b) must be controllable: the controllability matrix has "
+                f"rank {np.linalg.matrix_rank(ctrb)} < {n}"))
         model = cls("matrices", _tuple2(am), tuple(float(x) for x in bm), names,
                     str(input_name), int(position),
                     int(position if motor_position is None else motor_position), int(velocity),
@@ -343,9 +349,10 @@ class AxisModel:
 
         null = null_space(self.A, rcond=1e-10).T
         if null.shape[0] != 1 or abs(null[0, self.position]) < 1e-9:
-            raise ValueError(f"a must have exactly one rest direction (A r = 0) with a nonzero "
-                             f"position {self.states[self.position]!r}; it has "
-                             f"{null.shape[0]}")
+            raise InputError("a", (
+                f"must have exactly one rest direction (A r = 0) with a nonzero "
+                f"position {self.states[self.position]!r}; it has "
+                f"{null.shape[0]}"))
         r = null[0] / null[0, self.position]
         r[np.abs(r) < 1e-9] = 0.0
         r.setflags(write=False)
@@ -506,22 +513,22 @@ class AxisModel:
     def from_dict(cls, data: Any, source: str = "model") -> AxisModel:
         """A model from :meth:`to_dict`'s form; ``ValueError`` naming ``source`` and the key."""
         if not isinstance(data, dict):
-            raise ValueError(f"{source}: expected a JSON object with a 'kind', got "
-                             f"{type(data).__name__}")
+            raise InputError(source, f": expected a JSON object with a 'kind', got "
+                                     f"{type(data).__name__}")
         kind = data.get("kind")
         makers = {"rigid": cls.rigid, "jerk_limited": cls.jerk_limited,
                   "two_mass": cls.two_mass, "matrices": cls.from_matrices}
         if kind not in makers:
-            raise ValueError(f"{source}: 'kind' must be one of {', '.join(KINDS)}, got {kind!r}")
+            raise InputError(source, f": 'kind' must be one of {', '.join(KINDS)}, got {kind!r}")
         args = {k: v for k, v in data.items() if k != "kind"}
         if isinstance(args.get("state_max"), list):
             args["state_max"] = [math.inf if x is None else x for x in args["state_max"]]
         try:
             return makers[kind](**args)  # type: ignore[operator]
         except TypeError as exc:
-            raise ValueError(f"{source}: {exc}") from None
+            raise InputError(source, f": {exc}") from None
         except ValueError as exc:
-            raise ValueError(f"{source}: {exc}") from None
+            raise InputError(source, f": {exc}") from None
 
     @classmethod
     def load(cls, path: Any) -> AxisModel:
@@ -537,7 +544,7 @@ class AxisModel:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"model file {p} is not JSON: {exc}") from None
+            raise InputError("path", message=f"model file {p} is not JSON: {exc}") from None
         return cls.from_dict(data, source=f"model file {p}")
 
 
@@ -555,9 +562,10 @@ def _check_matrices(model: AxisModel) -> None:
     fastest = float(np.max(np.abs(np.linalg.eigvals(model.A))))
     top = 2.0 * math.pi * FREQUENCY_RANGE[1]
     if fastest > top:
-        raise ValueError(f"a must have eigenvalues of at most 2π·{FREQUENCY_RANGE[1]:g} = "
-                         f"{top:.4g} rad/s in size (0.8 of the MPCs' Nyquist rate at Ts = "
-                         f"10 ms), got one of {fastest:.4g} rad/s")
+        raise InputError("a", (
+            f"must have eigenvalues of at most 2π·{FREQUENCY_RANGE[1]:g} = "
+            f"{top:.4g} rad/s in size (0.8 of the MPCs' Nyquist rate at Ts = "
+            f"10 ms), got one of {fastest:.4g} rad/s"))
 
 
 def as_model(axis: Any) -> AxisModel:
@@ -570,11 +578,11 @@ def as_model(axis: Any) -> AxisModel:
         return AxisModel.rigid()
     if isinstance(axis, Axis):
         return AxisModel.rigid(axis.amax, axis.vmax, axis.ymax)
-    raise TypeError(f"axis must be an Axis or an AxisModel, got {type(axis).__name__}")
+    raise InputTypeError("axis", f"must be an Axis or an AxisModel, got {type(axis).__name__}")
 
 
 def _check_blocks(blocks: Any) -> np.ndarray:
     b = np.asarray(blocks)
     if b.ndim != 1 or b.size == 0 or not np.issubdtype(b.dtype, np.integer) or np.any(b < 1):
-        raise ValueError(f"blocks must be a non-empty sequence of integers >= 1, got {blocks!r}")
+        raise InputError("blocks", f"must be a non-empty sequence of integers >= 1, got {blocks!r}")
     return b

@@ -22,6 +22,7 @@ import numpy as np
 
 from eomotion.core import _checks
 from eomotion.core._io import read_json, write_json
+from eomotion.core.errors import InputError
 
 _KIND = "eomotion.PowerModel"
 _VERSION = 1
@@ -70,9 +71,10 @@ class PowerModel:
         and the tuning refuse such a model up front. ``source`` names it in the message.
         """
         if self.c0 == 0.0 and self.c1 == 0.0 and self.c3 == 0.0:
-            raise ValueError(f"{source} has c0 = c1 = c3 = 0: no motion costs energy, so "
-                             f"energies cannot be compared; at least one of c0, c1, c3 must "
-                             f"be > 0")
+            raise InputError(source, (
+                "has c0 = c1 = c3 = 0: no motion costs energy, so "
+                "energies cannot be compared; at least one of c0, c1, c3 must "
+                "be > 0"))
         return self
 
     @classmethod
@@ -161,16 +163,17 @@ class PowerModel:
         p = Path(path)
         data = read_json(p, "power model file")
         if not isinstance(data, dict) or data.get("kind") != _KIND:
-            raise ValueError(f"power model file {str(p)!r} is not an eomotion power model")
+            raise InputError("path", message=(
+                f"power model file {str(p)!r} is not an eomotion power model"))
         if data.get("version") != _VERSION:
-            raise ValueError(
+            raise InputError("path", message=(
                 f"power model file {str(p)!r} has version {data.get('version')!r}, "
-                f"this eomotion reads version {_VERSION}"
-            )
+                f"this eomotion reads version {_VERSION}"))
         try:
             return cls(**{k: data[k] for k in ("c0", "c1", "c2", "c3")})
         except KeyError as exc:
-            raise ValueError(f"power model file {str(p)!r} lacks coefficient {exc}") from None
+            raise InputError("path", message=(
+                f"power model file {str(p)!r} lacks coefficient {exc}")) from None
         except (ValueError, TypeError) as exc:
-            raise ValueError(f"power model file {str(p)!r}: {exc}") from None
+            raise InputError("path", message=f"power model file {str(p)!r}: {exc}") from None
 

@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.export._data import GENERATORS, PRECISIONS
 
 if TYPE_CHECKING:
@@ -54,9 +55,9 @@ def __getattr__(name: str) -> Any:
 
 def _check_n_max(name: str, n_max: object) -> None:
     if name not in ("tompc", "eompc"):
-        raise ValueError(f"n_max: only tompc and eompc have horizons of blocks, got {name!r}")
+        raise InputError("n_max", f": only tompc and eompc have horizons of blocks, got {name!r}")
     if isinstance(n_max, bool) or not isinstance(n_max, int) or not 2 <= n_max <= 200:
-        raise ValueError(f"n_max must be an integer in [2, 200], got {n_max!r}")
+        raise InputError("n_max", f"must be an integer in [2, 200], got {n_max!r}")
 
 
 def _with_n_max(gen: Any, name: str, n_max: object) -> Any:
@@ -68,7 +69,7 @@ def _with_n_max(gen: Any, name: str, n_max: object) -> Any:
     assert isinstance(n_max, int)
     b = gen.blocking
     if b.fixed is not None:
-        raise ValueError("n_max: the generator has a fixed blocking; give its blocks instead")
+        raise InputError("n_max", ": the generator has a fixed blocking; give its blocks instead")
     blocking = dataclasses.replace(b, n_max=n_max, fine=min(b.fine, n_max - 1))
     if name == "eompc":
         return EOMPC(gen.axis, ts=gen.dt, blocking=blocking, power=gen.power,
@@ -121,17 +122,20 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
 
     instance("spec", spec, GeneratorSpec)
     if spec.name not in GENERATORS:
-        raise ValueError(f"spec: export writes the generators {', '.join(GENERATORS)}, got "
-                         f"{spec.name!r}")
+        raise InputError("spec", (
+            f": export writes the generators {', '.join(GENERATORS)}, got "
+            f"{spec.name!r}"))
     if not spec.axis.is_rigid:
-        raise ValueError(f"spec: export writes generators on the rigid axis only, got a "
-                         f"{spec.axis.kind} model")
+        raise InputError("spec", (
+            f": export writes generators on the rigid axis only, got a "
+            f"{spec.axis.kind} model"))
     if spec.backend != "daqp":
-        raise ValueError(f"spec: the export solves its QPs with DAQP; the spec's backend is "
-                         f"{spec.backend!r} (use 'daqp')")
+        raise InputError("spec", (
+            f": the export solves its QPs with DAQP; the spec's backend is "
+            f"{spec.backend!r} (use 'daqp')"))
     if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got "
-                         f"{precision!r}")
+        raise InputError("precision", f"must be one of {', '.join(PRECISIONS)}, got "
+                                      f"{precision!r}")
     instance("force", force, bool)
     instance("build", build, bool)
     if n_max is not None:
@@ -194,23 +198,28 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
 
     path = Path(folder) / MANIFEST
     if not path.is_file():
-        raise ValueError(f"{os.fspath(folder)!r} is not an eomotion export (no {MANIFEST}); "
-                         f"write one with eomotion export --generator … --out DIR")
+        raise InputError("folder", message=(
+            f"{os.fspath(folder)!r} is not an eomotion export (no {MANIFEST}); "
+            f"write one with eomotion export --generator … --out DIR"))
     data = read_json(path, "export record")
     if not isinstance(data, dict) or data.get("kind") != KIND:
-        raise ValueError(f"{os.fspath(path)!r} is not an eomotion export record (kind "
-                         f"{KIND!r})")
+        raise InputError("folder", message=(
+            f"{os.fspath(path)!r} is not an eomotion export record (kind "
+            f"{KIND!r})"))
     if data.get("version") != FORMAT:
-        raise ValueError(f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
-                         f"this eomotion reads version {FORMAT}: export again")
+        raise InputError("folder", message=(
+            f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
+            f"this eomotion reads version {FORMAT}: export again"))
     for key, kind in (("generator", str), ("precision", str), ("state_bytes", int),
                       ("files", list), ("axis", dict), ("dt", float)):
         if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
-            raise ValueError(f"{os.fspath(path)!r}: {key!r} is missing or not a "
-                             f"{kind.__name__}")
+            raise InputError("folder", message=(
+                f"{os.fspath(path)!r}: {key!r} is missing or not a "
+                f"{kind.__name__}"))
     if data["generator"] not in GENERATORS or data["precision"] not in PRECISIONS:
-        raise ValueError(f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
-                         f"{data['precision']!r} unknown")
+        raise InputError("folder", message=(
+            f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
+            f"{data['precision']!r} unknown"))
     return data
 
 
@@ -219,30 +228,30 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
 def _check_out(out: str | os.PathLike, force: bool) -> tuple[Path, Path | None]:
     """The folder to write (absolute) and the earlier export it replaces (or None)."""
     if not isinstance(out, (str, os.PathLike)):
-        raise TypeError(f"out must be a folder path, got {type(out).__name__} {out!r}")
+        raise InputTypeError("out", f"must be a folder path, got {type(out).__name__} {out!r}")
     if os.fspath(out) in ("", ".") or os.fspath(out).isspace():
-        raise ValueError(f"out must name a new folder, got {os.fspath(out)!r}")
+        raise InputError("out", f"must name a new folder, got {os.fspath(out)!r}")
     p = Path(os.path.abspath(out))
     shown = repr(os.fspath(out))
     cwd = Path.cwd().resolve()
     if p.resolve() == cwd or p.resolve() in cwd.parents:
-        raise ValueError(f"out {shown} is the current folder or holds it; name a new folder")
+        raise InputError("out", f"{shown} is the current folder or holds it; name a new folder")
     if p.is_symlink():
-        raise ValueError(f"out {shown} is a symbolic link; name the folder itself")
+        raise InputError("out", f"{shown} is a symbolic link; name the folder itself")
     if p.exists() or p.is_symlink():
         if not p.is_dir():
-            raise ValueError(f"out {shown} exists and is not a folder")
+            raise InputError("out", f"{shown} exists and is not a folder")
         if not force:
-            raise ValueError(f"out {shown} exists already; refusing to overwrite it "
-                             f"(pass force=True)")
+            raise InputError("out", f"{shown} exists already; refusing to overwrite it",
+                             allow="force")
         if not (p / MANIFEST).is_file():
-            raise ValueError(f"out {shown} is not an eomotion export (no {MANIFEST}): refusing "
-                             f"to replace a folder eomotion did not write, even with force")
+            raise InputError("out", f"{shown} is not an eomotion export (no {MANIFEST}): refusing "
+                                    f"to replace a folder eomotion did not write, even with force")
         try:
             read_record(p)
         except ValueError as exc:
-            raise ValueError(f"out {shown}: refusing to replace it, its {MANIFEST} is not "
-                             f"an eomotion export's ({exc})") from None
+            raise InputError("out", f"{shown}: refusing to replace it, its {MANIFEST} is not "
+                                    f"an eomotion export's ({exc})") from None
         old: Path | None = p
     else:
         old = None
@@ -250,7 +259,8 @@ def _check_out(out: str | os.PathLike, force: bool) -> tuple[Path, Path | None]:
     while not ancestor.exists():
         ancestor = ancestor.parent
     if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ValueError(f"folder {str(ancestor)!r} is not writable: cannot create out {shown}")
+        raise InputError("out", message=(
+            f"folder {str(ancestor)!r} is not writable: cannot create out {shown}"))
     return p, old
 
 
@@ -285,8 +295,8 @@ def _install(target: Path, old: Path | None, files: dict[str, str | Path],
         carry = _foreign(old)
         clash = [rel for rel in carry if (staging / rel).exists()]
         if clash:
-            raise ValueError(f"out {str(target)!r} holds {clash[0]!r}, which the earlier export "
-                             f"did not write and this one would: move it away first")
+            raise InputError("out", f"{str(target)!r} holds {clash[0]!r}, which the earlier export "
+                                    f"did not write and this one would: move it away first")
         _swap(staging, target, carry)
     finally:
         if staging.exists():
@@ -392,9 +402,10 @@ def build_export(folder: str | os.PathLike, *, jobs: int = 2) -> float:
     integer("jobs", jobs, lo=1)
     cmake = shutil.which("cmake")
     if cmake is None:
-        raise ValueError(f"cmake was not found on PATH: install CMake >= 3.13 and a C compiler "
-                         f"to build {os.fspath(folder)!r} (or build it by hand, see its "
-                         f"README.md)")
+        raise InputError("folder", message=(
+            f"cmake was not found on PATH: install CMake >= 3.13 and a C compiler "
+            f"to build {os.fspath(folder)!r} (or build it by hand, see its "
+            f"README.md)"))
     src = Path(folder).resolve()
     build = src / BUILD_DIR
     t0 = time.perf_counter()

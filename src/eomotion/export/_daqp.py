@@ -29,9 +29,12 @@ import tarfile
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
+
+from eomotion.core.errors import InputError, Namer
 
 SOURCES = ("api", "avi", "auxiliary", "bnb", "daqp", "daqp_prox", "eq_elim", "factorization",
            "hierarchical", "presolve", "utils")
@@ -80,8 +83,9 @@ def installed_version() -> str:
     try:
         return importlib.metadata.version("daqp")
     except importlib.metadata.PackageNotFoundError:
-        raise ValueError("daqp is not installed (pip install daqp): the export compiles the "
-                         "sources of the installed version") from None
+        raise InputError("daqp", message=(
+            "daqp is not installed (pip install daqp): the export compiles the "
+            "sources of the installed version")) from None
 
 
 def cache_root() -> Path:
@@ -96,8 +100,8 @@ def pip_command(version: str) -> str:
     return f"python -m pip download --no-deps --no-binary daqp daqp=={version} -d DIR"
 
 
-def _hint(version: str) -> str:
-    return (f"fetch them with `{pip_command(version)}` and point daqp_src (--daqp-src) at DIR "
+def _hint(version: str, name: Namer) -> str:
+    return (f"fetch them with `{pip_command(version)}` and point {name('daqp_src')} at DIR "
             f"or the unpacked daqp-{version}")
 
 
@@ -120,9 +124,10 @@ def find_sources(daqp_src: str | os.PathLike | None = None, *,
     """
     version = installed_version()
     if tuple(int(x) for x in re.findall(r"\d+", version)[:2]) != SUPPORTED:
-        raise ValueError(f"daqp {version} is installed; the export's runtime calls DAQP "
-                         f"{SUPPORTED[0]}.{SUPPORTED[1]}'s C API: pip install "
-                         f"'daqp=={SUPPORTED[0]}.{SUPPORTED[1]}.*'")
+        raise InputError("daqp", message=(
+            f"daqp {version} is installed; the export's runtime calls DAQP "
+            f"{SUPPORTED[0]}.{SUPPORTED[1]}'s C API: pip install "
+            f"'daqp=={SUPPORTED[0]}.{SUPPORTED[1]}.*'"))
     if daqp_src is not None:
         return _from_given(daqp_src, version, "daqp_src")
     env = os.environ.get(ENV, "")
@@ -138,19 +143,22 @@ def find_sources(daqp_src: str | os.PathLike | None = None, *,
         found = _layout(cache)
         if problem == "" and found is not None:
             return _sources(found, version, f"pip download into {cache}")
-    raise ValueError(f"daqp_src: DAQP's C sources (daqp {version}, the installed version) "
-                     f"were not found ({problem}; none given, {ENV} unset, nothing in "
-                     f"{cache}): {_hint(version)}")
+    raise InputError("daqp_src", say=lambda n: (
+        f"{n('daqp_src')}: DAQP's C sources (daqp {version}, the installed version) were not "
+        f"found ({problem}; none given, {ENV} unset, nothing in {cache}): {_hint(version, n)}"))
 
 
 def _from_given(given: str | os.PathLike, version: str, what: str) -> DaqpSources:
     """The sources at a place the user named: refused (never passed over) if they are not
     there or of another version."""
     if not isinstance(given, (str, os.PathLike)) or os.fspath(given) == "":
-        raise ValueError(f"daqp_src must be a folder or a daqp-<version>.tar.gz, got "
-                         f"{given!r}")
+        raise InputError("daqp_src", f"must be a folder or a daqp-<version>.tar.gz, got "
+                                     f"{given!r}")
     p = Path(os.path.expanduser(os.fspath(given)))
-    shown = f"{what} {os.fspath(given)!r}"
+
+    def shown(n: Namer) -> str:
+        return f"{n(what)} {os.fspath(given)!r}"
+
     if p.is_dir():
         tarball = p / f"daqp-{version}.tar.gz"
         if _layout(p) is None and tarball.is_file():
@@ -163,21 +171,24 @@ def _from_given(given: str | os.PathLike, version: str, what: str) -> DaqpSource
         with open_input(p, what):
             pass
     if p.is_file():
-        return _from_tarball(p, version, shown)
+        return _from_tarball(p, version, what, shown)
     if not p.exists():
-        raise ValueError(f"{shown} does not exist: {_hint(version)}")
+        raise InputError(what, say=lambda n: (
+            f"{shown(n)} does not exist: {_hint(version, n)}"))
     found = _layout(p)
     if found is None:
-        raise ValueError(f"{shown} holds no DAQP C sources (csrc/, or include/ and src/ with "
-                         f"{', '.join(s + '.c' for s in SOURCES[:3])}, …): {_hint(version)}")
+        raise InputError(what, say=lambda n: (
+            f"{shown(n)} holds no DAQP C sources (csrc/, or include/ and src/ with "
+            f"{', '.join(s + '.c' for s in SOURCES[:3])}, …): {_hint(version, n)}"))
     have = _version_of(p)
     if have is None:
-        raise ValueError(f"{shown}: cannot tell the version of these DAQP sources (no "
-                         f"PKG-INFO, not named daqp-<version>); the installed daqp is "
-                         f"{version}: {_hint(version)}")
+        raise InputError(what, say=lambda n: (
+            f"{shown(n)}: cannot tell the version of these DAQP sources (no PKG-INFO, not named "
+            f"daqp-<version>); the installed daqp is {version}: {_hint(version, n)}"))
     if have != version:
-        raise ValueError(f"{shown} holds DAQP {have}, the installed daqp is {version}: the "
-                         f"export compiles the installed version's sources; {_hint(version)}")
+        raise InputError(what, say=lambda n: (
+            f"{shown(n)} holds DAQP {have}, the installed daqp is {version}: the export compiles "
+            f"the installed version's sources; {_hint(version, n)}"))
     return _sources(found, version, str(p))
 
 
@@ -217,22 +228,27 @@ def _version_of(folder: Path) -> str | None:
     return None
 
 
-def _from_tarball(path: Path, version: str, shown: str) -> DaqpSources:
+def _from_tarball(path: Path, version: str, what: str,
+                  shown: Callable[[Namer], str]) -> DaqpSources:
     """Unpack ``daqp-<version>.tar.gz`` into the cache (once) and use it."""
     m = re.fullmatch(r"daqp-(.+)\.tar\.gz", path.name)
     if m is None:
-        raise ValueError(f"{shown} is not a daqp-<version>.tar.gz: {_hint(version)}")
+        raise InputError(what, say=lambda n: (
+            f"{shown(n)} is not a daqp-<version>.tar.gz: {_hint(version, n)}"))
     if m.group(1) != version:
-        raise ValueError(f"{shown} is DAQP {m.group(1)}, the installed daqp is {version}: "
-                         f"{_hint(version)}")
+        raise InputError(what, say=lambda n: (
+            f"{shown(n)} is DAQP {m.group(1)}, the installed daqp is {version}: "
+            f"{_hint(version, n)}"))
     cache = cache_root() / f"daqp-{version}"
     if _layout(cache) is None or _version_of(cache) != version:
         problem = _unpack(path, version, cache)
         if problem:
-            raise ValueError(f"{shown} cannot be unpacked ({problem}): {_hint(version)}")
+            raise InputError(what, say=lambda n: (
+                f"{shown(n)} cannot be unpacked ({problem}): {_hint(version, n)}"))
     found = _layout(cache)
     if found is None:
-        raise ValueError(f"{shown} holds no DAQP C sources (csrc/): {_hint(version)}")
+        raise InputError(what, say=lambda n: (
+            f"{shown(n)} holds no DAQP C sources (csrc/): {_hint(version, n)}"))
     return _sources(found, version, f"{path} (unpacked into {cache})")
 
 

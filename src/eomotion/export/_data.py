@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from eomotion.core.errors import InputError
+
 GENERATORS = ("ptos", "peos", "tompc", "eompc")
 """The generators an export writes."""
 PRECISIONS = ("double", "single")
@@ -108,12 +110,12 @@ def collect(name: str, gen: Any, precision: str) -> ExportData:
         horizons = [np.asarray(h, dtype=int) for h in gen.blocking.horizons()]
         samples = [int(h.sum()) for h in horizons]
         if samples != [int(s) for s in gen._fast.samples]:
-            raise ValueError(f"{name}: the blocking's horizons are not the family the "
-                             f"generator solves (settling times {samples[:3]} … against "
-                             f"{list(gen._fast.samples)[:3]} …)")
+            raise InputError(name, f": the blocking's horizons are not the family the "
+                                   f"generator solves (settling times {samples[:3]} … against "
+                                   f"{list(gen._fast.samples)[:3]} …)")
         if any(int(b) > 32767 or int(b) < 1 for h in horizons for b in h):
-            raise ValueError(f"{name}: a block of the blocking is longer than 32767 samples "
-                             f"(the export stores them as short)")
+            raise InputError(name, ": a block of the blocking is longer than 32767 samples "
+                                   "(the export stores them as short)")
         n_blocks = [h.size for h in horizons]
         offset = np.concatenate([[0], np.cumsum(n_blocks)[:-1]]).astype(int).tolist()
         settings = _daqp_settings(gen)
@@ -132,14 +134,14 @@ def collect(name: str, gen: Any, precision: str) -> ExportData:
         if kinds[key] == "real":
             x = float(value)
             if not math.isfinite(x):
-                raise ValueError(f"{name}: {key} = {x!r} is not finite; an export holds "
-                                 f"finite numbers only")
+                raise InputError(name, f": {key} = {x!r} is not finite; an export holds "
+                                       f"finite numbers only")
             values[key] = x
         else:
             values[key] = int(value)
     for arr in arrays:
         if arr.ctype == "eo_real" and not all(math.isfinite(x) for x in arr.values):
-            raise ValueError(f"{name}: {arr.field} holds a value that is not finite")
+            raise InputError(name, f": {arr.field} holds a value that is not finite")
     return ExportData(name, precision, values, tuple(arrays))
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.generators.base import (
     GeneratorBase,
     Setpoint,
@@ -87,8 +88,9 @@ class Compiled(GeneratorBase):
         from eomotion.export import BUILD_DIR, MANIFEST, read_record
 
         if not isinstance(folder, (str, os.PathLike)):
-            raise TypeError(f"folder must be an export folder path, got "
-                            f"{type(folder).__name__} {folder!r}")
+            raise InputTypeError("folder", (
+                f"must be an export folder path, got "
+                f"{type(folder).__name__} {folder!r}"))
         self._handle = None  # set last: close() and __del__ are safe on any failure below
         record = read_record(folder)
         self.folder = Path(folder)
@@ -99,13 +101,15 @@ class Compiled(GeneratorBase):
         lib_path = self.folder / BUILD_DIR / library_name(gen)
         shown = os.fspath(folder)
         if not lib_path.is_file():
-            raise ValueError(f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
-                             f"missing): build it with `cmake -S {shown} -B {shown}/build && "
-                             f"cmake --build {shown}/build` or `eomotion export … --build`")
+            raise InputError("folder", message=(
+                f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
+                f"missing): build it with `cmake -S {shown} -B {shown}/build && "
+                f"cmake --build {shown}/build` or `eomotion export … --build`"))
         if lib_path.stat().st_mtime_ns < (self.folder / MANIFEST).stat().st_mtime_ns:
-            raise ValueError(f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
-                             f"export ({MANIFEST}), built from an earlier one: build it again "
-                             f"with `cmake --build {shown}/build`")
+            raise InputError("folder", message=(
+                f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
+                f"export ({MANIFEST}), built from an earlier one: build it again "
+                f"with `cmake --build {shown}/build`"))
         axis = record["axis"]
         # the axis, the period, the rigid model and the reference state, as every generator
         super().__init__(Axis(amax=float(axis["amax"]), vmax=float(axis["vmax"]),
@@ -115,7 +119,8 @@ class Compiled(GeneratorBase):
         try:
             lib = ctypes.CDLL(str(lib_path.resolve()))
         except OSError as exc:
-            raise ValueError(f"{str(lib_path)!r} cannot be loaded: {exc}") from None
+            raise InputError("folder", message=(
+                f"{str(lib_path)!r} cannot be loaded: {exc}")) from None
         self._lib = lib
         p = ctypes.c_void_p
         try:
@@ -129,13 +134,15 @@ class Compiled(GeneratorBase):
             self._free = self._function(f"eomotion_{gen}_free", [p], None)
             state_size = self._function(f"eomotion_{gen}_state_size", [], ctypes.c_size_t)
         except AttributeError as exc:
-            raise ValueError(f"{str(lib_path)!r} is not the library of a {gen} export: "
-                             f"{exc}") from None
+            raise InputError("folder", message=(
+                f"{str(lib_path)!r} is not the library of a {gen} export: "
+                f"{exc}")) from None
         size = int(state_size())  # the library's own sizeof, not the record's word for it
         if size < int(record["state_bytes"]):
-            raise ValueError(f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
-                             f"state_bytes differ): build it again with "
-                             f"`cmake --build {os.fspath(folder)}/build`")
+            raise InputError("folder", message=(
+                f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
+                f"state_bytes differ): build it again with "
+                f"`cmake --build {os.fspath(folder)}/build`"))
         # a single-precision library condenses its QPs through one pointer it shares between
         # its states: its calls are serialised (ctypes lets go of the GIL during a call)
         self._lock = _LOCKS.setdefault(str(lib_path.resolve()), threading.Lock()) \
@@ -157,9 +164,10 @@ class Compiled(GeneratorBase):
         off = [k for k, x in want.items() if not abs(now[k] - x) <= tol * abs(x)]
         if off or now["precision"] != bits:
             self.close()
-            raise ValueError(f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
-                             f"{', '.join(off) or 'precision'} differ): build it again with "
-                             f"`cmake --build {shown}/build`")
+            raise InputError("folder", message=(
+                f"{str(lib_path)!r} does not match its export ({MANIFEST}: "
+                f"{', '.join(off) or 'precision'} differ): build it again with "
+                f"`cmake --build {shown}/build`"))
         self._point = self._point_t()
         self._point_ref = ctypes.byref(self._point)
         self.last_qps = 0

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError, InputTypeError
 
 if TYPE_CHECKING:
     from eomotion.core.models import AxisModel
@@ -109,13 +110,13 @@ class GeneratorBase:
         from eomotion.core.models import AxisModel, as_model
 
         if axis is not None and not isinstance(axis, Axis | AxisModel):
-            raise TypeError(f"axis must be an Axis, an AxisModel or None, got "
-                            f"{type(axis).__name__} {axis!r}")
+            raise InputTypeError("axis", f"must be an Axis, an AxisModel or None, got "
+                                         f"{type(axis).__name__} {axis!r}")
         model = as_model(axis)
         if model.kind not in self.kinds:
-            raise ValueError(f"axis: {type(self).__name__} plans on {' or '.join(self.kinds)} "
-                             f"axis models only, got a {model.kind} model (TOMPC and EOMPC "
-                             f"plan on any model)")
+            raise InputError("axis", f": {type(self).__name__} plans on {' or '.join(self.kinds)} "
+                                     f"axis models only, got a {model.kind} model (TOMPC and EOMPC "
+                                     f"plan on any model)")
         self._model = model
         self._axis = axis if isinstance(axis, Axis) else model.axis()
         self._dt = _checks.positive("dt", dt)
@@ -172,14 +173,14 @@ def check_command(axis: Axis, target: float, time_to_go: float | None) -> float 
         _real("time_to_go", time_to_go)
         t = _checks.finite("time_to_go", time_to_go)
         if t < 0.0:
-            raise ValueError(f"time_to_go must be >= 0 s or None, got {time_to_go!r}")
+            raise InputError("time_to_go", f"must be >= 0 s or None, got {time_to_go!r}")
         return t
     return time_to_go
 
 
 def _real(name: str, value: object) -> None:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+        raise InputTypeError(name, f"must be a real number, got {type(value).__name__} {value!r}")
 
 
 def stop_distance(v: float, amax: float, dt: float) -> float:

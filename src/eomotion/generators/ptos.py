@@ -19,6 +19,7 @@ import numpy as np
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError
 from eomotion.generators.base import (
     GeneratorBase,
     Setpoint,
@@ -130,7 +131,7 @@ class PTOSLaw:
         _checks.positive("y_l", self.y_l)
         _checks.positive("xi", self.xi)
         if not 0.0 < _checks.finite("alpha", self.alpha) <= 1.0:
-            raise ValueError(f"alpha must be in (0, 1], got {self.alpha!r}")
+            raise InputError("alpha", f"must be in (0, 1], got {self.alpha!r}")
         k2, jj, slope, root = ptos_constants(float(self.amax), self.y_l, self.xi, self.alpha,
                                              _Scalar)
         object.__setattr__(self, "k1", 2.0 * self.alpha * self.xi * self.xi / self.y_l)
@@ -194,8 +195,8 @@ class PTOS(GeneratorBase):
         radius = linear_zone_radius(self.law, self._dt)
         if not radius < 1.0:
             # the law's linear zone, sampled, would ring for ever: never SETTLED
-            raise ValueError(
-                f"dt: PTOS's linear zone (y_l {y_l:g} m, xi {xi:g}) sampled every {dt:g} s is "
+            raise InputError("dt",
+                f": PTOS's linear zone (y_l {y_l:g} m, xi {xi:g}) sampled every {dt:g} s is "
                 f"unstable at amax {self._axis.amax:g} m/s² (its poles have modulus "
                 f"{radius:.3g} >= 1): a shorter dt or a wider y_l (with xi = 1 it needs "
                 f"y_l > 2·alpha·amax·dt² = {2 * alpha * self._axis.amax * dt * dt:.3g} m)")
@@ -210,7 +211,7 @@ class PTOS(GeneratorBase):
         y, v, dt = self._y, self._v, self._dt
         # the law meets its limits only up to its sampling: every limit made exact here
         u = admissible_input(self._axis, law.accel(target - y, v), y, v, dt,
-                             amax=law.amax, vmax=law.vmax)
+                                      amax=law.amax, vmax=law.vmax)
         y, v = advance(self._axis, y, v, u, dt)
         self._y, self._v = y, v
         tol = self.settle_tol

@@ -72,8 +72,9 @@ class GeneratorSpec:
     def __post_init__(self) -> None:
         if is_compiled(self.name):
             if self.library is not None:
-                raise ValueError(f"generator {self.name!r}: give the folder once, as "
-                                 f"compiled:DIR or as library, not both")
+                raise _checks.InputError("library", message=(
+                    f"generator {self.name!r}: give the folder once, as "
+                    f"compiled:DIR or as library, not both"))
             object.__setattr__(self, "library", self.name[len(COMPILED) + 1:])
             object.__setattr__(self, "name", COMPILED)
         if isinstance(self.name, str) and self.name.lower() == COMPILED:
@@ -81,24 +82,26 @@ class GeneratorSpec:
             self._check_compiled()
             return
         if not isinstance(self.name, str) or self.name.lower() not in NAMES:
-            raise ValueError(f"generator must be one of {', '.join(NAMES)} or "
-                             f"{COMPILED}:DIR, got {self.name!r}")
+            raise _checks.InputError("generator", (
+                f"must be one of {', '.join(NAMES)} or "
+                f"{COMPILED}:DIR, got {self.name!r}"))
         if self.library is not None:
-            raise ValueError(f"library: only the generator {COMPILED} has one, got "
-                             f"{self.library!r} for {self.name!r}")
+            raise _checks.InputError("library", (
+                f": only the generator {COMPILED} has one, got "
+                f"{self.library!r} for {self.name!r}"))
         object.__setattr__(self, "name", self.name.lower())
         if self.axis is not None and not isinstance(self.axis, Axis | AxisModel):
-            raise TypeError(f"axis must be an Axis or an AxisModel, got "
-                            f"{type(self.axis).__name__}")
+            raise _checks.InputTypeError("axis", f"must be an Axis or an AxisModel, got "
+                                                 f"{type(self.axis).__name__}")
         object.__setattr__(self, "axis", as_model(self.axis))
         _checks.instance("power", self.power, PowerModel, optional=True)
         _checks.instance("tables", self.tables, PEOSTables, optional=True)
         jmax = _checks._real("jmax", self.jmax)
         if not jmax > 0:
-            raise ValueError(f"jmax must be > 0 (or inf) [m/s³], got {self.jmax!r}")
+            raise _checks.InputError("jmax", f"must be > 0 (or inf) [m/s³], got {self.jmax!r}")
         if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, "
-                             f"got {self.backend!r}")
+            raise _checks.InputError("backend", f"must be one of {', '.join(BACKENDS)}, "
+                                                f"got {self.backend!r}")
 
     def _check_compiled(self) -> None:
         """A compiled generator: its folder holds an export; the rest is fixed in it."""
@@ -108,25 +111,28 @@ class GeneratorSpec:
 
         lib = self.library
         if not isinstance(lib, str) or lib.strip() == "":
-            raise ValueError(f"generator {COMPILED} needs the export's folder: "
-                             f"{COMPILED}:DIR, got {lib!r}")
+            raise _checks.InputError("library", message=(
+                f"generator {COMPILED} needs the export's folder: "
+                f"{COMPILED}:DIR, got {lib!r}"))
         object.__setattr__(self, "library", os.path.abspath(os.path.expanduser(lib)))
         record = read_record(lib)
         axis = record["axis"]
         model = AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]), float(axis["ymax"]))
         given = as_model(self.axis)
         if given != model and given != AxisModel.rigid():
-            raise ValueError(f"axis: the compiled {record['generator']} of {lib!r} plans on "
-                             f"the axis of its export (amax {model.amax:g}, vmax "
-                             f"{model.vmax:g}, ymax {model.ymax:g}); export again for another")
+            raise _checks.InputError("axis", (
+                f": the compiled {record['generator']} of {lib!r} plans on "
+                f"the axis of its export (amax {model.amax:g}, vmax "
+                f"{model.vmax:g}, ymax {model.ymax:g}); export again for another"))
         object.__setattr__(self, "axis", model)
         fixed = [k for k, v in (("power", self.power), ("tables", self.tables))
                  if v is not None] + (["jmax"] if self.jmax != math.inf else []) + (
             ["backend"] if self.backend != "daqp" else [])
         if fixed:
-            raise ValueError(f"{', '.join(fixed)}: the compiled {record['generator']} of "
-                             f"{lib!r} has them fixed in its export; export again to change "
-                             f"them")
+            raise _checks.InputError(fixed[0], message=(
+                f"{', '.join(fixed)}: the compiled {record['generator']} of "
+                f"{lib!r} has them fixed in its export; export again to change "
+                f"them"))
         object.__setattr__(self, "_record", record)
 
     @property
@@ -155,8 +161,9 @@ class GeneratorSpec:
         if self.axis.is_rigid:
             axis = self.axis.axis()  # the rigid generators' own value of the same limits
         elif self.name in ("ptos", "peos"):
-            raise ValueError(f"axis: {self.label} plans on the rigid axis only, got a "
-                             f"{self.axis.kind} model (TOMPC and EOMPC plan on any model)")
+            raise _checks.InputError("axis", (
+                f": {self.label} plans on the rigid axis only, got a "
+                f"{self.axis.kind} model (TOMPC and EOMPC plan on any model)"))
         if self.name == "ptos":
             return PTOS(self.axis.axis())
         if self.name == "peos":
@@ -183,10 +190,12 @@ class GeneratorSpec:
     def from_dict(cls, data: Any) -> GeneratorSpec:
         """The spec of :meth:`to_dict`."""
         if not isinstance(data, dict) or "name" not in data:
-            raise ValueError(f"a generator spec must be a dict with a 'name', got {data!r}")
+            raise _checks.InputError("data", message=(
+                f"a generator spec must be a dict with a 'name', got {data!r}"))
         unknown = set(data) - {"name", "axis", "power", "tables", "jmax", "backend", "library"}
         if unknown:
-            raise ValueError(f"generator spec: unknown keys {sorted(unknown)}")
+            raise _checks.InputError("data", message=(
+                f"generator spec: unknown keys {sorted(unknown)}"))
         power = data.get("power")
         tables = data.get("tables")
         return cls(data["name"],
@@ -227,6 +236,7 @@ def kinds(name: str) -> tuple[str, ...]:
         "ptos": PTOS, "peos": PEOS, "tompc": TOMPC, "eompc": EOMPC,
         "ruckig": RuckigGenerator, "ruckig-jit": RuckigGenerator}
     if not isinstance(name, str) or name.lower() not in classes:
-        raise ValueError(f"generator must be one of {', '.join(NAMES)} or {COMPILED}:DIR, "
-                         f"got {name!r}")
+        raise _checks.InputError("generator", (
+            f"must be one of {', '.join(NAMES)} or {COMPILED}:DIR, "
+            f"got {name!r}"))
     return tuple(classes[name.lower()].kinds)

@@ -23,6 +23,7 @@ import math
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis, check_jerk
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.models import AxisModel
 from eomotion.generators.base import (
     GeneratorBase,
@@ -63,13 +64,14 @@ class RuckigGenerator(GeneratorBase):
         try:
             from ruckig import InputParameter, OutputParameter, Result, Ruckig, RuckigError
         except ImportError:  # pragma: no cover - ruckig is a dependency
-            raise ValueError("the Ruckig generators need the ruckig package") from None
+            raise InputError("generator", message=(
+                "the Ruckig generators need the ruckig package")) from None
         super().__init__(axis, dt)
         if isinstance(jmax, bool) or not isinstance(jmax, (int, float)):
-            raise TypeError(f"jmax must be a number (math.inf for none), got "
-                            f"{type(jmax).__name__} {jmax!r}")
+            raise InputTypeError("jmax", f"must be a number (math.inf for none), got "
+                                         f"{type(jmax).__name__} {jmax!r}")
         if not (jmax > 0 and not math.isnan(jmax)):
-            raise ValueError(f"jmax must be > 0 (math.inf for none), got {jmax!r}")
+            raise InputError("jmax", f"must be > 0 (math.inf for none), got {jmax!r}")
         if math.isfinite(jmax):  # a ramp â/ĵ in the range every generator is proven in
             jmax = check_jerk(jmax, self._axis.amax)
         if self._model.kind == "jerk_limited":  # the model's ĵ, unless a lower one is given

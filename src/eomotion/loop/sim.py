@@ -77,11 +77,12 @@ class Loop:
         _checks.within("dt", self.dt, DT_RANGE[0], DT_RANGE[1], "s")
         _checks.positive("bandwidth_hz", self.bandwidth_hz)
         if not isinstance(self.integral, bool):
-            raise TypeError(f"integral must be a bool, got {type(self.integral).__name__} "
-                            f"{self.integral!r}")
+            raise _checks.InputTypeError("integral", (
+                f"must be a bool, got {type(self.integral).__name__} "
+                f"{self.integral!r}"))
         if self.bandwidth_hz * self.dt > 0.1:
-            raise ValueError(
-                f"bandwidth_hz must be <= {0.1 / self.dt:g} Hz at dt = {self.dt:g} s "
+            raise _checks.InputError("bandwidth_hz",
+                f"must be <= {0.1 / self.dt:g} Hz at dt = {self.dt:g} s "
                 f"(a tenth of the loop rate), got {self.bandwidth_hz!r}"
             )
 
@@ -138,15 +139,17 @@ class Plant:
         if self.model is not None:
             _checks.instance("model", self.model, AxisModel)
             if self.model.acceleration is not None:
-                raise ValueError(f"model: a plant is driven by force; a {self.model.kind} model "
-                                 f"(input {self.model.input_name!r}) is a planning model, not "
-                                 f"a plant (use its rigid axis)")
+                raise _checks.InputError("model", (
+                    f": a plant is driven by force; a {self.model.kind} model "
+                    f"(input {self.model.input_name!r}) is a planning model, not "
+                    f"a plant (use its rigid axis)"))
             if not self.model.is_rigid and (self.viscous or self.coulomb
                                             or self.mass_ratio != 1.0):
-                raise ValueError(f"model: a {self.model.kind} plant takes no viscous or Coulomb "
-                                 f"friction and no mass error (got viscous = {self.viscous!r}, "
-                                 f"coulomb = {self.coulomb!r}, mass_ratio = "
-                                 f"{self.mass_ratio!r})")
+                raise _checks.InputError("model", (
+                    f": a {self.model.kind} plant takes no viscous or Coulomb "
+                    f"friction and no mass error (got viscous = {self.viscous!r}, "
+                    f"coulomb = {self.coulomb!r}, mass_ratio = "
+                    f"{self.mass_ratio!r})"))
 
     @property
     def nominal(self) -> bool:
@@ -269,8 +272,9 @@ def simulate(
         is its own.
     """
     if not isinstance(generator, Generator):
-        raise TypeError(f"generator must follow the Generator protocol (dt, axis, reset, "
-                        f"step), got {type(generator).__name__}")
+        raise _checks.InputTypeError("generator", (
+            f"must follow the Generator protocol (dt, axis, reset, "
+            f"step), got {type(generator).__name__}"))
     loop = _checks.instance("loop", loop, Loop, optional=True) or Loop()
     plant = _checks.instance("plant", plant, Plant, optional=True) or Plant()
     power = _checks.instance("power", power, PowerModel, optional=True) or PowerModel.table1()
@@ -278,18 +282,20 @@ def simulate(
     duration = _checks.positive("duration", duration)
     dt = loop.dt
     if duration / dt > MAX_STEPS:
-        raise ValueError(f"duration must be <= {MAX_STEPS * dt:g} s ({MAX_STEPS:g} loop steps "
-                         f"of {dt:g} s), got {duration!r}")
+        raise _checks.InputError("duration", (
+            f"must be <= {MAX_STEPS * dt:g} s ({MAX_STEPS:g} loop steps "
+            f"of {dt:g} s), got {duration!r}"))
     ratio = generator.dt / dt
     n_sub = round(ratio)
     if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * ratio:
-        raise ValueError(
-            f"generator.dt must be a whole multiple of the loop period {dt:g} s, "
+        raise _checks.InputError("generator.dt",
+            f"must be a whole multiple of the loop period {dt:g} s, "
             f"got {generator.dt!r}"
         )
     if callable(target):
         if deadline is not None:
-            raise ValueError("deadline must be None when target is a schedule (it has its own)")
+            raise _checks.InputError("deadline", (
+                "must be None when target is a schedule (it has its own)"))
         command = target
     else:
         if deadline is not None:
@@ -302,8 +308,8 @@ def simulate(
     steps = max(1, round(duration / dt))
     noise = _encoder_noise(plant, steps, rng)
     if observer is not None and not callable(getattr(observer, "observe", None)):
-        raise TypeError(f"observer must have an observe(v, u) method, got "
-                        f"{type(observer).__name__}")
+        raise _checks.InputTypeError("observer", f"must have an observe(v, u) method, got "
+                                                 f"{type(observer).__name__}")
     ref_model = getattr(generator, "setpoint_model", None)
     if not isinstance(ref_model, AxisModel):
         ref_model = as_model(ax)
@@ -311,8 +317,9 @@ def simulate(
         return _run(generator, command, steps, n_sub, float(y0), float(v0), loop, plant, power,
                     noise, observer)
     if observer is not None:
-        raise ValueError("observer: the loop hands samples to an observer on the rigid axis "
-                         "only")
+        raise _checks.InputError("observer", (
+            ": the loop hands samples to an observer on the rigid axis "
+            "only"))
     from eomotion.loop._model_loop import run_model
 
     return run_model(generator, ref_model, command, steps, n_sub, float(y0), float(v0), loop,

@@ -41,6 +41,7 @@ from scipy.signal import lfilter, savgol_filter
 
 from eomotion.core import _checks
 from eomotion.core._io import MAX_CSV_BYTES, open_input
+from eomotion.core.errors import InputError
 from eomotion.core.power import COEFF_MAX, PowerModel
 
 TERMS = ("1", "v", "a", "|v|", "v^2", "a^2", "a*v", "a*|v|", "v*|v|")
@@ -106,15 +107,17 @@ class Fit:
         """
         extra = [t for t in self.terms if t not in ("1", "v^2", "a*v", "a^2")]
         if extra:
-            raise ValueError(f"the identified model keeps {', '.join(extra)}, which a "
-                             f"PowerModel (c0 + c1 v² + c2 a v + c3 a²) cannot hold")
+            raise InputError("log", message=(
+                f"the identified model keeps {', '.join(extra)}, which a "
+                f"PowerModel (c0 + c1 v² + c2 a v + c3 a²) cannot hold"))
         c = self.coefficients
         try:
             return PowerModel(c0=c.get("1", 0.0), c1=c.get("v^2", 0.0), c2=c.get("a*v", 0.0),
                               c3=c.get("a^2", 0.0))
         except ValueError as exc:
-            raise ValueError(f"the identified coefficients make no PowerModel: {exc} (is P "
-                             f"in kW, v in m/s and a in m/s²?)") from None
+            raise InputError("log", message=(
+                f"the identified coefficients make no PowerModel: {exc} (is P "
+                f"in kW, v in m/s and a in m/s²?)")) from None
 
     def to_dict(self) -> dict:
         """JSON-ready: terms, coefficients c0..c3 (as a PowerModel would hold them), all terms'
@@ -136,35 +139,35 @@ def read_log(path: str | os.PathLike) -> Log:
     header, data, row = _read_rows(p, name)
     has_va = {"t", "v", "a", "P"} <= set(header)
     if data.shape[0] < MIN_SAMPLES:
-        raise ValueError(f"{name} has {data.shape[0]} rows; at least {MIN_SAMPLES} are "
-                         f"needed")
+        raise InputError(name, f"has {data.shape[0]} rows; at least {MIN_SAMPLES} are "
+                               f"needed")
     col = {h: data[:, i] for i, h in enumerate(header)}
     for h in ("t", "P") + (("v", "a") if has_va else ("y",)):
         bad = np.flatnonzero(~np.isfinite(col[h]))
         if bad.size:
-            raise ValueError(f"{name}: column {h} is not finite at row {row[bad[0]]}")
+            raise InputError(name, f": column {h} is not finite at row {row[bad[0]]}")
     t = col["t"]
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
         what = "duplicate" if dt[k] == 0 else "decreasing"
-        raise ValueError(f"{name}: time is {what} at row {row[k + 1]} "
-                         f"(t = {float(t[k + 1])!r})")
+        raise InputError(name, f": time is {what} at row {row[k + 1]} "
+                               f"(t = {float(t[k + 1])!r})")
     if dt.min() < MIN_STEP_S:
         k = int(np.argmin(dt))
-        raise ValueError(f"{name}: time steps must be >= {MIN_STEP_S:g} s (a meter's sampling), "
-                         f"got {float(dt[k]):g} s at row {row[k + 1]}")
+        raise InputError(name, f": time steps must be >= {MIN_STEP_S:g} s (a meter's sampling), "
+                               f"got {float(dt[k]):g} s at row {row[k + 1]}")
     for h, hi in LOG_RANGES.items():
         if h in col and np.max(np.abs(col[h])) > hi:
             k = int(np.argmax(np.abs(col[h])))
-            raise ValueError(f"{name}: column {h} must be within ±{hi:g} (a servo axis' "
-                             f"{LOG_UNITS[h]}), got {float(col[h][k]):g} at row {row[k]}")
+            raise InputError(name, f": column {h} must be within ±{hi:g} (a servo axis' "
+                                   f"{LOG_UNITS[h]}), got {float(col[h][k]):g} at row {row[k]}")
     if has_va:
         v, a = col["v"], col["a"]
     else:
         if np.max(np.abs(dt - np.median(dt))) > 0.01 * np.median(dt):
-            raise ValueError(f"{name}: differentiating y needs uniform sampling; steps range "
-                             f"from {dt.min():g} to {dt.max():g} s")
+            raise InputError(name, f": differentiating y needs uniform sampling; steps range "
+                                   f"from {dt.min():g} to {dt.max():g} s")
         v, a = differentiate(col["y"], float(np.median(dt)))
     return Log(t=t, v=v, a=a, P=col["P"], source=name)
 
@@ -181,27 +184,27 @@ def _read_rows(p: Path, name: str) -> tuple[list[str], np.ndarray, np.ndarray]:
             reader = csv.reader(fh)
             header = [h.strip() for h in next(reader)]
             if not ({"t", "y", "P"} <= set(header) or {"t", "v", "a", "P"} <= set(header)):
-                raise ValueError(f"{name} needs columns t, y, P or t, v, a, P; it has "
-                                 f"{', '.join(header) or 'none'}")
+                raise InputError(name, f"needs columns t, y, P or t, v, a, P; it has "
+                                       f"{', '.join(header) or 'none'}")
             width = len(header)
             for fields in reader:
                 if not fields:
                     continue
                 if len(fields) != width:
-                    raise ValueError(
-                        f"{name}: row {reader.line_num} has {len(fields)} fields, the header "
+                    raise InputError(name,
+                        f": row {reader.line_num} has {len(fields)} fields, the header "
                         f"({', '.join(header)}) has {width}")
                 try:
                     values.extend([float(x) for x in fields])
                 except ValueError:
                     h, x = next((h, x) for h, x in zip(header, fields) if not _is_number(x))
-                    raise ValueError(f"{name}: row {reader.line_num}, column {h}: {x!r} is "
-                                     f"not a number") from None
+                    raise InputError(name, f": row {reader.line_num}, column {h}: {x!r} is "
+                                           f"not a number") from None
                 lines.append(reader.line_num)
     except StopIteration:
-        raise ValueError(f"{name} is empty") from None
+        raise InputError(name, "is empty") from None
     except (UnicodeDecodeError, csv.Error) as exc:
-        raise ValueError(f"{name} is not a readable CSV file: {exc}") from None
+        raise InputError(name, f"is not a readable CSV file: {exc}") from None
     return header, np.frombuffer(values, dtype=float).reshape(-1, width), np.asarray(lines)
 
 
@@ -250,8 +253,9 @@ def fit(log: Log, *, terms: tuple[str, ...] = TERMS, p_drop: float = P_DROP,
     """OLS with backward elimination (module docstring)."""
     reg = regressors(log.v, log.a)
     if float(np.ptp(log.P)) == 0.0 or float(np.ptp(log.v)) == 0.0:
-        raise ValueError(f"{log.source}: the signal is constant (no motion, or a constant "
-                         f"power reading): nothing to identify")
+        raise InputError("log", message=(
+            f"{log.source}: the signal is constant (no motion, or a constant "
+            f"power reading): nothing to identify"))
     kept = list(terms)
     dropped = []
     total = float(np.sum(np.abs(log.P)))
@@ -259,8 +263,9 @@ def fit(log: Log, *, terms: tuple[str, ...] = TERMS, p_drop: float = P_DROP,
         x = np.column_stack([reg[t] for t in kept])
         res = _ols(x, log.P)
         if res is None:
-            raise ValueError(f"{log.source}: the regression is singular (terms "
-                             f"{', '.join(kept)} are not independent on this log)")
+            raise InputError("log", message=(
+                f"{log.source}: the regression is singular (terms "
+                f"{', '.join(kept)} are not independent on this log)"))
         coef, se, tstat, pval, r2 = res
         share = np.array([float(np.sum(np.abs(c * reg[t]))) / total for c, t in zip(coef, kept)])
         candidates = [i for i, t in enumerate(kept) if t != "1"]
@@ -390,8 +395,8 @@ class OnlineSettings:
         _checks.within("max_coulomb", self.max_coulomb, 0.0, 1e4, "N")
         _checks.within("lag", self.lag, 0.0, 10.0, "s")
         if self.max_std < self.prior_std:
-            raise ValueError(f"max_std must be >= prior_std = {self.prior_std!r}, got "
-                             f"{self.max_std!r}")
+            raise InputError("max_std", f"must be >= prior_std = {self.prior_std!r}, got "
+                                        f"{self.max_std!r}")
 
 
 class OnlineEstimator:
@@ -500,12 +505,13 @@ class OnlineEstimator:
         p = np.asarray(p, dtype=float)
         n = v.size
         if a.shape != v.shape or p.shape != v.shape or v.ndim != 1:
-            raise ValueError(f"v, a and p must be 1-D arrays of one length, got shapes "
-                             f"{v.shape}, {a.shape}, {p.shape}")
+            raise InputError("v", message=(
+                f"v, a and p must be 1-D arrays of one length, got shapes "
+                f"{v.shape}, {a.shape}, {p.shape}"))
         if n == 0:
             return
         if not (np.all(np.isfinite(v)) and np.all(np.isfinite(a)) and np.all(np.isfinite(p))):
-            raise ValueError("v, a and p must be finite")
+            raise InputError("v", message="v, a and p must be finite")
         phi = np.vstack([np.ones(n), v * v, a * v, a * a]) * self._scale[:, None]
         # the power of 1 N of Coulomb friction [kW/N], a term Eq. 4 has none for: F_c·|v|
         # and copper's cross term 2·k_cu·m·a·F_c·sgn v, k_cu·m = c3/c2 (the prior's)

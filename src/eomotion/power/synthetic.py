@@ -16,6 +16,7 @@ import numpy as np
 from eomotion.core import _checks
 from eomotion.core._io import write_atomic
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError
 from eomotion.loop.sim import simulate
 from eomotion.power.meter import Meter
 
@@ -45,7 +46,7 @@ def make_log(duration: float = 500.0, *, seed: int = 0, generators: tuple[str, .
     duration = _checks.within("duration", duration, 1.0, 1e5, "s")
     unknown = [g for g in generators if g not in ("ptos", "peos")]
     if not generators or unknown:
-        raise ValueError(f"generators must be some of ptos, peos, got {generators!r}")
+        raise InputError("generators", f"must be some of ptos, peos, got {generators!r}")
     gens = [GeneratorSpec(g, as_model(axis)).build() for g in generators]
     rng = np.random.default_rng(seed)
     ys, vs, accs = [np.zeros(1)], [np.zeros(1)], []

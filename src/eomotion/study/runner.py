@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from eomotion.core._io import dumps_json
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.study import require
 from eomotion.study.spec import FACTORS, StudySpec, from_dict
 from eomotion.study.task import COLUMNS, run_task, scenario
@@ -101,14 +102,15 @@ def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> 
     that is no study is refused (even with ``force``: its files are not ours to mix with).
     """
     if not isinstance(spec, StudySpec):
-        raise TypeError(f"spec must be a StudySpec, got {type(spec).__name__}")
+        raise InputTypeError("spec", f"must be a StudySpec, got {type(spec).__name__}")
     p = Path(out)
     if p.exists() and not p.is_dir():
-        raise ValueError(f"--out {str(out)!r} is a file, expected a folder")
+        raise InputError("out", message=f"--out {str(out)!r} is a file, expected a folder")
     cwd = Path.cwd().resolve()
     if p.resolve() == cwd or p.resolve() in cwd.parents:
-        raise ValueError(f"--out {str(out)!r} is the current folder or holds it; name a folder "
-                         f"for the study")
+        raise InputError("out", message=(
+            f"--out {str(out)!r} is the current folder or holds it; name a folder "
+            f"for the study"))
     stored = p / SPEC_FILE
     if stored.is_file():
         old = read_spec(p)
@@ -125,14 +127,16 @@ def prepare(spec: StudySpec, out: str | os.PathLike, *, force: bool = False) -> 
             (p / RESULTS).mkdir(exist_ok=True)
             return p
         if not force:
-            raise ValueError(f"--out {str(out)!r} holds the results of another spec ({why}; "
-                             f"only more samples or more levels extend a study); refusing to "
-                             f"mix or overwrite them (use --force to replace them, or a new "
-                             f"folder)")
+            raise InputError("out", message=(
+                f"--out {str(out)!r} holds the results of another spec ({why}; "
+                f"only more samples or more levels extend a study); refusing to "
+                f"mix or overwrite them (use --force to replace them, or a new "
+                f"folder)"))
         _remove_ours(p)
     elif p.is_dir() and any(p.iterdir()):
-        raise ValueError(f"--out {str(out)!r} is not empty and holds no study (no {SPEC_FILE});"
-                         f" name a new or empty folder")
+        raise InputError("out", message=(
+            f"--out {str(out)!r} is not empty and holds no study (no {SPEC_FILE});"
+            f" name a new or empty folder"))
     (p / RESULTS).mkdir(parents=True, exist_ok=True)
     _write_spec(p, spec, spec.combos())
     _write_spec_text(p, spec)
@@ -159,8 +163,9 @@ def read_combos(folder: str | os.PathLike) -> list[dict[str, float | str]]:
     if not isinstance(table, list) or len(table) != len(want) or \
             any(not isinstance(c, dict) or set(c) != set(want[0]) for c in table) or \
             any(c not in table for c in want):
-        raise ValueError(f"{str(Path(folder) / SPEC_FILE)!r}: its combos are not the level "
-                         f"combinations of its spec")
+        raise InputError("folder", message=(
+            f"{str(Path(folder) / SPEC_FILE)!r}: its combos are not the level "
+            f"combinations of its spec"))
     return [{k: c[k] for k in want[0]} for c in table]
 
 
@@ -184,13 +189,14 @@ def _read_spec_file(folder: str | os.PathLike) -> dict:
 
     path = Path(folder) / SPEC_FILE
     if not path.exists():
-        raise ValueError(f"{str(folder)!r} is not a study folder (no {SPEC_FILE})")
+        raise InputError("folder", message=(
+            f"{str(folder)!r} is not a study folder (no {SPEC_FILE})"))
     try:  # only a regular file under the size cap (never a device, a FIFO or a folder)
         data = json.loads(read_input_text(path, "study record"))
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{str(path)!r} is not valid JSON ({exc})") from None
+        raise InputError("folder", message=f"{str(path)!r} is not valid JSON ({exc})") from None
     if not isinstance(data, dict) or "spec" not in data:
-        raise ValueError(f"{str(path)!r} holds no spec")
+        raise InputError("folder", message=f"{str(path)!r} holds no spec")
     return data
 
 
@@ -312,16 +318,16 @@ def run_study(spec: StudySpec, out: str | os.PathLike, *, scheduler: str | None 
     if scheduler is not None:
         if not isinstance(scheduler, str) or not re.fullmatch(r"(tcp|tls|inproc)://\S+",
                                                                scheduler):
-            raise ValueError(f"scheduler must be an address like tcp://HOST:PORT, got "
-                             f"{scheduler!r}")
+            raise InputError("scheduler", f"must be an address like tcp://HOST:PORT, got "
+                                          f"{scheduler!r}")
         if workers is not None:
-            raise ValueError("workers must be None with a scheduler (the cluster has its own)")
+            raise InputError("workers", "must be None with a scheduler (the cluster has its own)")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or not 1 <= workers <= MAX_WORKERS):
-        raise ValueError(f"workers must be an integer in [1, {MAX_WORKERS}], got {workers!r}")
+        raise InputError("workers", f"must be an integer in [1, {MAX_WORKERS}], got {workers!r}")
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int)
                               or limit < 0):
-        raise ValueError(f"limit must be an integer >= 0, got {limit!r}")
+        raise InputError("limit", f"must be an integer >= 0, got {limit!r}")
     folder = prepare(spec, out, force=force)
     _remove_leftovers(folder)
     t_start = time.perf_counter()

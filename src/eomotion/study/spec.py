@@ -18,6 +18,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 
 from eomotion.badminton.vision import REGIMES
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.loop.sim import PLANT_RANGES
 
 GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS", "RUCKIG", "RUCKIG-JIT")
@@ -93,24 +94,25 @@ class StudySpec:
     def __post_init__(self) -> None:
         gens = self.generators
         if isinstance(gens, (str, bytes)) or not isinstance(gens, (tuple, list)):
-            raise TypeError(f"study.generators must be a list of names, got {gens!r}")
+            raise InputTypeError("study.generators", f"must be a list of names, got {gens!r}")
         bad = [g for g in gens if not isinstance(g, str) or g not in GENERATORS]
         if not gens or bad or len(set(gens)) != len(gens):
-            raise ValueError(f"study.generators must name some of {', '.join(GENERATORS)} "
-                             f"once each, got {list(gens)!r}")
+            raise InputError("study.generators", f"must name some of {', '.join(GENERATORS)} "
+                                                 f"once each, got {list(gens)!r}")
         object.__setattr__(self, "generators", tuple(gens))
         _integer("study.samples", self.samples, 1, MAX_SAMPLES)
         _integer("study.hits", self.hits, 1, MAX_HITS)
         given = dict(self.factors)
         unknown = [k for k in given if k not in FACTORS]
         if unknown or len(given) != len(self.factors):
-            raise ValueError(f"factors must be some of {', '.join(FACTORS)}, each once, got "
-                             f"{[k for k, _ in self.factors]!r}")
+            raise InputError("factors", f"must be some of {', '.join(FACTORS)}, each once, got "
+                                        f"{[k for k, _ in self.factors]!r}")
         factors = tuple((k, _levels(k, given.get(k, (DEFAULTS[k],)))) for k in FACTORS)
         object.__setattr__(self, "factors", factors)
         if self.tasks > MAX_TASKS:
-            raise ValueError(f"study.samples × level combinations must be <= {MAX_TASKS}, "
-                             f"got {self.samples} × {len(self.combos())} = {self.tasks}")
+            raise InputError("study.samples", (
+                f"× level combinations must be <= {MAX_TASKS}, "
+                f"got {self.samples} × {len(self.combos())} = {self.tasks}"))
 
     def levels(self, factor: str) -> tuple:
         """The levels of one factor."""
@@ -138,7 +140,7 @@ class StudySpec:
         it changes (a short phrase). An extension runs every task of ``old`` and more: a
         study folder may grow into it (:func:`eomotion.study.runner.prepare`)."""
         if not isinstance(old, StudySpec):
-            raise TypeError(f"old must be a StudySpec, got {type(old).__name__}")
+            raise InputTypeError("old", f"must be a StudySpec, got {type(old).__name__}")
         if self.generators != old.generators:
             return f"generators {list(old.generators)} -> {list(self.generators)}"
         if self.hits != old.hits:
@@ -171,27 +173,27 @@ class StudySpec:
 def from_dict(data: object, source: str = "spec") -> StudySpec:
     """A spec from its ``{"study": {...}, "factors": {...}}`` form (the TOML's tables)."""
     if not isinstance(data, dict):
-        raise TypeError(f"{source} must be a table, got {type(data).__name__}")
+        raise InputTypeError(source, f"must be a table, got {type(data).__name__}")
     extra = [k for k in data if k not in ("study", "factors")]
     if extra:
-        raise ValueError(f"{source}: unknown table {extra[0]!r} (allowed: study, factors)")
+        raise InputError(source, f": unknown table {extra[0]!r} (allowed: study, factors)")
     study = data.get("study")
     if not isinstance(study, dict):
-        raise ValueError(f"{source}: [study] table missing (generators, samples, hits)")
+        raise InputError(source, ": [study] table missing (generators, samples, hits)")
     factors = data.get("factors", {})
     extra = [k for k in study if k not in ("generators", "samples", "hits")]
     if extra:
-        raise ValueError(f"{source}: unknown key study.{extra[0]} (allowed: generators, "
-                         f"samples, hits)")
+        raise InputError(source, f": unknown key study.{extra[0]} (allowed: generators, "
+                                 f"samples, hits)")
     for key in ("generators", "samples"):
         if key not in study:
-            raise ValueError(f"{source}: study.{key} missing")
+            raise InputError(source, f": study.{key} missing")
     if not isinstance(factors, dict):
-        raise TypeError(f"factors must be a table of lists, got {type(factors).__name__}")
+        raise InputTypeError("factors", f"must be a table of lists, got {type(factors).__name__}")
     for k in factors:
         if k not in FACTORS:
-            raise ValueError(f"{source}: unknown factor factors.{k} (allowed: "
-                             f"{', '.join(FACTORS)})")
+            raise InputError(source, f": unknown factor factors.{k} (allowed: "
+                                     f"{', '.join(FACTORS)})")
     gens = study["generators"]
     if isinstance(gens, list):
         gens = tuple(g.upper() if isinstance(g, str) else g for g in gens)
@@ -204,7 +206,7 @@ def parse(text: str, source: str = "spec") -> StudySpec:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{source}: not valid TOML ({exc})") from None
+        raise InputError(source, f": not valid TOML ({exc})") from None
     return replace(from_dict(data, source), text=text)
 
 
@@ -227,31 +229,31 @@ def load(path: str | os.PathLike) -> StudySpec:
 
 def _integer(key: str, value: object, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise TypeError(f"{key} must be an integer in [{lo}, {hi}], got "
-                        f"{type(value).__name__} {value!r}")
+        raise InputTypeError(key, f"must be an integer in [{lo}, {hi}], got "
+                                  f"{type(value).__name__} {value!r}")
     if not lo <= value <= hi:
-        raise ValueError(f"{key} must be an integer in [{lo}, {hi}], got {value!r}")
+        raise InputError(key, f"must be an integer in [{lo}, {hi}], got {value!r}")
     return value
 
 
 def _levels(key: str, levels: object) -> tuple:
     name = f"factors.{key}"
     if isinstance(levels, (str, bytes)) or not isinstance(levels, (list, tuple)) or not levels:
-        raise TypeError(f"{name} must be a non-empty list of levels, got {levels!r}")
+        raise InputTypeError(name, f"must be a non-empty list of levels, got {levels!r}")
     out: list = []
     for v in levels:
         if key == "vision":
             if not isinstance(v, str) or v not in REGIMES:
-                raise ValueError(f"{name} levels must be of {', '.join(REGIMES)}, got {v!r}")
+                raise InputError(name, f"levels must be of {', '.join(REGIMES)}, got {v!r}")
             out.append(v)
             continue
         lo, hi, unit = RANGES[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise TypeError(f"{name} levels must be numbers, got {type(v).__name__} {v!r}")
+            raise InputTypeError(name, f"levels must be numbers, got {type(v).__name__} {v!r}")
         if not lo <= v <= hi:  # NaN fails too
-            raise ValueError(f"{name} levels must be in [{lo:g}, {hi:g}]"
-                             f"{' ' + unit if unit else ''}, got {v!r}")
+            raise InputError(name, f"levels must be in [{lo:g}, {hi:g}]"
+                                   f"{' ' + unit if unit else ''}, got {v!r}")
         out.append(float(v))
     if len(set(out)) != len(out):
-        raise ValueError(f"{name} must list each level once, got {list(levels)!r}")
+        raise InputError(name, f"must list each level once, got {list(levels)!r}")
     return tuple(out)

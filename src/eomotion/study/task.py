@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from eomotion.badminton.rally import MISS_TOL, Hit, RallySettings, make_scenario, run_generator
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.power import PowerModel
 from eomotion.loop.sim import Plant
 from eomotion.study.spec import FACTORS, MAX_TASKS, StudySpec
@@ -109,18 +110,18 @@ def run_task(spec: StudySpec, sample: int, combo: int,
         One record per generator, in ``spec.generators`` order, with :data:`COLUMN_NAMES`.
     """
     if not isinstance(spec, StudySpec):
-        raise TypeError(f"spec must be a StudySpec, got {type(spec).__name__}")
+        raise InputTypeError("spec", f"must be a StudySpec, got {type(spec).__name__}")
     combos = spec.combos()
     if isinstance(sample, bool) or not isinstance(sample, int) or \
             not 0 <= sample < spec.samples:
-        raise ValueError(f"sample must be an integer in [0, {spec.samples - 1}], got {sample!r}")
+        raise InputError("sample", f"must be an integer in [0, {spec.samples - 1}], got {sample!r}")
     top = len(combos) - 1 if levels is None else 10 * MAX_TASKS
     if isinstance(combo, bool) or not isinstance(combo, int) or not 0 <= combo <= top:
-        raise ValueError(f"combo must be an integer in [0, {top}], got {combo!r}")
+        raise InputError("combo", f"must be an integer in [0, {top}], got {combo!r}")
     if levels is None:
         levels = combos[combo]
     elif levels not in combos:
-        raise ValueError(f"levels must be one of the spec's level combinations, got {levels!r}")
+        raise InputError("levels", f"must be one of the spec's level combinations, got {levels!r}")
     settings = RallySettings(hits=spec.hits, seed=sample, vision=str(levels["vision"]))
     hits_ = list(hits if hits is not None else scenario(sample, spec.hits, settings.vision))
     plant = Plant(mass_ratio=float(levels["mass_ratio"]), viscous=float(levels["viscous"]),

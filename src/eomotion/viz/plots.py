@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from eomotion.core._io import check_writable, write_atomic
+from eomotion.core.errors import InputError
 from eomotion.loop.sim import Trace
 
 LineStyle = str | tuple[float, tuple[float, ...]]
@@ -115,8 +116,8 @@ def check_figure_path(path: str | os.PathLike, *, overwrite: bool = False,
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
     formats = figure_formats()
     if fmt not in formats:
-        raise ValueError(f"{option} {os.fspath(path)!r}: {fmt!r} is not a figure format; use "
-                         f"one of {', '.join('.' + f for f in sorted(formats))}")
+        raise InputError(option, f"{os.fspath(path)!r}: {fmt!r} is not a figure format; use "
+                                 f"one of {', '.join('.' + f for f in sorted(formats))}")
     check_writable(path, overwrite=overwrite)
     return fmt
 
@@ -171,7 +172,7 @@ def plot_tables(tables: Any, folder: str | os.PathLike, *,
 
     out = Path(folder)
     if not out.is_dir():
-        raise ValueError(f"plot folder {str(out)!r} does not exist")
+        raise InputError("folder", message=f"plot folder {str(out)!r} does not exist")
     tt, yy = np.meshgrid(tables.t_grid, tables.y_grid, indexing="ij")
     paths = []
     rest_a, rest_v = tables.rest_maps()  # from rest: the paper's Fig. 5 and Fig. 6

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from eomotion.core._io import write_atomic, write_text
+from eomotion.core.errors import InputError
 from eomotion.viz.plots import style
 
 
@@ -30,7 +31,7 @@ def _read_csv(path: Path) -> dict[str, dict[str, np.ndarray]]:
     with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
         if not reader.fieldnames:
-            raise ValueError(f"{str(path)!r} has no header")
+            raise InputError("path", message=f"{str(path)!r} has no header")
         key = reader.fieldnames[0]
         for row in reader:
             g = groups[row[key]]

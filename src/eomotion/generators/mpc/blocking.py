@@ -57,19 +57,22 @@ class Blocking:
         if self.fixed is not None:
             b = tuple(int(x) for x in self.fixed)
             if len(b) < self.n_min or any(x < 1 for x in b) or b != tuple(self.fixed):
-                raise ValueError(f"fixed must hold at least n_min = {self.n_min} integers >= 1, "
-                                 f"got {self.fixed!r}")
+                raise _checks.InputError("fixed", (
+                    f"must hold at least n_min = {self.n_min} integers >= 1, "
+                    f"got {self.fixed!r}"))
         for name, lo in (("n_max", 2), ("n_min", 2), ("k_max", 2)):
             value = getattr(self, name)
             if not isinstance(value, int) or value < lo:
-                raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+                raise _checks.InputError(name, f"must be an integer >= {lo}, got {value!r}")
         if not isinstance(self.fine, int) or not 1 <= self.fine < self.n_max:
-            raise ValueError(f"fine must be an integer in [1, n_max - 1 = {self.n_max - 1}], "
-                             f"got {self.fine!r}")
+            raise _checks.InputError("fine", (
+                f"must be an integer in [1, n_max - 1 = {self.n_max - 1}], "
+                f"got {self.fine!r}"))
         if not 0.5 <= _checks.finite("growth", self.growth) <= 2.0:
-            raise ValueError(f"growth must be in [0.5, 2], got {self.growth!r}")
+            raise _checks.InputError("growth", f"must be in [0.5, 2], got {self.growth!r}")
         if self.k_max < self.n_min:
-            raise ValueError(f"k_max must be >= n_min = {self.n_min}, got {self.k_max!r}")
+            raise _checks.InputError("k_max", (
+                f"must be >= n_min = {self.n_min}, got {self.k_max!r}"))
 
     def horizons(self) -> list[np.ndarray]:
         """The blockings of the family, by increasing settling time."""
@@ -135,8 +138,9 @@ class _Family:
             self.qps = [ModelQP(model, ts, b, objective, backend) for b in blocking.horizons()
                         if b.size >= model.n]
         if not self.qps:
-            raise ValueError(f"blocking: no horizon of {blocking} has the {model.n} blocks "
-                             f"that bring every state of the {model.kind} model to rest")
+            raise _checks.InputError("blocking", (
+                f": no horizon of {blocking} has the {model.n} blocks "
+                f"that bring every state of the {model.kind} model to rest"))
         self.samples = [qp.samples for qp in self.qps]  # ascending; bisect on a list is cheap
         self.power = objective if isinstance(objective, PowerModel) else None
 

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.power import PowerModel
 
 FAST_EFFORT_WEIGHT = 1e-6
@@ -124,7 +125,7 @@ class CondensedQP:
             f[:, 1] = 2.0 * wt.sum(axis=1)
             f[:, 2] = 2.0 * wt @ t_end
         else:
-            raise ValueError(f"objective must be a PowerModel or 'fast', got {objective!r}")
+            raise InputError("objective", f"must be a PowerModel or 'fast', got {objective!r}")
         self.h = 0.5 * (h + h.T)
         self.power = objective if isinstance(objective, PowerModel) else None
 
@@ -175,10 +176,11 @@ class CondensedQP:
         if self._parts is None:
             raise ValueError("set_power needs the energy objective (power model)")
         if not isinstance(power, PowerModel):
-            raise TypeError(f"power must be a PowerModel, got {type(power).__name__}")
+            raise InputTypeError("power", f"must be a PowerModel, got {type(power).__name__}")
         if power.c1 <= 0.0 and power.c3 <= 0.0:
-            raise ValueError(f"power must have c1 > 0 or c3 > 0, got c1 = {power.c1!r}, "
-                             f"c3 = {power.c3!r}")
+            raise InputError("power", (
+                f"must have c1 > 0 or c3 > 0, got c1 = {power.c1!r}, "
+                f"c3 = {power.c3!r}"))
         h, f = self._combine(power)
         self.h = 0.5 * (h + h.T)
         uc = -np.linalg.solve(self.h, f)
@@ -245,7 +247,7 @@ def _make_backend(name, h, a, bu, bl, sense):
         return _DAQP(h, a, bu, bl, sense)
     if name == "qpoases":
         return _QPOases(h, a, bu, bl, sense)
-    raise ValueError(f"backend must be 'daqp' or 'qpoases', got {name!r}")
+    raise InputError("backend", f"must be 'daqp' or 'qpoases', got {name!r}")
 
 
 class _DAQP:
@@ -328,8 +330,8 @@ class _QPOases:
         try:
             import casadi
         except ImportError:
-            raise ValueError(
-                "backend 'qpoases' needs CasADi: pip install 'eomotion[qpoases]'") from None
+            raise InputError("backend",
+                "'qpoases' needs CasADi: pip install 'eomotion[qpoases]'") from None
         n = h.shape[0]
         self.n = n
         self.h, self.a, self.g = casadi.DM(h), casadi.DM(a), casadi.DM.zeros(n)

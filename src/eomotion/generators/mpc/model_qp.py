@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import null_space
 
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators.mpc.condensed import FAST_EFFORT_WEIGHT, QPStatus, _make_backend
@@ -141,7 +142,7 @@ class ModelQP:
             f[:, 0] = -2.0 * wt.sum(axis=1)
             f[:, 1:] = 2.0 * wt @ py
         else:
-            raise ValueError(f"objective must be a PowerModel or 'fast', got {objective!r}")
+            raise InputError("objective", f"must be a PowerModel or 'fast', got {objective!r}")
         self.h = 0.5 * (h + h.T)
         self.power = objective if isinstance(objective, PowerModel) else None
 
@@ -198,9 +199,10 @@ class ModelQP:
         # a tie-breaker far below the loss (a motion the loss cannot tell apart)
         h = h + 1e-9 * np.trace(h) / self.n * np.eye(self.n)
         if np.linalg.eigvalsh(0.5 * (h + h.T))[0] <= 0.0:
-            raise ValueError(f"power: c2 = {power.c2!r} makes the loss non-convex on this "
-                             f"{self.model.kind} model (|c2| must stay below about "
-                             f"2·√(c1·c3) = {2 * (power.c1 * power.c3) ** 0.5:.3g})")
+            raise InputError("power", (
+                f": c2 = {power.c2!r} makes the loss non-convex on this "
+                f"{self.model.kind} model (|c2| must stay below about "
+                f"2·√(c1·c3) = {2 * (power.c1 * power.c3) ** 0.5:.3g})"))
         return h, c1 * f1 + c2 * f2 + c3 * f3
 
     def set_power(self, power: PowerModel) -> None:
@@ -210,7 +212,7 @@ class ModelQP:
         if self.parts is None:
             raise ValueError("set_power needs the energy objective (power model)")
         if not isinstance(power, PowerModel):
-            raise TypeError(f"power must be a PowerModel, got {type(power).__name__}")
+            raise InputTypeError("power", f"must be a PowerModel, got {type(power).__name__}")
         h, fx = self._combine(power)
         f = np.zeros((self.n, self.model.n + 1))
         f[:, 1:] = fx

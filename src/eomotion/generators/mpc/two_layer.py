@@ -129,8 +129,9 @@ class _TwoLayerMPC(GeneratorBase):
         family = self._energy if energy and self._energy is not None else self._fast
         j = family.first_at_least(samples)
         if j == len(family.samples) or family.samples[j] != samples:
-            raise ValueError(f"samples must be a settling time of the family "
-                             f"({family.samples[0]} … {family.samples[-1]}), got {samples!r}")
+            raise _checks.InputError("samples", (
+                f"must be a settling time of the family "
+                f"({family.samples[0]} … {family.samples[-1]}), got {samples!r}"))
         return family.fresh(j)
 
     def reset(self, y: float, v: float = 0.0) -> None:
@@ -429,14 +430,17 @@ class EOMPC(_TwoLayerMPC):
                  adapt: ModelSource | None = None,
                  adapt_tol: float = 1e-3) -> None:
         if power is not None and not isinstance(power, PowerModel):
-            raise TypeError(f"power must be a PowerModel or None, got {type(power).__name__}")
+            raise _checks.InputTypeError("power", (
+                f"must be a PowerModel or None, got {type(power).__name__}"))
         self.power = power if power is not None else PowerModel.table1()
         if self.power.c1 <= 0.0 and self.power.c3 <= 0.0:
-            raise ValueError(f"power must have c1 > 0 or c3 > 0 for EOMPC's objective to pick a "
-                             f"motion, got c1 = {self.power.c1!r}, c3 = {self.power.c3!r}")
+            raise _checks.InputError("power", (
+                f"must have c1 > 0 or c3 > 0 for EOMPC's objective to pick a "
+                f"motion, got c1 = {self.power.c1!r}, c3 = {self.power.c3!r}"))
         if adapt is not None and not isinstance(adapt, ModelSource):
-            raise TypeError(f"adapt must be a model source with a model() method or None, "
-                            f"got {type(adapt).__name__}")
+            raise _checks.InputTypeError("adapt", (
+                f"must be a model source with a model() method or None, "
+                f"got {type(adapt).__name__}"))
         self.adapt = adapt
         self.adapt_tol = _checks.within("adapt_tol", adapt_tol, 0.0, 1.0, "(relative)")
         self.reweights = 0
@@ -454,8 +458,8 @@ class EOMPC(_TwoLayerMPC):
     def _follow(self, model: PowerModel) -> None:
         """Take ``model`` as the objective if its c1 or c3 moved by more than ``adapt_tol``."""
         if not isinstance(model, PowerModel):
-            raise TypeError(f"adapt.model() must return a PowerModel, got "
-                            f"{type(model).__name__}")
+            raise _checks.InputTypeError("adapt.model()", f"must return a PowerModel, got "
+                                                          f"{type(model).__name__}")
         now, tol = self.power, self.adapt_tol
         if all(abs(new - old) <= tol * abs(old) if old else new == old
                for new, old in ((model.c1, now.c1), (model.c3, now.c3))):

@@ -34,6 +34,7 @@ import math
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis, min_time
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.generators.base import Setpoint, check_command
 from eomotion.generators.peos.tables import PEOSTables
 from eomotion.generators.ptos import PTOS, PTOSLaw
@@ -71,13 +72,14 @@ class PEOS(PTOS):
                  xi: float = 1.0, alpha: float = 0.95, settle_tol: float = 1e-5) -> None:
         super().__init__(axis, dt=dt, y_l=y_l, xi=xi, alpha=alpha, settle_tol=settle_tol)
         if tables is not None and not isinstance(tables, PEOSTables):
-            raise TypeError(f"tables must be PEOSTables or None, got {type(tables).__name__}")
+            raise InputTypeError("tables", (
+                f"must be PEOSTables or None, got {type(tables).__name__}"))
         self.tables = tables if tables is not None else PEOSTables.default()
         ax = self.axis
         if self.tables.amax.max() > ax.amax * (1 + 1e-9) or \
                 self.tables.vmax.max() > ax.vmax * (1 + 1e-9):
-            raise ValueError(
-                f"tables ask for up to {self.tables.amax.max():g} m/s² and "
+            raise InputError("tables",
+                f"ask for up to {self.tables.amax.max():g} m/s² and "
                 f"{self.tables.vmax.max():g} m/s, beyond this axis ({ax.amax:g} m/s², "
                 f"{ax.vmax:g} m/s): tune tables for it (eomotion tune-peos)")
         self._y_l = _checks.positive("y_l", y_l)

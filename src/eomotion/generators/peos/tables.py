@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from eomotion.core._io import read_json, write_json
+from eomotion.core.errors import InputError, InputTypeError
 
 _KIND = "eomotion.PEOSTables"
 _VERSION = 2
@@ -83,29 +84,29 @@ class PEOSTables:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         if not isinstance(self.meta, dict):
-            raise TypeError(f"meta must be a dict, got {type(self.meta).__name__}")
+            raise InputTypeError("meta", f"must be a dict, got {type(self.meta).__name__}")
         object.__setattr__(self, "meta", copy.deepcopy(self.meta))  # no alias to the caller's
         tg, yg = self.t_grid, self.y_grid
         for name, g in (("t_grid", tg), ("y_grid", yg)):
             if g.ndim != 1 or g.size < 2 or not np.all(np.diff(g) > 0) or not np.all(g > 0):
-                raise ValueError(f"{name} must hold at least two increasing positive values")
+                raise InputError(name, "must hold at least two increasing positive values")
         shape: tuple[int, ...] = (tg.size, yg.size)
         if self.v_grid is not None:
             vg = self.v_grid
             if vg.ndim != 1 or vg.size < 2 or not np.all(np.diff(vg) > 0) or \
                     not np.all(np.isfinite(vg)):
-                raise ValueError(f"v_grid must hold at least two increasing finite values "
-                                 f"[m/s], got {vg.tolist()!r}")
+                raise InputError("v_grid", f"must hold at least two increasing finite values "
+                                           f"[m/s], got {vg.tolist()!r}")
             shape = (tg.size, yg.size, vg.size)
         for name in ("amax", "vmax"):
             m = getattr(self, name)
             if m.shape != shape:
-                raise ValueError(f"{name} must have shape {shape}, got {m.shape}")
+                raise InputError(name, f"must have shape {shape}, got {m.shape}")
             if not np.all(np.isfinite(m)) or not np.all(m > 0):
-                raise ValueError(f"{name} must hold finite positive values")
+                raise InputError(name, "must hold finite positive values")
         cols = 6 if self.v_grid is None else 7
         if self.pareto.size and (self.pareto.ndim != 2 or self.pareto.shape[1] != cols):
-            raise ValueError(f"pareto must have shape (m, {cols}), got {self.pareto.shape}")
+            raise InputError("pareto", f"must have shape (m, {cols}), got {self.pareto.shape}")
         object.__setattr__(self, "_tg", self.t_grid.tolist())
         object.__setattr__(self, "_yg", self.y_grid.tolist())
         if self.v_grid is None:
@@ -194,11 +195,11 @@ class PEOSTables:
     def from_dict(cls, data: object, source: str = "tables") -> PEOSTables:
         """Build from :meth:`to_dict` output; problems raise ``ValueError`` naming ``source``."""
         if not isinstance(data, dict) or data.get("kind") != _KIND:
-            raise ValueError(f"{source} is not an eomotion PEOS table file")
+            raise InputError(source, "is not an eomotion PEOS table file")
         version = data.get("version")
         if version not in _READS or isinstance(version, bool):
-            raise ValueError(f"{source} has version {version!r}; this eomotion reads versions "
-                             f"{', '.join(map(str, _READS))}")
+            raise InputError(source, f"has version {version!r}; this eomotion reads versions "
+                                     f"{', '.join(map(str, _READS))}")
         three = version == 2
         cols = 7 if three else 6
         arrays = {}
@@ -209,23 +210,23 @@ class PEOSTables:
                 if key == "pareto":
                     arrays[key] = np.zeros((0, cols))
                     continue
-                raise ValueError(f"{source} lacks key {key!r}")
+                raise InputError(source, f"lacks key {key!r}")
             arrays[key] = _numbers(source, key, data[key], ndim)
         meta = data.get("meta", {})
         if not isinstance(meta, dict):  # a bad file is a bad value, not a programming error
-            raise ValueError(
-                f"{source}: key 'meta' must be an object, got {type(meta).__name__} "
+            raise InputError(source,
+                f": key 'meta' must be an object, got {type(meta).__name__} "
                 f"{meta!r:.40}")
         for key in ("settings", "axis", "power_model"):
             if meta.get(key) is not None and not isinstance(meta[key], dict):
-                raise ValueError(f"{source}: key 'meta.{key}' must be an object, got "
-                                 f"{type(meta[key]).__name__} {meta[key]!r:.40}")
+                raise InputError(source, f": key 'meta.{key}' must be an object, got "
+                                         f"{type(meta[key]).__name__} {meta[key]!r:.40}")
         if arrays["pareto"].size == 0:
             arrays["pareto"] = np.zeros((0, cols))
         try:
             return cls(meta=meta, **arrays)
         except (ValueError, TypeError) as exc:
-            raise ValueError(f"{source}: {exc}") from None
+            raise InputError(source, f": {exc}") from None
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> PEOSTables:
@@ -279,12 +280,12 @@ def _numbers(source: str, key: str, value: object, ndim: int) -> np.ndarray:
     if not empty_ok and not ok(value, ndim):
         what = {1: "a list of numbers", 2: "a list of lists of numbers"}.get(
             ndim, "a list of lists of lists of numbers")
-        raise ValueError(f"{source}: key {key!r} must be {what}")
+        raise InputError(source, f": key {key!r} must be {what}")
     try:
         return np.array(value, dtype=float)
     except ValueError:
-        raise ValueError(f"{source}: key {key!r} must be rectangular (rows of equal "
-                         f"length)") from None
+        raise InputError(source, f": key {key!r} must be rectangular (rows of equal "
+                                 f"length)") from None
 
 
 def _cell(grid: list[float], x: float) -> tuple[int, float]:

@@ -35,6 +35,7 @@ import numpy as np
 from eomotion.core import _checks
 from eomotion.core._io import read_json, write_json
 from eomotion.core.axis import ARRIVAL_TOL, Axis
+from eomotion.core.errors import InputError
 from eomotion.core.power import PowerModel
 from eomotion.generators.peos.tables import PEOSTables
 from eomotion.generators.ptos import ptos_accel, ptos_constants
@@ -101,37 +102,37 @@ class TuneSettings:
             object.__setattr__(self, name, _checks.integer(name, getattr(self, name),
                                                            lo=least))
         if self.generations * self.population < self.neighbours:
-            raise ValueError(
-                f"generations × population must be >= neighbours = {self.neighbours} (the "
+            raise InputError("generations",
+                f"× population must be >= neighbours = {self.neighbours} (the "
                 f"averaging needs that many Pareto points), got {self.generations} × "
                 f"{self.population}")
         for name in ("amax_bounds", "vmax_bounds", "ydes_bounds"):
             lo, hi = (_checks.positive(name, x) for x in getattr(self, name))
             if lo >= hi:
-                raise ValueError(f"{name} must be (low, high) with 0 < low < high, "
-                                 f"got {getattr(self, name)!r}")
+                raise InputError(name, f"must be (low, high) with 0 < low < high, "
+                                       f"got {getattr(self, name)!r}")
         _checks.positive("t_max", self.t_max)
         for name in ("t_grid", "y_grid"):
             g = getattr(self, name)
             if len(g) < 2 or any(b <= a for a, b in itertools.pairwise(g)):
-                raise ValueError(f"{name} must be at least two increasing values, got {g!r}")
+                raise InputError(name, f"must be at least two increasing values, got {g!r}")
         if self.v_grid is not None:
             g = tuple(_checks.finite("v_grid", x) for x in self.v_grid)
             if len(g) < 2 or any(b <= a for a, b in itertools.pairwise(g)):
-                raise ValueError(f"v_grid must be None or at least two increasing values "
-                                 f"[m/s], got {self.v_grid!r}")
+                raise InputError("v_grid", f"must be None or at least two increasing values "
+                                           f"[m/s], got {self.v_grid!r}")
             object.__setattr__(self, "v_grid", g)
 
     def check_axis(self, axis: Axis) -> None:
         """Raise if the bounds or the start velocities exceed the axis limits."""
         if self.amax_bounds[1] > axis.amax or self.vmax_bounds[1] > axis.vmax:
-            raise ValueError(
-                f"amax_bounds and vmax_bounds must stay within the axis limits "
+            raise InputError("amax_bounds",
+                f"and vmax_bounds must stay within the axis limits "
                 f"({axis.amax:g} m/s², {axis.vmax:g} m/s), got {self.amax_bounds!r}, "
                 f"{self.vmax_bounds!r}")
         if self.v_grid is not None and max(abs(v) for v in self.v_grid) > axis.vmax:
-            raise ValueError(f"v_grid must stay within ±{axis.vmax:g} m/s (the axis' v̂), "
-                             f"got {self.v_grid!r}")
+            raise InputError("v_grid", f"must stay within ±{axis.vmax:g} m/s (the axis' v̂), "
+                                       f"got {self.v_grid!r}")
 
     @property
     def slices(self) -> tuple[float, ...]:
@@ -343,9 +344,10 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
         if ck is None or not ck.exists():
             raise
         ck.unlink()
-        raise ValueError(f"{exc}; the checkpoint {str(ck)!r} of this finished run was removed "
-                         f"(resuming it would fail the same way): run again with more "
-                         f"generations or a larger population") from None
+        raise InputError("settings", message=(
+            f"{exc}; the checkpoint {str(ck)!r} of this finished run was removed "
+            f"(resuming it would fail the same way): run again with more "
+            f"generations or a larger population")) from None
 
 
 def _slice_seed(seed: int, i: int, v0: float) -> int:
@@ -484,11 +486,11 @@ def _load_checkpoint(path: Path, settings: TuneSettings, seed: int, archive: Arc
     data = read_json(path, "checkpoint")
     if (not isinstance(data, dict) or data.get("kind") != _CHECKPOINT_KIND
             or data.get("version") != _CHECKPOINT_VERSION):
-        raise ValueError(f"checkpoint {str(path)!r} is not a checkpoint of this eomotion; "
-                         f"remove it to start afresh")
+        raise InputError("checkpoint", f"{str(path)!r} is not a checkpoint of this eomotion; "
+                                       f"remove it to start afresh")
     if data.get("seed") != seed or data.get("settings") != _settings_dict(settings):
-        raise ValueError(f"checkpoint {str(path)!r} belongs to another run (settings or seed "
-                         f"differ); remove it or run with the same arguments")
+        raise InputError("checkpoint", f"{str(path)!r} belongs to another run (settings or seed "
+                                       f"differ); remove it or run with the same arguments")
     try:
         x = np.array(data["archive_X"], dtype=float).reshape(-1, 4)
         f = np.array(data["archive_F"], dtype=float).reshape(-1, 3)
@@ -504,8 +506,8 @@ def _load_checkpoint(path: Path, settings: TuneSettings, seed: int, archive: Arc
         if missing:
             raise KeyError(", ".join(missing))
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"checkpoint {str(path)!r} is damaged ({exc}); remove it to start "
-                         f"afresh") from None
+        raise InputError("checkpoint", f"{str(path)!r} is damaged ({exc}); remove it to start "
+                                       f"afresh") from None
     archive.add(x, f, np.ones(len(x), dtype=bool))
     return data
 
