@@ -62,11 +62,10 @@ def add_parser(sub: Any) -> None:
 
 
 def command(args: argparse.Namespace) -> int:
-    """Run ``eomotion rally``."""
+    """Run ``eomotion rally``: check every input, play, write the results and the report."""
     from tqdm import tqdm
 
     from eomotion.badminton.play import (
-        GENERATOR_NAMES,
         check_output_folder,
         format_table,
         new_output_folder,
@@ -74,43 +73,11 @@ def command(args: argparse.Namespace) -> int:
         write_results,
     )
     from eomotion.badminton.rally import RallySettings
-    from eomotion.core._io import dumps_json
-    from eomotion.generators import GeneratorSpec
-    from eomotion.generators.registry import is_compiled
 
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,
                              vision=args.vision)
-    names = list(dict.fromkeys(n.strip() if is_compiled(n.strip()) else n.strip().upper()
-                               for n in args.generators.split(",") if n.strip()))
-    unknown = [n for n in names if n not in GENERATOR_NAMES and not is_compiled(n)]
-    if not names or unknown:
-        raise InputError("--generators", message=(
-            f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
-            f"compiled:DIR, got {args.generators!r}"))
-    if args.adapt and "EOMPC" not in names:  # as move --adapt: never a flag that does nothing
-        raise InputError("--adapt", message=(
-            f"--adapt needs EOMPC in --generators (the generator with a power "
-            f"model to adapt), got --generators {args.generators}"))
-    for name in names:
-        if is_compiled(name):  # an export that is not built fails now, not in a worker
-            from eomotion.export.compiled import Compiled
-
-            Compiled(name.split(":", 1)[1]).close()
-    # everything a worker would read is checked here, before any simulation
-    if "PEOS" in names:  # the file, and the axis
-        GeneratorSpec("peos", tables=_tables(args.tables, "--tables", note=True)).build()
-    elif args.tables is not None:
-        _tables(args.tables, "--tables")
-    _power(args.power_model).check_spends(
-        "the default power model" if args.power_model is None
-        else f"--power-model {args.power_model!r}")
-    if args.drift is not None:
-        from eomotion.core.drift import Drift
-
-        Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
-    if "EOMPC" in names and args.power_model is not None:
-        # a model EOMPC refuses fails now
-        GeneratorSpec("eompc", power=_power(args.power_model)).build()
+    names = _generator_names(args)
+    _check_inputs(args, names)
     out = Path(args.out) if args.out is not None else new_output_folder()
     check_output_folder(out, force=args.force)
     bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",
@@ -131,17 +98,7 @@ def command(args: argparse.Namespace) -> int:
         return 130
     finally:
         bar.close()
-    s = result.summary
-    brief = dumps_json({"hits": s["hits"], "seed": s["seed"], **{
-        k: s.get(k) for k in ("settings", "drift", "adapt", "power_model", "paper_comparable",
-                              "not_comparable")}, "generators": {
-        name: {k: g.get(k) for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
-                                     "max_abs_error_m", "fallback_steps", "gap_to_bound",
-                                     "loss_gap_to_bound", "limit_violations",
-                                     "paper_energy_kJ", "paper_missed_hits", "estimate",
-                                     "estimate_std", "true_model_end")
-               if k in g}
-        for name, g in s["generators"].items()}}, indent=None)
+    brief = _brief(result.summary)
     folder = write_results(result, out, force=args.force)
     if args.json:
         print(brief)
@@ -149,3 +106,69 @@ def command(args: argparse.Namespace) -> int:
         print(format_table(result.summary, result.run_time_s))
         print(f"\nresults and report: {folder / 'report.html'}")
     return 0
+
+
+def _generator_names(args: argparse.Namespace) -> list[str]:
+    """The generators of ``--generators``, each once, in order (upper case, ``compiled:DIR``
+    as given)."""
+    from eomotion.badminton.play import GENERATOR_NAMES
+    from eomotion.generators.registry import is_compiled
+
+    names = list(dict.fromkeys(n.strip() if is_compiled(n.strip()) else n.strip().upper()
+                               for n in args.generators.split(",") if n.strip()))
+    unknown = [n for n in names if n not in GENERATOR_NAMES and not is_compiled(n)]
+    if not names or unknown:
+        raise InputError("--generators", message=(
+            f"--generators must list some of {', '.join(GENERATOR_NAMES)} or "
+            f"compiled:DIR, got {args.generators!r}"))
+    if args.adapt and "EOMPC" not in names:  # as move --adapt: never a flag that does nothing
+        raise InputError("--adapt", message=(
+            f"--adapt needs EOMPC in --generators (the generator with a power "
+            f"model to adapt), got --generators {args.generators}"))
+    return names
+
+
+def _check_inputs(args: argparse.Namespace, names: list[str]) -> None:
+    """Everything a worker would read, checked here before any simulation: a bad file or
+    setting fails in one line now, not in a worker process."""
+    from eomotion.generators import GeneratorSpec
+    from eomotion.generators.registry import is_compiled
+
+    for name in names:
+        if is_compiled(name):  # an export that is not built fails now, not in a worker
+            from eomotion.export.compiled import Compiled
+
+            Compiled(name.split(":", 1)[1]).close()
+    if "PEOS" in names:  # the file, and the axis
+        GeneratorSpec("peos", tables=_tables(args.tables, "--tables", note=True)).build()
+    elif args.tables is not None:
+        _tables(args.tables, "--tables")
+    _power(args.power_model).check_spends(
+        "the default power model" if args.power_model is None
+        else f"--power-model {args.power_model!r}")
+    if args.drift is not None:
+        from eomotion.core.drift import Drift
+
+        Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
+    if "EOMPC" in names and args.power_model is not None:
+        # a model EOMPC refuses fails now
+        GeneratorSpec("eompc", power=_power(args.power_model)).build()
+
+
+_BRIEF_KEYS = ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m", "max_abs_error_m",
+               "fallback_steps", "gap_to_bound", "loss_gap_to_bound", "limit_violations",
+               "paper_energy_kJ", "paper_missed_hits", "estimate", "estimate_std",
+               "true_model_end")
+"""The per-generator figures ``rally --json`` prints (all of them are in summary.json)."""
+
+
+def _brief(s: dict[str, Any]) -> str:
+    """``rally --json``'s one line: the summary's settings and each generator's figures (NaN
+    refused before anything is written)."""
+    from eomotion.core._io import dumps_json
+
+    return dumps_json({"hits": s["hits"], "seed": s["seed"], **{
+        k: s.get(k) for k in ("settings", "drift", "adapt", "power_model", "paper_comparable",
+                              "not_comparable")}, "generators": {
+        name: {k: g.get(k) for k in _BRIEF_KEYS if k in g}
+        for name, g in s["generators"].items()}}, indent=None)
