@@ -279,8 +279,9 @@ class _Capped(io.RawIOBase):
         view = memoryview(buffer).cast("B")[:self._left + 1]
         n = self._fh.readinto(view) or 0
         if n > self._left:
-            raise ValueError(f"{self._what} {self._shown} is larger than "
-                             f"{_megabytes(self._limit)}, the most an input file may be")
+            raise InputError(self._what, f"{self._shown} is larger than "
+                                         f"{_megabytes(self._limit)}, the most an input file "
+                                         f"may be")
         self._left -= n
         return n
 

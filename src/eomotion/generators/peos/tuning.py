@@ -553,8 +553,8 @@ def spatial_average(x: np.ndarray, f: np.ndarray, settings: TuneSettings, *,
         raise ValueError("x has a start-velocity column but settings.v_grid is None")
     k = settings.neighbours
     if x.shape[0] < k:
-        raise ValueError(f"the Pareto set must have at least neighbours = {k} points, "
-                         f"got {x.shape[0]}")
+        raise InputError("settings", message=f"the Pareto set must have at least neighbours = "
+                                              f"{k} points, got {x.shape[0]}")
     tg, yg = np.array(settings.t_grid), np.array(settings.y_grid)
     vg = np.array(settings.v_grid if three else (0.0,))
     t_pts, y_pts = f[:, 1], x[:, 2]
