@@ -101,7 +101,9 @@ def pip_command(version: str) -> str:
 
 
 def _hint(version: str, name: Namer) -> str:
-    return (f"fetch them with `{pip_command(version)}` and point {name('daqp_src')} at DIR "
+    point = name("daqp_src")  # the library's name says the command line's option beside it
+    point += "" if point.startswith("--") else " (--daqp-src)"
+    return (f"fetch them with `{pip_command(version)}` and point {point} at DIR "
             f"or the unpacked daqp-{version}")
 
 
