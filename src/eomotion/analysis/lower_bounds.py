@@ -63,6 +63,7 @@ import numpy as np
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
 from eomotion.core.power import PowerModel
+from eomotion.core.errors import InputError
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
 _EXACT_MAX_WH = 5.0  # ωh above which the Cauchy–Schwarz form replaces the exact one
@@ -114,7 +115,7 @@ def cosh_bound(power: PowerModel, distance: float, duration: float
     if d == 0.0:
         return 0.0, 0.0, 0.0
     if not (power.c3 > 0.0 and power.c1 > 0.0):
-        raise ValueError("the cosh bound needs c1 > 0 and c3 > 0")
+        raise _checks.InputError("power", message="the cosh bound needs c1 > 0 and c3 > 0")
     w = math.sqrt(power.c1 / power.c3)
     x = w * duration / 2.0
     denom = (2.0 / w) * _x_minus_tanh(x)  # = T − (2/ω) tanh(ωT/2) > 0
@@ -372,7 +373,8 @@ def window_bound(axis: Axis, power: PowerModel, y0: float, v0: float, duration: 
     if band is not None:
         t_s, b_lo, b_hi = (float(x) for x in band)
         if not 0.0 <= t_s <= duration:
-            raise ValueError(f"band time must be within [0, {duration:g}] s, got {t_s!r}")
+            raise _checks.InputError("band", message=f"band time must be within [0, "
+                                                     f"{duration:g}] s, got {t_s!r}")
         if t_s <= 0.0 and not b_lo <= y0 <= b_hi:  # scored at the start, and missed
             return WindowBound(False, math.inf, np.zeros(0), np.zeros(0), np.zeros(0))
         band = None if t_s <= 0.0 else (t_s, b_lo, b_hi)
@@ -405,7 +407,7 @@ def _checked_window(power: PowerModel, y0: float, v0: float, duration: float, st
     and an int."""
     c1, c3 = power.c1, power.c3
     if not (c1 >= 0.0 and c3 >= 0.0):
-        raise ValueError(f"the bound needs c1 >= 0 and c3 >= 0, got c1 = {c1!r}, c3 = {c3!r}")
+        raise InputError("power", message=f"the bound needs c1 >= 0 and c3 >= 0, got c1 = {c1!r}, c3 = {c3!r}")
     y0, v0 = _checks.finite("y0", y0), _checks.finite("v0", v0)
     duration = _checks.positive("duration", duration)
     step = _checks.positive("step", step)

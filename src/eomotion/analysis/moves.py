@@ -27,6 +27,7 @@ import numpy as np
 
 from eomotion.analysis.metrics import MoveMetrics, move_metrics
 from eomotion.core import _checks
+from eomotion.core.errors import InputError
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators.registry import GeneratorSpec
@@ -181,9 +182,9 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     gen: Any = spec.build(adapt=adapt)
     observer = adapt if callable(getattr(adapt, "observe", None)) else None
     if deadline is not None:
-        deadline = _checks.within(f"deadline (at least one {gen.dt * 1e3:g} ms period of "
-                                  f"{spec.label})", deadline, max(gen.dt, loop.dt),
-                                  MAX_WINDOW_S, "s")
+        deadline = _checks.within("deadline", deadline, max(gen.dt, loop.dt), MAX_WINDOW_S,
+                                  "s", note=f"(at least one {gen.dt * 1e3:g} ms period of "
+                                            f"{spec.label})")
     window = _move_window(model, y0, v0, target, deadline, window)
     with np.errstate(all="ignore"):  # a diverging loop is reported below, in one line
         trace = simulate(gen, target, duration=window, y0=y0, v0=v0, deadline=deadline,
@@ -221,11 +222,12 @@ def _plant_for(plant: Plant | None, model: AxisModel, adaptive: bool) -> Plant:
     assert plant.model is not None
     limits = (plant.model.amax, plant.model.vmax, plant.model.ymax)
     if limits != (model.amax, model.vmax, model.ymax):
-        raise ValueError(f"plant: its limits (amax, vmax, ymax) = {limits} differ from the "
-                         f"axis' {(model.amax, model.vmax, model.ymax)}: the limits are the "
-                         f"axis', give the same in both")
+        raise InputError("plant", (
+            f": its limits (amax, vmax, ymax) = {limits} differ from the "
+            f"axis' {(model.amax, model.vmax, model.ymax)}: the limits are the "
+            f"axis', give the same in both"))
     if adaptive and not (model.is_rigid and plant.model.is_rigid):
-        raise ValueError("adapt: adaptive EOMPC runs on the rigid axis and plant only")
+        raise InputError("adapt", ": adaptive EOMPC runs on the rigid axis and plant only")
     return plant
 
 
@@ -237,16 +239,17 @@ def _move_window(model: AxisModel, y0: float, v0: float, target: float,
     if window is not None:
         window = _checks.within("window", window, 1e-3, MAX_WINDOW_S, "s")
         if deadline is not None and window < deadline:
-            raise ValueError(f"window must be >= the deadline ({deadline:g} s) so that the "
-                             f"error at the deadline is measured, got {window:g}")
+            raise InputError("window", f"must be >= the deadline ({deadline:g} s) so that the "
+                                       f"error at the deadline is measured, got {window:g}")
         return window
     window = max(deadline or 0.0, t_opt) + SETTLE_MARGIN_S
     if window > MAX_WINDOW_S:
-        raise ValueError(
+        raise InputError("window", say=lambda n: (
             f"the time-optimal move from {y0:g} to {target:g} m takes {t_opt:.4g} s with "
-            f"amax {model.amax:g} m/s² and vmax {model.vmax:g} m/s, longer than the "
-            f"{MAX_WINDOW_S:g} s a move may simulate: raise amax or vmax, or give a "
-            f"window (<= {MAX_WINDOW_S:g} s) to simulate only its start")
+            f"{n('amax')} {model.amax:g} m/s² and {n('vmax')} {model.vmax:g} m/s, longer "
+            f"than the {MAX_WINDOW_S:g} s a move may simulate: raise {n('amax')} or "
+            f"{n('vmax')}, or give {n('window')} (<= {MAX_WINDOW_S:g} s) to simulate only "
+            f"its start"))
     return window
 
 
@@ -254,10 +257,10 @@ def _check_converged(trace: Trace, plant: Plant, loop: Loop) -> None:
     """A ``ValueError`` in one line if the closed loop diverged (an unstable loop)."""
     if not (np.all(np.isfinite(trace.y)) and np.all(np.isfinite(trace.energy))
             and np.all(np.abs(trace.y) < 1e6)):
-        raise ValueError(
-            f"the closed loop diverged: mass_ratio {plant.mass_ratio:g} with bandwidth_hz "
-            f"{loop.bandwidth_hz:g} Hz is unstable at the {1 / loop.dt:g} Hz loop rate (a "
-            f"light plant needs a lower bandwidth)")
+        raise InputError("plant", say=lambda n: (
+            f"the closed loop diverged: {n('mass_ratio')} {plant.mass_ratio:g} with "
+            f"{n('bandwidth_hz')} {loop.bandwidth_hz:g} Hz is unstable at the {1 / loop.dt:g} Hz "
+            f"loop rate (a light plant needs a lower bandwidth)"))
 
 
 def _bound_of_move(model: AxisModel, plant_model: AxisModel, power: PowerModel, dt: float,

@@ -48,6 +48,7 @@ from eomotion.generators.base import Status
 from eomotion.generators.registry import GeneratorSpec
 from eomotion.loop.sim import Trace, simulate
 from eomotion.metering import EnergyMeter, WindowEnergy
+from eomotion.core.errors import InputError
 
 MISS_TOL = 0.03
 """A hit is missed when the error at the hit time exceeds this [m]."""
@@ -98,14 +99,14 @@ class RallySettings:
     def __post_init__(self) -> None:
         if isinstance(self.hits, bool) or not isinstance(self.hits, int) or \
                 not 1 <= self.hits <= MAX_HITS:
-            raise ValueError(f"hits must be an integer in [1, {MAX_HITS}], got {self.hits!r}")
+            raise _checks.InputError("hits", f"must be an integer in [1, {MAX_HITS}], got {self.hits!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+            raise _checks.InputError("seed", f"must be an integer >= 0, got {self.seed!r}")
         _checks.within("homing_time", self.homing_time, 0.2, 10.0, "s")
         lo, hi = (_checks.positive("pause", p) for p in self.pause)
         if not self.homing_time + 0.5 <= lo <= hi:
-            raise ValueError(f"pause must be (low, high) with homing_time + 0.5 <= low <= high,"
-                             f" got {self.pause!r}")
+            raise _checks.InputError("pause", f"must be (low, high) with homing_time + 0.5 <= low <= high,"
+                                      f" got {self.pause!r}")
         _checks.within("home", self.home, -1.0, 1.0, "m")
         regime(self.vision)
 
@@ -217,7 +218,7 @@ def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=m
     from eomotion.generators.registry import plain_names
 
     if not isinstance(name, str) or name != name.upper() or name.lower() not in plain_names():
-        raise ValueError(f"generator must be one of "
+        raise _checks.InputError("generator", f"must be one of "
                          f"{', '.join(n.upper() for n in plain_names())}, got {name!r}")
     model = as_model(axis)
     if math.isfinite(jmax):
@@ -293,7 +294,7 @@ def _build(generator: str | GeneratorSpec, run: RunSettings,
         given = [k for k in ("axis", "tables", "model_power") if getattr(run, k) is not None] \
             + (["jmax"] if run.jmax != math.inf else [])
         if given:
-            raise ValueError(f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
+            raise InputError(given[0], message=f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
         spec = generator.with_defaults(power=run.power)  # a power-model objective: the meter's
         return _Timed(make() if make is not None else spec.build()), spec.axis.axis(), spec.label
     axis = run.axis if run.axis is not None else Axis()
@@ -412,7 +413,7 @@ def hit_window_bound(hit: Hit, settings: RallySettings, axis: Axis, power: Power
     box: tuple[float, float, float, float] | None
     if isinstance(end, str):
         if end != "settled":
-            raise ValueError(f"end must be 'settled', None or a box, got {end!r}")
+            raise _checks.InputError("end", f"must be 'settled', None or a box, got {end!r}")
         box = (home - REST_Y, home + REST_Y, -REST_V, REST_V)
     else:
         box = end

@@ -12,6 +12,8 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+PERMITS = {"overwrite": "--force", "force": "--force"}
+"""The library's arguments that permit replacing what exists, as every command's option."""
 COMPILED_PREFIX = "compiled:"
 """``--generator compiled:DIR``: the built C of the export in DIR."""
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from eomotion.core.errors import InputError
+
 
 def _with_compiled() -> None:
     """Register ``compiled:DIR`` (:mod:`eomotion.export.compiled`): the registry's entry point
@@ -40,4 +42,4 @@ def _model_file(path: str, option: str) -> Any:
     try:
         return AxisModel.load(path)
     except ValueError as exc:
-        raise ValueError(f"{option}: {exc}") from None
+        raise InputError(option, f": {exc}") from None

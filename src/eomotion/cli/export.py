@@ -9,6 +9,14 @@ from typing import Any
 
 from eomotion.cli._args import _command, _path, export_choices
 from eomotion.cli._inputs import _model_file, _power, _tables
+from eomotion.core.errors import InputError
+
+OPTIONS: dict[str, str] = {
+    "out": "--out", "daqp_src": "--daqp-src", "precision": "--precision",
+    "power": "--power-model", "tables": "--tables", "axis": "--axis", "n_max": "--n-max",
+}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
 
 def add_parser(sub: Any) -> None:
@@ -40,7 +48,7 @@ def add_parser(sub: Any) -> None:
     e.add_argument("--build", action="store_true",
                    help="also build it with CMake into DIR/build")
     e.add_argument("--json", action="store_true", help="print one JSON object")
-    e.set_defaults(func=command)
+    e.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -61,21 +69,22 @@ def command(args: argparse.Namespace) -> int:
         return " and ".join(which(lambda g: g.exports and g.takes(option)))
 
     if args.power_model is not None and not entry.takes("power"):
-        raise ValueError(f"--power-model: only {only('power')} has a power model, got "
+        raise InputError("--power-model", message=f"--power-model: only {only('power')} has a power model, got "
                          f"--generator {gen}")
     if args.tables is not None and not entry.takes("tables"):
-        raise ValueError(f"--tables: only {only('tables')} has lookup tables, got "
+        raise InputError("--tables", message=f"--tables: only {only('tables')} has lookup tables, got "
                          f"--generator {gen}")
     model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
     if not model.is_rigid:
-        raise ValueError(f"--axis: export writes generators on the rigid axis only, got a "
-                         f"{model.kind} model")
+        raise InputError("--axis", message=(
+            f"--axis: export writes generators on the rigid axis only, got a "
+            f"{model.kind} model"))
     power = None if args.power_model is None else _power(args.power_model)
     tables = _tables(args.tables, "--tables", note=True) if entry.takes("tables") else None
     spec = GeneratorSpec(gen, model).with_defaults(power=power, tables=tables)
     t0 = time.perf_counter()
     if args.n_max is not None and not entry.takes("blocking"):
-        raise ValueError(f"--n-max: only {only('blocking')} have horizons of blocks, got "
+        raise InputError("--n-max", message=f"--n-max: only {only('blocking')} have horizons of blocks, got "
                          f"--generator {gen}")
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
                  force=args.force, n_max=args.n_max)

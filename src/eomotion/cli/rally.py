@@ -11,6 +11,15 @@ from typing import Any
 
 from eomotion.cli._args import _command, _finite, _finite_or_inf, _int_at_least, _path
 from eomotion.cli._inputs import _power, _tables, _with_compiled
+from eomotion.cli._inputs import _power, _tables
+from eomotion.core.errors import InputError
+
+OPTIONS: dict[str, str] = {
+    "hits": "--hits", "seed": "--seed", "homing_time": "--homing", "jmax": "--jmax",
+    "workers": "--workers", "out": "--out",
+}
+"""The library's argument names this command passes an option to, by the option's name (an
+:class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
 
 def add_parser(sub: Any) -> None:
@@ -53,11 +62,11 @@ def add_parser(sub: Any) -> None:
     r.add_argument("--vision", default="default", choices=tuple(REGIMES),
                    help="vision regime: default (benign), paper (estimates from the "
                         "opponent's hit on, as the paper describes), poor (docs/rally.md)")
-    r.set_defaults(func=command)
+    r.set_defaults(func=command, option_of=OPTIONS)
 
 
 def command(args: argparse.Namespace) -> int:
-    """Run ``eomotion rally``."""
+    """Run ``eomotion rally``: check every input, play, write the results and the report."""
     from tqdm import tqdm
 
     from eomotion.badminton.play import (
@@ -75,40 +84,8 @@ def command(args: argparse.Namespace) -> int:
     _with_compiled()
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,
                              vision=args.vision)
-    known = generator_names()
-    names = list(dict.fromkeys(n.strip() if has_argument(n.strip()) else n.strip().upper()
-                               for n in args.generators.split(",") if n.strip()))
-    unknown = [n for n in names if n not in known and not has_argument(n)]
-    if not names or unknown:
-        raise ValueError(f"--generators must list some of {', '.join(known)} or "
-                         f"compiled:DIR, got {args.generators!r}")
-    if args.adapt and not any(info(n).adapts for n in names):
-        # as move --adapt: never a flag that does nothing
-        takers = " or ".join(n.upper() for n in which(lambda g: g.adapts))
-        raise ValueError(f"--adapt needs {takers} in --generators (the generator with a "
-                         f"power model to adapt), got --generators {args.generators}")
-    for name in names:
-        if has_argument(name):  # an export that is not built fails now, not in a worker
-            close = getattr(GeneratorSpec(name).build(), "close", None)
-            if callable(close):
-                close()
-    # everything a worker would read is checked here, before any simulation
-    with_tables = [n for n in names if info(n).takes("tables")]
-    for name in with_tables:  # the file, and the axis
-        GeneratorSpec(name, tables=_tables(args.tables, "--tables", note=True)).build()
-    if not with_tables and args.tables is not None:
-        _tables(args.tables, "--tables")
-    _power(args.power_model).check_spends(
-        "the default power model" if args.power_model is None
-        else f"--power-model {args.power_model!r}")
-    if args.drift is not None:
-        from eomotion.core.drift import Drift
-
-        Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
-    if args.power_model is not None:  # a model a generator's objective refuses fails now
-        for name in names:
-            if info(name).takes("power"):
-                GeneratorSpec(name, power=_power(args.power_model)).build()
+    names = _generator_names(args)
+    _check_inputs(args, names)
     out = Path(args.out) if args.out is not None else new_output_folder()
     check_output_folder(out, force=args.force)
     bar = tqdm(total=settings.hits * (1 + len(names)), desc="rally", unit="hit",
@@ -129,17 +106,7 @@ def command(args: argparse.Namespace) -> int:
         return 130
     finally:
         bar.close()
-    s = result.summary
-    brief = dumps_json({"hits": s["hits"], "seed": s["seed"], **{
-        k: s.get(k) for k in ("settings", "drift", "adapt", "power_model", "paper_comparable",
-                              "not_comparable")}, "generators": {
-        name: {k: g.get(k) for k in ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m",
-                                     "max_abs_error_m", "fallback_steps", "gap_to_bound",
-                                     "loss_gap_to_bound", "limit_violations",
-                                     "paper_energy_kJ", "paper_missed_hits", "estimate",
-                                     "estimate_std", "true_model_end")
-               if k in g}
-        for name, g in s["generators"].items()}}, indent=None)
+    brief = _brief(result.summary)
     folder = write_results(result, out, force=args.force)
     if args.json:
         print(brief)
@@ -147,3 +114,73 @@ def command(args: argparse.Namespace) -> int:
         print(format_table(result.summary, result.run_time_s))
         print(f"\nresults and report: {folder / 'report.html'}")
     return 0
+
+
+def _generator_names(args: argparse.Namespace) -> list[str]:
+    """The generators of ``--generators``, each once, in order (upper case, ``compiled:DIR``
+    as given)."""
+    from eomotion.badminton.play import generator_names
+    from eomotion.generators.registry import has_argument, info, which
+
+    known = generator_names()
+    names = list(dict.fromkeys(n.strip() if has_argument(n.strip()) else n.strip().upper()
+                               for n in args.generators.split(",") if n.strip()))
+    unknown = [n for n in names if n not in known and not has_argument(n)]
+    if not names or unknown:
+        raise InputError("--generators", message=(
+            f"--generators must list some of {', '.join(known)} or "
+            f"compiled:DIR, got {args.generators!r}"))
+    if args.adapt and not any(info(n).adapts for n in names):
+        # as move --adapt: never a flag that does nothing
+        takers = " or ".join(n.upper() for n in which(lambda g: g.adapts))
+        raise InputError("--adapt", message=(
+            f"--adapt needs {takers} in --generators (the generator with a "
+            f"power model to adapt), got --generators {args.generators}"))
+    return names
+
+
+def _check_inputs(args: argparse.Namespace, names: list[str]) -> None:
+    """Everything a worker would read, checked here before any simulation: a bad file or
+    setting fails in one line now, not in a worker process."""
+    from eomotion.generators.registry import GeneratorSpec, has_argument, info
+
+    for name in names:
+        if has_argument(name):  # an export that is not built fails now, not in a worker
+            close = getattr(GeneratorSpec(name).build(), "close", None)
+            if callable(close):
+                close()
+    with_tables = [n for n in names if info(n).takes("tables")]
+    for name in with_tables:  # the file, and the axis
+        GeneratorSpec(name, tables=_tables(args.tables, "--tables", note=True)).build()
+    if not with_tables and args.tables is not None:
+        _tables(args.tables, "--tables")
+    _power(args.power_model).check_spends(
+        "the default power model" if args.power_model is None
+        else f"--power-model {args.power_model!r}")
+    if args.drift is not None:
+        from eomotion.core.drift import Drift
+
+        Drift.parse(args.drift, 1.0)  # a bad spec fails before any simulation
+    if args.power_model is not None:  # a model a generator's objective refuses fails now
+        for name in names:
+            if info(name).takes("power"):
+                GeneratorSpec(name, power=_power(args.power_model)).build()
+
+
+_BRIEF_KEYS = ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m", "max_abs_error_m",
+               "fallback_steps", "gap_to_bound", "loss_gap_to_bound", "limit_violations",
+               "paper_energy_kJ", "paper_missed_hits", "estimate", "estimate_std",
+               "true_model_end")
+"""The per-generator figures ``rally --json`` prints (all of them are in summary.json)."""
+
+
+def _brief(s: dict[str, Any]) -> str:
+    """``rally --json``'s one line: the summary's settings and each generator's figures (NaN
+    refused before anything is written)."""
+    from eomotion.core._io import dumps_json
+
+    return dumps_json({"hits": s["hits"], "seed": s["seed"], **{
+        k: s.get(k) for k in ("settings", "drift", "adapt", "power_model", "paper_comparable",
+                              "not_comparable")}, "generators": {
+        name: {k: g.get(k) for k in _BRIEF_KEYS if k in g}
+        for name, g in s["generators"].items()}}, indent=None)

@@ -13,6 +13,7 @@ from typing import Any
 
 from eomotion.core import _checks
 from eomotion.core.power import PowerModel
+from eomotion.core.errors import InputError
 
 BACKENDS = ("daqp", "qpoases")
 """QP solvers of TOMPC and EOMPC."""
@@ -63,7 +64,7 @@ def _tables(name: str, value: Any) -> Any:
 
 def _backend(name: str, value: Any) -> str:
     if value not in BACKENDS:
-        raise ValueError(f"{name} must be one of {', '.join(BACKENDS)}, got {value!r}")
+        raise InputError(name, f"must be one of {', '.join(BACKENDS)}, got {value!r}")
     return str(value)
 
 
@@ -79,7 +80,7 @@ def _ts(name: str, value: Any) -> float:
 
 def _decode_power(data: Any) -> PowerModel:
     if not isinstance(data, dict):
-        raise ValueError(f"power must be a power model's dict, got {data!r}")
+        raise _checks.InputError("power", f"must be a power model's dict, got {data!r}")
     return PowerModel(**{k: data[k] for k in ("c0", "c1", "c2", "c3")})
 
 
@@ -101,7 +102,7 @@ def _decode_blocking(data: Any) -> Any:
     from eomotion.generators.mpc.blocking import Blocking
 
     if not isinstance(data, dict):
-        raise ValueError(f"blocking must be a Blocking's dict, got {data!r}")
+        raise _checks.InputError("blocking", f"must be a Blocking's dict, got {data!r}")
     fixed = data.get("fixed")
     return Blocking(**{**data, "fixed": None if fixed is None else tuple(fixed)})
 

@@ -17,7 +17,7 @@ and one call; here PTOS with its period as an option::
 
     def period(name, value):  # an option's check: the value kept, or an error naming it
         if not 0.0 < value <= 0.01:
-            raise ValueError(f"{name} must be in (0, 0.01] s, got {value!r}")
+            raise InputError(name, f"must be in (0, 0.01] s, got {value!r}")
         return float(value)
 
     register("ptos-slow", lambda model, **options: PTOS(model.axis(), **options),
@@ -70,6 +70,7 @@ from eomotion.core.axis import Axis
 from eomotion.core.models import KINDS, AxisModel, as_model
 from eomotion.generators._options import BACKEND, BACKENDS, BLOCKING, POWER, TABLES, TS, Option
 from eomotion.generators.base import Generator
+from eomotion.core.errors import InputError
 
 ENTRY_POINTS = "eomotion.generators"
 """The entry-point group of generators other packages register (loaded lazily)."""
@@ -127,18 +128,18 @@ def register(name: str, factory: Callable[..., Generator], *,
     """
     if not isinstance(name, str) or not name or name != name.lower() or not all(
             c.isalnum() or c == "-" for c in name):
-        raise ValueError(f"name must be lower-case letters, digits and '-', got {name!r}")
+        raise _checks.InputError("name", f"must be lower-case letters, digits and '-', got {name!r}")
     if name in _TABLE and not replace:
-        raise ValueError(f"name: a generator {name!r} is registered already")
+        raise _checks.InputError("name", f": a generator {name!r} is registered already")
     if not callable(factory):
-        raise TypeError(f"factory must be callable, got {type(factory).__name__}")
+        raise _checks.InputTypeError("factory", f"must be callable, got {type(factory).__name__}")
     if isinstance(kinds, str) or not kinds or any(k not in KINDS for k in kinds):
-        raise ValueError(f"kinds must be a tuple of {', '.join(KINDS)}, got {kinds!r}")
+        raise _checks.InputError("kinds", f"must be a tuple of {', '.join(KINDS)}, got {kinds!r}")
     accepts = dict(accepts or {})
     bad = [k for k, v in accepts.items() if not isinstance(k, str) or not isinstance(v, Option)
            or k in ("name", "axis")]
     if bad:
-        raise TypeError(f"accepts must map option names (not 'name' or 'axis') to Option, "
+        raise _checks.InputTypeError("accepts", f"must map option names (not 'name' or 'axis') to Option, "
                         f"got {bad!r}")
     if argument is not None and argument not in accepts:
         raise ValueError(f"argument {argument!r} must be one of the accepted options")
@@ -174,7 +175,7 @@ def _load_plugins() -> None:
 def _split(name: object) -> tuple[str, str | None]:
     """``NAME`` or ``NAME:ARG`` as (lower-case name, ARG or None)."""
     if not isinstance(name, str):
-        raise TypeError(f"generator must be a name, got {type(name).__name__} {name!r}")
+        raise _checks.InputTypeError("generator", f"must be a name, got {type(name).__name__} {name!r}")
     base, sep, arg = name.partition(":")
     return base.strip().lower(), (arg if sep else None)
 
@@ -185,7 +186,7 @@ def info(name: str) -> GeneratorInfo:
     if base not in _TABLE:
         _load_plugins()
     if base not in _TABLE:
-        raise ValueError(f"generator must be one of {', '.join(_choices())}, got {name!r}")
+        raise _checks.InputError("generator", f"must be one of {', '.join(_choices())}, got {name!r}")
     return _TABLE[base]
 
 
@@ -271,20 +272,20 @@ class GeneratorSpec:
         base, arg = _split(name)
         entry = info(name)
         if options is not None and not isinstance(options, Mapping):
-            raise TypeError(f"options must be a mapping of option names to values, got "
+            raise _checks.InputTypeError("options", f"must be a mapping of option names to values, got "
                             f"{type(options).__name__}")
         given = dict(options or {})
         clash = sorted(set(given) & set(more))
         if clash:
-            raise ValueError(f"{', '.join(clash)}: given twice, in options and as a keyword")
+            raise InputError(clash[0], message=f"{', '.join(clash)}: given twice, in options and as a keyword")
         given.update(more)
         given = {k: v for k, v in given.items() if v is not None}  # None: not given
         if arg is not None:
             if entry.argument is None:
-                raise ValueError(f"generator {name!r}: {entry.label} takes no argument "
+                raise InputError("generator", message=f"generator {name!r}: {entry.label} takes no argument "
                                  f"({base}, not {base}:…)")
             if entry.argument in given:
-                raise ValueError(f"generator {name!r}: give the {entry.argument} once, as "
+                raise InputError("generator", message=f"generator {name!r}: give the {entry.argument} once, as "
                                  f"{base}:{entry.argument.upper()} or as {entry.argument}, "
                                  f"not both")
             given[entry.argument] = arg
@@ -292,11 +293,11 @@ class GeneratorSpec:
             if given["jmax"] == math.inf:
                 del given["jmax"]
             else:
-                raise ValueError(_jmax_message(entry))
+                raise InputError("jmax", message=_jmax_message(entry))
         unknown = sorted(k for k in given if k not in entry.accepts)
         if unknown:
             took = ", ".join(entry.accepts) or "none"
-            raise ValueError(f"{', '.join(unknown)}: not an option of {entry.label} (it "
+            raise InputError(unknown[0], message=f"{', '.join(unknown)}: not an option of {entry.label} (it "
                              f"accepts: {took})" + (f"; {entry.hint}" if entry.hint else ""))
         stored = {}
         for key, opt in entry.accepts.items():
@@ -308,13 +309,13 @@ class GeneratorSpec:
                 continue
             stored[key] = value
         if axis is not None and not isinstance(axis, Axis | AxisModel):
-            raise TypeError(f"axis must be an Axis or an AxisModel, got "
+            raise _checks.InputTypeError("axis", f"must be an Axis or an AxisModel, got "
                             f"{type(axis).__name__}")
         model = as_model(axis)
         if entry.prepare is not None:
             model, stored = entry.prepare(model, stored)
         if not entry.plans_on(model.kind):
-            raise ValueError(f"axis: {entry.label} plans on {' or '.join(entry.kinds)} models "
+            raise _checks.InputError("axis", f": {entry.label} plans on {' or '.join(entry.kinds)} models "
                              f"only, got a {model.kind} model (TOMPC and EOMPC plan on any "
                              f"model)")
         object.__setattr__(self, "_name", entry.name)
@@ -353,7 +354,7 @@ class GeneratorSpec:
         does not accept it."""
         entry = self.info
         if key not in entry.accepts:
-            raise ValueError(f"{key}: not an option of {entry.label} (it accepts: "
+            raise InputError(key, message=f"{key}: not an option of {entry.label} (it accepts: "
                              f"{', '.join(entry.accepts) or 'none'})")
         return self._options.get(key, entry.accepts[key].default)
 
@@ -420,7 +421,7 @@ class GeneratorSpec:
         if adapt is None:
             return entry.factory(self._axis, **self._options)
         if not entry.adapts:
-            raise ValueError(f"adapt needs a generator with a power model to adapt "
+            raise _checks.InputError("adapt", f"needs a generator with a power model to adapt "
                              f"({', '.join(which(lambda g: g.adapts))}), got {self._name}")
         return entry.factory(self._axis, **self._options, adapt=adapt)
 
@@ -438,7 +439,7 @@ class GeneratorSpec:
         ``tables``, ``jmax`` and ``backend`` for every generator (at their defaults for those
         that do not take them, and Ruckig's jerk limit as ``jmax`` beside a rigid axis)."""
         if not isinstance(data, dict) or not isinstance(data.get("name"), str):
-            raise ValueError(f"a generator spec must be a dict with a 'name', got {data!r}")
+            raise InputError("data", message=f"a generator spec must be a dict with a 'name', got {data!r}")
         entry = info(data["name"])
         model = AxisModel.from_dict(data["axis"]) if data.get("axis") else AxisModel.rigid()
         options: dict[str, Any] = {}
@@ -459,7 +460,7 @@ class GeneratorSpec:
         try:
             return cls(data["name"], model, options)
         except ValueError as exc:
-            raise ValueError(f"generator spec: {exc}") from None
+            raise InputError(getattr(exc, "argument", "data"), message=f"generator spec: {exc}") from None
 
 
 _LEGACY = ("power", "tables", "jmax", "backend")
@@ -476,11 +477,11 @@ def _jerk_model(entry: GeneratorInfo, model: AxisModel, jmax: Any) -> AxisModel:
     if math.isinf(j) and j > 0:
         return model
     if not entry.plans_on("jerk_limited"):
-        raise ValueError(f"generator spec: {_jmax_message(entry)}")
+        raise InputError("jmax", message=f"generator spec: {_jmax_message(entry)}")
     if model.kind == "jerk_limited":
         j = min(j, model.jmax)
     elif not model.is_rigid:
-        raise ValueError(f"generator spec: jmax {j:g} beside a {model.kind} model")
+        raise InputError("jmax", message=f"generator spec: jmax {j:g} beside a {model.kind} model")
     return AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, j)
 
 

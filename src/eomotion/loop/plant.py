@@ -92,15 +92,17 @@ class Plant:
         if self.model is not None:
             _checks.instance("model", self.model, AxisModel)
             if self.model.acceleration is not None:
-                raise ValueError(f"model: a plant is driven by force; a {self.model.kind} model "
-                                 f"(input {self.model.input_name!r}) is a planning model, not "
-                                 f"a plant (use its rigid axis)")
+                raise _checks.InputError("model", (
+                    f": a plant is driven by force; a {self.model.kind} model "
+                    f"(input {self.model.input_name!r}) is a planning model, not "
+                    f"a plant (use its rigid axis)"))
             if not self.model.is_rigid and (self.viscous or self.coulomb
                                             or self.mass_ratio != 1.0):
-                raise ValueError(f"model: a {self.model.kind} plant takes no viscous or Coulomb "
-                                 f"friction and no mass error (got viscous = {self.viscous!r}, "
-                                 f"coulomb = {self.coulomb!r}, mass_ratio = "
-                                 f"{self.mass_ratio!r})")
+                raise _checks.InputError("model", (
+                    f": a {self.model.kind} plant takes no viscous or Coulomb "
+                    f"friction and no mass error (got viscous = {self.viscous!r}, "
+                    f"coulomb = {self.coulomb!r}, mass_ratio = "
+                    f"{self.mass_ratio!r})"))
 
     @property
     def nominal(self) -> bool:

@@ -76,11 +76,12 @@ class Loop:
         _checks.within("dt", self.dt, DT_RANGE[0], DT_RANGE[1], "s")
         _checks.positive("bandwidth_hz", self.bandwidth_hz)
         if not isinstance(self.integral, bool):
-            raise TypeError(f"integral must be a bool, got {type(self.integral).__name__} "
-                            f"{self.integral!r}")
+            raise _checks.InputTypeError("integral", (
+                f"must be a bool, got {type(self.integral).__name__} "
+                f"{self.integral!r}"))
         if self.bandwidth_hz * self.dt > 0.1:
-            raise ValueError(
-                f"bandwidth_hz must be <= {0.1 / self.dt:g} Hz at dt = {self.dt:g} s "
+            raise _checks.InputError("bandwidth_hz",
+                f"must be <= {0.1 / self.dt:g} Hz at dt = {self.dt:g} s "
                 f"(a tenth of the loop rate), got {self.bandwidth_hz!r}"
             )
 
@@ -207,8 +208,9 @@ def simulate(
         is its own.
     """
     if not isinstance(generator, Generator):
-        raise TypeError(f"generator must follow the Generator protocol (dt, axis, reset, "
-                        f"step), got {type(generator).__name__}")
+        raise _checks.InputTypeError("generator", (
+            f"must follow the Generator protocol (dt, axis, reset, "
+            f"step), got {type(generator).__name__}"))
     loop = _checks.instance("loop", loop, Loop, optional=True) or Loop()
     plant = _checks.instance("plant", plant, Plant, optional=True) or Plant()
     power = _checks.instance("power", power, PowerModel, optional=True) or PowerModel.table1()
@@ -216,18 +218,20 @@ def simulate(
     duration = _checks.positive("duration", duration)
     dt = loop.dt
     if duration / dt > MAX_STEPS:
-        raise ValueError(f"duration must be <= {MAX_STEPS * dt:g} s ({MAX_STEPS:g} loop steps "
-                         f"of {dt:g} s), got {duration!r}")
+        raise _checks.InputError("duration", (
+            f"must be <= {MAX_STEPS * dt:g} s ({MAX_STEPS:g} loop steps "
+            f"of {dt:g} s), got {duration!r}"))
     ratio = generator.dt / dt
     n_sub = round(ratio)
     if n_sub < 1 or abs(ratio - n_sub) > 1e-9 * ratio:
-        raise ValueError(
-            f"generator.dt must be a whole multiple of the loop period {dt:g} s, "
+        raise _checks.InputError("generator.dt",
+            f"must be a whole multiple of the loop period {dt:g} s, "
             f"got {generator.dt!r}"
         )
     if callable(target):
         if deadline is not None:
-            raise ValueError("deadline must be None when target is a schedule (it has its own)")
+            raise _checks.InputError("deadline", (
+                "must be None when target is a schedule (it has its own)"))
         command = target
     else:
         if deadline is not None:
@@ -239,8 +243,8 @@ def simulate(
     generator.reset(y0, v0)
     steps = max(1, round(duration / dt))
     if observer is not None and not callable(getattr(observer, "observe", None)):
-        raise TypeError(f"observer must have an observe(v, u) method, got "
-                        f"{type(observer).__name__}")
+        raise _checks.InputTypeError("observer", f"must have an observe(v, u) method, got "
+                                                 f"{type(observer).__name__}")
     model = getattr(generator, "setpoint_model", None)
     if not isinstance(model, AxisModel):
         model = as_model(ax)

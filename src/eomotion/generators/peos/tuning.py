@@ -36,6 +36,7 @@ from eomotion import metering
 from eomotion.core import _checks
 from eomotion.core._io import read_json, write_json
 from eomotion.core.axis import ARRIVAL_TOL, Axis
+from eomotion.core.errors import InputError
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import band_input
 from eomotion.generators.peos.tables import PEOSTables
@@ -103,37 +104,37 @@ class TuneSettings:
             object.__setattr__(self, name, _checks.integer(name, getattr(self, name),
                                                            lo=least))
         if self.generations * self.population < self.neighbours:
-            raise ValueError(
-                f"generations × population must be >= neighbours = {self.neighbours} (the "
+            raise InputError("generations",
+                f"× population must be >= neighbours = {self.neighbours} (the "
                 f"averaging needs that many Pareto points), got {self.generations} × "
                 f"{self.population}")
         for name in ("amax_bounds", "vmax_bounds", "ydes_bounds"):
             lo, hi = (_checks.positive(name, x) for x in getattr(self, name))
             if lo >= hi:
-                raise ValueError(f"{name} must be (low, high) with 0 < low < high, "
-                                 f"got {getattr(self, name)!r}")
+                raise InputError(name, f"must be (low, high) with 0 < low < high, "
+                                       f"got {getattr(self, name)!r}")
         _checks.positive("t_max", self.t_max)
         for name in ("t_grid", "y_grid"):
             g = getattr(self, name)
             if len(g) < 2 or any(b <= a for a, b in itertools.pairwise(g)):
-                raise ValueError(f"{name} must be at least two increasing values, got {g!r}")
+                raise InputError(name, f"must be at least two increasing values, got {g!r}")
         if self.v_grid is not None:
             g = tuple(_checks.finite("v_grid", x) for x in self.v_grid)
             if len(g) < 2 or any(b <= a for a, b in itertools.pairwise(g)):
-                raise ValueError(f"v_grid must be None or at least two increasing values "
-                                 f"[m/s], got {self.v_grid!r}")
+                raise InputError("v_grid", f"must be None or at least two increasing values "
+                                           f"[m/s], got {self.v_grid!r}")
             object.__setattr__(self, "v_grid", g)
 
     def check_axis(self, axis: Axis) -> None:
         """Raise if the bounds or the start velocities exceed the axis limits."""
         if self.amax_bounds[1] > axis.amax or self.vmax_bounds[1] > axis.vmax:
-            raise ValueError(
-                f"amax_bounds and vmax_bounds must stay within the axis limits "
+            raise InputError("amax_bounds",
+                f"and vmax_bounds must stay within the axis limits "
                 f"({axis.amax:g} m/s², {axis.vmax:g} m/s), got {self.amax_bounds!r}, "
                 f"{self.vmax_bounds!r}")
         if self.v_grid is not None and max(abs(v) for v in self.v_grid) > axis.vmax:
-            raise ValueError(f"v_grid must stay within ±{axis.vmax:g} m/s (the axis' v̂), "
-                             f"got {self.v_grid!r}")
+            raise InputError("v_grid", f"must stay within ±{axis.vmax:g} m/s (the axis' v̂), "
+                                       f"got {self.v_grid!r}")
 
     @property
     def slices(self) -> tuple[float, ...]:
@@ -340,9 +341,10 @@ def tune(settings: TuneSettings | None = None, *, axis: Axis | None = None,
         if ck is None or not ck.exists():
             raise
         ck.unlink()
-        raise ValueError(f"{exc}; the checkpoint {str(ck)!r} of this finished run was removed "
-                         f"(resuming it would fail the same way): run again with more "
-                         f"generations or a larger population") from None
+        raise InputError("settings", message=(
+            f"{exc}; the checkpoint {str(ck)!r} of this finished run was removed "
+            f"(resuming it would fail the same way): run again with more "
+            f"generations or a larger population")) from None
 
 
 def _slice_seed(seed: int, i: int, v0: float) -> int:
@@ -481,11 +483,11 @@ def _load_checkpoint(path: Path, settings: TuneSettings, seed: int, archive: Arc
     data = read_json(path, "checkpoint")
     if (not isinstance(data, dict) or data.get("kind") != _CHECKPOINT_KIND
             or data.get("version") != _CHECKPOINT_VERSION):
-        raise ValueError(f"checkpoint {str(path)!r} is not a checkpoint of this eomotion; "
-                         f"remove it to start afresh")
+        raise InputError("checkpoint", f"{str(path)!r} is not a checkpoint of this eomotion; "
+                                       f"remove it to start afresh")
     if data.get("seed") != seed or data.get("settings") != _settings_dict(settings):
-        raise ValueError(f"checkpoint {str(path)!r} belongs to another run (settings or seed "
-                         f"differ); remove it or run with the same arguments")
+        raise InputError("checkpoint", f"{str(path)!r} belongs to another run (settings or seed "
+                                       f"differ); remove it or run with the same arguments")
     try:
         x = np.array(data["archive_X"], dtype=float).reshape(-1, 4)
         f = np.array(data["archive_F"], dtype=float).reshape(-1, 3)
@@ -501,8 +503,8 @@ def _load_checkpoint(path: Path, settings: TuneSettings, seed: int, archive: Arc
         if missing:
             raise KeyError(", ".join(missing))
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"checkpoint {str(path)!r} is damaged ({exc}); remove it to start "
-                         f"afresh") from None
+        raise InputError("checkpoint", f"{str(path)!r} is damaged ({exc}); remove it to start "
+                                       f"afresh") from None
     archive.add(x, f, np.ones(len(x), dtype=bool))
     return data
 
@@ -543,15 +545,15 @@ def spatial_average(x: np.ndarray, f: np.ndarray, settings: TuneSettings, *,
     x = np.asarray(x, dtype=float)
     f = np.asarray(f, dtype=float)
     if x.ndim != 2 or x.shape[1] not in (3, 4) or f.ndim != 2 or f.shape != (x.shape[0], 3):
-        raise ValueError(f"x and f must have shapes (m, 3) or (m, 4) and (m, 3), got {x.shape} "
+        raise InputError("x", message=f"x and f must have shapes (m, 3) or (m, 4) and (m, 3), got {x.shape} "
                          f"and {f.shape}")
     three = x.shape[1] == 4
     if three and settings.v_grid is None:
-        raise ValueError("x has a start-velocity column but settings.v_grid is None")
+        raise InputError("x", "has a start-velocity column but settings.v_grid is None")
     k = settings.neighbours
     if x.shape[0] < k:
-        raise ValueError(f"the Pareto set must have at least neighbours = {k} points, "
-                         f"got {x.shape[0]}")
+        raise InputError("settings", message=f"the Pareto set must have at least neighbours = "
+                                              f"{k} points, got {x.shape[0]}")
     tg, yg = np.array(settings.t_grid), np.array(settings.y_grid)
     vg = np.array(settings.v_grid if three else (0.0,))
     t_pts, y_pts = f[:, 1], x[:, 2]
