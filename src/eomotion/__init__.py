@@ -20,14 +20,15 @@ if TYPE_CHECKING:
     from eomotion.core.models import AxisModel
     from eomotion.core.power import PowerModel
     from eomotion.generators.registry import GeneratorSpec
-    from eomotion.loop.sim import Loop, Plant, Trace, simulate
+    from eomotion.loop.plant import Plant
+    from eomotion.loop.sim import Loop, Trace, simulate
 
 __all__ = ["Axis", "AxisModel", "GeneratorSpec", "Loop", "MoveMetrics", "MoveReport", "Plant",
            "PowerModel", "Trace", "move_metrics", "run_move", "simulate"]
 
 _HOME = {"Axis": "eomotion.core.axis", "PowerModel": "eomotion.core.power",
          "MoveMetrics": "eomotion.analysis.metrics", "move_metrics": "eomotion.analysis.metrics",
-         "Loop": "eomotion.loop.sim", "Plant": "eomotion.loop.sim", "Trace": "eomotion.loop.sim",
+         "Loop": "eomotion.loop.sim", "Plant": "eomotion.loop.plant", "Trace": "eomotion.loop.sim",
          "simulate": "eomotion.loop.sim", "AxisModel": "eomotion.core.models",
          "GeneratorSpec": "eomotion.generators.registry", "MoveReport": "eomotion.analysis.moves",
          "run_move": "eomotion.analysis.moves"}

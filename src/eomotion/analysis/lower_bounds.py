@@ -62,8 +62,8 @@ import numpy as np
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
-from eomotion.core.power import PowerModel
 from eomotion.core.errors import InputError
+from eomotion.core.power import PowerModel
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
 _EXACT_MAX_WH = 5.0  # ωh above which the Cauchy–Schwarz form replaces the exact one
@@ -407,7 +407,8 @@ def _checked_window(power: PowerModel, y0: float, v0: float, duration: float, st
     and an int."""
     c1, c3 = power.c1, power.c3
     if not (c1 >= 0.0 and c3 >= 0.0):
-        raise InputError("power", message=f"the bound needs c1 >= 0 and c3 >= 0, got c1 = {c1!r}, c3 = {c3!r}")
+        raise InputError("power", message=
+            f"the bound needs c1 >= 0 and c3 >= 0, got c1 = {c1!r}, c3 = {c3!r}")
     y0, v0 = _checks.finite("y0", y0), _checks.finite("v0", v0)
     duration = _checks.positive("duration", duration)
     step = _checks.positive("step", step)

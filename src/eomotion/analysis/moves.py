@@ -31,7 +31,8 @@ from eomotion.core.errors import InputError
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators.registry import GeneratorSpec
-from eomotion.loop.sim import Loop, Plant, Trace, simulate
+from eomotion.loop.plant import Plant
+from eomotion.loop.sim import Loop, Trace, simulate
 
 SETTLE_MARGIN_S = 0.5
 """Default window past the deadline (or past the time-optimal time) [s]."""
@@ -78,7 +79,7 @@ class MoveReport:
     deadline_met : bool or None
         The move was within 1 mm of the target from the deadline on (None without one).
     plant_model : AxisModel
-        The plant's dynamics (its model; the :class:`~eomotion.loop.sim.Plant` adds friction
+        The plant's dynamics (its model; the :class:`~eomotion.loop.plant.Plant` adds friction
         and the encoder). ``to_dict`` writes it under the key ``"plant"``.
     notes : tuple of str
         Why a figure is missing, in words.

@@ -42,13 +42,13 @@ from eomotion.badminton.vision import REGIMES, Estimates, estimate, measure, reg
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
 from eomotion.core.drift import Drift
+from eomotion.core.errors import InputError
 from eomotion.core.models import AxisModel, as_model
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import Status
 from eomotion.generators.registry import GeneratorSpec
 from eomotion.loop.sim import Trace, simulate
 from eomotion.metering import EnergyMeter, WindowEnergy
-from eomotion.core.errors import InputError
 
 MISS_TOL = 0.03
 """A hit is missed when the error at the hit time exceeds this [m]."""
@@ -99,13 +99,15 @@ class RallySettings:
     def __post_init__(self) -> None:
         if isinstance(self.hits, bool) or not isinstance(self.hits, int) or \
                 not 1 <= self.hits <= MAX_HITS:
-            raise _checks.InputError("hits", f"must be an integer in [1, {MAX_HITS}], got {self.hits!r}")
+            raise _checks.InputError("hits",
+                f"must be an integer in [1, {MAX_HITS}], got {self.hits!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise _checks.InputError("seed", f"must be an integer >= 0, got {self.seed!r}")
         _checks.within("homing_time", self.homing_time, 0.2, 10.0, "s")
         lo, hi = (_checks.positive("pause", p) for p in self.pause)
         if not self.homing_time + 0.5 <= lo <= hi:
-            raise _checks.InputError("pause", f"must be (low, high) with homing_time + 0.5 <= low <= high,"
+            raise _checks.InputError("pause",
+                f"must be (low, high) with homing_time + 0.5 <= low <= high,"
                                       f" got {self.pause!r}")
         _checks.within("home", self.home, -1.0, 1.0, "m")
         regime(self.vision)
@@ -294,7 +296,8 @@ def _build(generator: str | GeneratorSpec, run: RunSettings,
         given = [k for k in ("axis", "tables", "model_power") if getattr(run, k) is not None] \
             + (["jmax"] if run.jmax != math.inf else [])
         if given:
-            raise InputError(given[0], message=f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
+            raise InputError(given[0], message=
+                f"{', '.join(given)}: given with a GeneratorSpec, which holds them")
         spec = generator.with_defaults(power=run.power)  # a power-model objective: the meter's
         return _Timed(make() if make is not None else spec.build()), spec.axis.axis(), spec.label
     axis = run.axis if run.axis is not None else Axis()

@@ -69,10 +69,12 @@ def command(args: argparse.Namespace) -> int:
         return " and ".join(which(lambda g: g.exports and g.takes(option)))
 
     if args.power_model is not None and not entry.takes("power"):
-        raise InputError("--power-model", message=f"--power-model: only {only('power')} has a power model, got "
+        raise InputError("--power-model", message=
+            f"--power-model: only {only('power')} has a power model, got "
                          f"--generator {gen}")
     if args.tables is not None and not entry.takes("tables"):
-        raise InputError("--tables", message=f"--tables: only {only('tables')} has lookup tables, got "
+        raise InputError("--tables", message=
+            f"--tables: only {only('tables')} has lookup tables, got "
                          f"--generator {gen}")
     model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
     if not model.is_rigid:
@@ -84,7 +86,8 @@ def command(args: argparse.Namespace) -> int:
     spec = GeneratorSpec(gen, model).with_defaults(power=power, tables=tables)
     t0 = time.perf_counter()
     if args.n_max is not None and not entry.takes("blocking"):
-        raise InputError("--n-max", message=f"--n-max: only {only('blocking')} have horizons of blocks, got "
+        raise InputError("--n-max", message=
+            f"--n-max: only {only('blocking')} have horizons of blocks, got "
                          f"--generator {gen}")
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
                  force=args.force, n_max=args.n_max)

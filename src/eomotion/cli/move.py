@@ -19,7 +19,6 @@ from eomotion.cli._args import (
     generator_choices,
 )
 from eomotion.cli._inputs import _model_file, _power, _tables, _with_compiled
-from eomotion.cli._inputs import _model_file, _power, _tables
 from eomotion.core.errors import InputError
 
 OPTIONS: dict[str, str] = {
@@ -102,7 +101,8 @@ def command(args: argparse.Namespace) -> int:
     from eomotion.analysis.moves import run_move
     from eomotion.core._io import dumps_json
     from eomotion.generators.registry import GeneratorSpec, info, which
-    from eomotion.loop.sim import Loop, Plant
+    from eomotion.loop.plant import Plant
+    from eomotion.loop.sim import Loop
 
     compiled = _compiled_spec(args)
     model = compiled.axis if compiled is not None else _move_model(args)
@@ -121,7 +121,8 @@ def command(args: argparse.Namespace) -> int:
     source = None
     if args.adapt:
         if not entry.adapts:
-            raise InputError("--adapt", message=f"--adapt needs --generator {' or '.join(which(lambda g: g.adapts))}"
+            raise InputError("--adapt", message=
+                f"--adapt needs --generator {' or '.join(which(lambda g: g.adapts))}"
                              f" (the generator with a power model to adapt), got --generator "
                              f"{args.generator}")
         from eomotion.badminton.play import adaptive_source
@@ -192,10 +193,12 @@ def _move_model(args: argparse.Namespace) -> Any:
     if not math.isinf(args.jmax):  # the jerk limit is the model's
         if not entry.plans_on("jerk_limited"):
             takers = ", ".join(which(lambda g: g.plans_on("jerk_limited")))
-            raise InputError("--jmax", message=f"--jmax: {entry.label} plans on {' or '.join(entry.kinds)} "
+            raise InputError("--jmax", message=
+                f"--jmax: {entry.label} plans on {' or '.join(entry.kinds)} "
                              f"models, without a jerk limit ({takers} take one)")
         if not model.is_rigid:
-            raise InputError("--jmax", message=f"--jmax: the --axis file is a {model.kind} model; a "
+            raise InputError("--jmax", message=
+                f"--jmax: the --axis file is a {model.kind} model; a "
                              f"jerk-limited axis is its own kind of file")
         model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, args.jmax)
     plans_on = entry.kinds

@@ -11,7 +11,6 @@ from typing import Any
 
 from eomotion.cli._args import _command, _finite, _finite_or_inf, _int_at_least, _path
 from eomotion.cli._inputs import _power, _tables, _with_compiled
-from eomotion.cli._inputs import _power, _tables
 from eomotion.core.errors import InputError
 
 OPTIONS: dict[str, str] = {
@@ -72,14 +71,11 @@ def command(args: argparse.Namespace) -> int:
     from eomotion.badminton.play import (
         check_output_folder,
         format_table,
-        generator_names,
         new_output_folder,
         play,
         write_results,
     )
     from eomotion.badminton.rally import RallySettings
-    from eomotion.core._io import dumps_json
-    from eomotion.generators.registry import GeneratorSpec, has_argument, info, which
 
     _with_compiled()
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,

@@ -16,7 +16,6 @@ from __future__ import annotations
 import itertools
 import re
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
@@ -29,21 +28,6 @@ DRIFTING = ("c0", "c1", "c3")
 CHANGE_RANGE = (-0.9, 10.0)
 """Allowed relative change at the end of the drift [-]: −90 % … +1000 %."""
 _ITEM = re.compile(r"^\s*(c[0-3])\s*=\s*([+-]?\d+(?:\.\d*)?(?:[eE][+-]?\d+)?)\s*(%?)\s*$")
-
-
-class _Sampled(Protocol):
-    """What :meth:`Drift.trace_energy` reads of a trace (:class:`eomotion.loop.sim.Trace`)."""
-
-    @property
-    def dt(self) -> float: ...
-    @property
-    def t(self) -> np.ndarray: ...
-    @property
-    def v(self) -> np.ndarray: ...
-    @property
-    def a(self) -> np.ndarray: ...
-    @property
-    def u(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)

@@ -29,10 +29,10 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from eomotion.core.errors import InputError, InputTypeError
 from eomotion.export._data import PRECISIONS, generators
 from eomotion.export.compiled import Compiled  # importing it registers compiled:DIR
 from eomotion.export.record import BUILD_DIR, FORMAT, KIND, MANIFEST, read_record
-from eomotion.core.errors import InputError, InputTypeError
 
 if TYPE_CHECKING:
     from eomotion.generators.registry import GeneratorSpec

@@ -258,7 +258,8 @@ folder)."""
 
 def _library(name: str, value: Any) -> str:
     if not isinstance(value, (str, os.PathLike)) or os.fspath(value).strip() == "":
-        raise InputError("library", message=f"generator {NAME} needs the export's folder: {NAME}:DIR, got "
+        raise InputError("library", message=
+            f"generator {NAME} needs the export's folder: {NAME}:DIR, got "
                          f"{value!r}")
     return os.fspath(value)
 
@@ -270,7 +271,8 @@ def _prepare(model: Any, options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
 
     lib = options.get("library")
     if lib is None:
-        raise InputError("library", message=f"generator {NAME} needs the export's folder: {NAME}:DIR")
+        raise InputError("library", message=
+            f"generator {NAME} needs the export's folder: {NAME}:DIR")
     record = read_record(lib)
     axis = record["axis"]
     export_model = AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]),
@@ -317,11 +319,13 @@ def _built_library(folder: Path, gen: str, shown: str) -> Path:
 
     lib_path = folder / BUILD_DIR / library_name(gen)
     if not lib_path.is_file():
-        raise InputError("folder", message=f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
+        raise InputError("folder", message=
+            f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
                          f"missing): build it with `cmake -S {shown} -B {shown}/build && "
                          f"cmake --build {shown}/build` or `eomotion export … --build`")
     if lib_path.stat().st_mtime_ns < (folder / MANIFEST).stat().st_mtime_ns:
-        raise InputError("folder", message=f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
+        raise InputError("folder", message=
+            f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
                          f"export ({MANIFEST}), built from an earlier one: build it again "
                          f"with `cmake --build {shown}/build`")
     return lib_path

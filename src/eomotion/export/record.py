@@ -8,8 +8,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from eomotion.export._data import PRECISIONS, generators
 from eomotion.core.errors import InputError
+from eomotion.export._data import PRECISIONS, generators
 
 MANIFEST = "eomotion_export.json"
 """The record of an export, in its folder."""
@@ -28,14 +28,17 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
 
     path = Path(folder) / MANIFEST
     if not path.is_file():
-        raise InputError("folder", message=f"{os.fspath(folder)!r} is not an eomotion export (no {MANIFEST}); "
+        raise InputError("folder", message=
+            f"{os.fspath(folder)!r} is not an eomotion export (no {MANIFEST}); "
                          f"write one with eomotion export --generator … --out DIR")
     data = read_json(path, "export record")
     if not isinstance(data, dict) or data.get("kind") != KIND:
-        raise InputError("folder", message=f"{os.fspath(path)!r} is not an eomotion export record (kind "
+        raise InputError("folder", message=
+            f"{os.fspath(path)!r} is not an eomotion export record (kind "
                          f"{KIND!r})")
     if data.get("version") != FORMAT:
-        raise InputError("folder", message=f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
+        raise InputError("folder", message=
+            f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
                          f"this eomotion reads version {FORMAT}: export again")
     for key, kind in (("generator", str), ("precision", str), ("state_bytes", int),
                       ("files", list), ("axis", dict), ("dt", float)):
@@ -43,6 +46,7 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
             raise InputError("folder", message=f"{os.fspath(path)!r}: {key!r} is missing or not a "
                              f"{kind.__name__}")
     if data["generator"] not in generators() or data["precision"] not in PRECISIONS:
-        raise InputError("folder", message=f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
+        raise InputError("folder", message=
+            f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
                          f"{data['precision']!r} unknown")
     return data

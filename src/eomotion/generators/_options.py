@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from eomotion.core import _checks
-from eomotion.core.power import PowerModel
 from eomotion.core.errors import InputError
+from eomotion.core.power import PowerModel
 
 BACKENDS = ("daqp", "qpoases")
 """QP solvers of TOMPC and EOMPC."""

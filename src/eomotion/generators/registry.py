@@ -67,10 +67,10 @@ from typing import Any
 
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
+from eomotion.core.errors import InputError
 from eomotion.core.models import KINDS, AxisModel, as_model
 from eomotion.generators._options import BACKEND, BACKENDS, BLOCKING, POWER, TABLES, TS, Option
 from eomotion.generators.base import Generator
-from eomotion.core.errors import InputError
 
 ENTRY_POINTS = "eomotion.generators"
 """The entry-point group of generators other packages register (loaded lazily)."""
@@ -128,7 +128,8 @@ def register(name: str, factory: Callable[..., Generator], *,
     """
     if not isinstance(name, str) or not name or name != name.lower() or not all(
             c.isalnum() or c == "-" for c in name):
-        raise _checks.InputError("name", f"must be lower-case letters, digits and '-', got {name!r}")
+        raise _checks.InputError("name",
+            f"must be lower-case letters, digits and '-', got {name!r}")
     if name in _TABLE and not replace:
         raise _checks.InputError("name", f": a generator {name!r} is registered already")
     if not callable(factory):
@@ -139,7 +140,8 @@ def register(name: str, factory: Callable[..., Generator], *,
     bad = [k for k, v in accepts.items() if not isinstance(k, str) or not isinstance(v, Option)
            or k in ("name", "axis")]
     if bad:
-        raise _checks.InputTypeError("accepts", f"must map option names (not 'name' or 'axis') to Option, "
+        raise _checks.InputTypeError("accepts",
+            f"must map option names (not 'name' or 'axis') to Option, "
                         f"got {bad!r}")
     if argument is not None and argument not in accepts:
         raise ValueError(f"argument {argument!r} must be one of the accepted options")
@@ -175,7 +177,8 @@ def _load_plugins() -> None:
 def _split(name: object) -> tuple[str, str | None]:
     """``NAME`` or ``NAME:ARG`` as (lower-case name, ARG or None)."""
     if not isinstance(name, str):
-        raise _checks.InputTypeError("generator", f"must be a name, got {type(name).__name__} {name!r}")
+        raise _checks.InputTypeError("generator",
+            f"must be a name, got {type(name).__name__} {name!r}")
     base, sep, arg = name.partition(":")
     return base.strip().lower(), (arg if sep else None)
 
@@ -186,7 +189,8 @@ def info(name: str) -> GeneratorInfo:
     if base not in _TABLE:
         _load_plugins()
     if base not in _TABLE:
-        raise _checks.InputError("generator", f"must be one of {', '.join(_choices())}, got {name!r}")
+        raise _checks.InputError("generator",
+            f"must be one of {', '.join(_choices())}, got {name!r}")
     return _TABLE[base]
 
 
@@ -272,20 +276,24 @@ class GeneratorSpec:
         base, arg = _split(name)
         entry = info(name)
         if options is not None and not isinstance(options, Mapping):
-            raise _checks.InputTypeError("options", f"must be a mapping of option names to values, got "
+            raise _checks.InputTypeError("options",
+                f"must be a mapping of option names to values, got "
                             f"{type(options).__name__}")
         given = dict(options or {})
         clash = sorted(set(given) & set(more))
         if clash:
-            raise InputError(clash[0], message=f"{', '.join(clash)}: given twice, in options and as a keyword")
+            raise InputError(clash[0], message=
+                f"{', '.join(clash)}: given twice, in options and as a keyword")
         given.update(more)
         given = {k: v for k, v in given.items() if v is not None}  # None: not given
         if arg is not None:
             if entry.argument is None:
-                raise InputError("generator", message=f"generator {name!r}: {entry.label} takes no argument "
+                raise InputError("generator", message=
+                    f"generator {name!r}: {entry.label} takes no argument "
                                  f"({base}, not {base}:…)")
             if entry.argument in given:
-                raise InputError("generator", message=f"generator {name!r}: give the {entry.argument} once, as "
+                raise InputError("generator", message=
+                    f"generator {name!r}: give the {entry.argument} once, as "
                                  f"{base}:{entry.argument.upper()} or as {entry.argument}, "
                                  f"not both")
             given[entry.argument] = arg
@@ -297,7 +305,8 @@ class GeneratorSpec:
         unknown = sorted(k for k in given if k not in entry.accepts)
         if unknown:
             took = ", ".join(entry.accepts) or "none"
-            raise InputError(unknown[0], message=f"{', '.join(unknown)}: not an option of {entry.label} (it "
+            raise InputError(unknown[0], message=
+                f"{', '.join(unknown)}: not an option of {entry.label} (it "
                              f"accepts: {took})" + (f"; {entry.hint}" if entry.hint else ""))
         stored = {}
         for key, opt in entry.accepts.items():
@@ -315,7 +324,8 @@ class GeneratorSpec:
         if entry.prepare is not None:
             model, stored = entry.prepare(model, stored)
         if not entry.plans_on(model.kind):
-            raise _checks.InputError("axis", f": {entry.label} plans on {' or '.join(entry.kinds)} models "
+            raise _checks.InputError("axis",
+                f": {entry.label} plans on {' or '.join(entry.kinds)} models "
                              f"only, got a {model.kind} model (TOMPC and EOMPC plan on any "
                              f"model)")
         object.__setattr__(self, "_name", entry.name)
@@ -439,7 +449,8 @@ class GeneratorSpec:
         ``tables``, ``jmax`` and ``backend`` for every generator (at their defaults for those
         that do not take them, and Ruckig's jerk limit as ``jmax`` beside a rigid axis)."""
         if not isinstance(data, dict) or not isinstance(data.get("name"), str):
-            raise InputError("data", message=f"a generator spec must be a dict with a 'name', got {data!r}")
+            raise InputError("data", message=
+                f"a generator spec must be a dict with a 'name', got {data!r}")
         entry = info(data["name"])
         model = AxisModel.from_dict(data["axis"]) if data.get("axis") else AxisModel.rigid()
         options: dict[str, Any] = {}
@@ -460,7 +471,8 @@ class GeneratorSpec:
         try:
             return cls(data["name"], model, options)
         except ValueError as exc:
-            raise InputError(getattr(exc, "argument", "data"), message=f"generator spec: {exc}") from None
+            raise InputError(getattr(exc, "argument", "data"), message=
+                f"generator spec: {exc}") from None
 
 
 _LEGACY = ("power", "tables", "jmax", "backend")

@@ -78,7 +78,8 @@ class EnergyMeter:
         """
         if self.drift is None:
             if trace.power_model != self.power:
-                raise _checks.InputError("trace", f": metered with {trace.power_model}, not with this "
+                raise _checks.InputError("trace",
+                    f": metered with {trace.power_model}, not with this "
                                  f"meter's {self.power}")
             cum = trace.energy
             return WindowEnergy(cum, float(cum[-1]), trace.loss_kJ)

@@ -27,7 +27,7 @@ from eomotion.badminton.rally import (
 from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.power import PowerModel
 from eomotion.generators.registry import info
-from eomotion.loop.sim import Plant
+from eomotion.loop.plant import Plant
 from eomotion.study.spec import FACTORS, MAX_TASKS, StudySpec
 
 if TYPE_CHECKING:
