@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, overload
 
 import numpy as np
 
@@ -37,11 +38,11 @@ class _Scalar:
     copysign = staticmethod(math.copysign)
 
     @staticmethod
-    def where(cond, a, b):
+    def where(cond: bool, a: float, b: float) -> float:
         return a if cond else b
 
     @staticmethod
-    def clip(x, lo, hi):
+    def clip(x: float, lo: float, hi: float) -> float:
         return lo if x < lo else (hi if x > hi else x)
 
 
@@ -54,21 +55,48 @@ class _Array:
     clip = staticmethod(np.clip)
 
 
-def ptos_constants(amax, y_l: float, xi: float, alpha: float, xp=_Array):
+# The law is written once for floats and for arrays: the overloads of each function tie the
+# namespace ``xp`` (:class:`_Scalar` or :class:`_Array`) to the type of the values; the one
+# implementation takes either, hence ``Any``.
+
+
+@overload
+def ptos_constants(amax: float, y_l: float, xi: float, alpha: float,
+                   xp: type[_Scalar]) -> tuple[float, float, float, float]: ...
+@overload
+def ptos_constants(amax: np.ndarray, y_l: float, xi: float, alpha: float,
+                   xp: type[_Array] = ...
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+def ptos_constants(amax: Any, y_l: float, xi: float, alpha: float,
+                   xp: Any = _Array) -> tuple[Any, Any, Any, Any]:
     """``(k2, J, k1/k2, 2âα)`` of the law for limits ``amax`` [m/s²] (float or array)."""
     k1 = 2.0 * alpha * xi * xi / y_l
     k2 = 2.0 * xi * xi * xp.sqrt(2.0 * alpha / (amax * y_l))
     return k2, xp.sqrt(amax * alpha * y_l / 2.0), k1 / k2, 2.0 * amax * alpha
 
 
-def ptos_demand(e, jj, slope, root, y_l: float, xp=_Array):
+@overload
+def ptos_demand(e: float, jj: float, slope: float, root: float, y_l: float,
+                xp: type[_Scalar]) -> float: ...
+@overload
+def ptos_demand(e: np.ndarray, jj: np.ndarray, slope: np.ndarray, root: np.ndarray,
+                y_l: float, xp: type[_Array] = ...) -> np.ndarray: ...
+def ptos_demand(e: Any, jj: Any, slope: Any, root: Any, y_l: float, xp: Any = _Array) -> Any:
     """The velocity demand ``f(e)`` of Eq. 6a [m/s] (constants as for :func:`ptos_accel`)."""
     ae = abs(e)
     return xp.where(ae > y_l, xp.copysign(xp.sqrt(root * ae), e) - xp.copysign(jj, e),
                     slope * e)
 
 
-def ptos_accel(e, v, amax, vmax, k2, jj, slope, root, y_l: float, xp=_Array):
+@overload
+def ptos_accel(e: float, v: float, amax: float, vmax: float, k2: float, jj: float,
+               slope: float, root: float, y_l: float, xp: type[_Scalar]) -> float: ...
+@overload
+def ptos_accel(e: np.ndarray, v: np.ndarray, amax: np.ndarray, vmax: np.ndarray,
+               k2: np.ndarray, jj: np.ndarray, slope: np.ndarray, root: np.ndarray, y_l: float,
+               xp: type[_Array] = ...) -> np.ndarray: ...
+def ptos_accel(e: Any, v: Any, amax: Any, vmax: Any, k2: Any, jj: Any, slope: Any, root: Any,
+               y_l: float, xp: Any = _Array) -> Any:
     """The PTOS law (Eq. 5-6), written once for floats and arrays alike.
 
     Parameters

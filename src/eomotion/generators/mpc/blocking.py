@@ -129,7 +129,8 @@ _EMPTY_INT = np.zeros(0, dtype=int)
 class _Family:
     """Condensed Problem-A QPs for every horizon of a blocking, by settling time."""
 
-    def __init__(self, model: AxisModel, axis: Axis, ts, blocking, objective, backend):
+    def __init__(self, model: AxisModel, axis: Axis, ts: float, blocking: Blocking,
+                 objective: PowerModel | str, backend: str) -> None:
         self.qps: list[CondensedQP] | list[ModelQP]
         if model.is_rigid:  # the closed-form condensing of the double integrator
             self.qps = [CondensedQP(axis, ts, b, objective, backend) for b in blocking.horizons()]

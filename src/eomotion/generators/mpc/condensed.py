@@ -40,6 +40,7 @@ import enum
 import io
 import os
 import sys
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -242,7 +243,8 @@ class CondensedQP:
         return v0 + self.lv @ u
 
 
-def _make_backend(name, h, a, bu, bl, sense):
+def _make_backend(name: str, h: np.ndarray, a: np.ndarray, bu: np.ndarray, bl: np.ndarray,
+                  sense: np.ndarray) -> _DAQP | _QPOases:
     if name == "daqp":
         return _DAQP(h, a, bu, bl, sense)
     if name == "qpoases":
@@ -257,7 +259,8 @@ class _DAQP:
     it when ``sense`` is not passed again).
     """
 
-    def __init__(self, h, a, bu, bl, sense):
+    def __init__(self, h: np.ndarray, a: np.ndarray, bu: np.ndarray, bl: np.ndarray,
+                 sense: np.ndarray) -> None:
         import daqp
 
         self._n = h.shape[0]
@@ -280,7 +283,7 @@ class _DAQP:
         if flag < 0:
             raise RuntimeError(f"DAQP update of the Hessian failed with exit flag {flag}")
 
-    def solve(self, bl, bu):
+    def solve(self, bl: np.ndarray, bu: np.ndarray) -> tuple[QPStatus, np.ndarray]:
         if self._sense is not None:  # passing sense overrides the warm start
             flag = self.model.update(bupper=bu, blower=bl, sense=self._sense)
             self._sense = None
@@ -297,7 +300,7 @@ class _DAQP:
 
 
 @contextlib.contextmanager
-def _quiet_c_output():
+def _quiet_c_output() -> Iterator[None]:
     """Silence qpOASES's banner and error messages.
 
     CasADi routes its plugins' printing through Python's ``sys.stdout``; anything written
@@ -326,7 +329,8 @@ class _QPOases:
     call, which is part of the latency this backend is measured with.
     """
 
-    def __init__(self, h, a, bu, bl, sense):
+    def __init__(self, h: np.ndarray, a: np.ndarray, bu: np.ndarray, bl: np.ndarray,
+                 sense: np.ndarray) -> None:
         try:
             import casadi
         except ImportError:
@@ -348,7 +352,7 @@ class _QPOases:
 
         self.h = casadi.DM(h)
 
-    def solve(self, bl, bu):
+    def solve(self, bl: np.ndarray, bu: np.ndarray) -> tuple[QPStatus, np.ndarray]:
         n = self.n
         with _quiet_c_output():
             sol = self.solver(h=self.h, g=self.g, a=self.a, lbx=bl[:n], ubx=bu[:n],

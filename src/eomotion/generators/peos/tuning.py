@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from eomotion import metering
 from eomotion.core import _checks
@@ -169,7 +170,8 @@ class BatchResult:
     dissipative_kJ: np.ndarray
 
 
-def simulate_ptos_batch(amax, vmax, ydes, v0=0.0, *, power: PowerModel, y_l: float = 0.002,
+def simulate_ptos_batch(amax: npt.ArrayLike, vmax: npt.ArrayLike, ydes: npt.ArrayLike,
+                        v0: npt.ArrayLike = 0.0, *, power: PowerModel, y_l: float = 0.002,
                         xi: float = 1.0, alpha: float = 0.95, dt: float = 1e-3,
                         t_max: float = 2.5) -> BatchResult:
     """Simulate many PTOS moves ``0 → ydes`` with limits ``(amax, vmax)`` at once.
