@@ -38,8 +38,13 @@ from eomotion.generators.registry import GeneratorSpec, has_argument, plain_name
 from eomotion.viz.rally_report import scenario_line
 
 if TYPE_CHECKING:
+    from queue import Queue
+
+    from eomotion.core.drift import Drift
     from eomotion.core.power import PowerModel
+    from eomotion.generators.base import Generator
     from eomotion.generators.peos.tables import PEOSTables
+    from eomotion.power.adaptive import MeteredEstimate
 
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
 """Most worker processes a rally starts [-]: four per core."""
@@ -80,10 +85,10 @@ def choose_zoom_hit(hits: list[Hit]) -> int:
     return hits[0].index
 
 
-_QUEUE = None
+_QUEUE: Queue[int] | None = None
 
 
-def _init_worker(queue) -> None:
+def _init_worker(queue: Queue[int]) -> None:
     global _QUEUE
     _QUEUE = queue
 
@@ -98,7 +103,7 @@ RALLY_METER_LAG, RALLY_METER_RESOLUTION = 0.005, 1.0
 resolution on top of ``simlog.Meter``'s defaults (5 W noise, 1 N Coulomb friction)."""
 
 
-def rally_drift(spec: str | None, hits: Sequence[Hit]):
+def rally_drift(spec: str | None, hits: Sequence[Hit]) -> Drift | None:
     """The :class:`~eomotion.core.drift.Drift` of ``spec`` over the whole rally, or None."""
     from eomotion.core.drift import Drift
 
@@ -107,7 +112,7 @@ def rally_drift(spec: str | None, hits: Sequence[Hit]):
     return Drift.parse(spec, hits[-1].t_next if hits else 1.0)
 
 
-def adaptive_source(power, drift, seed: int):
+def adaptive_source(power: PowerModel, drift: Drift | None, seed: int) -> MeteredEstimate:
     """The model source of adaptive EOMPC in the rally: the meter read into the estimator."""
     from eomotion.power.adaptive import MeteredEstimate
     from eomotion.power.meter import Meter
@@ -117,8 +122,9 @@ def adaptive_source(power, drift, seed: int):
                            drift=drift, rng=seed)
 
 
-def _run_one(spec: GeneratorSpec, hits, settings, power, zoom_hit, drift_spec=None,
-             adapt=False):
+def _run_one(spec: GeneratorSpec, hits: list[Hit], settings: RallySettings,
+             power: PowerModel | None, zoom_hit: int, drift_spec: str | None = None,
+             adapt: bool = False) -> GeneratorRun:
     from eomotion.core.power import PowerModel
 
     drift = rally_drift(drift_spec, hits)
@@ -128,7 +134,7 @@ def _run_one(spec: GeneratorSpec, hits, settings, power, zoom_hit, drift_spec=No
         source = observer
         spec = spec.with_defaults(power=power)  # the objective: the meter's by default
 
-        def make():  # the model source is a live object: built here, not in the spec
+        def make() -> Generator:  # the model source is a live object: built here, not in the spec
             return spec.build(adapt=source)
 
     run = run_generator(spec, hits, settings, RunSettings(
@@ -155,7 +161,7 @@ def rally_spec(name: str, *, power: PowerModel | None = None,
     return spec.with_defaults(power=power, tables=tables)
 
 
-def final_estimate(source) -> dict:
+def final_estimate(source: MeteredEstimate) -> dict[str, dict[str, float]]:
     """An adaptive source's estimate now, its one-sigma deviation and the meter's truth, each
     ``{c0 … c3}`` (:attr:`GeneratorRun.estimate`)."""
     est, true = source.model(), source.true_model()
@@ -523,5 +529,5 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
     return "\n".join(lines)
 
 
-def _ratio(gap) -> str:
+def _ratio(gap: float | None) -> str:
     return "" if gap is None else f"{gap + 1:.2f}x"

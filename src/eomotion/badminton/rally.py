@@ -29,7 +29,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from time import perf_counter
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -45,10 +45,15 @@ from eomotion.core.drift import Drift
 from eomotion.core.errors import InputError
 from eomotion.core.models import AxisModel, as_model
 from eomotion.core.power import PowerModel
-from eomotion.generators.base import Status
+from eomotion.generators.base import Generator, Setpoint, Status
 from eomotion.generators.registry import GeneratorSpec
 from eomotion.loop.sim import Trace, simulate
 from eomotion.metering import EnergyMeter, WindowEnergy
+
+if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
+    from eomotion.generators.peos.tables import PEOSTables
 
 MISS_TOL = 0.03
 """A hit is missed when the error at the hit time exceeds this [m]."""
@@ -133,7 +138,7 @@ def _one_flight(seed_seq: np.random.SeedSequence, vision: str = "default"
     return shot.kind, shot.cross.t, shot.cross.y, est, pause
 
 
-def make_scenario(settings: RallySettings, *, executor=None) -> list[Hit]:
+def make_scenario(settings: RallySettings, *, executor: Executor | None = None) -> list[Hit]:
     """Draw the rally's shots, measurements, estimates and pauses."""
     seqs = np.random.SeedSequence(settings.seed).spawn(settings.hits)
     one = functools.partial(_one_flight, vision=settings.vision)
@@ -213,7 +218,8 @@ class GeneratorRun:
         return int(sum(h.limit_violations for h in self.hits))
 
 
-def make_generator(name: str, axis: Axis, power: PowerModel, tables=None, jmax=math.inf):
+def make_generator(name: str, axis: Axis, power: PowerModel, tables: PEOSTables | None = None,
+                   jmax: float = math.inf) -> Generator:
     """A fresh generator by its rally name (the registry's name in upper case): ``power`` and
     ``tables`` go to the generator that takes them (EOMPC's objective, PEOS's tables), a
     finite ``jmax`` makes its axis jerk-limited (:meth:`AxisModel.jerk_limited`)."""
@@ -336,7 +342,7 @@ def _score(hit: Hit, trace: Trace, metered: WindowEnergy, settings: RallySetting
         limit_violations=setpoint_violations(trace, axis))
 
 
-def setpoint_violations(trace, axis: Axis, rtol: float = LIMIT_RTOL) -> int:
+def setpoint_violations(trace: Trace, axis: Axis, rtol: float = LIMIT_RTOL) -> int:
     """Loop steps at which the generator's setpoint breaks a limit.
 
     Every sample of ``trace.y_ref``, ``trace.v_ref`` and every held ``trace.u_ff`` (the last
@@ -366,11 +372,12 @@ def setpoint_violations(trace, axis: Axis, rtol: float = LIMIT_RTOL) -> int:
 class _Timed:
     """A generator whose every ``step`` is timed (``perf_counter`` around the call)."""
 
-    def __init__(self, gen):
-        self._gen, self.times = gen, []
+    def __init__(self, gen: Generator) -> None:
+        self._gen: Generator = gen
+        self.times: list[float] = []
         self.dt, self.axis, self.reset = gen.dt, gen.axis, gen.reset
 
-    def step(self, target, time_to_go):
+    def step(self, target: float, time_to_go: float | None) -> Setpoint:
         t0 = perf_counter()
         sp = self._gen.step(target, time_to_go)
         self.times.append(perf_counter() - t0)
