@@ -39,6 +39,7 @@ nav:
   - API reference:
       - eomotion: api/index.md
       - core: api/core.md
+      - metering: api/metering.md
       - generators: api/generators.md
       - loop: api/loop.md
       - analysis: api/analysis.md
