@@ -113,7 +113,7 @@ class RallySettings:
         if not self.homing_time + 0.5 <= lo <= hi:
             raise _checks.InputError("pause",
                 f"must be (low, high) with homing_time + 0.5 <= low <= high,"
-                                      f" got {self.pause!r}")
+                f" got {self.pause!r}")
         _checks.within("home", self.home, -1.0, 1.0, "m")
         regime(self.vision)
 

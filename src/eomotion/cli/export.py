@@ -71,11 +71,11 @@ def command(args: argparse.Namespace) -> int:
     if args.power_model is not None and not entry.takes("power"):
         raise InputError("--power-model", message=
             f"--power-model: only {only('power')} has a power model, got "
-                         f"--generator {gen}")
+            f"--generator {gen}")
     if args.tables is not None and not entry.takes("tables"):
         raise InputError("--tables", message=
             f"--tables: only {only('tables')} has lookup tables, got "
-                         f"--generator {gen}")
+            f"--generator {gen}")
     model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
     if not model.is_rigid:
         raise InputError("--axis", message=(
@@ -88,7 +88,7 @@ def command(args: argparse.Namespace) -> int:
     if args.n_max is not None and not entry.takes("blocking"):
         raise InputError("--n-max", message=
             f"--n-max: only {only('blocking')} have horizons of blocks, got "
-                         f"--generator {gen}")
+            f"--generator {gen}")
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
                  force=args.force, n_max=args.n_max)
     export_s = time.perf_counter() - t0

@@ -123,8 +123,8 @@ def command(args: argparse.Namespace) -> int:
         if not entry.adapts:
             raise InputError("--adapt", message=
                 f"--adapt needs --generator {' or '.join(which(lambda g: g.adapts))}"
-                             f" (the generator with a power model to adapt), got --generator "
-                             f"{args.generator}")
+                f" (the generator with a power model to adapt), got --generator "
+                f"{args.generator}")
         from eomotion.badminton.play import adaptive_source
 
         source = adaptive_source(power, None, args.seed)
@@ -195,11 +195,11 @@ def _move_model(args: argparse.Namespace) -> Any:
             takers = ", ".join(which(lambda g: g.plans_on("jerk_limited")))
             raise InputError("--jmax", message=
                 f"--jmax: {entry.label} plans on {' or '.join(entry.kinds)} "
-                             f"models, without a jerk limit ({takers} take one)")
+                f"models, without a jerk limit ({takers} take one)")
         if not model.is_rigid:
             raise InputError("--jmax", message=
                 f"--jmax: the --axis file is a {model.kind} model; a "
-                             f"jerk-limited axis is its own kind of file")
+                f"jerk-limited axis is its own kind of file")
         model = AxisModel.jerk_limited(model.amax, model.vmax, model.ymax, args.jmax)
     plans_on = entry.kinds
     if model.kind not in plans_on:  # never a quiet switch to another model than the file's

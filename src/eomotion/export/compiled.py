@@ -260,7 +260,7 @@ def _library(name: str, value: Any) -> str:
     if not isinstance(value, (str, os.PathLike)) or os.fspath(value).strip() == "":
         raise InputError("library", message=
             f"generator {NAME} needs the export's folder: {NAME}:DIR, got "
-                         f"{value!r}")
+            f"{value!r}")
     return os.fspath(value)
 
 
@@ -321,11 +321,11 @@ def _built_library(folder: Path, gen: str, shown: str) -> Path:
     if not lib_path.is_file():
         raise InputError("folder", message=
             f"{shown!r} is not built ({BUILD_DIR}/{library_name(gen)} is "
-                         f"missing): build it with `cmake -S {shown} -B {shown}/build && "
-                         f"cmake --build {shown}/build` or `eomotion export … --build`")
+            f"missing): build it with `cmake -S {shown} -B {shown}/build && "
+            f"cmake --build {shown}/build` or `eomotion export … --build`")
     if lib_path.stat().st_mtime_ns < (folder / MANIFEST).stat().st_mtime_ns:
         raise InputError("folder", message=
             f"{shown!r}: {BUILD_DIR}/{library_name(gen)} is older than the "
-                         f"export ({MANIFEST}), built from an earlier one: build it again "
-                         f"with `cmake --build {shown}/build`")
+            f"export ({MANIFEST}), built from an earlier one: build it again "
+            f"with `cmake --build {shown}/build`")
     return lib_path

@@ -30,16 +30,16 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
     if not path.is_file():
         raise InputError("folder", message=
             f"{os.fspath(folder)!r} is not an eomotion export (no {MANIFEST}); "
-                         f"write one with eomotion export --generator … --out DIR")
+            f"write one with eomotion export --generator … --out DIR")
     data = read_json(path, "export record")
     if not isinstance(data, dict) or data.get("kind") != KIND:
         raise InputError("folder", message=
             f"{os.fspath(path)!r} is not an eomotion export record (kind "
-                         f"{KIND!r})")
+            f"{KIND!r})")
     if data.get("version") != FORMAT:
         raise InputError("folder", message=
             f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
-                         f"this eomotion reads version {FORMAT}: export again")
+            f"this eomotion reads version {FORMAT}: export again")
     for key, kind in (("generator", str), ("precision", str), ("state_bytes", int),
                       ("files", list), ("axis", dict), ("dt", float)):
         if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
@@ -48,5 +48,5 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
     if data["generator"] not in generators() or data["precision"] not in PRECISIONS:
         raise InputError("folder", message=
             f"{os.fspath(path)!r}: generator {data['generator']!r} or precision "
-                         f"{data['precision']!r} unknown")
+            f"{data['precision']!r} unknown")
     return data

@@ -142,7 +142,7 @@ def register(name: str, factory: Callable[..., Generator], *,
     if bad:
         raise _checks.InputTypeError("accepts",
             f"must map option names (not 'name' or 'axis') to Option, "
-                        f"got {bad!r}")
+            f"got {bad!r}")
     if argument is not None and argument not in accepts:
         raise ValueError(f"argument {argument!r} must be one of the accepted options")
     for flag, value in (("deadline", deadline), ("adapts", adapts), ("exports", exports)):
@@ -278,7 +278,7 @@ class GeneratorSpec:
         if options is not None and not isinstance(options, Mapping):
             raise _checks.InputTypeError("options",
                 f"must be a mapping of option names to values, got "
-                            f"{type(options).__name__}")
+                f"{type(options).__name__}")
         given = dict(options or {})
         clash = sorted(set(given) & set(more))
         if clash:
@@ -290,12 +290,12 @@ class GeneratorSpec:
             if entry.argument is None:
                 raise InputError("generator", message=
                     f"generator {name!r}: {entry.label} takes no argument "
-                                 f"({base}, not {base}:…)")
+                    f"({base}, not {base}:…)")
             if entry.argument in given:
                 raise InputError("generator", message=
                     f"generator {name!r}: give the {entry.argument} once, as "
-                                 f"{base}:{entry.argument.upper()} or as {entry.argument}, "
-                                 f"not both")
+                    f"{base}:{entry.argument.upper()} or as {entry.argument}, "
+                    f"not both")
             given[entry.argument] = arg
         if "jmax" in given and "jmax" not in entry.accepts:
             if given["jmax"] == math.inf:
@@ -307,7 +307,7 @@ class GeneratorSpec:
             took = ", ".join(entry.accepts) or "none"
             raise InputError(unknown[0], message=
                 f"{', '.join(unknown)}: not an option of {entry.label} (it "
-                             f"accepts: {took})" + (f"; {entry.hint}" if entry.hint else ""))
+                f"accepts: {took})" + (f"; {entry.hint}" if entry.hint else ""))
         stored = {}
         for key, opt in entry.accepts.items():
             if key not in given:
@@ -326,8 +326,8 @@ class GeneratorSpec:
         if not entry.plans_on(model.kind):
             raise _checks.InputError("axis",
                 f": {entry.label} plans on {' or '.join(entry.kinds)} models "
-                             f"only, got a {model.kind} model (TOMPC and EOMPC plan on any "
-                             f"model)")
+                f"only, got a {model.kind} model (TOMPC and EOMPC plan on any "
+                f"model)")
         object.__setattr__(self, "_name", entry.name)
         object.__setattr__(self, "_axis", model)
         object.__setattr__(self, "_options", types.MappingProxyType(stored))

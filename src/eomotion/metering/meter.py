@@ -80,7 +80,7 @@ class EnergyMeter:
             if trace.power_model != self.power:
                 raise _checks.InputError("trace",
                     f": metered with {trace.power_model}, not with this "
-                                 f"meter's {self.power}")
+                    f"meter's {self.power}")
             cum = trace.energy
             return WindowEnergy(cum, float(cum[-1]), trace.loss_kJ)
         steps = drift_step_energies(self.drift, self.power, t0 + trace.t[:-1], trace.v[:-1],

@@ -549,7 +549,7 @@ def spatial_average(x: np.ndarray, f: np.ndarray, settings: TuneSettings, *,
     if x.ndim != 2 or x.shape[1] not in (3, 4) or f.ndim != 2 or f.shape != (x.shape[0], 3):
         raise InputError("x", message=
             f"x and f must have shapes (m, 3) or (m, 4) and (m, 3), got {x.shape} "
-                         f"and {f.shape}")
+            f"and {f.shape}")
     three = x.shape[1] == 4
     if three and settings.v_grid is None:
         raise InputError("x", "has a start-velocity column but settings.v_grid is None")
