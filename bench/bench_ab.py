@@ -14,7 +14,8 @@ Cases 1–3 are timed in CPU time of the child (``time.process_time``: on a shar
 waits for a core stay out), case 4 in wall time and in CPU time of the command and its worker
 processes. Medians over the rounds, and the ratios B/A (below 1: this tree is faster).
 
-    python bench/bench_ab.py --baseline /work/wt/base/src [--rounds N] [--rally-rounds N]
+    git worktree add ../eomotion-old REV          # the baseline, e.g. the commit before a change
+    python bench/bench_ab.py --baseline ../eomotion-old/src [--rounds N] [--rally-rounds N]
                              [--json] [--out PATH [--force]]
 
 ``--baseline`` defaults to the environment's ``EOMOTION_BASELINE_SRC``. The child code uses
