@@ -12,6 +12,7 @@ Adding a generator
 One module with the generator (a class of the protocol of :mod:`eomotion.generators.base`),
 and one call; here PTOS with its period as an option::
 
+    from eomotion.core.errors import InputError
     from eomotion.generators.ptos import PTOS
     from eomotion.generators.registry import GeneratorSpec, Option, register
 
