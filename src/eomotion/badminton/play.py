@@ -22,12 +22,15 @@ from typing import TYPE_CHECKING, Any
 
 from eomotion.badminton.rally import (
     MISS_TOL,
+    ORACLE,
+    SCENARIOS,
     GeneratorRun,
     Hit,
     RallySettings,
     RunSettings,
     bound_run,
     make_scenario,
+    oracle_base,
     run_generator,
     summary,
 )
@@ -50,13 +53,34 @@ MAX_WORKERS = 4 * (os.cpu_count() or 1)
 """Most worker processes a rally starts [-]: four per core."""
 PAPER_GENERATORS = ("EOMPC", "PEOS", "TOMPC", "PTOS")
 """The paper's four, in its Table 3 order."""
+SCENARIO_ONLY = ("PEOS-PAPER",)
+"""Generators a rally plays only when asked (by ``generators`` or a scenario): the published
+PEOS is the ``paper`` scenario's."""
 
 
 def generator_names() -> tuple[str, ...]:
     """Every generator the rally can play by its name: the paper's four, then the registry's
-    others (the Ruckig peers, and any a package registers)."""
+    others (the Ruckig peers, the published PEOS, and any a package registers). Each also
+    plays as its oracle row, ``NAME-ORACLE`` (:func:`~eomotion.badminton.rally.oracle_base`)."""
     return PAPER_GENERATORS + tuple(
         n.upper() for n in plain_names() if n.upper() not in PAPER_GENERATORS)
+
+
+def default_generators(scenario: str = "default") -> tuple[str, ...]:
+    """What a rally plays unless told: the ``paper`` scenario's four, or (``default``) every
+    rally name but :data:`SCENARIO_ONLY`."""
+    if scenario != "default":
+        return SCENARIOS[scenario].generators
+    return tuple(n for n in generator_names() if n not in SCENARIO_ONLY)
+
+
+def known_generator(name: object) -> bool:
+    """Whether the rally can play ``name``: a rally name, its ``-ORACLE`` row, or
+    ``compiled:DIR``."""
+    if not isinstance(name, str):
+        return False
+    base = oracle_base(name)
+    return (base if base is not None else name) in generator_names() or has_argument(name)
 
 
 def __getattr__(name: str) -> object:
@@ -124,7 +148,7 @@ def adaptive_source(power: PowerModel, drift: Drift | None, seed: int) -> Metere
 
 def _run_one(spec: GeneratorSpec, hits: list[Hit], settings: RallySettings,
              power: PowerModel | None, zoom_hit: int, drift_spec: str | None = None,
-             adapt: bool = False) -> GeneratorRun:
+             adapt: bool = False, oracle: bool = False) -> GeneratorRun:
     from eomotion.core.power import PowerModel
 
     drift = rally_drift(drift_spec, hits)
@@ -139,7 +163,9 @@ def _run_one(spec: GeneratorSpec, hits: list[Hit], settings: RallySettings,
 
     run = run_generator(spec, hits, settings, RunSettings(
         power=power if power is not None else PowerModel.table1(), drift=drift,
-        zoom_hit=zoom_hit), make=make, observer=observer, progress=_tick)
+        zoom_hit=zoom_hit, oracle=oracle), make=make, observer=observer, progress=_tick)
+    if oracle:
+        run = dataclasses.replace(run, name=run.name + ORACLE)
     if observer is None:
         return run
     return dataclasses.replace(run, estimate=final_estimate(observer))
@@ -147,12 +173,15 @@ def _run_one(spec: GeneratorSpec, hits: list[Hit], settings: RallySettings,
 
 def rally_spec(name: str, *, power: PowerModel | None = None,
                tables: PEOSTables | None = None, jmax: float = math.inf) -> GeneratorSpec:
-    """The spec of the rally's generator ``name`` (a rally name or ``compiled:DIR``): its
-    options taken from the rally's (:meth:`GeneratorSpec.with_defaults`: EOMPC's objective,
-    PEOS's tables); a finite ``jmax`` makes the axis of a peer that plans on jerk-limited
-    models jerk-limited (:func:`play`)."""
+    """The spec of the rally's generator ``name`` (a rally name or ``compiled:DIR``; an
+    oracle row's is its generator's): its options taken from the rally's
+    (:meth:`GeneratorSpec.with_defaults`: EOMPC's objective, PEOS's tables); a finite ``jmax``
+    makes the axis of a peer that plans on jerk-limited models jerk-limited (:func:`play`)."""
     from eomotion.core.models import AxisModel
 
+    base = oracle_base(name)
+    if base is not None:
+        return rally_spec(base, power=power, tables=tables, jmax=jmax)
     spec = GeneratorSpec(name if has_argument(name) else name.lower())
     if math.isfinite(jmax) and name not in PAPER_GENERATORS and \
             spec.info.plans_on("jerk_limited") and spec.axis.is_rigid:
@@ -189,11 +218,11 @@ def check_play_arguments(settings: RallySettings, generators: Sequence[str],
                                            f"{type(generators).__name__} {generators!r}")
     names = list(generators)
     known = generator_names()
-    bad = [n for n in names if not isinstance(n, str)
-           or (n not in known and not has_argument(n))]
+    bad = [n for n in names if not known_generator(n)]
     if not names or bad:
-        raise InputError("generators", f"must be some of {', '.join(known)} or "
-                                       f"compiled:DIR (an export built in DIR), got {names!r}")
+        raise InputError("generators", f"must be some of {', '.join(known)}, one of them "
+                                       f"with {ORACLE} (its oracle row) or compiled:DIR (an "
+                                       f"export built in DIR), got {names!r}")
     if len(set(names)) != len(names):
         raise InputError("generators", f"must name each generator once, got {names!r}")
     _checks.instance("tables", tables, PEOSTables, optional=True)
@@ -214,7 +243,7 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
          tables: PEOSTables | None = None, power: PowerModel | None = None,
          workers: int | None = None, jmax: float = math.inf, with_bound: bool = True,
          progress: Callable[[int, int], None] | None = None, drift: str | None = None,
-         adapt: bool = False) -> RallyResult:
+         adapt: bool = False, scenario: str | None = None) -> RallyResult:
     """Draw the scenario and play it with each generator, in parallel processes.
 
     ``drift`` (``"c3=+50%,c1=+20%"``, :meth:`eomotion.core.drift.Drift.parse`) makes the plant's
@@ -230,7 +259,14 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
     With ``with_bound`` the ``BOUND`` row, a lower bound of every generator's loss, is added
     (:func:`~eomotion.badminton.rally.bound_run`).
 
-    ``generators`` defaults to :func:`generator_names`. ``jmax`` (finite) is the jerk limit of
+    A generator ``NAME-ORACLE`` plays ``NAME`` told the final interception reference and the
+    true hit time from each hit's first estimate on (:meth:`Hit.oracle`); beside ``NAME`` and
+    the bound it splits NAME's loss above the bound (:func:`~eomotion.badminton.rally.summary`).
+
+    ``scenario`` (a key of :data:`~eomotion.badminton.rally.SCENARIOS`) is the named rally
+    played: ``settings.vision`` must be its regime; ``generators`` then defaults to its four,
+    and the summary records it. ``generators`` defaults to :func:`default_generators`.
+    ``jmax`` (finite) is the jerk limit of
     the axis of the peers (the generators beside the paper's four, which play on the rigid
     axis as in the paper) that plan on a jerk-limited model: they are given
     ``AxisModel.jerk_limited`` with it.
@@ -241,13 +277,21 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
     """
     import multiprocessing as mp
 
-    generators = check_play_arguments(settings, generator_names() if generators is None
-                                      else generators, tables, power, workers, jmax,
-                                      with_bound)
+    if scenario is not None:
+        from eomotion.badminton.rally import scenario as scenario_of
+
+        if scenario_of(scenario).vision != settings.vision:
+            raise InputError("scenario", message=(
+                f"scenario {scenario!r} plays vision {SCENARIOS[scenario].vision!r}, got "
+                f"settings.vision {settings.vision!r}"))
+    generators = check_play_arguments(
+        settings, default_generators(scenario or "default") if generators is None
+        else generators, tables, power, workers, jmax, with_bound)
     # a compiled generator has everything fixed in its export; it plays as its label
     specs = {name: rally_spec(name, power=power, tables=tables, jmax=jmax)
              for name in generators}
-    labels = {name: specs[name].label for name in generators}
+    labels = {name: specs[name].label + (ORACLE if oracle_base(name) is not None else "")
+              for name in generators}
     if len(set(labels.values())) != len(labels):
         raise InputError("generators", f"must name each generator once, got "
                                        f"{list(labels.values())!r}")
@@ -271,7 +315,7 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
                 progress(done, total)
             zoom = choose_zoom_hit(hits)
             futures = {pool.submit(_run_one, specs[name], hits, settings, power, zoom, drift,
-                                   adapt): labels[name]
+                                   adapt, oracle_base(name) is not None): labels[name]
                        for name in generators}
             bound = None
             if with_bound:
@@ -283,7 +327,7 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
     runs = {labels[name]: runs[labels[name]] for name in generators}
     if bound is not None:
         runs["BOUND"] = bound
-    summ = summary(runs, settings, drift=drift, adapt=adapt, power=power)
+    summ = summary(runs, settings, drift=drift, adapt=adapt, power=power, scenario=scenario)
     return RallyResult(settings, hits, runs, summ, zoom, time.perf_counter() - t_start)
 
 
@@ -479,21 +523,27 @@ def _write_all(result: RallyResult, folder: Path) -> None:
 
 def format_table(summary: dict, run_time_s: float | None = None) -> str:
     """The rally's table, beside the paper's Table 3 where it is comparable (84 hits, the
-    default scenario); else the paper's columns are left out and the reason is said."""
+    default or the paper vision, Table 1, nothing drifting or adapting); else the paper's
+    columns are left out and the reason is said. Rows with an oracle beside them get the
+    split of their loss above the bound."""
     comparable = summary.get("paper_comparable", False)
     lines = [(f"Rally: {summary['hits']} hits, seed {summary['seed']}, "
              f"{summary['duration_s'] / 60:.1f} min"), scenario_line(summary)]
     if comparable:
-        lines.append("Paper (Table 3): comparable — 84 hits, the default scenario")
+        lines.append(f"Paper (Table 3): comparable — 84 hits, vision "
+                     f"{summary['settings'].get('vision', 'default')}"
+                     + ("; PEOS-PAPER beside the paper's PEOS"
+                        if "PEOS-PAPER" in summary["generators"] else ""))
     else:
         why = "; ".join(summary.get("not_comparable", [])) or "an older summary"
-        lines.append(f"Paper (Table 3, 84 hits, the default scenario): not comparable ({why});"
-                     f" its columns are left out")
+        lines.append(f"Paper (Table 3, 84 hits, the default or paper vision): not comparable "
+                     f"({why}); its columns are left out")
 
     def paper(text: object, width: int) -> str:  # a paper column, or none
         return f" {text:>{width}}" if comparable else ""
 
-    lines += ["", (f"{'generator':<10} {'energy kJ':>10}{paper('paper', 7)} {'missed':>7}"
+    width = max([10] + [len(n) for n in summary["generators"]])
+    lines += ["", (f"{'generator':<{width}} {'energy kJ':>10}{paper('paper', 7)} {'missed':>7}"
                    f"{paper('paper', 6)} {'mean err mm':>12} {'max err mm':>11} "
                    f"{'saving vs PTOS':>15} {'loss vs bound':>14}")]
     with_violations = any("limit_violations" in g for g in summary["generators"].values())
@@ -504,7 +554,7 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
         pm = g.get("paper_missed_hits")
         saving = g.get("saving_vs_ptos")
         lines.append(
-            f"{name:<10} {g['energy_kJ']:>10.1f}{paper('' if pe is None else f'{pe:.0f}', 7)}"
+            f"{name:<{width}} {g['energy_kJ']:>10.1f}{paper('' if pe is None else f'{pe:.0f}', 7)}"
             f" {g['missed_hits']:>7d}{paper('' if pm is None else pm, 6)}"
             f" {g['mean_abs_error_m'] * 1e3:>12.1f} {g['max_abs_error_m'] * 1e3:>11.1f}"
             f" {'' if saving is None else f'{saving * 100:.0f} %':>15}"
@@ -512,6 +562,20 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
         if with_violations:
             lv = g.get("limit_violations")
             lines[-1] += f" {'' if lv is None else lv:>17}"
+    split = {name: g for name, g in summary["generators"].items() if "information_kJ" in g}
+    if split:
+        lines += ["", "Loss above BOUND, split by the oracle rows (NAME-ORACLE: told the final "
+                      "interception point and the true hit time from the first estimate on):",
+                  f"{'generator':<{width}} {'above bound kJ':>15} {'information kJ':>15} "
+                  f"{'planning kJ':>12} {'oracle outside':>15}"]
+        for name, g in split.items():
+            w = summary["generators"][name + ORACLE].get("oracle_windows", {})
+            lines.append(f"{name:<{width}} {g['information_kJ'] + g['planning_kJ']:>15.2f} "
+                         f"{g['information_kJ']:>15.2f} {g['planning_kJ']:>12.2f} "
+                         f"{w.get('below_bound', 0) + w.get('above_run', 0):>7d} of "
+                         f"{w.get('both_hit', 0):<4d}")
+        lines.append("oracle outside: windows (all three hit) where the oracle's loss is not "
+                     "between BOUND's and the generator's.")
     for name, g in summary["generators"].items():
         if "estimate" in g:
             est, std, true = g["estimate"], g["estimate_std"], g["true_model_end"]

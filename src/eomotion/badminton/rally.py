@@ -66,6 +66,15 @@ MAX_HITS = 100_000
 PAPER_TABLE3 = {"EOMPC": (130.0, 2), "PEOS": (137.0, 7), "TOMPC": (238.0, 2),
                 "PTOS": (233.0, 2)}
 """The paper's Table 3: energy [kJ], missed hits of 84."""
+PAPER_ROWS = {**{name: name for name in PAPER_TABLE3}, "PEOS-PAPER": "PEOS"}
+"""Which row of Table 3 a rally row is compared with: the paper's four by their names, the
+published PEOS (``PEOS-PAPER``) with the paper's PEOS."""
+PAPER_VISION = ("default", "paper")
+"""The vision regimes under which a rally is compared with Table 3: the calibrated one and the
+one that follows the paper's description of its vision (``docs/rally.md``)."""
+ORACLE = "-ORACLE"
+"""The suffix of a generator's oracle row: the generator told the final interception
+reference and the true hit time from the first estimate on (:func:`oracle_hit`)."""
 PAPER_HITS = 84
 """Hits of the paper's series (Sect. 4)."""
 
@@ -264,7 +273,8 @@ def run_generator(generator: str | GeneratorSpec, hits: list[Hit], settings: Ral
             observer.rest(t0 - t_now)
         curve_t.append(t0)
         curve_e.append(energy)
-        trace = _window(gen, hit, settings, axis, run, y_state, v_state, observer)
+        seen = hit.oracle() if run.oracle else hit
+        trace = _window(gen, seen, settings, axis, run, y_state, v_state, observer)
         metered = meter.window(trace, t0)
         result = _score(hit, trace, metered, settings, axis, max(1, round(gen.dt / trace.dt)))
         results.append(result)
@@ -488,14 +498,49 @@ def bound_run(hits: list[Hit], settings: RallySettings, *, axis: Axis | None = N
                         np.array(curve_e), {})
 
 
+@dataclass(frozen=True)
+class Scenario:
+    """A named rally: its vision regime and the generators of its Table 3, in the paper's
+    order (``eomotion rally --scenario NAME``)."""
+
+    name: str
+    vision: str
+    generators: tuple[str, ...]
+
+
+SCENARIOS = {
+    "default": Scenario("default", "default", ("EOMPC", "PEOS", "TOMPC", "PTOS")),
+    "paper": Scenario("paper", "paper", ("EOMPC", "PEOS-PAPER", "TOMPC", "PTOS")),
+}
+"""The rally's scenarios: ``default`` (eomotion's PEOS, the calibrated vision) and ``paper``
+(the paper's four as it ran them: the published PEOS, estimates from the opponent's hit on)."""
+
+
+def scenario(name: str) -> Scenario:
+    """The scenario of a name; ``ValueError`` naming the allowed ones."""
+    if not isinstance(name, str) or name not in SCENARIOS:
+        raise InputError("scenario", f"must be one of {', '.join(SCENARIOS)}, got {name!r}")
+    return SCENARIOS[name]
+
+
+def oracle_base(name: str) -> str | None:
+    """The generator an oracle row's name stands for (``EOMPC-ORACLE`` → ``EOMPC``), or
+    None for a name that is not an oracle's (``compiled:DIR`` never is)."""
+    if isinstance(name, str) and name.endswith(ORACLE) and len(name) > len(ORACLE) \
+            and ":" not in name:  # compiled:DIR plays as its export, never as an oracle
+        return name[:-len(ORACLE)]
+    return None
+
+
 def paper_differences(settings: RallySettings, *, drift: str | None = None,
                       adapt: bool = False, power: PowerModel | None = None) -> list[str]:
-    """How a rally differs from the paper's series (84 hits, the default scenario, Table 1
-    power model, no drift, nothing adapting), in words; empty: its Table 3 is comparable."""
+    """How a rally differs from the paper's series (84 hits, a vision regime of
+    :data:`PAPER_VISION`, Table 1 power model, no drift, nothing adapting), in words; empty:
+    its Table 3 is comparable."""
     default = RallySettings(hits=settings.hits, seed=settings.seed)
     return [why for differs, why in (
         (settings.hits != PAPER_HITS, f"{settings.hits} hits, not {PAPER_HITS}"),
-        (settings.vision != default.vision, f"vision {settings.vision}"),
+        (settings.vision not in PAPER_VISION, f"vision {settings.vision}"),
         (settings.homing_time != default.homing_time, f"homing {settings.homing_time:g} s"),
         (tuple(settings.pause) != default.pause,
          f"pauses {settings.pause[0]:g}–{settings.pause[1]:g} s"),
@@ -508,13 +553,19 @@ def paper_differences(settings: RallySettings, *, drift: str | None = None,
 
 def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
             drift: str | None = None, adapt: bool = False,
-            power: PowerModel | None = None) -> dict:
+            power: PowerModel | None = None, scenario: str | None = None) -> dict:
     """The rally's JSON summary (deterministic for a seed: no timings).
 
     ``drift``, ``adapt`` and ``power`` are how the rally was played (:func:`play`'s); they
     decide whether the paper's Table 3 is comparable (:func:`paper_differences`): only then do
-    the rows carry its figures (``paper_energy_kJ``, ``paper_missed_hits``); ``not_comparable``
-    says why not.
+    the rows carry its figures (``paper_energy_kJ``, ``paper_missed_hits``; ``PEOS-PAPER``
+    beside the paper's PEOS); ``not_comparable`` says why not. ``scenario`` is the name of
+    the :data:`SCENARIOS` entry played (None: none named).
+
+    A generator ``G`` played beside its oracle row ``G-ORACLE`` and ``BOUND`` has its loss
+    above the bound split (:func:`gap_split`): ``information_kJ`` (G − G-ORACLE: what not
+    knowing the future costs) and ``planning_kJ`` (G-ORACLE − BOUND); the oracle's row counts
+    the windows where it does not lie between the two (``oracle_windows``).
     """
     ptos = runs.get("PTOS")
     bound = runs.get("BOUND")
@@ -525,7 +576,7 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
            "settings": {"homing_time_s": settings.homing_time, "pause_s": list(settings.pause),
                         "home_m": settings.home, "miss_tolerance_m": MISS_TOL,
                         "vision": settings.vision},
-           "drift": drift, "adapt": adapt,
+           "scenario": scenario, "drift": drift, "adapt": adapt,
            "power_model": "table1" if power is None or power == PowerModel.table1()
            else dataclasses.asdict(power),
            "paper_comparable": not differences, "not_comparable": differences,
@@ -546,9 +597,43 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
                "gap_to_bound": None if bound is None else run.energy_kJ / bound.energy_kJ - 1,
                "loss_gap_to_bound": None if bound is None or bound.loss_kJ <= 0 else
                run.loss_kJ / bound.loss_kJ - 1}
-        if name in PAPER_TABLE3 and not differences:
-            row["paper_energy_kJ"], row["paper_missed_hits"] = PAPER_TABLE3[name]
+        if name in PAPER_ROWS and not differences:
+            row["paper_energy_kJ"], row["paper_missed_hits"] = PAPER_TABLE3[PAPER_ROWS[name]]
         if run.estimate is not None:
             row.update(run.estimate)
         generators[name] = row
+    if bound is not None:
+        for name, run in runs.items():
+            oracle = runs.get(name + ORACLE)
+            if oracle is not None and oracle_base(name) is None:
+                split, windows = gap_split(run, oracle, bound)
+                generators[name].update(split)
+                generators[name + ORACLE]["oracle_windows"] = windows
     return out
+
+
+def gap_split(run: GeneratorRun, oracle: GeneratorRun, bound: GeneratorRun
+              ) -> tuple[dict[str, float], dict[str, int]]:
+    """A run's loss above the bound, split into information and planning, and the windows
+    where its oracle does not lie between the bound and the run.
+
+    Returns
+    -------
+    (dict, dict)
+        ``information_kJ`` = loss(run) − loss(oracle), ``planning_kJ`` = loss(oracle) −
+        loss(bound) (together the loss above the bound) [kJ]; and, over the windows where the
+        run, its oracle and the bound all make the hit: ``both_hit`` (their number),
+        ``below_bound`` (the oracle's window loss under the bound's by more than 1e-9 kJ: a
+        bound that is not one) and ``above_run`` (the oracle's loss over the run's: knowing
+        the future cost energy there).
+    """
+    both = below = above = 0
+    for r, o, b in zip(run.hits, oracle.hits, bound.hits):
+        if max(r.error_ref, o.error_ref, b.error_ref) > MISS_TOL:
+            continue
+        both += 1
+        below += o.loss_kJ < b.loss_kJ - 1e-9
+        above += o.loss_kJ > r.loss_kJ + 1e-9
+    return ({"information_kJ": run.loss_kJ - oracle.loss_kJ,
+             "planning_kJ": oracle.loss_kJ - bound.loss_kJ},
+            {"both_hit": both, "below_bound": below, "above_run": above})

@@ -50,6 +50,11 @@ class RunSettings:
     model_power : PowerModel or None
         A rally name's own power model (a wrong one for robustness studies); default
         ``power``.
+    oracle : bool
+        The generator is told, from each hit's first estimate on, the final interception
+        reference and the true hit time instead of the estimates
+        (:meth:`~eomotion.badminton.schedule.Hit.oracle`): the rally's ``-ORACLE`` rows.
+        Scored as every run, against the final reference. Default False.
 
     A :class:`~eomotion.generators.GeneratorSpec` holds its axis, tables, jerk limit and power
     model itself: with one, ``axis``, ``tables``, ``jmax`` and ``model_power`` must stay at
@@ -65,6 +70,7 @@ class RunSettings:
     tables: Any = None
     jmax: float = math.inf
     model_power: PowerModel | None = None
+    oracle: bool = False
 
     def __post_init__(self) -> None:
         _checks.instance("power", self.power, PowerModel)
@@ -73,6 +79,7 @@ class RunSettings:
         _checks.instance("axis", self.axis, Axis, optional=True)
         _checks.instance("model_power", self.model_power, PowerModel, optional=True)
         _checks.integer("noise_seed", self.noise_seed, lo=0)
+        _checks.instance("oracle", self.oracle, bool)
 
     @property
     def meter(self) -> EnergyMeter:

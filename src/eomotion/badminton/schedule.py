@@ -5,6 +5,7 @@ follows, the latest estimate until the hit, then home)."""
 from __future__ import annotations
 
 import bisect
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -46,6 +47,16 @@ class Hit:
         """The final interception reference: the last estimate before the hit [m]."""
         before = np.flatnonzero(self.est_t < self.t_hit)
         return float(self.est_y[before[-1]]) if before.size else float(self.est_y[0])
+
+    def oracle(self) -> Hit:
+        """The hit as an oracle sees it: at every frame of the estimates, the final
+        interception reference (:attr:`y_final`, what the hit is scored against) and the
+        true hit time. What the oracle is told is what the rally's lower bound assumes known
+        (``docs/rally.md``): the difference to a run on the estimates is the price of not
+        knowing the future."""
+        n = self.est_t.size
+        return dataclasses.replace(self, est_y=np.full(n, self.y_final),
+                                   est_t_hit=np.full(n, self.t_hit))
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,8 @@ OPTIONS: dict[str, str] = {
 
 def add_parser(sub: Any) -> None:
     """Add ``rally`` to the sub-commands ``sub``."""
-    from eomotion.badminton.play import generator_names
-    from eomotion.badminton.rally import RallySettings
+    from eomotion.badminton.play import default_generators, generator_names
+    from eomotion.badminton.rally import SCENARIOS, RallySettings
     from eomotion.badminton.vision import REGIMES
 
     r = _command(sub, "rally")
@@ -33,9 +33,20 @@ def add_parser(sub: Any) -> None:
     r.add_argument("--hits", type=_int_at_least(1), default=84,
                    help="shuttles to intercept (84)")
     rally_names = generator_names()
-    r.add_argument("--generators", default=",".join(rally_names), metavar="LIST",
-                   help=f"comma-separated, of {', '.join(rally_names)} and "
-                        f"compiled:DIR (an export built in DIR) (default: the named ones)")
+    r.add_argument("--scenario", default="default", choices=tuple(SCENARIOS),
+                   help="default: eomotion's generators under the calibrated vision; paper: "
+                        "the paper's four as it ran them (" + ", ".join(
+                            SCENARIOS["paper"].generators) + ") under the paper vision "
+                        "regime, beside its Table 3 (docs/rally.md)")
+    r.add_argument("--generators", default=None, metavar="LIST",
+                   help=f"comma-separated, of {', '.join(rally_names)}, any of them with "
+                        f"-ORACLE (told the final interception point and the true hit time "
+                        f"from the first estimate on), and compiled:DIR (an export built in "
+                        f"DIR) (default: the scenario's; for default "
+                        f"{', '.join(default_generators())})")
+    r.add_argument("--oracle", action="store_true",
+                   help="also play each generator's -ORACLE row and split its loss above "
+                        "BOUND into information and planning")
     r.add_argument("--tables", type=_path, default=None, metavar="FILE",
                    help="PEOS lookup tables")
     r.add_argument("--power-model", type=_path, default=None, metavar="FILE",
@@ -58,9 +69,10 @@ def add_parser(sub: Any) -> None:
     r.add_argument("--json", action="store_true", help="print the JSON summary")
     r.add_argument("--workers", type=_int_at_least(1), default=None,
                    help="parallel processes (default: one per core)")
-    r.add_argument("--vision", default="default", choices=tuple(REGIMES),
+    r.add_argument("--vision", default=None, choices=tuple(REGIMES),
                    help="vision regime: default (benign), paper (estimates from the "
-                        "opponent's hit on, as the paper describes), poor (docs/rally.md)")
+                        "opponent's hit on, as the paper describes), poor (docs/rally.md) "
+                        "(default: the scenario's)")
     r.set_defaults(func=command, option_of=OPTIONS)
 
 
@@ -75,11 +87,17 @@ def command(args: argparse.Namespace) -> int:
         play,
         write_results,
     )
-    from eomotion.badminton.rally import RallySettings
+    from eomotion.badminton.rally import SCENARIOS, RallySettings
 
     _with_compiled()
+    vision = SCENARIOS[args.scenario].vision
+    if args.vision is not None and args.scenario != "default" and args.vision != vision:
+        raise InputError("--vision", message=(
+            f"--scenario {args.scenario} plays --vision {vision}, got --vision {args.vision} "
+            f"(leave --vision out, or play --scenario default)"))
+    vision = args.vision or vision
     settings = RallySettings(hits=args.hits, seed=args.seed, homing_time=args.homing,
-                             vision=args.vision)
+                             vision=vision)
     names = _generator_names(args)
     _check_inputs(args, names)
     out = Path(args.out) if args.out is not None else new_output_folder()
@@ -95,7 +113,9 @@ def command(args: argparse.Namespace) -> int:
         result = play(settings, names, tables=None if args.tables is None
                       else _tables(args.tables, "--tables"), power=_power(args.power_model),
                       workers=args.workers, jmax=args.jmax, with_bound=not args.no_bound,
-                      progress=progress, drift=args.drift, adapt=args.adapt)
+                      progress=progress, drift=args.drift, adapt=args.adapt,
+                      scenario=args.scenario if vision == SCENARIOS[args.scenario].vision
+                      else None)
     except KeyboardInterrupt:
         bar.close()
         print("eomotion: interrupted; nothing was written", file=sys.stderr)
@@ -115,18 +135,23 @@ def command(args: argparse.Namespace) -> int:
 def _generator_names(args: argparse.Namespace) -> list[str]:
     """The generators of ``--generators``, each once, in order (upper case, ``compiled:DIR``
     as given)."""
-    from eomotion.badminton.play import generator_names
+    from eomotion.badminton.play import default_generators, generator_names, known_generator
+    from eomotion.badminton.rally import ORACLE, oracle_base
     from eomotion.generators.registry import has_argument, info, which
 
     known = generator_names()
+    given = ",".join(default_generators(args.scenario)) if args.generators is None \
+        else args.generators
     names = list(dict.fromkeys(n.strip() if has_argument(n.strip()) else n.strip().upper()
-                               for n in args.generators.split(",") if n.strip()))
-    unknown = [n for n in names if n not in known and not has_argument(n)]
-    if not names or unknown:
+                               for n in given.split(",") if n.strip()))
+    if not names or not all(map(known_generator, names)):
         raise InputError("--generators", message=(
-            f"--generators must list some of {', '.join(known)} or "
-            f"compiled:DIR, got {args.generators!r}"))
-    if args.adapt and not any(info(n).adapts for n in names):
+            f"--generators must list some of {', '.join(known)}, any with {ORACLE}, or "
+            f"compiled:DIR, got {given!r}"))
+    if args.oracle:
+        names += [n + ORACLE for n in names
+                  if oracle_base(n) is None and not has_argument(n) and n + ORACLE not in names]
+    if args.adapt and not any(info(oracle_base(n) or n).adapts for n in names):
         # as move --adapt: never a flag that does nothing
         takers = " or ".join(n.upper() for n in which(lambda g: g.adapts))
         raise InputError("--adapt", message=(
@@ -138,8 +163,10 @@ def _generator_names(args: argparse.Namespace) -> list[str]:
 def _check_inputs(args: argparse.Namespace, names: list[str]) -> None:
     """Everything a worker would read, checked here before any simulation: a bad file or
     setting fails in one line now, not in a worker process."""
+    from eomotion.badminton.rally import oracle_base
     from eomotion.generators.registry import GeneratorSpec, has_argument, info
 
+    names = [oracle_base(n) or n for n in names]
     for name in names:
         if has_argument(name):  # an export that is not built fails now, not in a worker
             close = getattr(GeneratorSpec(name).build(), "close", None)
@@ -165,8 +192,8 @@ def _check_inputs(args: argparse.Namespace, names: list[str]) -> None:
 
 _BRIEF_KEYS = ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m", "max_abs_error_m",
                "fallback_steps", "gap_to_bound", "loss_gap_to_bound", "limit_violations",
-               "paper_energy_kJ", "paper_missed_hits", "estimate", "estimate_std",
-               "true_model_end")
+               "paper_energy_kJ", "paper_missed_hits", "information_kJ", "planning_kJ",
+               "oracle_windows", "estimate", "estimate_std", "true_model_end")
 """The per-generator figures ``rally --json`` prints (all of them are in summary.json)."""
 
 
@@ -176,7 +203,8 @@ def _brief(s: dict[str, Any]) -> str:
     from eomotion.core._io import dumps_json
 
     return dumps_json({"hits": s["hits"], "seed": s["seed"], **{
-        k: s.get(k) for k in ("settings", "drift", "adapt", "power_model", "paper_comparable",
+        k: s.get(k) for k in ("scenario", "settings", "drift", "adapt", "power_model",
+                              "paper_comparable",
                               "not_comparable")}, "generators": {
         name: {k: g.get(k) for k in _BRIEF_KEYS if k in g}
         for name, g in s["generators"].items()}}, indent=None)

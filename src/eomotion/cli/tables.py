@@ -33,6 +33,9 @@ def add_parser(sub: Any) -> None:
                         "(created if need be)")
     t.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON (default: Table 1)")
+    t.add_argument("--paper", action="store_true",
+                   help="the paper's tables: its grid, moves from rest only (no start-velocity "
+                        "axis); seed 0 gives the shipped peos_tables_paper.json")
     t.set_defaults(func=tune, option_of=OPTIONS)
 
     tb = _command(sub, "tables")
@@ -43,6 +46,8 @@ def add_parser(sub: Any) -> None:
     show.add_argument("--plot", type=_path, default=None, metavar="DIR",
                       help="draw the maps and the Pareto front into DIR (created if need be)")
     show.add_argument("--force", action="store_true", help="overwrite existing figures")
+    show.add_argument("--paper", action="store_true",
+                      help="the shipped paper tables (PEOS-PAPER's) instead of the default ones")
     show.set_defaults(func=show_tables, option_of=OPTIONS)
 
 
@@ -53,7 +58,8 @@ def tune(args: argparse.Namespace) -> int:
     from eomotion.core._io import check_writable
     from eomotion.generators.peos import tuning
 
-    settings = tuning.TuneSettings(generations=args.generations, population=args.population)
+    make = tuning.TuneSettings.paper if args.paper else tuning.TuneSettings
+    settings = make(generations=args.generations, population=args.population)
     check_writable(args.out, overwrite=args.force)
     if args.plot is not None:
         _check_plot_folder(args.plot, force=args.force)
@@ -115,10 +121,17 @@ def _plot_tables(tables: Any, folder: str, *, force: bool) -> None:
 
 def show_tables(args: argparse.Namespace) -> int:
     """Run ``eomotion tables show``."""
-    tables = _tables(args.file, "file")
+    from eomotion.core.errors import InputError
+    from eomotion.generators.peos.tables import PEOSTables
+
+    if args.paper and args.file is not None:
+        raise InputError("--paper", message=f"--paper shows the shipped paper tables: give "
+                                            f"it or a file, not both (got {args.file!r})")
+    tables = PEOSTables.paper() if args.paper else _tables(args.file, "file")
     if args.plot is not None:
         _check_plot_folder(args.plot, force=args.force)
-    print(tables.format(args.file or "shipped tables"))
+    print(tables.format(args.file or ("shipped paper tables" if args.paper
+                                      else "shipped tables")))
     if args.plot is not None:
         _plot_tables(tables, args.plot, force=args.force)
     return 0

@@ -528,6 +528,12 @@ def _peos(model: AxisModel, **options: Any) -> Generator:
     return PEOS(model.axis(), **options)
 
 
+def _peos_paper(model: AxisModel) -> Generator:
+    from eomotion.generators.peos.law import PEOS
+
+    return PEOS.paper(model.axis())
+
+
 def _tompc(model: AxisModel, **options: Any) -> Generator:
     from eomotion.generators.mpc.two_layer import TOMPC
 
@@ -555,6 +561,7 @@ def _ruckig_jit(model: AxisModel) -> Generator:
 _MPC = {"backend": BACKEND, "blocking": BLOCKING, "ts": TS}
 register("ptos", _ptos, deadline=False, exports=True)
 register("peos", _peos, accepts={"tables": TABLES}, exports=True)
+register("peos-paper", _peos_paper)
 register("tompc", _tompc, kinds=KINDS, accepts=_MPC, deadline=False, exports=True)
 register("eompc", _eompc, kinds=KINDS, accepts={"power": POWER, **_MPC}, adapts=True,
          exports=True)

@@ -212,6 +212,34 @@ def _table_row(name: str, g: dict, steps: dict, with_violations: bool) -> str:
     return "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>"
 
 
+def _split_table(summary: dict) -> str:
+    """The loss above BOUND split into information and planning, for the rows played beside
+    their oracle (empty without one)."""
+    gens = summary["generators"]
+    rows = []
+    for name, g in gens.items():
+        if "information_kJ" not in g:
+            continue
+        w = gens.get(name + "-ORACLE", {}).get("oracle_windows", {})
+        info, plan = g["information_kJ"], g["planning_kJ"]
+        cells = [name, f"{info + plan:.2f}", f"{info:.2f}", f"{plan:.2f}",
+                 f"{w.get('below_bound', 0)} / {w.get('above_run', 0)} of "
+                 f"{w.get('both_hit', 0)}"]
+        rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+    if not rows:
+        return ""
+    head = ["generator", "loss above BOUND [kJ]", "information [kJ]", "planning [kJ]",
+            "oracle windows below BOUND / above the generator"]
+    return ('<h2 id="split">Loss above the bound: information and planning</h2>\n'
+            "<p>NAME-ORACLE is NAME told the final interception reference and the true hit "
+            "time from the first estimate on, in the same loop, limits and scoring. "
+            "Information = NAME − NAME-ORACLE (what not knowing the future costs), planning = "
+            "NAME-ORACLE − BOUND. The last column counts the windows, among those all three "
+            "hit, where the oracle does not lie between the two.</p>\n<table>\n<tr>"
+            + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>\n"
+            + "\n".join(rows) + "\n</table>")
+
+
 def write_report(folder: str | os.PathLike) -> Path:
     """Draw the figures and write ``report.html`` in a rally folder."""
     folder = Path(folder)
@@ -223,7 +251,8 @@ def write_report(folder: str | os.PathLike) -> Path:
                ("EOMPC and TOMPC, one hit (Fig. 8/10)",
                 zoom_figure(folder, ("EOMPC", "TOMPC"), "zoom_mpc.png")),
                ("PEOS and PTOS, one hit (Fig. 8/10)",
-                zoom_figure(folder, ("PEOS", "PTOS"), "zoom_peos.png")),
+                zoom_figure(folder, ("PEOS" if "PEOS" in summary["generators"]
+                                     else "PEOS-PAPER", "PTOS"), "zoom_peos.png")),
                ("EOMPC and Ruckig stretched to the deadline, one hit",
                 zoom_figure(folder, ("EOMPC", "RUCKIG-JIT"), "zoom_ruckig.png"))]
     steps = run.get("step_time_us", {})
@@ -240,11 +269,14 @@ def write_report(folder: str | os.PathLike) -> Path:
                        "(every step is checked; must be 0)." if with_violations else "")
     timing = step_time_note(steps, run.get("machine"))
     if summary.get("paper_comparable", False):
-        paper_note = "The paper's Table 3 is comparable: 84 hits, the default scenario."
+        paper_note = (f"The paper's Table 3 is comparable: 84 hits, vision "
+                      f"{summary['settings'].get('vision', 'default')}"
+                      + ("; PEOS-PAPER (the published PEOS) beside the paper's PEOS."
+                         if "PEOS-PAPER" in summary["generators"] else "."))
     else:
         why = "; ".join(summary.get("not_comparable", [])) or "an older summary"
-        paper_note = (f"The paper's Table 3 (84 hits, the default scenario) is not comparable "
-                      f"({why}): its columns are left empty.")
+        paper_note = (f"The paper's Table 3 (84 hits, the default or the paper vision) is not "
+                      f"comparable ({why}): its columns are left empty.")
     scenario = (f'<p id="scenario">{html.escape(scenario_line(summary))}. '
                 f'{html.escape(paper_note)}</p>')
     figs = "\n".join(f'<h2>{html.escape(t)}</h2>\n'
@@ -279,6 +311,7 @@ window's end), plus standby; it misses only the hits no motion can make.{violati
 <tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr>
 {chr(10).join(rows)}
 </table>
+{_split_table(summary)}
 {timing}
 {figs}
 <p>Files: <a href="summary.json">summary.json</a>, <a href="hits.csv">hits.csv</a>,

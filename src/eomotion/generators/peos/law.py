@@ -39,6 +39,10 @@ from eomotion.generators.base import Setpoint, check_command
 from eomotion.generators.peos.tables import PEOSTables
 from eomotion.generators.ptos import PTOS, PTOSLaw
 
+PAPER_LOOKUP_TOL = 1e-9
+"""The published PEOS's tolerances [m], [s]: any change of the estimate is a new lookup (the
+deadline on the generator's clock still drifts by rounding from step to step, far below it)."""
+
 
 class PEOS(PTOS):
     """PTOS with per-step limits from lookup tables.
@@ -100,6 +104,16 @@ class PEOS(PTOS):
         self.guard_steps = 0
         """Steps since construction run under limits the guard chose."""
         self._guarded = False
+
+    @classmethod
+    def paper(cls, axis: Axis | None = None, *, dt: float = 1e-3) -> PEOS:
+        """The published PEOS (registered as ``peos-paper``): the paper's tables tuned from
+        rest (:meth:`PEOSTables.paper`), looked up whenever the interception estimate
+        changes (``retarget_tol`` and ``retime_tol`` of :data:`PAPER_LOOKUP_TOL`: a change a
+        float's rounding of the time to go cannot make), no guard and no braking floor.
+        ``docs/peos.md`` says which part of the paper's text each choice follows."""
+        return cls(axis, tables=PEOSTables.paper(), retarget_tol=PAPER_LOOKUP_TOL,
+                   retime_tol=PAPER_LOOKUP_TOL, guard=False, brake_floor=False, dt=dt)
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state; the next step looks the limits up afresh."""

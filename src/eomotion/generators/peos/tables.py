@@ -35,6 +35,9 @@ REST_NOTE = ("tables of format version 1 were tuned on moves from rest: the star
              "ignored (retune with eomotion tune-peos for tables with a start-velocity axis)")
 DEFAULT_TABLES = "peos_tables.json"
 """Package data file of the shipped tables (``eomotion/data/``)."""
+PAPER_TABLES = "peos_tables_paper.json"
+"""Package data file of the paper's tables: moves from rest on the paper's grid
+(:meth:`PEOSTables.paper`)."""
 
 
 @dataclass(frozen=True)
@@ -134,8 +137,8 @@ class PEOSTables:
         if self.v_grid is None:
             return self.amax, self.vmax
         j, w = _cell(self._vg, 0.0)
-        return tuple((1 - w) * m[:, :, j] + w * m[:, :, j + 1]  # type: ignore[return-value]
-                     for m in (self.amax, self.vmax))
+        a, v = ((1 - w) * m[:, :, j] + w * m[:, :, j + 1] for m in (self.amax, self.vmax))
+        return a, v
 
     def lookup(self, t: float, d: float, v0: float = 0.0) -> tuple[float, float]:
         """``(â, v̂)`` for time ``t`` [s], distance ``d`` [m] and start velocity toward the
@@ -262,8 +265,20 @@ class PEOSTables:
     @classmethod
     def default(cls) -> PEOSTables:
         """The tables shipped with eomotion (``eomotion tune-peos`` with default settings)."""
-        text = resources.files("eomotion").joinpath("data", DEFAULT_TABLES).read_text("utf-8")
-        return cls.from_dict(json.loads(text), source=f"packaged {DEFAULT_TABLES}")
+        return _packaged(DEFAULT_TABLES)
+
+    @classmethod
+    def paper(cls) -> PEOSTables:
+        """The paper's tables, shipped with eomotion: tuned from rest on the paper's grid
+        (``eomotion tune-peos --paper``, seed 0; format version 1). Outside the grid the edge
+        values hold: a deadline under 0.75 s gets the limits of a 0.75 s move."""
+        return _packaged(PAPER_TABLES)
+
+
+def _packaged(name: str) -> PEOSTables:
+    """A shipped table file."""
+    text = resources.files("eomotion").joinpath("data", name).read_text("utf-8")
+    return PEOSTables.from_dict(json.loads(text), source=f"packaged {name}")
 
 
 def _numbers(source: str, key: str, value: object, ndim: int) -> np.ndarray:

@@ -53,6 +53,11 @@ V_GRID = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
 """Start velocities of the tables' third axis [m/s], positive toward the target: ±v̂ of the
 default axis in steps of 1 m/s (``docs/peos.md`` has why)."""
 
+PAPER_T_GRID = (0.75, 1.0, 1.25, 1.5)
+"""The paper's interception times [s] (Sect. 3.1.2, step 1)."""
+PAPER_Y_GRID = (0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25)
+"""The paper's distances [m] (Sect. 3.1.2, step 1)."""
+
 
 @dataclass(frozen=True)
 class TuneSettings:
@@ -136,6 +141,16 @@ class TuneSettings:
         if self.v_grid is not None and max(abs(v) for v in self.v_grid) > axis.vmax:
             raise InputError("v_grid", f"must stay within ±{axis.vmax:g} m/s (the axis' v̂), "
                                        f"got {self.v_grid!r}")
+
+    @classmethod
+    def paper(cls, **changes: Any) -> TuneSettings:
+        """The paper's tuning: its grid (:data:`PAPER_T_GRID` × :data:`PAPER_Y_GRID`), moves
+        from rest only (``v_grid=None``), NSGA-II 50 × 200 and 50 neighbours; ``changes``
+        replace fields (a smaller budget for a test). The shipped ``peos_tables_paper.json``
+        (:meth:`PEOSTables.paper`) is ``tune(TuneSettings.paper(), rng=0)``."""
+        fields: dict[str, Any] = {"t_grid": PAPER_T_GRID, "y_grid": PAPER_Y_GRID, "v_grid": None}
+        fields.update(changes)
+        return cls(**fields)
 
     @property
     def slices(self) -> tuple[float, ...]:
