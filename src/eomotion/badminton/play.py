@@ -281,9 +281,9 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
         from eomotion.badminton.rally import scenario as scenario_of
 
         if scenario_of(scenario).vision != settings.vision:
-            raise InputError("scenario", message=(
-                f"scenario {scenario!r} plays vision {SCENARIOS[scenario].vision!r}, got "
-                f"settings.vision {settings.vision!r}"))
+            raise InputError("scenario", f"{scenario!r} plays vision "
+                                         f"{SCENARIOS[scenario].vision!r}, got settings.vision "
+                                         f"{settings.vision!r}")
     generators = check_play_arguments(
         settings, default_generators(scenario or "default") if generators is None
         else generators, tables, power, workers, jmax, with_bound)

@@ -48,7 +48,7 @@ def add_parser(sub: Any) -> None:
                    help="also play each generator's -ORACLE row and split its loss above "
                         "BOUND into information and planning")
     r.add_argument("--tables", type=_path, default=None, metavar="FILE",
-                   help="PEOS lookup tables")
+                   help="lookup tables of PEOS (and of PEOS-PAPER, in place of the paper's)")
     r.add_argument("--power-model", type=_path, default=None, metavar="FILE",
                    help="power model JSON for EOMPC and the energies (default: Table 1)")
     r.add_argument("--jmax", type=_finite_or_inf, default=math.inf, metavar="J",

@@ -528,10 +528,10 @@ def _peos(model: AxisModel, **options: Any) -> Generator:
     return PEOS(model.axis(), **options)
 
 
-def _peos_paper(model: AxisModel) -> Generator:
+def _peos_paper(model: AxisModel, **options: Any) -> Generator:
     from eomotion.generators.peos.law import PEOS
 
-    return PEOS.paper(model.axis())
+    return PEOS.paper(model.axis(), **options)
 
 
 def _tompc(model: AxisModel, **options: Any) -> Generator:
@@ -561,7 +561,7 @@ def _ruckig_jit(model: AxisModel) -> Generator:
 _MPC = {"backend": BACKEND, "blocking": BLOCKING, "ts": TS}
 register("ptos", _ptos, deadline=False, exports=True)
 register("peos", _peos, accepts={"tables": TABLES}, exports=True)
-register("peos-paper", _peos_paper)
+register("peos-paper", _peos_paper, accepts={"tables": TABLES})
 register("tompc", _tompc, kinds=KINDS, accepts=_MPC, deadline=False, exports=True)
 register("eompc", _eompc, kinds=KINDS, accepts={"power": POWER, **_MPC}, adapts=True,
          exports=True)

@@ -106,14 +106,17 @@ class PEOS(PTOS):
         self._guarded = False
 
     @classmethod
-    def paper(cls, axis: Axis | None = None, *, dt: float = 1e-3) -> PEOS:
+    def paper(cls, axis: Axis | None = None, *, tables: PEOSTables | None = None,
+              dt: float = 1e-3) -> PEOS:
         """The published PEOS (registered as ``peos-paper``): the paper's tables tuned from
-        rest (:meth:`PEOSTables.paper`), looked up whenever the interception estimate
-        changes (``retarget_tol`` and ``retime_tol`` of :data:`PAPER_LOOKUP_TOL`: a change a
-        float's rounding of the time to go cannot make), no guard and no braking floor.
+        rest (:meth:`PEOSTables.paper`, for the default axis; ``tables`` replaces them, e.g.
+        for another axis), looked up whenever the interception estimate changes
+        (``retarget_tol`` and ``retime_tol`` of :data:`PAPER_LOOKUP_TOL`: a change a float's
+        rounding of the time to go cannot make), no guard and no braking floor.
         ``docs/peos.md`` says which part of the paper's text each choice follows."""
-        return cls(axis, tables=PEOSTables.paper(), retarget_tol=PAPER_LOOKUP_TOL,
-                   retime_tol=PAPER_LOOKUP_TOL, guard=False, brake_floor=False, dt=dt)
+        return cls(axis, tables=tables if tables is not None else PEOSTables.paper(),
+                   retarget_tol=PAPER_LOOKUP_TOL, retime_tol=PAPER_LOOKUP_TOL, guard=False,
+                   brake_floor=False, dt=dt)
 
     def reset(self, y: float, v: float = 0.0) -> None:
         """Set the reference state; the next step looks the limits up afresh."""
