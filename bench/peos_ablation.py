@@ -71,10 +71,10 @@ def _init(wide: PEOSTables) -> None:
                     "start-velocity": PEOSTables.default()})
 
 
-def one(job: tuple[str, int]) -> tuple[str, int, dict[str, dict[str, float]]]:
-    """Every setting and EOMPC on one rally (a regime, a seed)."""
-    regime, seed = job
-    rally = RallySettings(seed=seed, vision=regime)
+def one(job: tuple[str, int, int]) -> tuple[str, int, dict[str, dict[str, float]]]:
+    """Every setting and EOMPC on one rally (a regime, a seed, its hits)."""
+    regime, seed, n_hits = job
+    rally = RallySettings(hits=n_hits, seed=seed, vision=regime)
     hits = make_scenario(rally)
     axis = Axis()
 
@@ -107,6 +107,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-9", help="seeds, '0-9' or '0,3,5' (0-9)")
     ap.add_argument("--regimes", default="default,paper,poor")
+    ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print the JSON record")
     add_out_options(ap)
@@ -114,7 +115,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     seeds = seeds_of(run.args.seeds)
     regimes = run.args.regimes.split(",")
     wide = tune(TuneSettings(v_grid=None), rng=0)
-    jobs = [(r, s) for r in regimes for s in seeds]
+    jobs = [(r, s, run.args.hits) for r in regimes for s in seeds]
     with ProcessPoolExecutor(run.args.workers, initializer=_init, initargs=(wide,)) as pool:
         done = list(pool.map(one, jobs))
     per: dict[str, dict[str, list[dict[str, float]]]] = {r: {} for r in regimes}
@@ -134,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 "missed_over_eompc": None if eompc_missed == 0
                 else float(missed.sum()) / eompc_missed}
     record = finish(run, "peos_ablation.py",
-                    {"seeds": seeds, "regimes": regimes, "hits": 84,
+                    {"seeds": seeds, "regimes": regimes, "hits": run.args.hits,
                      "settings": [key(s) for s in settings()],
                      "rest_wide_tables": {"pareto_points": wide.pareto_points,
                                           "t_grid": wide.t_grid.tolist(),
@@ -145,7 +146,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         return
     n = len(seeds)
     for regime in regimes:
-        print(f"\nvision {regime}, seeds {run.args.seeds} ({n} rallies of 84 hits): misses and "
+        print(f"\nvision {regime}, seeds {run.args.seeds} ({n} rallies of {run.args.hits} hits): "
+              f"misses and "
               f"energy per rally, mean [95 % interval]; x EOMPC = misses summed over EOMPC's")
         print(f"  {'setting':<48} {'missed':>20} {'energy kJ':>24} {'x EOMPC':>8}")
         for name, c in cells[regime].items():

@@ -38,10 +38,11 @@ from peos_ablation import seeds_of
 GENERATORS = ("EOMPC", "PEOS", "PEOS-PAPER", "TOMPC", "PTOS")
 
 
-def one(job: tuple[str, int]) -> tuple[str, int, dict[str, dict]]:
-    """Every generator, its oracle and the bound on one rally."""
-    scenario, seed = job
-    rally = RallySettings(seed=seed, vision=SCENARIOS[scenario].vision)
+def one(job: tuple[str, int, int]) -> tuple[str, int, dict[str, dict]]:
+    """Every generator, its oracle and the bound on one rally (a scenario, a seed, its
+    hits)."""
+    scenario, seed, n_hits = job
+    rally = RallySettings(hits=n_hits, seed=seed, vision=SCENARIOS[scenario].vision)
     hits = make_scenario(rally)
     bound = bound_run(hits, rally)
     out: dict[str, dict] = {"BOUND": {"energy_kJ": bound.energy_kJ, "loss_kJ": bound.loss_kJ,
@@ -62,6 +63,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-9", help="seeds, '0-9' or '0,3,5' (0-9)")
     ap.add_argument("--scenarios", default="default,paper")
+    ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print the JSON record")
     add_out_options(ap)
@@ -69,7 +71,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     seeds = seeds_of(run.args.seeds)
     scenarios = run.args.scenarios.split(",")
     with ProcessPoolExecutor(run.args.workers) as pool:
-        done = sorted(pool.map(one, [(sc, s) for sc in scenarios for s in seeds]),
+        done = sorted(pool.map(one, [(sc, s, run.args.hits) for sc in scenarios
+                                     for s in seeds]),
                       key=lambda d: (d[0], d[1]))
     results: dict[str, dict] = {}
     for scenario in scenarios:
@@ -85,7 +88,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             res[name]["per_seed"] = {k: v.tolist() for k, v in col.items()}
         results[scenario] = res
     record = finish(run, "rally_gap.py", {"seeds": seeds, "scenarios": scenarios,
-                                          "generators": list(GENERATORS), "hits": 84},
+                                          "generators": list(GENERATORS),
+                                          "hits": run.args.hits},
                     results)
     if run.args.json:
         print_json(record)

@@ -139,7 +139,8 @@ def test_the_paper_vision_is_comparable_with_table_3():
 
 
 def test_a_scenario_with_another_vision_is_refused_by_name():
-    with pytest.raises(ValueError, match=r"^scenario 'paper' plays vision 'paper', got settings.vision 'default'"):
+    with pytest.raises(ValueError, match=r"^scenario 'paper' plays vision 'paper', got "
+                                         r"settings.vision 'default'"):
         play(RallySettings(hits=1), scenario="paper")
     with pytest.raises(ValueError, match=r"^scenario must be one of default, paper"):
         play(RallySettings(hits=1), scenario="nope")
@@ -172,7 +173,7 @@ def test_the_oracle_is_told_the_final_reference_and_the_true_time():
 
 
 def test_the_oracle_lies_between_the_bound_and_the_generator(short_rallies):
-    for vision, (settings, hits, runs) in short_rallies.items():
+    for vision, (_settings, _hits, runs) in short_rallies.items():
         bound = runs["BOUND"]
         for name in ("EOMPC", "PTOS"):
             run, oracle = runs[name], runs[name + "-ORACLE"]

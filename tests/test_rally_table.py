@@ -27,11 +27,12 @@ def ptos_run():
     return run_generator("PTOS", make_scenario(settings), settings)
 
 
-def test_only_the_default_84_hit_series_is_the_papers():
+def test_only_the_84_hit_series_under_the_default_or_paper_vision_is_the_papers():
     assert paper_differences(RallySettings()) == []
     assert paper_differences(RallySettings(seed=7)) == []  # another draw of the same series
     assert paper_differences(RallySettings(hits=6)) == ["6 hits, not 84"]
-    assert paper_differences(RallySettings(vision="paper")) == ["vision paper"]
+    assert paper_differences(RallySettings(vision="paper")) == []  # the paper scenario's
+    assert paper_differences(RallySettings(vision="poor")) == ["vision poor"]
     assert paper_differences(RallySettings(homing_time=1.5)) == ["homing 1.5 s"]
     assert paper_differences(RallySettings(), drift="c3=+50%") == ["drift c3=+50%"]
     assert paper_differences(RallySettings(), adapt=True) == ["adaptive EOMPC"]
@@ -50,7 +51,7 @@ def test_paper_columns_beside_a_comparable_rally_only(ptos_run):
     assert "233" in text.splitlines()[-1] and " paper " in text
     for settings, drift, adapt, reason in [
             (RallySettings(hits=2, seed=1), None, False, "2 hits, not 84"),
-            (RallySettings(hits=84, vision="paper"), None, False, "vision paper"),
+            (RallySettings(hits=84, vision="poor"), None, False, "vision poor"),
             (RallySettings(hits=84), "c3=+50%,c1=+20%", False, "drift c3=+50%,c1=+20%"),
             (RallySettings(hits=84), None, True, "adaptive EOMPC")]:
         s = summary({"PTOS": ptos_run}, settings, drift=drift, adapt=adapt)

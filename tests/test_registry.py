@@ -29,7 +29,7 @@ from eomotion.generators.ruckig_gen import RuckigGenerator
 from eomotion.loop.sim import simulate
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "eomotion"
-SHIPPED = ("ptos", "peos", "tompc", "eompc", "ruckig", "ruckig-jit")
+SHIPPED = ("ptos", "peos", "tompc", "eompc", "ruckig", "ruckig-jit", "peos-paper")
 
 
 def _positive(name: str, value: object) -> float:
@@ -96,10 +96,10 @@ def test_options_a_generator_does_not_take_are_refused_by_name(toy):
 
 
 def test_capabilities_are_what_the_generators_do():
-    assert registry.plain_names()[:6] == SHIPPED
+    assert registry.plain_names()[:7] == SHIPPED
     assert which(lambda g: g.adapts) == ("eompc",)
     assert which(lambda g: g.takes("power")) == ("eompc",)
-    assert which(lambda g: g.takes("tables")) == ("peos",)
+    assert which(lambda g: g.takes("tables")) == ("peos", "peos-paper")
     assert which(lambda g: g.takes("blocking")) == ("tompc", "eompc")
     assert which(lambda g: g.exports) == ("ptos", "peos", "tompc", "eompc")
     # deadline: whether the time to go changes the motion (time-optimal ones ignore it)

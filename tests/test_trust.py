@@ -11,6 +11,7 @@ from eomotion.core.axis import Axis
 from eomotion.core.power import PowerModel
 from eomotion.generators import EOMPC, NAMES, PEOS, PTOS, TOMPC, RuckigGenerator, Status, build
 from eomotion.generators.base import admissible_input, stop_distance, stoppable
+from eomotion.generators.registry import info
 from eomotion.loop.sim import simulate
 
 AX = Axis()
@@ -62,7 +63,7 @@ def test_eompc_reference_stays_in_the_stroke_between_its_samples():
 @pytest.mark.parametrize("name", NAMES)
 def test_unstoppable_start_brakes_at_once_then_returns_time_optimally(name):
     ax = Axis(1, 5, 0.5)
-    g = build(name, ax, tables=None if name != "peos" else _tables_for(ax))
+    g = build(name, ax, tables=_tables_for(ax) if info(name).takes("tables") else None)
     sps = _run(g, 0.5, 5.0, 0.0, 20.0)
     y = np.array([s.y for s in sps])
     # braking at â from 5 m/s stops 12.5 m on: the excursion is that and no more

@@ -530,13 +530,15 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
     lines = [(f"Rally: {summary['hits']} hits, seed {summary['seed']}, "
              f"{summary['duration_s'] / 60:.1f} min"), scenario_line(summary)]
     if comparable:
+        beside = [f"; {name} beside the paper's {g['paper_row']}"
+                  for name, g in summary["generators"].items()
+                  if g.get("paper_row", name) != name]
         lines.append(f"Paper (Table 3): comparable — 84 hits, vision "
-                     f"{summary['settings'].get('vision', 'default')}"
-                     + ("; PEOS-PAPER beside the paper's PEOS"
-                        if "PEOS-PAPER" in summary["generators"] else ""))
+                     f"{summary['settings'].get('vision', 'default')}" + "".join(beside))
     else:
         why = "; ".join(summary.get("not_comparable", [])) or "an older summary"
-        lines.append(f"Paper (Table 3, 84 hits, the default or paper vision): not comparable "
+        lines.append(f"Paper (Table 3, 84 hits, the default or the paper's vision): not "
+                     f"comparable "
                      f"({why}); its columns are left out")
 
     def paper(text: object, width: int) -> str:  # a paper column, or none

@@ -558,8 +558,9 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
 
     ``drift``, ``adapt`` and ``power`` are how the rally was played (:func:`play`'s); they
     decide whether the paper's Table 3 is comparable (:func:`paper_differences`): only then do
-    the rows carry its figures (``paper_energy_kJ``, ``paper_missed_hits``; ``PEOS-PAPER``
-    beside the paper's PEOS); ``not_comparable`` says why not. ``scenario`` is the name of
+    the rows carry its figures (``paper_energy_kJ``, ``paper_missed_hits``), the paper's
+    row named by ``paper_row`` (:data:`PAPER_ROWS`: ``PEOS-PAPER`` beside the paper's PEOS);
+    ``not_comparable`` says why not. ``scenario`` is the name of
     the :data:`SCENARIOS` entry played (None: none named).
 
     A generator ``G`` played beside its oracle row ``G-ORACLE`` and ``BOUND`` has its loss
@@ -584,7 +585,7 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
     for name, run in runs.items():
         err = np.array([h.error_ref for h in run.hits])
         err_true = np.array([h.error_true for h in run.hits])
-        row = {"energy_kJ": run.energy_kJ, "loss_kJ": run.loss_kJ,
+        row: dict[str, Any] = {"energy_kJ": run.energy_kJ, "loss_kJ": run.loss_kJ,
                "missed_hits": int(np.sum(err > MISS_TOL)),
                "mean_abs_error_m": float(err.mean()), "max_abs_error_m": float(err.max()),
                "mean_abs_error_true_m": float(err_true.mean()),
@@ -597,8 +598,11 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
                "gap_to_bound": None if bound is None else run.energy_kJ / bound.energy_kJ - 1,
                "loss_gap_to_bound": None if bound is None or bound.loss_kJ <= 0 else
                run.loss_kJ / bound.loss_kJ - 1}
-        if name in PAPER_ROWS and not differences:
-            row["paper_energy_kJ"], row["paper_missed_hits"] = PAPER_TABLE3[PAPER_ROWS[name]]
+        if name in PAPER_ROWS:
+            row["paper_row"] = PAPER_ROWS[name]
+            if not differences:
+                row["paper_energy_kJ"], row["paper_missed_hits"] = \
+                    PAPER_TABLE3[PAPER_ROWS[name]]
         if run.estimate is not None:
             row.update(run.estimate)
         generators[name] = row

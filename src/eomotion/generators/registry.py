@@ -561,9 +561,9 @@ def _ruckig_jit(model: AxisModel) -> Generator:
 _MPC = {"backend": BACKEND, "blocking": BLOCKING, "ts": TS}
 register("ptos", _ptos, deadline=False, exports=True)
 register("peos", _peos, accepts={"tables": TABLES}, exports=True)
-register("peos-paper", _peos_paper, accepts={"tables": TABLES})
 register("tompc", _tompc, kinds=KINDS, accepts=_MPC, deadline=False, exports=True)
 register("eompc", _eompc, kinds=KINDS, accepts={"power": POWER, **_MPC}, adapts=True,
          exports=True)
 register("ruckig", _ruckig, kinds=("rigid", "jerk_limited"), deadline=False)
 register("ruckig-jit", _ruckig_jit, kinds=("rigid", "jerk_limited"))
+register("peos-paper", _peos_paper, accepts={"tables": TABLES})

@@ -212,6 +212,15 @@ def _table_row(name: str, g: dict, steps: dict, with_violations: bool) -> str:
     return "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>"
 
 
+def _playing(summary: dict, row: str) -> str:
+    """The generator played as the paper's row ``row`` (its own name first, e.g. PEOS before
+    PEOS-PAPER), or ``row`` itself."""
+    if row in summary["generators"]:
+        return row
+    return next((name for name, g in summary["generators"].items()
+                 if g.get("paper_row") == row), row)
+
+
 def _split_table(summary: dict) -> str:
     """The loss above BOUND split into information and planning, for the rows played beside
     their oracle (empty without one)."""
@@ -251,8 +260,7 @@ def write_report(folder: str | os.PathLike) -> Path:
                ("EOMPC and TOMPC, one hit (Fig. 8/10)",
                 zoom_figure(folder, ("EOMPC", "TOMPC"), "zoom_mpc.png")),
                ("PEOS and PTOS, one hit (Fig. 8/10)",
-                zoom_figure(folder, ("PEOS" if "PEOS" in summary["generators"]
-                                     else "PEOS-PAPER", "PTOS"), "zoom_peos.png")),
+                zoom_figure(folder, (_playing(summary, "PEOS"), "PTOS"), "zoom_peos.png")),
                ("EOMPC and Ruckig stretched to the deadline, one hit",
                 zoom_figure(folder, ("EOMPC", "RUCKIG-JIT"), "zoom_ruckig.png"))]
     steps = run.get("step_time_us", {})
@@ -269,13 +277,14 @@ def write_report(folder: str | os.PathLike) -> Path:
                        "(every step is checked; must be 0)." if with_violations else "")
     timing = step_time_note(steps, run.get("machine"))
     if summary.get("paper_comparable", False):
+        beside = [f"; {name} beside the paper's {g['paper_row']}"
+                  for name, g in summary["generators"].items()
+                  if g.get("paper_row", name) != name]
         paper_note = (f"The paper's Table 3 is comparable: 84 hits, vision "
-                      f"{summary['settings'].get('vision', 'default')}"
-                      + ("; PEOS-PAPER (the published PEOS) beside the paper's PEOS."
-                         if "PEOS-PAPER" in summary["generators"] else "."))
+                      f"{summary['settings'].get('vision', 'default')}" + "".join(beside) + ".")
     else:
         why = "; ".join(summary.get("not_comparable", [])) or "an older summary"
-        paper_note = (f"The paper's Table 3 (84 hits, the default or the paper vision) is not "
+        paper_note = (f"The paper's Table 3 (84 hits, the default or the paper's vision) is not "
                       f"comparable ({why}): its columns are left empty.")
     scenario = (f'<p id="scenario">{html.escape(scenario_line(summary))}. '
                 f'{html.escape(paper_note)}</p>')
