@@ -161,6 +161,22 @@ RULES: dict[str, Rule] = {
         _RALLY_CUT, instead="eomotion rally --vision paper --hits 12"),
     "eomotion rally --generators EOMPC,compiled:eompc_c": Rule(
         _RALLY_CUT, instead="eomotion rally --generators EOMPC,compiled:eompc_c --hits 12"),
+    "eomotion rally --scenario paper": Rule(
+        _RALLY_CUT, instead="eomotion rally --scenario paper --hits 12"),
+    "eomotion rally --scenario paper --oracle": Rule(
+        _RALLY_CUT, instead="eomotion rally --scenario paper --oracle --hits 12"),
+    # The ablation and the information gap: minutes of rallies over ten seeds; one 12-hit
+    # rally of one regime takes the same code paths.
+    "python bench/peos_ablation.py --out ablation.json": Rule(
+        "30 rallies x 17 generators, about 15 minutes on 2 cores; one 12-hit rally of the paper"
+        " vision shows the script works",
+        instead="python bench/peos_ablation.py --out ablation.json --seeds 0 --regimes paper"
+                " --hits 12 --workers 1"),
+    "python bench/rally_gap.py --out gap.json": Rule(
+        "20 rallies x 11 rows, about 10 minutes on 2 cores; one 12-hit rally of the paper"
+        " scenario shows the script works",
+        instead="python bench/rally_gap.py --out gap.json --seeds 0 --scenarios paper"
+                " --hits 12 --workers 1"),
     # The tuning: the shipped 7 x 50 x 200 run is 44 s here; 7 x 10 x 20 runs the same code.
     "eomotion tune-peos --out tables.json --plot figs/": Rule(
         "the shipped tuning (7 x 50 x 200) is 44 s here; 7 x 10 x 20 takes the same code paths",

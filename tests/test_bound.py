@@ -19,6 +19,8 @@ from eomotion.analysis.optimum import reference_optimum
 from eomotion.badminton.play import GENERATOR_NAMES
 from eomotion.badminton.rally import (
     MISS_TOL,
+    REST_V,
+    REST_Y,
     RallySettings,
     bound_run,
     hit_window_bound,
@@ -161,7 +163,15 @@ def _check_rally(settings: RallySettings) -> float:
         assert b_missed <= missed, name
         prev_settled = True
         for hit, b, r in zip(hits, bound.hits, run.hits):
-            if prev_settled and r.settled:
+            missed_only_here = r.error_ref > MISS_TOL >= b.error_ref
+            if missed_only_here and prev_settled:
+                # BOUND bounds the motions that make the hit; one that misses it is bounded
+                # by the window's bound without the hit (published PEOS: late by design)
+                _, length, _ = window_of(hit, settings)
+                end = (settings.home - REST_Y, settings.home + REST_Y, -REST_V, REST_V) \
+                    if r.settled else None
+                j = window_bound(AX, P, settings.home, 0.0, length, end=end).loss_kJ
+            elif prev_settled and r.settled:
                 j = b.loss_kJ
             elif prev_settled:  # the generator did not settle: bound with a free end
                 j = hit_window_bound(hit, settings, AX, P, end=None)[1].loss_kJ

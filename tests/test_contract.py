@@ -21,7 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from eomotion.core.axis import Axis
+from eomotion.core.axis import Axis, min_time
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators import NAMES, GeneratorSpec, Status, build
@@ -101,6 +101,17 @@ def _settle_time(axis: Axis, y: float, v: float, target: float, ttg: float | Non
     return max((ttg or 0.0) + 0.5, 1.3 * (t_min + t_brake) + 0.6)
 
 
+def _own_limits_time(gen: object, y: float, v: float, target: float) -> float:
+    """Time [s] a generator that runs under looked-up limits with nothing guarding them (the
+    published PEOS: late by design when its tables are gentle) needs to settle from
+    ``(y, v)`` under the limits it holds: 0 for every other generator."""
+    if getattr(gen, "guard", True) or not hasattr(gen, "limits"):
+        return 0.0
+    a, vm = gen.limits
+    v_in = max(-vm, min(vm, v))
+    return 1.3 * (abs(v) / a + min_time(a, vm, y, v_in, target)) + 0.6
+
+
 def _check_setpoints(name: str, case: Case, y: np.ndarray, v: np.ndarray, a: np.ndarray,
                      dt: float) -> None:
     ax = case.axis
@@ -132,7 +143,9 @@ def _drive_direct(name: str, case: Case) -> None:
         steps = max(1, math.ceil(duration / dt - 1e-9))
         statuses = []
         at_deadline = None
-        for k in range(steps):
+        y_start, v_start = y, v
+        k = 0
+        while k < steps:
             left = None if ttg is None else max(ttg - k * dt, 0.0)
             sp = gen.step(target, left)
             ys.append(sp.y)
@@ -141,6 +154,10 @@ def _drive_direct(name: str, case: Case) -> None:
             statuses.append(sp.status)
             if ttg is not None and at_deadline is None and (k + 1) * dt >= ttg - 1e-9:
                 at_deadline = sp.y
+            if k == 0 and i == last:  # the limits of the last command are known now
+                steps = max(steps, math.ceil(
+                    _own_limits_time(gen, y_start, v_start, target) / dt))
+            k += 1
         y, v = ys[-1], vs[-1]
     _check_setpoints(name, case, np.array(ys), np.array(vs), np.array(accs), dt)
     assert statuses[-1] is Status.SETTLED, (name, statuses[-1], y - target, v)
@@ -169,7 +186,9 @@ def _drive_loop(name: str, case: Case) -> None:
         for k in range(round(t1 / twin.dt) - round(t0 / twin.dt)):
             sp = twin.step(tgt, None if left is None else max(left - k * twin.dt, 0.0))
             y, v = sp.y, sp.v
-    total = t + _settle_time(case.axis, y, v, target, ttg) + 0.1
+    twin.step(target, ttg)  # the last command's limits, for a generator that holds them
+    total = t + max(_settle_time(case.axis, y, v, target, ttg),
+                    _own_limits_time(twin, y, v, target)) + 0.1
 
     def command(t_now: float) -> tuple[float, float | None]:
         i = max(j for j, s in enumerate(starts) if s[0] <= t_now + 1e-12)

@@ -35,10 +35,11 @@ from hypothesis import strategies as st
 from eomotion.cli.app import main
 from eomotion.core import axis as ax_mod
 from eomotion.core import models as md
-from eomotion.core.axis import Axis, check_limits
+from eomotion.core.axis import Axis, check_limits, min_time
 from eomotion.core.models import AxisModel
 from eomotion.generators import NAMES, Status, build
 from eomotion.generators.peos.tables import PEOSTables
+from eomotion.generators.registry import info
 
 REL = 1e-9
 SETTLE_EXTRA = 3.0
@@ -149,7 +150,7 @@ def _extra(model: AxisModel) -> float:
 def drive(name: str, model: AxisModel) -> list[int]:
     """Build ``name`` on ``model`` and run its moves; returns the steps each took to settle."""
     axis = model.axis()
-    kw = {"tables": _tables_for(axis)} if name == "peos" and axis != Axis() else {}
+    kw = {"tables": _tables_for(axis)} if info(name).takes("tables") and axis != Axis() else {}
     gen = build(name, model, **kw)
     dt, y = gen.dt, model.ymax
     box = np.asarray(model.state_max)
@@ -169,12 +170,20 @@ def drive(name: str, model: AxisModel) -> list[int]:
         vv = max(-axis.vmax, min(axis.vmax, vv))
         t_min = axis.min_time(yy, vv, target) + abs(vv) / axis.amax
         bound = math.ceil(((ttg or 0.0) + 2.0 * (t_min + _extra(model)) + SETTLE_EXTRA) / dt)
-        for k in range(bound):
+        k = 0
+        while k < bound:
             sp = gen.step(target, None if ttg is None else max(ttg - k * dt, 0.0))
             _check(name, model, box, sp)
+            if k == 0 and not getattr(gen, "guard", True):
+                # the published PEOS holds looked-up limits, nothing guarding them: it may
+                # be late by design; its own limits say how long it takes
+                a_l, v_l = gen.limits
+                t_own = abs(vv) / a_l + min_time(a_l, v_l, yy, max(-v_l, min(v_l, vv)), target)
+                bound = max(bound, math.ceil((2.0 * t_own + SETTLE_EXTRA) / dt))
             if sp.status is Status.SETTLED:
                 taken.append(k + 1)
                 break
+            k += 1
         assert sp is not None and sp.status is Status.SETTLED, (
             name, model, start, first, target, ttg, "not SETTLED within", bound, "steps", sp)
         assert abs(sp.y - target) <= 1e-5 + 1e-9 * y, (name, sp.y, target)

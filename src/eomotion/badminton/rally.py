@@ -628,21 +628,26 @@ def gap_split(run: GeneratorRun, oracle: GeneratorRun, bound: GeneratorRun
         loss(bound) (together the loss above the bound) [kJ], the same over the windows where
         the run, its oracle and the bound all make the hit (``information_hit_kJ``,
         ``planning_hit_kJ``: a missed hit saves energy, so the rally's totals can make
-        information look free); and, over those windows: ``both_hit`` (their number),
+        information look free); and, over those windows where both runs also start and end
+        at rest at home (as the bound's window does): ``both_hit`` (their number),
         ``below_bound`` (the oracle's window loss under the bound's by more than 1e-9 kJ: a
         bound that is not one) and ``above_run`` (the oracle's loss over the run's: knowing
         the future cost energy there).
     """
     both = below = above = 0
     info = plan = 0.0
+    at_home = True  # both runs start the window at rest at home
     for r, o, b in zip(run.hits, oracle.hits, bound.hits):
-        if max(r.error_ref, o.error_ref, b.error_ref) > MISS_TOL:
+        hit, home = max(r.error_ref, o.error_ref, b.error_ref) <= MISS_TOL, at_home
+        at_home = r.settled and o.settled
+        if not hit:
             continue
-        both += 1
-        below += o.loss_kJ < b.loss_kJ - 1e-9
-        above += o.loss_kJ > r.loss_kJ + 1e-9
         info += r.loss_kJ - o.loss_kJ
         plan += o.loss_kJ - b.loss_kJ
+        if home and at_home:
+            both += 1
+            below += o.loss_kJ < b.loss_kJ - 1e-9
+            above += o.loss_kJ > r.loss_kJ + 1e-9
     return ({"information_kJ": run.loss_kJ - oracle.loss_kJ,
              "planning_kJ": oracle.loss_kJ - bound.loss_kJ,
              "information_hit_kJ": info, "planning_hit_kJ": plan},
