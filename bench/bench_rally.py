@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import asdict
 
 from _common import add_out_options, begin, finish, median, timed, times
-from eomotion.badminton.play import GENERATOR_NAMES, play
+from eomotion.badminton.play import default_generators, play
 from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
 
 
@@ -29,13 +29,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     serial = times(lambda: play(settings, workers=1), run.args.repeat)
     hits, scenario = timed(lambda: make_scenario(settings))
     parts = {name: timed(lambda name=name: run_generator(name, hits, settings))[1]
-             for name in GENERATOR_NAMES}
+             for name in default_generators()}
     par, ser = median(parallel), median(serial)
     results = {"parallel": {"median_s": par, "times_s": parallel},
                "serial": {"median_s": ser, "times_s": serial},
                "ratio_serial_over_parallel": ser / par, "scenario_s": scenario,
                "generator_s": parts}
-    finish(run, "bench_rally.py", {"rally": asdict(settings), "generators": list(GENERATOR_NAMES),
+    finish(run, "bench_rally.py", {"rally": asdict(settings),
+                                   "generators": list(default_generators()),
                                    "with_bound": True, "baseline": "parallel"}, results)
 
     n = settings.hits

@@ -97,22 +97,32 @@ def one(job: tuple[str, int, int]) -> tuple[str, int, dict[str, dict[str, float]
 
 
 def seeds_of(text: str) -> list[int]:
-    if "-" in text:
-        lo, hi = text.split("-")
-        return list(range(int(lo), int(hi) + 1))
-    return [int(s) for s in text.split(",")]
+    """Seeds of ``'0-9'`` or ``'0,3,5'``; an ``argparse`` error otherwise."""
+    try:
+        if "-" in text:
+            lo, hi = text.split("-")
+            seeds = list(range(int(lo), int(hi) + 1))
+        else:
+            seeds = [int(s) for s in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"seeds must be 'A-B' or 'A,B,...' of integers >= 0, "
+                                         f"got {text!r}")
+    return seeds
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="0-9", help="seeds, '0-9' or '0,3,5' (0-9)")
+    ap.add_argument("--seeds", type=seeds_of, default="0-9",
+                    help="seeds, '0-9' or '0,3,5' (0-9)")
     ap.add_argument("--regimes", default="default,paper,poor")
     ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print the JSON record")
     add_out_options(ap)
     run = begin(ap, argv)
-    seeds = seeds_of(run.args.seeds)
+    seeds = run.args.seeds
     regimes = run.args.regimes.split(",")
     wide = tune(TuneSettings(v_grid=None), rng=0)
     jobs = [(r, s, run.args.hits) for r in regimes for s in seeds]
@@ -146,9 +156,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         return
     n = len(seeds)
     for regime in regimes:
-        print(f"\nvision {regime}, seeds {run.args.seeds} ({n} rallies of {run.args.hits} hits): "
-              f"misses and "
-              f"energy per rally, mean [95 % interval]; x EOMPC = misses summed over EOMPC's")
+        print(f"\nvision {regime}, seeds {seeds[0]}–{seeds[-1]} ({n} rallies of "
+              f"{run.args.hits} hits): misses and energy per rally, mean [95 % interval]; "
+              f"x EOMPC = misses summed over EOMPC's")
         print(f"  {'setting':<48} {'missed':>20} {'energy kJ':>24} {'x EOMPC':>8}")
         for name, c in cells[regime].items():
             m, e, ratio = c["missed"], c["energy_kJ"], c["missed_over_eompc"]

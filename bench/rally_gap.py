@@ -61,14 +61,15 @@ def one(job: tuple[str, int, int]) -> tuple[str, int, dict[str, dict]]:
 
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="0-9", help="seeds, '0-9' or '0,3,5' (0-9)")
+    ap.add_argument("--seeds", type=seeds_of, default="0-9",
+                    help="seeds, '0-9' or '0,3,5' (0-9)")
     ap.add_argument("--scenarios", default="default,paper")
     ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print the JSON record")
     add_out_options(ap)
     run = begin(ap, argv)
-    seeds = seeds_of(run.args.seeds)
+    seeds = run.args.seeds
     scenarios = run.args.scenarios.split(",")
     with ProcessPoolExecutor(run.args.workers) as pool:
         done = sorted(pool.map(one, [(sc, s, run.args.hits) for sc in scenarios
@@ -84,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             res[name] = {k: interval(v) for k, v in col.items()}
             if name != "BOUND":
                 res[name]["windows"] = {k: int(sum(r[name]["windows"][k] for r in rows))
-                                        for k in ("both_hit", "below_bound", "above_run")}
+                                        for k in ("compared", "below_bound", "above_run")}
             res[name]["per_seed"] = {k: v.tolist() for k, v in col.items()}
         results[scenario] = res
     record = finish(run, "rally_gap.py", {"seeds": seeds, "scenarios": scenarios,
@@ -101,7 +102,8 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     for scenario in scenarios:
         res = results[scenario]
-        print(f"\nscenario {scenario}, seeds {run.args.seeds}: per rally, mean [95 % interval]")
+        print(f"\nscenario {scenario}, seeds {seeds[0]}–{seeds[-1]}: per rally, "
+              f"mean [95 % interval]")
         print(f"  {'':<11} {'missed':>17} {'energy kJ':>22} {'information kJ':>20} "
               f"{'planning kJ':>20}  oracle windows below BOUND / above G")
         for name in ("BOUND",) + GENERATORS:
@@ -111,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 w = c["windows"]
                 line += (f" {iv(c['information_kJ'], fmt='.2f'):>20} "
                          f"{iv(c['planning_kJ'], fmt='.2f'):>20}  {w['below_bound']} / "
-                         f"{w['above_run']} of {w['both_hit']}")
+                         f"{w['above_run']} of {w['compared']}")
                 line += (f"\n  {'':<11} {'(windows all three hit)':>40} "
                          f"{iv(c['information_hit_kJ'], fmt='.2f'):>20} "
                          f"{iv(c['planning_hit_kJ'], fmt='.2f'):>20}")

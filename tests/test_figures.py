@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from eomotion.cli.app import main
-from eomotion.generators.registry import NAMES
+from eomotion.generators.registry import NAMES, info
 from eomotion.viz import plots
 from eomotion.viz.plots import OKABE_ITO, STYLES, style
 
@@ -68,13 +68,21 @@ def test_every_registry_name_has_its_own_colour_and_line_style():
     """Every generator of the registry, the bound, and each generator compiled in either
     precision: a (colour, line style) pair of its own, as drawn; a colour of its own among the
     registry's names; compiled ones in their source's colour, hollow."""
-    compiled = [f"{n}-C{bits}" for n in LABELS for bits in ("", "32")]
+    compiled = [f"{n}-C{bits}" for n in LABELS if info(n).exports for bits in ("", "32")]
     names = LABELS + ["BOUND"] + compiled
     assert set(LABELS) | {"BOUND"} == set(STYLES)
     drawn = [_expected(n) for n in names]
     assert len(set(drawn)) == len(names)
-    colours = [style(n).colour for n in LABELS + ["BOUND"]]
+    # the palette's seven usable colours are taken: the published PEOS is drawn in PEOS's
+    # hue, with a line style and a marker of its own (checked above and here)
+    siblings = {"PEOS-PAPER": "PEOS"}
+    colours = [style(n).colour for n in LABELS + ["BOUND"] if n not in siblings]
     assert len(set(colours)) == len(colours)
+    for n, sib in siblings.items():
+        assert style(n).colour == style(sib).colour
+        assert style(n).linestyle != style(sib).linestyle and style(n).marker != style(sib).marker
+    oracles = [f"{n}-ORACLE" for n in LABELS if n not in siblings]
+    assert len({_expected(n) for n in names + oracles}) == len(names) + len(oracles)
     assert set(colours) <= set(OKABE_ITO.values())
     assert OKABE_ITO["yellow"] not in colours  # too faint on white
     assert len({style(n).marker for n in LABELS}) == len(LABELS)

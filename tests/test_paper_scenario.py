@@ -206,7 +206,7 @@ def test_the_summary_splits_the_loss_above_the_bound(short_rallies):
                                                 - runs["EOMPC-ORACLE"].loss_kJ)
     assert g["planning_kJ"] == pytest.approx(runs["EOMPC-ORACLE"].loss_kJ
                                              - runs["BOUND"].loss_kJ)
-    assert set(o["oracle_windows"]) == {"both_hit", "below_bound", "above_run"}
+    assert set(o["oracle_windows"]) == {"compared", "below_bound", "above_run"}
     assert "information_kJ" not in o  # an oracle has no oracle of its own
     text = format_table(s)
     assert "information kJ" in text and "EOMPC-ORACLE" in text
@@ -231,3 +231,60 @@ def test_rally_cli_refuses_a_vision_the_scenario_does_not_play(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--scenario paper plays --vision paper" in err[0]
     assert not (tmp_path / "r").exists()
+
+
+# -- the review's findings ------------------------------------------------------------------
+
+
+def test_a_comparable_paper_scenario_puts_peos_paper_beside_the_papers_peos(short_rallies):
+    _settings, _hits, runs = short_rallies["paper"]
+    peos_paper = runs["EOMPC"].__class__(**{**runs["EOMPC"].__dict__, "name": "PEOS-PAPER"})
+    s = summary({"EOMPC": runs["EOMPC"], "PEOS-PAPER": peos_paper},
+                RallySettings(hits=84, vision="paper"), scenario="paper")
+    assert s["paper_comparable"]
+    g = s["generators"]["PEOS-PAPER"]
+    assert g["paper_row"] == "PEOS" and (g["paper_energy_kJ"], g["paper_missed_hits"]) == (
+        137.0, 7)
+    assert "PEOS-PAPER beside the paper's PEOS" in format_table(s)
+    with pytest.raises(ValueError, match=r"^scenario must be None or one of default, paper"):
+        summary({"EOMPC": runs["EOMPC"]}, RallySettings(hits=84), scenario="nope")
+
+
+def test_an_oracle_row_is_drawn_in_its_generators_colour():
+    from eomotion.viz.plots import ORACLE_LINESTYLE, OTHER, STYLES, style
+
+    assert style("EOMPC-ORACLE").colour == STYLES["EOMPC"].colour
+    assert style("EOMPC-ORACLE").linestyle == ORACLE_LINESTYLE
+    assert style("PEOS-PAPER-ORACLE").colour == STYLES["PEOS-PAPER"].colour
+    assert style("PEOS-PAPER") != style("PEOS") and style("PEOS-PAPER") != OTHER
+
+
+def test_a_generator_may_not_be_registered_as_an_oracle_row():
+    from eomotion.generators import registry
+
+    with pytest.raises(ValueError, match=r"^name may not end in '-oracle'"):
+        registry.register("toy-oracle", lambda model: None)
+
+
+def test_bad_scenario_arguments_are_refused_by_name():
+    with pytest.raises(TypeError, match=r"^settings"):
+        play(None, scenario="paper")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match=r"^scenario"):
+        play(RallySettings(hits=1), scenario=["paper"])  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^scenario must be one of"):
+        default_generators("nope")
+
+
+def test_rally_cli_oracle_needs_the_bound(tmp_path, capsys):
+    assert main(["rally", "--oracle", "--no-bound", "--hits", "1",
+                 "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "drop --no-bound" in err[0]
+
+
+def test_rally_cli_an_oracle_row_alone(tmp_path, capsys):
+    assert main(["rally", "--generators", "ptos-oracle", "--hits", "1", "--json",
+                 "--workers", "1", "--out", str(tmp_path / "r")]) == 0
+    brief = json.loads(capsys.readouterr().out)
+    assert list(brief["generators"]) == ["PTOS-ORACLE", "BOUND"]
+    assert "information_kJ" not in brief["generators"]["PTOS-ORACLE"]  # no PTOS to split

@@ -69,7 +69,9 @@ def generator_names() -> tuple[str, ...]:
 def default_generators(scenario: str = "default") -> tuple[str, ...]:
     """What a rally plays unless told: the ``paper`` scenario's four, or (``default``) every
     rally name but :data:`SCENARIO_ONLY`."""
-    if scenario != "default":
+    from eomotion.badminton.rally import scenario as scenario_of
+
+    if scenario_of(scenario).name != "default":
         return SCENARIOS[scenario].generators
     return tuple(n for n in generator_names() if n not in SCENARIO_ONLY)
 
@@ -277,6 +279,7 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
     """
     import multiprocessing as mp
 
+    _checks.instance("settings", settings, RallySettings)
     if scenario is not None:
         from eomotion.badminton.rally import scenario as scenario_of
 
@@ -567,17 +570,21 @@ def format_table(summary: dict, run_time_s: float | None = None) -> str:
     split = {name: g for name, g in summary["generators"].items() if "information_kJ" in g}
     if split:
         lines += ["", "Loss above BOUND, split by the oracle rows (NAME-ORACLE: told the final "
-                      "interception point and the true hit time from the first estimate on):",
+                      "interception point and the true hit time from the first estimate on), "
+                      "over the windows NAME, its oracle and BOUND all hit:",
                   f"{'generator':<{width}} {'above bound kJ':>15} {'information kJ':>15} "
-                  f"{'planning kJ':>12} {'oracle outside':>15}"]
+                  f"{'planning kJ':>12} {'below bound':>12} {'above NAME':>11}"]
         for name, g in split.items():
             w = summary["generators"][name + ORACLE].get("oracle_windows", {})
-            lines.append(f"{name:<{width}} {g['information_kJ'] + g['planning_kJ']:>15.2f} "
-                         f"{g['information_kJ']:>15.2f} {g['planning_kJ']:>12.2f} "
-                         f"{w.get('below_bound', 0) + w.get('above_run', 0):>7d} of "
-                         f"{w.get('both_hit', 0):<4d}")
-        lines.append("oracle outside: windows (all three hit) where the oracle's loss is not "
-                     "between BOUND's and the generator's.")
+            n = w.get("compared", 0)
+            lines.append(f"{name:<{width}} "
+                         f"{g['information_hit_kJ'] + g['planning_hit_kJ']:>15.2f} "
+                         f"{g['information_hit_kJ']:>15.2f} {g['planning_hit_kJ']:>12.2f} "
+                         f"{w.get('below_bound', 0):>5d} of {n:<4d} "
+                         f"{w.get('above_run', 0):>4d} of {n:<4d}")
+        lines.append("below bound / above NAME: windows (all three hit, both runs from and to "
+                     "rest at home) where the oracle's loss is under BOUND's (never, for a true "
+                     "bound) or over the generator's (docs/rally.md says why).")
     for name, g in summary["generators"].items():
         if "estimate" in g:
             est, std, true = g["estimate"], g["estimate_std"], g["true_model_end"]

@@ -517,8 +517,10 @@ SCENARIOS = {
 
 
 def scenario(name: str) -> Scenario:
-    """The scenario of a name; ``ValueError`` naming the allowed ones."""
-    if not isinstance(name, str) or name not in SCENARIOS:
+    """The scenario of a name; ``TypeError`` for a name that is no string, ``ValueError``
+    naming the allowed ones for an unknown one."""
+    _checks.instance("scenario", name, str)
+    if name not in SCENARIOS:
         raise InputError("scenario", f"must be one of {', '.join(SCENARIOS)}, got {name!r}")
     return SCENARIOS[name]
 
@@ -572,6 +574,9 @@ def summary(runs: dict[str, GeneratorRun], settings: RallySettings, *,
     bound = runs.get("BOUND")
     generators: dict[str, dict] = {}
     differences = paper_differences(settings, drift=drift, adapt=adapt, power=power)
+    if scenario is not None and scenario not in SCENARIOS:
+        raise InputError("scenario", f"must be None or one of {', '.join(SCENARIOS)}, got "
+                                     f"{scenario!r}")
     out = {"hits": settings.hits, "seed": settings.seed,
            "duration_s": round(next(iter(runs.values())).duration_s, 6) if runs else 0.0,
            "settings": {"homing_time_s": settings.homing_time, "pause_s": list(settings.pause),
@@ -629,15 +634,18 @@ def gap_split(run: GeneratorRun, oracle: GeneratorRun, bound: GeneratorRun
         the run, its oracle and the bound all make the hit (``information_hit_kJ``,
         ``planning_hit_kJ``: a missed hit saves energy, so the rally's totals can make
         information look free); and, over those windows where both runs also start and end
-        at rest at home (as the bound's window does): ``both_hit`` (their number),
+        at rest at home (as the bound's window does): ``compared`` (their number),
         ``below_bound`` (the oracle's window loss under the bound's by more than 1e-9 kJ: a
         bound that is not one) and ``above_run`` (the oracle's loss over the run's: knowing
         the future cost energy there).
     """
-    both = below = above = 0
+    compared = below = above = 0
     info = plan = 0.0
     at_home = True  # both runs start the window at rest at home
-    for r, o, b in zip(run.hits, oracle.hits, bound.hits):
+    if not len(run.hits) == len(oracle.hits) == len(bound.hits):
+        raise InputError("oracle", f"must have played the run's {len(run.hits)} hits (bound "
+                                   f"{len(bound.hits)}), got {len(oracle.hits)}")
+    for r, o, b in zip(run.hits, oracle.hits, bound.hits, strict=True):
         hit, home = max(r.error_ref, o.error_ref, b.error_ref) <= MISS_TOL, at_home
         at_home = r.settled and o.settled
         if not hit:
@@ -645,10 +653,10 @@ def gap_split(run: GeneratorRun, oracle: GeneratorRun, bound: GeneratorRun
         info += r.loss_kJ - o.loss_kJ
         plan += o.loss_kJ - b.loss_kJ
         if home and at_home:
-            both += 1
+            compared += 1
             below += o.loss_kJ < b.loss_kJ - 1e-9
             above += o.loss_kJ > r.loss_kJ + 1e-9
     return ({"information_kJ": run.loss_kJ - oracle.loss_kJ,
              "planning_kJ": oracle.loss_kJ - bound.loss_kJ,
              "information_hit_kJ": info, "planning_hit_kJ": plan},
-            {"both_hit": both, "below_bound": below, "above_run": above})
+            {"compared": compared, "below_bound": below, "above_run": above})

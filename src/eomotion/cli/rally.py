@@ -148,6 +148,10 @@ def _generator_names(args: argparse.Namespace) -> list[str]:
         raise InputError("--generators", message=(
             f"--generators must list some of {', '.join(known)}, any with {ORACLE}, or "
             f"compiled:DIR, got {given!r}"))
+    if args.oracle and args.no_bound:
+        raise InputError("--oracle", message=(
+            "--oracle splits each generator's loss above BOUND: it needs the BOUND row, "
+            "drop --no-bound"))
     if args.oracle:
         names += [n + ORACLE for n in names
                   if oracle_base(n) is None and not has_argument(n) and n + ORACLE not in names]
@@ -166,7 +170,7 @@ def _check_inputs(args: argparse.Namespace, names: list[str]) -> None:
     from eomotion.badminton.rally import oracle_base
     from eomotion.generators.registry import GeneratorSpec, has_argument, info
 
-    names = [oracle_base(n) or n for n in names]
+    names = list(dict.fromkeys(oracle_base(n) or n for n in names))
     for name in names:
         if has_argument(name):  # an export that is not built fails now, not in a worker
             close = getattr(GeneratorSpec(name).build(), "close", None)
@@ -193,7 +197,8 @@ def _check_inputs(args: argparse.Namespace, names: list[str]) -> None:
 _BRIEF_KEYS = ("energy_kJ", "loss_kJ", "missed_hits", "mean_abs_error_m", "max_abs_error_m",
                "fallback_steps", "gap_to_bound", "loss_gap_to_bound", "limit_violations",
                "paper_energy_kJ", "paper_missed_hits", "information_kJ", "planning_kJ",
-               "oracle_windows", "estimate", "estimate_std", "true_model_end")
+               "information_hit_kJ", "planning_hit_kJ", "oracle_windows", "estimate",
+               "estimate_std", "true_model_end")
 """The per-generator figures ``rally --json`` prints (all of them are in summary.json)."""
 
 

@@ -131,6 +131,9 @@ def register(name: str, factory: Callable[..., Generator], *,
             c.isalnum() or c == "-" for c in name):
         raise _checks.InputError("name",
             f"must be lower-case letters, digits and '-', got {name!r}")
+    if name.endswith("-oracle"):  # the rally's oracle rows are NAME-ORACLE
+        raise _checks.InputError("name", f"may not end in '-oracle' (the rally's oracle rows "
+                                         f"are named so), got {name!r}")
     if name in _TABLE and not replace:
         raise _checks.InputError("name", f": a generator {name!r} is registered already")
     if not callable(factory):

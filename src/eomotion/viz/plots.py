@@ -60,6 +60,7 @@ OKABE_ITO = {"orange": "#E69F00", "sky blue": "#56B4E9", "bluish green": "#009E7
 STYLES: dict[str, Style] = {
     "EOMPC": Style(OKABE_ITO["bluish green"], "-", "o"),
     "PEOS": Style(OKABE_ITO["orange"], "--", "s"),
+    "PEOS-PAPER": Style(OKABE_ITO["orange"], (0, (1, 1.5)), "<"),
     "TOMPC": Style(OKABE_ITO["vermillion"], "-.", "^"),
     "PTOS": Style(OKABE_ITO["blue"], ":", "v"),
     "RUCKIG": Style(OKABE_ITO["reddish purple"], (0, (5, 1.5, 1, 1.5, 1, 1.5)), "D"),
@@ -69,13 +70,18 @@ STYLES: dict[str, Style] = {
 """Every generator's style, by the name reports write (the registry's name in upper case), and
 the rally's ``BOUND``: one table for every figure (rally, study, move). The energy-optimal
 neighbours (EOMPC, PEOS, RUCKIG-JIT, BOUND) and the time-optimal pair (TOMPC, PTOS) differ in
-hue and line style both. Yellow, hard to see on white, is left out."""
+hue and line style both; the published PEOS (PEOS-PAPER) is PEOS's hue with a dotted line and
+a marker of its own. Yellow, hard to see on white, is left out."""
 
 COMPILED_LINESTYLES: dict[str, LineStyle] = {"C": (0, (1, 4)),
                                               "C32": (0, (10, 2, 1, 2, 1, 2, 1, 2))}
 """Line style of a compiled generator (``EOMPC-C``: sparse dots; ``EOMPC-C32``: a long dash and
 three dots), none a source's: its source's colour, this line style and its source's marker
 hollow, so that a Python generator and its export drawn together stay apart."""
+
+ORACLE_LINESTYLE: LineStyle = (0, (6, 2, 1, 2))
+"""Line style of an oracle row (``EOMPC-ORACLE``): its generator's colour, this dash-dot and
+its generator's marker hollow."""
 
 OTHER = Style("#7F7F7F", "-", ".")
 """The style of a name outside :data:`STYLES` (grey)."""
@@ -86,8 +92,9 @@ def style(name: str) -> Style:
 
     A compiled generator's label (``EOMPC-C``, ``PEOS-C32``,
     :attr:`eomotion.generators.GeneratorSpec.label`) is drawn in its source's colour with a line
-    style of :data:`COMPILED_LINESTYLES` and hollow markers; any other name in grey
-    (:data:`OTHER`). Case-insensitive.
+    style of :data:`COMPILED_LINESTYLES` and hollow markers, an oracle row (``EOMPC-ORACLE``)
+    likewise with :data:`ORACLE_LINESTYLE`; any other name in grey (:data:`OTHER`).
+    Case-insensitive.
     """
     key = str(name).upper()
     if key in STYLES:
@@ -95,6 +102,8 @@ def style(name: str) -> Style:
     base, sep, kind = key.rpartition("-")
     if sep and base in STYLES and kind in COMPILED_LINESTYLES:
         return replace(STYLES[base], linestyle=COMPILED_LINESTYLES[kind], filled=False)
+    if sep and kind == "ORACLE" and base in STYLES:
+        return replace(STYLES[base], linestyle=ORACLE_LINESTYLE, filled=False)
     return OTHER
 
 

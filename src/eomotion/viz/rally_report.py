@@ -230,10 +230,10 @@ def _split_table(summary: dict) -> str:
         if "information_kJ" not in g:
             continue
         w = gens.get(name + "-ORACLE", {}).get("oracle_windows", {})
-        info, plan = g["information_kJ"], g["planning_kJ"]
+        info, plan = g["information_hit_kJ"], g["planning_hit_kJ"]
         cells = [name, f"{info + plan:.2f}", f"{info:.2f}", f"{plan:.2f}",
                  f"{w.get('below_bound', 0)} / {w.get('above_run', 0)} of "
-                 f"{w.get('both_hit', 0)}"]
+                 f"{w.get('compared', 0)}"]
         rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
     if not rows:
         return ""
@@ -243,8 +243,10 @@ def _split_table(summary: dict) -> str:
             "<p>NAME-ORACLE is NAME told the final interception reference and the true hit "
             "time from the first estimate on, in the same loop, limits and scoring. "
             "Information = NAME − NAME-ORACLE (what not knowing the future costs), planning = "
-            "NAME-ORACLE − BOUND. The last column counts the windows, among those all three "
-            "hit, where the oracle does not lie between the two.</p>\n<table>\n<tr>"
+            "NAME-ORACLE − BOUND, over the windows NAME, its oracle and BOUND all hit (a "
+            "missed hit saves energy). The last column counts the windows, among those where "
+            "both runs also start and end at rest at home, where the oracle's loss is under "
+            "BOUND's or over NAME's.</p>\n<table>\n<tr>"
             + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>\n"
             + "\n".join(rows) + "\n</table>")
 

@@ -82,7 +82,9 @@ class TuneSettings:
     neighbours : int
         Pareto points per grid point in the averaging. Default 50 (the paper's).
     t_grid, y_grid : tuple of float
-        The lookup grid [s], [m]. Defaults: the paper's.
+        The lookup grid [s], [m]. Defaults: :data:`T_GRID` × :data:`Y_GRID`, the paper's
+        grid extended (the paper's alone: :data:`PAPER_T_GRID` × :data:`PAPER_Y_GRID`,
+        :meth:`paper`).
     v_grid : tuple of float or None
         Start velocities toward the target [m/s], the third lookup axis: one NSGA-II per
         value, all evaluated in one batch. Default :data:`V_GRID` (−3 … 3 m/s in steps of 1).
