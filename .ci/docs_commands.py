@@ -168,12 +168,12 @@ RULES: dict[str, Rule] = {
     # The ablation and the information gap: minutes of rallies over ten seeds; one 12-hit
     # rally of one regime takes the same code paths.
     "python bench/peos_ablation.py --out ablation.json": Rule(
-        "30 rallies x 17 generators, about 15 minutes on 2 cores; one 12-hit rally of the paper"
+        "30 rallies x 17 generators, over 20 minutes on 2 cores; one 12-hit rally of the paper"
         " vision shows the script works",
         instead="python bench/peos_ablation.py --out ablation.json --seeds 0 --regimes paper"
                 " --hits 12 --workers 1"),
     "python bench/rally_gap.py --out gap.json": Rule(
-        "20 rallies x 11 rows, about 10 minutes on 2 cores; one 12-hit rally of the paper"
+        "20 rallies x 11 rows, about 5 minutes on 2 cores; one 12-hit rally of the paper"
         " scenario shows the script works",
         instead="python bench/rally_gap.py --out gap.json --seeds 0 --scenarios paper"
                 " --hits 12 --workers 1"),

@@ -258,7 +258,8 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
     power model, PEOS's tables), under its label (``EOMPC-C``; ``EOMPC-C32`` in single
     precision).
 
-    With ``with_bound`` the ``BOUND`` row, a lower bound of every generator's loss, is added
+    With ``with_bound`` the ``BOUND`` row, a lower bound of every generator's loss in the
+    windows it makes the hit, is added
     (:func:`~eomotion.badminton.rally.bound_run`).
 
     A generator ``NAME-ORACLE`` plays ``NAME`` told the final interception reference and the

@@ -182,7 +182,9 @@ def step_time_note(steps: dict, machine: dict | None, name: str = "EOMPC") -> st
 def scenario_line(summary: dict) -> str:
     """The scenario in words: what differs from the default, drift and adapt included."""
     settings = summary.get("settings", {})
-    words = [f"vision {settings.get('vision', 'default')}"]
+    named = summary.get("scenario") not in (None, "default")  # the default goes unsaid
+    words = ([f"scenario {summary['scenario']}"] if named else []) + [
+        f"vision {settings.get('vision', 'default')}"]
     words.append(f"drift {summary['drift']} (the plant's losses, over the rally)"
                  if summary.get("drift") else "no drift")
     words.append("adapt on (EOMPC estimates its power model online)" if summary.get("adapt")
