@@ -56,6 +56,8 @@ class RunSettings:
         (:meth:`~eomotion.badminton.schedule.Hit.oracle`): the rally's ``-ORACLE`` rows.
         Scored as every run, against the final reference. Default False.
 
+    Notes
+    -----
     A :class:`~eomotion.generators.GeneratorSpec` holds its axis, tables, jerk limit and power
     model itself: with one, ``axis``, ``tables``, ``jmax`` and ``model_power`` must stay at
     their defaults.
