@@ -36,6 +36,7 @@ nav:
   - Benchmarks: benchmarks.md
   - Export: export.md
   - Study: study.md
+  - Machines: machines.md
   - API reference:
       - eomotion: api/index.md
       - core: api/core.md
