@@ -48,6 +48,7 @@ nav:
       - viz: api/viz.md
       - export: api/export.md
       - badminton: api/badminton.md
+      - machines: api/machines.md
       - study: api/study.md
 
 # Heading anchors as GitHub makes them, so that a link written for the repository's web view

@@ -165,6 +165,9 @@ RULES: dict[str, Rule] = {
         _RALLY_CUT, instead="eomotion rally --scenario paper --hits 12"),
     "eomotion rally --scenario paper --oracle": Rule(
         _RALLY_CUT, instead="eomotion rally --scenario paper --oracle --hits 12"),
+    "python bench/machine_moves.py --out machine_moves.json": Rule(
+        "12 random three-axis moves for two planners; 1 shows the script works",
+        instead="python bench/machine_moves.py --out machine_moves.json --moves 1"),
     # The ablation and the information gap: minutes of rallies over ten seeds; one 12-hit
     # rally of one regime takes the same code paths.
     "python bench/peos_ablation.py --out ablation.json": Rule(

@@ -385,7 +385,8 @@ def test_every_sub_command_has_a_one_line_summary(capsys):
     from eomotion.cli._args import SUMMARIES
 
     assert set(SUMMARIES) == {"move", "tune-peos", "tables", "tables show", "simulate-log",
-                              "identify", "bench", "rally", "study", "export"}
+                              "identify", "bench", "rally", "study", "export", "machine",
+                              "machine move"}
     for name, summary in SUMMARIES.items():
         assert "\n" not in summary and 10 < len(summary) <= 56, name  # one line at 80 columns
         code, out, _ = run(capsys, *name.split(), "--help")

@@ -168,3 +168,134 @@ def test_bad_metering_inputs_are_refused_by_name():
     with pytest.raises(ValueError, match=r"^axes must have unique names"):
         ax = MachineAxis("x", AxisModel.rigid(), PowerModel.table1())
         Machine((ax, ax))
+
+
+# -- synchronised moves (issue 21, item 3) -------------------------------------------------
+
+from eomotion.analysis.moves import run_move  # noqa: E402
+from eomotion.cli import main  # noqa: E402
+from eomotion.generators import GeneratorSpec  # noqa: E402
+from eomotion.machines.move import machine_move, planners  # noqa: E402
+
+P_AXIS = PowerModel(0.0, 0.081, 0.062, 0.005)
+
+
+def _three_kinds() -> Machine:
+    return Machine((MachineAxis("x", AxisModel.rigid(), P_AXIS),
+                    MachineAxis("y", AxisModel.jerk_limited(20.0, 2.0, 0.6, 2000.0), P_AXIS),
+                    MachineAxis("z", AxisModel.two_mass(20.0, 2.0, 0.8, frequency_hz=12.0),
+                                P_AXIS)),
+                   Bus("diode", 1e-3), standby_kW=0.05)
+
+
+@pytest.fixture(scope="module")
+def eompc_move():
+    return machine_move(_three_kinds(), {"x": 0.8, "y": -0.3, "z": 0.4}, time=0.9,
+                        planner="eompc", starts={"x": -0.2})
+
+
+def test_every_axis_is_at_its_target_and_at_rest_at_the_deadline(eompc_move):
+    for name in ("x", "y", "z"):
+        err, vel = eompc_move.at_deadline(name)
+        assert abs(err) <= 1e-4 and abs(vel) <= 1e-3, (name, err, vel)
+        assert eompc_move.reports[name].metrics.limits_ok, name
+    assert abs(eompc_move.bus.balance_residual) < 1e-9
+    assert eompc_move.bound_grid_kJ is not None
+    assert eompc_move.bound_grid_kJ <= eompc_move.bus.grid_kJ  # a bound is below
+
+
+def test_the_bus_adds_the_axes_energies_and_the_standby(eompc_move):
+    traces = eompc_move.traces.values()
+    n = min(tr.t.size for tr in traces)
+    window = (n - 1) * 1e-3
+    axes = sum(float(tr.energy[n - 1]) for tr in traces)
+    assert eompc_move.bus.bus_kJ == pytest.approx(axes + 0.05 * window, rel=1e-12)
+
+
+def test_ruckig_sync_arrives_together_after_rucks_own_multi_dof_duration():
+    from ruckig import InputParameter, Ruckig, Trajectory
+
+    m = Machine((MachineAxis("x", AxisModel.rigid(), P_AXIS),
+                 MachineAxis("y", AxisModel.jerk_limited(20.0, 2.0, 0.6, 2000.0), P_AXIS)))
+    targets, starts = {"x": 1.2, "y": -0.5}, {"x": -0.4, "y": 0.1}
+    sync = machine_move(m, targets, time=1.2, planner="ruckig-sync", starts=starts)
+    # the oracle: Ruckig's own time synchronisation of the two DoFs
+    inp = InputParameter(2)
+    inp.current_position, inp.current_velocity = [-0.4, 0.1], [0.0, 0.0]
+    inp.current_acceleration = [0.0, 0.0]
+    inp.target_position, inp.target_velocity = [1.2, -0.5], [0.0, 0.0]
+    inp.target_acceleration = [0.0, 0.0]
+    inp.max_velocity, inp.max_acceleration = [3.0, 2.0], [30.0, 20.0]
+    inp.max_jerk = [math.inf, 2000.0]
+    traj = Trajectory(2)
+    Ruckig(2).calculate(inp, traj)
+    assert sync.sync_duration == pytest.approx(traj.duration, abs=1e-9)
+    k = math.ceil(traj.duration / 1e-3)
+    for name in ("x", "y"):  # both reach their targets at that common duration
+        trace = sync.traces[name]
+        assert abs(trace.y[k] - targets[name]) <= 1e-5, name
+        assert abs(trace.y[k - 50] - targets[name]) > 1e-3, name  # not long before
+        assert sync.reports[name].metrics.arrival_s <= traj.duration
+    jit = machine_move(m, targets, time=1.2, planner="ruckig-sync-jit", starts=starts)
+    for name in ("x", "y"):
+        err, vel = jit.at_deadline(name)
+        assert abs(err) <= 1e-3 and abs(vel) <= 1e-2, (name, err, vel)
+        assert jit.reports[name].metrics.arrival_s >= 1.1  # stretched to the deadline
+    assert jit.bus.grid_kJ < sync.bus.grid_kJ  # later is cheaper
+    for move in (sync, jit):
+        assert move.bound_grid_kJ is not None and move.bound_grid_kJ <= move.bus.grid_kJ
+
+
+def test_one_axis_on_an_ideal_bus_is_todays_move():
+    m = Machine((MachineAxis("x", AxisModel.rigid(), PowerModel.table1()),), Bus.ideal())
+    one = machine_move(m, {"x": 1.0}, time=0.8, planner="eompc", starts={"x": -0.5},
+                       v0={"x": 1.0})
+    report, trace = run_move(GeneratorSpec("eompc"), 1.0, y0=-0.5, v0=1.0, deadline=0.8,
+                             window=one.traces["x"].t[-1], with_optimum=False)
+    assert one.bus.grid_kJ - one.bus.returned_kJ == pytest.approx(float(trace.energy[-1]),
+                                                                 rel=1e-12)
+    assert one.reports["x"].metrics.energy_kJ == report.metrics.energy_kJ
+
+
+def test_bad_machine_moves_are_refused_by_name():
+    m = _three_kinds()
+    with pytest.raises(ValueError, match=r"^targets must give every axis, missing z"):
+        machine_move(m, {"x": 0.1, "y": 0.1}, time=1.0)
+    with pytest.raises(ValueError, match=r"^starts names an axis the machine does not have"):
+        machine_move(m, {"x": 0.1, "y": 0.1, "z": 0.1}, time=1.0, starts={"w": 0.0})
+    with pytest.raises(ValueError, match=r"^planner must be one of"):
+        machine_move(m, {"x": 0.1, "y": 0.1, "z": 0.1}, time=1.0, planner="warp")
+    with pytest.raises(ValueError, match=r"^planner 'ptos' cannot plan axis 'y'"):
+        machine_move(m, {"x": 0.1, "y": 0.1, "z": 0.1}, time=1.0, planner="ptos")
+    with pytest.raises(ValueError, match=r"^planner ruckig-sync plans rigid and jerk-limited"):
+        machine_move(m, {"x": 0.1, "y": 0.1, "z": 0.1}, time=1.0, planner="ruckig-sync")
+    assert "eompc" in planners() and "ruckig-sync-jit" in planners()
+
+
+def test_machine_move_cli(tmp_path, capsys):
+    import json
+
+    assert main(["machine", "move", "--machine", GANTRY, "--to", "x=0.6,y=-0.2", "--time",
+                 "0.8", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d["axes"]) == {"x", "y"} and d["planner"] == "eompc"
+    for key in ("grid_kJ", "burnt_kJ", "returned_kJ", "cap_start_kJ", "cap_end_kJ",
+                "peak_grid_kW", "peak_chopper_kW", "balance_residual"):
+        assert key in d["bus"]
+    plot = tmp_path / "m.png"
+    assert main(["machine", "move", "--machine", GANTRY, "--to", "x=0.6,y=-0.2", "--time",
+                 "0.8", "--generator", "ruckig-sync", "--plot", str(plot)]) == 0
+    out = capsys.readouterr().out
+    assert "Ruckig's common duration" in out and plot.stat().st_size > 0
+    for argv, said in ((["--to", "x=0.6"], "--to must give every axis, missing y"),
+                       (["--to", "x=0.6,y=q"], "--to must be NAME=NUMBER pairs"),
+                       (["--to", "x=0.6,y=0", "--generator", "ptos"],
+                        "cannot plan axis 'y'")):
+        assert main(["machine", "move", "--machine", GANTRY, "--time", "0.8", *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and said in err[0], err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[axes.x]\nmodel = {kind = 'rigid'}\nspeed = 1\n", encoding="utf-8")
+    assert main(["machine", "move", "--machine", str(bad), "--to", "x=0.1", "--time",
+                 "0.8"]) == 2
+    assert "unknown key axes.x.speed" in capsys.readouterr().err

@@ -51,6 +51,8 @@ DESCRIPTION = (
 EPILOG = "Run 'eomotion COMMAND --help' for a command's options (docs: README.md, docs/)."
 SUMMARIES = {
     "move": "simulate one point-to-point move in closed loop",
+    "machine": "move a machine's axes on one DC bus",
+    "machine move": "move every axis to one deadline, meter the bus",
     "tune-peos": "tune PEOS lookup tables with NSGA-II",
     "tables": "inspect PEOS lookup tables",
     "tables show": "print (and draw) a PEOS table file",

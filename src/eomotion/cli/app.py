@@ -20,13 +20,13 @@ import traceback
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
-from eomotion.cli import bench, export, identify, log, move, rally, study, tables
+from eomotion.cli import bench, export, identify, log, machine, move, rally, study, tables
 from eomotion.cli._args import DESCRIPTION, EPILOG, PERMITS, _Parser
 
 if TYPE_CHECKING:
     from eomotion.core.errors import InputError, InputTypeError
 
-COMMANDS = (move, tables, log, identify, bench, rally, study, export)
+COMMANDS = (move, machine, tables, log, identify, bench, rally, study, export)
 """The command modules, in the order ``eomotion --help`` lists their commands."""
 
 

@@ -46,8 +46,9 @@ class BusEnergy:
         Energy stored above ``U_n`` at the start and at the end.
     cap_kJ : ndarray, shape (n + 1,)
         Stored energy after each step (the start first).
-    grid_kW, chopper_kW : ndarray, shape (n,)
-        Mean grid and chopper power of each step.
+    bus_kW, grid_kW, chopper_kW : ndarray, shape (n,)
+        Mean power of each step the bus took (axes and standby; negative: braking), drew
+        from the grid and burnt in the chopper.
     balance_residual : float
         ``(grid − burnt − returned/η − ΔE_cap − bus) / max(|terms|, 1e-12)``.
     """
@@ -59,6 +60,7 @@ class BusEnergy:
     cap_start_kJ: float
     cap_end_kJ: float
     cap_kJ: np.ndarray
+    bus_kW: np.ndarray
     grid_kW: np.ndarray
     chopper_kW: np.ndarray
     balance_residual: float
@@ -79,7 +81,7 @@ class BusEnergy:
                 "returned_kJ": self.returned_kJ, "bus_kJ": self.bus_kJ,
                 "cap_start_kJ": self.cap_start_kJ, "cap_end_kJ": self.cap_end_kJ,
                 "peak_grid_kW": self.peak_grid_kW, "peak_chopper_kW": self.peak_chopper_kW,
-                "balance_residual": self.balance_residual}
+                "balance_residual": float(self.balance_residual)}
 
 
 def meter_bus(step_energies: Any, dt: float, bus: Bus, *, standby_kW: float = 0.0,
@@ -135,5 +137,5 @@ def meter_bus(step_energies: Any, dt: float, bus: Bus, *, standby_kW: float = 0.
     residual = grid_kJ - lost - d_cap - bus_kJ
     scale = max(abs(grid_kJ), abs(lost), abs(d_cap), abs(bus_kJ), 1e-12)
     return BusEnergy(grid_kJ, burnt, returned, bus_kJ, float(cap_kJ[0]), float(cap),
-                     cap_kJ, grid / dt, (np.zeros(n) if active else spill / dt),
-                     residual / scale)
+                     cap_kJ, net / dt, grid / dt, (np.zeros(n) if active else spill / dt),
+                     float(residual / scale))

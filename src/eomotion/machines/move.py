@@ -1,0 +1,210 @@
+"""Synchronised moves of a machine's axes to one deadline, metered on its bus.
+
+Planners (:data:`PLANNERS`):
+
+- any generator of the registry: each axis runs its own, every axis given the same deadline
+  (a generator without one, PTOS or TOMPC, moves as fast as it can and waits);
+- ``ruckig-sync``: Ruckig's time synchronisation — the slowest axis time-optimal, every other
+  axis stretched to the same duration — and ``ruckig-sync-jit``, the same stretched to end
+  exactly at the deadline. Each axis runs Ruckig with ``minimum_duration`` = the common
+  duration (:class:`~eomotion.generators.ruckig_gen.RuckigGenerator`, just in time): the
+  common duration is the largest of the axes' time-optimal durations, which is how Ruckig's
+  multi-DoF synchronisation picks it (tested against ``ruckig.Trajectory`` with several DoFs).
+
+All axes are simulated over one window on the 1 kHz time base of the loop, so that their step
+energies add on the bus (:func:`~eomotion.metering.bus.meter_bus`). The lower bound of the grid
+energy is the axes' lower bounds of their losses (:func:`eomotion.analysis.moves.run_move`'s
+``bound_kJ``, each on what its move scores), their and the machine's standby over the window,
+less what the capacitors held at the start: the grid supplies at least what the bus takes
+less what the capacitors give.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from eomotion.analysis.moves import SETTLE_MARGIN_S, MoveReport, run_move
+from eomotion.core import _checks
+from eomotion.core.errors import InputError
+from eomotion.core.machine import Machine
+from eomotion.generators.registry import GeneratorSpec, plain_names
+from eomotion.loop.sim import Trace
+from eomotion.metering.bus import BusEnergy, meter_bus
+
+SYNC_PLANNERS = ("ruckig-sync", "ruckig-sync-jit")
+"""The machine's own planners: Ruckig's time synchronisation, time-optimal for the slowest
+axis, and the same ending at the deadline."""
+
+
+def planners() -> tuple[str, ...]:
+    """Every planner a machine move takes: the registry's generators, then
+    :data:`SYNC_PLANNERS`."""
+    return plain_names() + SYNC_PLANNERS
+
+
+@dataclass(frozen=True)
+class MachineMove:
+    """A synchronised move and its score.
+
+    Attributes
+    ----------
+    machine : Machine
+    planner : str
+    time : float
+        The deadline [s].
+    targets, starts, v0 : dict of float
+        Per axis [m], [m], [m/s].
+    reports : dict of MoveReport
+        Each axis' move, scored by :func:`~eomotion.analysis.moves.run_move`.
+    traces : dict of Trace
+        Each axis' trace, all on one time base.
+    bus : BusEnergy
+    bound_grid_kJ : float or None
+        A lower bound of the grid energy (see the module's docstring); None where an axis'
+        bound is not defined.
+    sync_duration : float or None
+        The common duration a Ruckig synchronisation planned [s] (None for the others).
+    """
+
+    machine: Machine
+    planner: str
+    time: float
+    targets: dict[str, float]
+    starts: dict[str, float]
+    v0: dict[str, float]
+    reports: dict[str, MoveReport]
+    traces: dict[str, Trace] = field(repr=False)
+    bus: BusEnergy = field(repr=False)
+    bound_grid_kJ: float | None = None
+    sync_duration: float | None = None
+
+    def at_deadline(self, name: str) -> tuple[float, float]:
+        """Axis ``name``'s position error [m] and velocity [m/s] at the deadline."""
+        tr = self.traces[name]
+        k = min(round(self.time / tr.dt), tr.t.size - 1)
+        return float(tr.y[k] - self.targets[name]), float(tr.v[k])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``eomotion machine move --json`` (no NaN or infinity)."""
+        axes = {}
+        for name, rep in self.reports.items():
+            err, vel = self.at_deadline(name)
+            m = rep.metrics
+            axes[name] = {"start_m": self.starts[name], "v0_m_s": self.v0[name],
+                          "target_m": self.targets[name], "arrival_s": m.arrival_s,
+                          "error_at_deadline_m": err, "velocity_at_deadline_m_s": vel,
+                          "energy_kJ": m.energy_kJ, "loss_kJ": m.loss_kJ,
+                          "bound_loss_kJ": rep.bound_kJ, "kind": rep.spec.axis.kind}
+        return {"planner": self.planner, "time_s": self.time,
+                "window_s": float(next(iter(self.traces.values())).t[-1]),
+                "sync_duration_s": self.sync_duration, "axes": axes,
+                "bus": {"rectifier": self.machine.bus.rectifier,
+                        "storage_kJ": self.machine.bus.storage_kJ, **self.bus.to_dict()},
+                "bound_grid_kJ": self.bound_grid_kJ}
+
+
+def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
+                 planner: str = "eompc", starts: Mapping[str, float] | None = None,
+                 v0: Mapping[str, float] | None = None,
+                 cap_start_kJ: float = 0.0) -> MachineMove:
+    """Move every axis of ``machine`` to its target by the deadline ``time`` [s].
+
+    ``targets``, ``starts`` and ``v0`` map axis names to values [m], [m], [m/s]; an axis
+    left out of ``starts``/``v0`` starts at 0 at rest, and every axis needs a target.
+    ``planner`` is one of :func:`planners`. Each axis' power model meters its energy (and is
+    the objective of a generator that takes one).
+    """
+    _checks.instance("machine", machine, Machine)
+    if not isinstance(planner, str) or planner not in planners():
+        raise InputError("planner", f"must be one of {', '.join(planners())}, got {planner!r}")
+    names = machine.names
+    targets = _per_axis("targets", targets, names, required=True)
+    starts = _per_axis("starts", starts or {}, names)
+    v0 = _per_axis("v0", v0 or {}, names)
+    time = _checks.within("time", time, 1e-2, 60.0, "s")
+    window = time + SETTLE_MARGIN_S
+    for a in machine.axes:  # the slowest axis decides the window
+        t_opt = a.model.axis().min_time(starts[a.name], v0[a.name], targets[a.name])
+        window = max(window, t_opt + SETTLE_MARGIN_S)
+    sync = None
+    if planner in SYNC_PLANNERS:
+        sync = _sync_duration(machine, starts, v0, targets)
+        if planner == "ruckig-sync-jit":
+            sync = max(sync, time)
+    reports, traces = {}, {}
+    for a in machine.axes:
+        if sync is not None:
+            spec = GeneratorSpec("ruckig-jit", a.model)
+            deadline = sync
+        else:
+            try:
+                spec = GeneratorSpec(planner, a.model)
+            except ValueError as exc:
+                raise InputError("planner", f"{planner!r} cannot plan axis {a.name!r}: "
+                                            f"{exc}") from None
+            deadline = time
+        rep, trace = run_move(spec, targets[a.name], y0=starts[a.name], v0=v0[a.name],
+                              deadline=deadline, window=max(window, deadline),
+                              power=a.power, with_optimum=False)
+        reports[a.name], traces[a.name] = rep, trace
+    n = min(tr.t.size for tr in traces.values())
+    steps = np.stack([np.diff(tr.energy[:n]) for tr in traces.values()])
+    dt = next(iter(traces.values())).dt
+    bus = meter_bus(steps, dt, machine.bus, standby_kW=machine.standby_kW,
+                    cap_start_kJ=cap_start_kJ)
+    bounds = [r.bound_kJ for r in reports.values()]
+    bound = None
+    if all(b is not None for b in bounds):
+        span = (n - 1) * dt
+        standby = machine.standby_kW * span + sum(a.power.c0 for a in machine.axes) * span
+        bound = max(0.0, float(sum(b for b in bounds if b is not None)) + standby
+                    - cap_start_kJ)
+    return MachineMove(machine, planner, time, targets, starts, v0, reports, traces, bus,
+                       bound, sync)
+
+
+def _per_axis(name: str, values: Mapping[str, float], axes: tuple[str, ...], *,
+              required: bool = False) -> dict[str, float]:
+    """``values`` by axis, checked: known names, finite numbers; 0 for the missing ones
+    (unless ``required``)."""
+    if not isinstance(values, Mapping):
+        raise InputError(name, f"must map axis names to numbers, got {values!r}")
+    unknown = [k for k in values if k not in axes]
+    if unknown:
+        raise InputError(name, f"names an axis the machine does not have: {unknown[0]!r} "
+                               f"(its axes: {', '.join(axes)})")
+    missing = [k for k in axes if k not in values]
+    if required and missing:
+        raise InputError(name, f"must give every axis, missing {', '.join(missing)}")
+    return {k: _checks.finite(f"{name}.{k}", values.get(k, 0.0)) for k in axes}
+
+
+def _sync_duration(machine: Machine, starts: Mapping[str, float], v0: Mapping[str, float],
+                   targets: Mapping[str, float]) -> float:
+    """The common duration of Ruckig's time synchronisation: the largest time-optimal
+    duration of the axes (Ruckig's, under each axis' limits and jerk limit) [s]."""
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    durations = []
+    for a in machine.axes:
+        if a.model.kind not in ("rigid", "jerk_limited"):
+            raise InputError("planner", f"ruckig-sync plans rigid and jerk-limited axes, "
+                                        f"got axis {a.name!r} of kind {a.model.kind}")
+        inp = InputParameter(1)
+        inp.current_position, inp.current_velocity = [starts[a.name]], [v0[a.name]]
+        inp.current_acceleration = [0.0]
+        inp.target_position, inp.target_velocity = [targets[a.name]], [0.0]
+        inp.target_acceleration = [0.0]
+        inp.max_velocity, inp.max_acceleration = [a.model.vmax], [a.model.amax]
+        jmax = a.model.jmax if a.model.kind == "jerk_limited" else math.inf
+        inp.max_jerk = [jmax]
+        traj = Trajectory(1)
+        if Ruckig(1).calculate(inp, traj) not in (Result.Working, Result.Finished):
+            raise InputError("planner", f"Ruckig found no motion for axis {a.name!r}")
+        durations.append(float(traj.duration))
+    return max(durations)
