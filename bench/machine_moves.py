@@ -64,7 +64,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     cases = moves(run.args.moves, run.args.seed, m)
     results = {}
     for planner in run.args.planners.split(","):
-        errs, vels, grid, burnt, resid, bound_ok = [], [], [], [], [], True
+        errs, vels, grid, burnt, resid, bound_ok, bounded = [], [], [], [], [], True, 0
         for starts, v0, targets, time in cases:
             if planner.startswith("ruckig") and any(a.model.kind == "two_mass"
                                                     for a in m.axes):
@@ -82,12 +82,15 @@ def main(argv: Sequence[str] | None = None) -> None:
             grid.append(mv.bus.grid_kJ)
             burnt.append(mv.bus.burnt_kJ)
             resid.append(abs(mv.bus.balance_residual))
-            bound_ok &= mv.bound_grid_kJ is None or mv.bound_grid_kJ <= mv.bus.grid_kJ
+            if mv.bound_grid_kJ is not None:
+                bounded += 1
+                bound_ok &= mv.bound_grid_kJ <= mv.bus.grid_kJ
         results[planner] = {"moves": len(cases), "worst_error_at_deadline_m": max(errs),
                             "worst_speed_at_deadline_m_s": max(vels),
                             "mean_grid_kJ": float(np.mean(grid)),
                             "mean_burnt_kJ": float(np.mean(burnt)),
-                            "worst_balance_residual": max(resid), "bound_below": bound_ok}
+                            "worst_balance_residual": max(resid), "moves_with_bound": bounded,
+                            "bound_below": bound_ok}
     record = finish(run, "machine_moves.py", {"axes": ["rigid", "jerk_limited", "two_mass"],
                                               "seed": run.args.seed}, results)
     if run.args.json:
@@ -99,7 +102,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(f"  {planner:<16} worst |error| at T {r['worst_error_at_deadline_m'] * 1e3:.3f} mm,"
               f" worst |v| at T {r['worst_speed_at_deadline_m_s']:.2e} m/s, grid "
               f"{r['mean_grid_kJ']:.3f} kJ/move, burnt {r['mean_burnt_kJ']:.4f} kJ/move, "
-              f"balance {r['worst_balance_residual']:.1e}, bound below: {r['bound_below']}")
+              f"balance {r['worst_balance_residual']:.1e}, bound below the grid energy: "
+              f"{r['bound_below']} ({r['moves_with_bound']} of {r['moves']} moves with one)")
 
 
 if __name__ == "__main__":

@@ -67,7 +67,7 @@ def test_the_shipped_gantry_loads():
     ("[bus]\ncapacity_F = 1e-3\n[axes.x]\nmodel = {kind = 'rigid'}\n",
      r"unknown key bus.capacity_F"),
     ("[bus]\nchopper_V = 500.0\n[axes.x]\nmodel = {kind = 'rigid'}\n",
-     r"bus.chopper_V must be above u_nominal"),
+     r"bus.chopper_V must be above nominal_V = 560 V"),
     ("[axes.x]\nmodel = {kind = 'warp'}\n", r"axes.x.model: 'kind' must be one of"),
     ("[axes.x]\nmodel = {kind = 'rigid'}\npower = {c1 = -1.0}\n", r"axes.x: c1"),
     ("standby_kW = -1\n[axes.x]\nmodel = {kind = 'rigid'}\n", r"standby_kW"),
@@ -299,3 +299,28 @@ def test_machine_move_cli(tmp_path, capsys):
     assert main(["machine", "move", "--machine", str(bad), "--to", "x=0.1", "--time",
                  "0.8"]) == 2
     assert "unknown key axes.x.speed" in capsys.readouterr().err
+
+
+def test_the_lower_bound_is_the_tasks_whatever_the_planner():
+    m = Machine((MachineAxis("x", AxisModel.rigid(), P_AXIS),
+                 MachineAxis("y", AxisModel.jerk_limited(20.0, 2.0, 0.6, 2000.0), P_AXIS)))
+    task = dict(starts={"x": -0.3}, v0={"x": 0.5}, time=0.9)
+    moves = {p: machine_move(m, {"x": 1.0, "y": -0.4}, planner=p, **task)
+             for p in ("eompc", "tompc", "ruckig-sync", "ruckig-sync-jit")}
+    bounds = [mv.bound_grid_kJ for mv in moves.values()]
+    assert all(b is not None for b in bounds)
+    assert max(bounds) - min(bounds) <= 1e-9 * max(bounds)  # one task, one bound
+    for name, mv in moves.items():
+        assert mv.bound_grid_kJ <= mv.bus.grid_kJ, name  # below every planner that does it
+        assert mv.warnings == (), name
+
+
+def test_a_move_that_misses_the_task_has_no_bound_and_says_why():
+    m = Machine((MachineAxis("x", AxisModel.rigid(), P_AXIS),), Bus("diode", 0.0))
+    late = machine_move(m, {"x": 1.5}, starts={"x": -0.3}, time=0.7, planner="peos-paper")
+    assert late.reports["x"].metrics.arrival_s > 0.7  # the published PEOS is late here
+    assert late.bound_grid_kJ is None
+    assert late.warnings == ("axis x is not within 1 mm of its target from the deadline on "
+                             "and at rest at the end: no lower bound",)
+    with pytest.raises(ValueError, match=r"^targets of axis 'x': target must be in"):
+        machine_move(m, {"x": 5.0}, time=0.7)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
 from eomotion.cli._args import _command, _finite, _Parser, _path
@@ -74,6 +75,8 @@ def move(args: argparse.Namespace) -> int:
     result = machine_move(machine, _pairs(args.to, "--to"), time=args.time,
                           planner=args.generator.lower(),
                           starts=_pairs(args.starts, "--from"), v0=_pairs(args.v0, "--v0"))
+    for warning in result.warnings:
+        print(f"eomotion: warning: {warning}", file=sys.stderr)
     if args.plot is not None:
         from eomotion.viz.plots import plot_machine_move
 
@@ -101,7 +104,7 @@ def move(args: argparse.Namespace) -> int:
     print(f"balance grid − burnt − returned/η − Δstored − ∫P_bus: {b['balance_residual']:.1e} "
           f"(relative)")
     bound = d["bound_grid_kJ"]
-    print("lower bound of the grid energy: " + ("none (an axis' bound is not defined)"
+    print("lower bound of the grid energy: " + ("none (see the warning)"
                                                 if bound is None else f"{bound:.4f} kJ"))
     if args.plot is not None:
         print(f"wrote {args.plot}")

@@ -97,7 +97,8 @@ class Bus:
     @classmethod
     def ideal(cls) -> Bus:
         """A bus that takes back every watt of braking (an active front end of efficiency 1,
-        no storage): its grid energy is the axes' energy, as a single axis is metered."""
+        no storage): its grid energy less what it returns is the axes' energy, as a single
+        axis is metered."""
         return cls("active", 0.0, 560.0, 780.0, 1.0)
 
     @property
@@ -252,5 +253,6 @@ def _key_of(exc: Exception) -> str:
     for field, key in (("capacitance", "capacitance_F"), ("u_nominal", "nominal_V"),
                        ("u_chopper", "chopper_V")):
         if text.startswith(field):
-            return key + text[len(field):]
-    return text
+            text = key + text[len(field):]
+            break
+    return text.replace("u_nominal", "nominal_V")

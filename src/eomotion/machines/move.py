@@ -13,10 +13,13 @@ Planners (:data:`PLANNERS`):
 
 All axes are simulated over one window on the 1 kHz time base of the loop, so that their step
 energies add on the bus (:func:`~eomotion.metering.bus.meter_bus`). The lower bound of the grid
-energy is the axes' lower bounds of their losses (:func:`eomotion.analysis.moves.run_move`'s
-``bound_kJ``, each on what its move scores), their and the machine's standby over the window,
-less what the capacitors held at the start: the grid supplies at least what the bus takes
-less what the capacitors give.
+energy is of the task, whatever the planner: each axis' least loss of any motion within its
+limits that is within 1 mm of its target from the deadline on and at rest there at the
+window's end (:func:`eomotion.analysis.lower_bounds.move_bound`; a two-mass axis:
+:func:`eomotion.analysis.optimum.model_move_bound`), the axes' and the machine's standby over
+the window, less what the capacitors held at the start — the grid supplies at least what the
+bus takes less what the capacitors give. It bounds a move that does the task: where an axis
+did not (late, or not at rest at the end) there is no bound, and a warning says why.
 """
 
 from __future__ import annotations
@@ -65,10 +68,13 @@ class MachineMove:
         Each axis' trace, all on one time base.
     bus : BusEnergy
     bound_grid_kJ : float or None
-        A lower bound of the grid energy (see the module's docstring); None where an axis'
-        bound is not defined.
+        A lower bound of the grid energy (see the module's docstring); None where an axis
+        did not do the task or its bound is not defined.
     sync_duration : float or None
         The common duration a Ruckig synchronisation planned [s] (None for the others).
+    warnings : tuple of str
+        What the user should know: an axis that did not arrive by the deadline, a deadline
+        an axis cannot make, a bound that could not be computed.
     """
 
     machine: Machine
@@ -82,6 +88,7 @@ class MachineMove:
     bus: BusEnergy = field(repr=False)
     bound_grid_kJ: float | None = None
     sync_duration: float | None = None
+    warnings: tuple[str, ...] = ()
 
     def at_deadline(self, name: str) -> tuple[float, float]:
         """Axis ``name``'s position error [m] and velocity [m/s] at the deadline."""
@@ -105,7 +112,7 @@ class MachineMove:
                 "sync_duration_s": self.sync_duration, "axes": axes,
                 "bus": {"rectifier": self.machine.bus.rectifier,
                         "storage_kJ": self.machine.bus.storage_kJ, **self.bus.to_dict()},
-                "bound_grid_kJ": self.bound_grid_kJ}
+                "bound_grid_kJ": self.bound_grid_kJ, "warnings": list(self.warnings)}
 
 
 def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
@@ -136,7 +143,9 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
         sync = _sync_duration(machine, starts, v0, targets)
         if planner == "ruckig-sync-jit":
             sync = max(sync, time)
-    reports, traces = {}, {}
+    if sync is not None:
+        window = max(window, sync + SETTLE_MARGIN_S)
+    reports, traces, warnings, losses = {}, {}, [], []
     for a in machine.axes:
         if sync is not None:
             spec = GeneratorSpec("ruckig-jit", a.model)
@@ -148,24 +157,70 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
                 raise InputError("planner", f"{planner!r} cannot plan axis {a.name!r}: "
                                             f"{exc}") from None
             deadline = time
-        rep, trace = run_move(spec, targets[a.name], y0=starts[a.name], v0=v0[a.name],
-                              deadline=deadline, window=max(window, deadline),
-                              power=a.power, with_optimum=False)
+        try:
+            rep, trace = run_move(spec, targets[a.name], y0=starts[a.name], v0=v0[a.name],
+                                  deadline=deadline, window=window, power=a.power,
+                                  with_optimum=False, with_bound=sync is None)
+        except InputError as exc:  # an axis' range: said with the axis and the option
+            arg = {"target": "targets", "y0": "starts", "v0": "v0"}.get(exc.argument,
+                                                                        exc.argument)
+            raise InputError(arg, f"of axis {a.name!r}: {exc}") from None
         reports[a.name], traces[a.name] = rep, trace
-    n = min(tr.t.size for tr in traces.values())
-    steps = np.stack([np.diff(tr.energy[:n]) for tr in traces.values()])
+        warnings += [f"axis {a.name}: {w}" for w in rep.warnings]
+        done = _did_the_task(rep, trace, targets[a.name], time)
+        if not done:
+            warnings.append(f"axis {a.name} is not within 1 mm of its target from the "
+                            f"deadline on and at rest at the end: no lower bound")
+        losses.append(_task_bound(a.model, a.power, starts[a.name], v0[a.name],
+                                  targets[a.name], time, rep.metrics.window_s, trace.dt, rep)
+                      if done else None)
+    sizes = {tr.t.size for tr in traces.values()}
+    if len(sizes) != 1:  # one window, one loop period: one time base
+        raise RuntimeError(f"the axes' traces have different lengths {sorted(sizes)}")
+    steps = np.stack([np.diff(tr.energy) for tr in traces.values()])
     dt = next(iter(traces.values())).dt
     bus = meter_bus(steps, dt, machine.bus, standby_kW=machine.standby_kW,
                     cap_start_kJ=cap_start_kJ)
-    bounds = [r.bound_kJ for r in reports.values()]
     bound = None
-    if all(b is not None for b in bounds):
-        span = (n - 1) * dt
+    if all(b is not None for b in losses):
+        span = steps.shape[1] * dt
         standby = machine.standby_kW * span + sum(a.power.c0 for a in machine.axes) * span
-        bound = max(0.0, float(sum(b for b in bounds if b is not None)) + standby
+        bound = max(0.0, float(sum(b for b in losses if b is not None)) + standby
                     - cap_start_kJ)
+    else:
+        missing = [a.name for a, b in zip(machine.axes, losses) if b is None]
+        if not any("no lower bound" in w for w in warnings):
+            warnings.append(f"no lower bound: the bound of axis {', '.join(missing)} could "
+                            f"not be computed")
     return MachineMove(machine, planner, time, targets, starts, v0, reports, traces, bus,
-                       bound, sync)
+                       bound, sync, tuple(warnings))
+
+
+def _did_the_task(report: MoveReport, trace: Trace, target: float, time: float) -> bool:
+    """Within 1 mm of the target from the deadline on, at rest there at the window's end
+    (what the bound is of)."""
+    from eomotion.analysis.lower_bounds import REST_TOL_V
+
+    arrival = report.metrics.arrival_s
+    return arrival is not None and arrival <= time + 1e-9 \
+        and abs(float(trace.v[-1])) <= REST_TOL_V and abs(float(trace.y[-1]) - target) <= 1e-3
+
+
+def _task_bound(model: Any, power: Any, y0: float, v0: float, target: float, time: float,
+                window: float, dt: float, report: MoveReport) -> float | None:
+    """The axis' lower bound of the loss of the task (deadline ``time``, over the simulated
+    ``window`` — the trace's, whole loop steps): ``run_move``'s where it was run with that
+    deadline, else computed here the same way."""
+    if report.deadline == time and report.bound_kJ is not None:
+        return report.bound_kJ
+    from eomotion.analysis.lower_bounds import move_bound
+
+    # the sync planners' axes are rigid or jerk-limited: their plants move as rigid ones
+    try:
+        bound = move_bound(model.axis(), power, y0, v0, target, window, time, sample_dt=dt)
+    except (ArithmeticError, ValueError, RuntimeError):  # as run_move: a QP that failed
+        return None
+    return bound if bound is not None and math.isfinite(bound) else None
 
 
 def _per_axis(name: str, values: Mapping[str, float], axes: tuple[str, ...], *,

@@ -11,7 +11,9 @@ conserved per step, so over any run
     grid − burnt − returned/η − (E_cap,end − E_cap,start) = Σ e_k = ∫ P_bus dt
 
 up to rounding: :attr:`BusEnergy.balance_residual` is that difference relative to the
-largest of the terms (tested at 1e-9). The per-step energies are the exact ones of each
+largest of the terms. Each step conserves energy by construction, so the residual measures
+rounding only; the tests hold the flows against an independent recurrence on the link's
+voltage and against hand-made sequences. The per-step energies are the exact ones of each
 axis' held steps (a trace's ``energy`` differences), netted over the step: within one 1 ms
 step a drawing and a braking axis share their energy before it reaches the capacitors.
 """
@@ -46,9 +48,9 @@ class BusEnergy:
         Energy stored above ``U_n`` at the start and at the end.
     cap_kJ : ndarray, shape (n + 1,)
         Stored energy after each step (the start first).
-    bus_kW, grid_kW, chopper_kW : ndarray, shape (n,)
+    bus_kW, grid_kW, chopper_kW, returned_kW : ndarray, shape (n,)
         Mean power of each step the bus took (axes and standby; negative: braking), drew
-        from the grid and burnt in the chopper.
+        from the grid, burnt in the chopper and returned to the grid (after η).
     balance_residual : float
         ``(grid − burnt − returned/η − ΔE_cap − bus) / max(|terms|, 1e-12)``.
     """
@@ -63,6 +65,7 @@ class BusEnergy:
     bus_kW: np.ndarray
     grid_kW: np.ndarray
     chopper_kW: np.ndarray
+    returned_kW: np.ndarray
     balance_residual: float
 
     @property
@@ -138,4 +141,5 @@ def meter_bus(step_energies: Any, dt: float, bus: Bus, *, standby_kW: float = 0.
     scale = max(abs(grid_kJ), abs(lost), abs(d_cap), abs(bus_kJ), 1e-12)
     return BusEnergy(grid_kJ, burnt, returned, bus_kJ, float(cap_kJ[0]), float(cap),
                      cap_kJ, net / dt, grid / dt, (np.zeros(n) if active else spill / dt),
+                     (spill * bus.efficiency / dt if active else np.zeros(n)),
                      float(residual / scale))

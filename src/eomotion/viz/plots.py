@@ -195,6 +195,9 @@ def plot_machine_move(move: Any, path: str | os.PathLike, *, overwrite: bool = F
     axes[1].step(steps, bus.grid_kW, where="post", color=OKABE_ITO["blue"], label="grid")
     axes[1].step(steps, bus.chopper_kW, where="post", color=OKABE_ITO["vermillion"],
                  label="brake chopper")
+    if move.machine.bus.rectifier == "active":
+        axes[1].step(steps, -bus.returned_kW, where="post", color=OKABE_ITO["reddish purple"],
+                     label="returned to the grid (negative)")
     axes[1].set_ylabel("power [kW]")
     axes[1].legend(loc="best", fontsize="small")
     axes[2].plot(t[:bus.cap_kJ.size], bus.cap_kJ, color=OKABE_ITO["bluish green"])
