@@ -137,3 +137,30 @@ def finish(run: Run, script: str, settings: dict[str, object],
 def print_json(record: dict[str, object]) -> None:
     """The record on standard output (``--json``), NaN refused as in the file."""
     print(dumps_json(record))
+
+
+def seeds_of(text: str) -> list[int]:
+    """Seeds of ``'0-9'`` or ``'0,3,5'``; an ``argparse`` error otherwise."""
+    try:
+        if "-" in text:
+            lo, hi = text.split("-")
+            seeds = list(range(int(lo), int(hi) + 1))
+        else:
+            seeds = [int(s) for s in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"seeds must be 'A-B' or 'A,B,...' of integers >= 0, "
+                                         f"got {text!r}")
+    return seeds
+
+
+def add_rally_options(ap: argparse.ArgumentParser, *, workers: bool = True) -> None:
+    """``--seeds`` (0-9), ``--hits`` (84), ``--workers`` (2) and ``--json``: the options of
+    the scripts that play rallies over seeds."""
+    ap.add_argument("--seeds", type=seeds_of, default="0-9",
+                    help="seeds, '0-9' or '0,3,5' (0-9)")
+    ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
+    if workers:
+        ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", action="store_true", help="print the JSON record")

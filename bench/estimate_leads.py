@@ -16,19 +16,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from _common import add_out_options, begin, finish, print_json
+from _common import add_out_options, add_rally_options, begin, finish, print_json
 from eomotion.badminton.rally import RallySettings, make_scenario
-from peos_ablation import seeds_of
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=seeds_of, default="0-9",
-                    help="seeds, '0-9' or '0,3,5' (0-9)")
     ap.add_argument("--regimes", default="default,paper,poor")
-    ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
     ap.add_argument("--edge", type=float, default=0.75, help="the grid's shortest time [s]")
-    ap.add_argument("--json", action="store_true", help="print the JSON record")
+    add_rally_options(ap, workers=False)
     add_out_options(ap)
     run = begin(ap, argv)
     edge = run.args.edge

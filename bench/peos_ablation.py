@@ -30,7 +30,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from _common import add_out_options, begin, finish, print_json
+from _common import add_out_options, add_rally_options, begin, finish, print_json
 from eomotion.badminton.rally import MISS_TOL, RallySettings, make_scenario, run_generator
 from eomotion.core.axis import Axis
 from eomotion.generators import PEOS
@@ -96,30 +96,10 @@ def one(job: tuple[str, int, int]) -> tuple[str, int, dict[str, dict[str, float]
     return regime, seed, out
 
 
-def seeds_of(text: str) -> list[int]:
-    """Seeds of ``'0-9'`` or ``'0,3,5'``; an ``argparse`` error otherwise."""
-    try:
-        if "-" in text:
-            lo, hi = text.split("-")
-            seeds = list(range(int(lo), int(hi) + 1))
-        else:
-            seeds = [int(s) for s in text.split(",")]
-    except ValueError:
-        seeds = []
-    if not seeds or min(seeds) < 0:
-        raise argparse.ArgumentTypeError(f"seeds must be 'A-B' or 'A,B,...' of integers >= 0, "
-                                         f"got {text!r}")
-    return seeds
-
-
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=seeds_of, default="0-9",
-                    help="seeds, '0-9' or '0,3,5' (0-9)")
     ap.add_argument("--regimes", default="default,paper,poor")
-    ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--json", action="store_true", help="print the JSON record")
+    add_rally_options(ap)
     add_out_options(ap)
     run = begin(ap, argv)
     seeds = run.args.seeds

@@ -21,19 +21,17 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from _common import add_out_options, begin, finish, print_json
+from _common import add_out_options, add_rally_options, begin, finish, print_json
 from eomotion.badminton.rally import (
     MISS_TOL,
-    SCENARIOS,
     RallySettings,
     RunSettings,
     bound_run,
-    gap_split,
     make_scenario,
     run_generator,
 )
+from eomotion.badminton.table3 import SCENARIOS, gap_split
 from eomotion.study.report import interval
-from peos_ablation import seeds_of
 
 GENERATORS = ("EOMPC", "PEOS", "PEOS-PAPER", "TOMPC", "PTOS")
 
@@ -61,12 +59,8 @@ def one(job: tuple[str, int, int]) -> tuple[str, int, dict[str, dict]]:
 
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=seeds_of, default="0-9",
-                    help="seeds, '0-9' or '0,3,5' (0-9)")
     ap.add_argument("--scenarios", default="default,paper")
-    ap.add_argument("--hits", type=int, default=84, help="hits per rally (84)")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--json", action="store_true", help="print the JSON record")
+    add_rally_options(ap)
     add_out_options(ap)
     run = begin(ap, argv)
     seeds = run.args.seeds

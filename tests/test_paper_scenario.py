@@ -10,22 +10,24 @@ import pytest
 
 from eomotion.badminton.play import (
     default_generators,
-    format_table,
-    generator_names,
+        generator_names,
     known_generator,
     play,
 )
 from eomotion.badminton.rally import (
     MISS_TOL,
-    SCENARIOS,
     RallySettings,
     RunSettings,
     bound_run,
-    gap_split,
     make_scenario,
+    run_generator,
+)
+from eomotion.badminton.table3 import (
+    SCENARIOS,
+    format_table,
+    gap_split,
     oracle_base,
     paper_differences,
-    run_generator,
     summary,
 )
 from eomotion.cli import main

@@ -10,14 +10,8 @@ import pytest
 
 from eomotion import PowerModel
 from eomotion.badminton.play import play, write_results
-from eomotion.badminton.rally import (
-    Hit,
-    RallySettings,
-    RunSettings,
-    make_scenario,
-    run_generator,
-    summary,
-)
+from eomotion.badminton.rally import Hit, RallySettings, RunSettings, make_scenario, run_generator
+from eomotion.badminton.table3 import summary
 from eomotion.cli.app import main
 from eomotion.generators.mpc.condensed import CondensedQP, QPStatus
 

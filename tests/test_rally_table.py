@@ -7,15 +7,8 @@ import json
 import pytest
 
 from eomotion import PowerModel
-from eomotion.badminton.play import format_table
-from eomotion.badminton.rally import (
-    PAPER_TABLE3,
-    RallySettings,
-    make_scenario,
-    paper_differences,
-    run_generator,
-    summary,
-)
+from eomotion.badminton.rally import RallySettings, make_scenario, run_generator
+from eomotion.badminton.table3 import PAPER_TABLE3, format_table, paper_differences, summary
 from eomotion.cli.app import main
 
 P = PowerModel.table1()

@@ -22,23 +22,19 @@ from typing import TYPE_CHECKING, Any
 
 from eomotion.badminton.rally import (
     MISS_TOL,
-    ORACLE,
-    SCENARIOS,
     GeneratorRun,
     Hit,
     RallySettings,
     RunSettings,
     bound_run,
     make_scenario,
-    oracle_base,
     run_generator,
-    summary,
 )
+from eomotion.badminton.table3 import ORACLE, SCENARIOS, oracle_base, summary
 from eomotion.core import _checks
 from eomotion.core._io import dumps_json, write_atomic
 from eomotion.core.errors import InputError, InputTypeError
 from eomotion.generators.registry import GeneratorSpec, has_argument, plain_names
-from eomotion.viz.rally_report import scenario_line
 
 if TYPE_CHECKING:
     from queue import Queue
@@ -61,7 +57,7 @@ PEOS is the ``paper`` scenario's."""
 def generator_names() -> tuple[str, ...]:
     """Every generator the rally can play by its name: the paper's four, then the registry's
     others (the Ruckig peers, the published PEOS, and any a package registers). Each also
-    plays as its oracle row, ``NAME-ORACLE`` (:func:`~eomotion.badminton.rally.oracle_base`)."""
+    plays as its oracle row, ``NAME-ORACLE`` (:func:`~eomotion.badminton.table3.oracle_base`)."""
     return PAPER_GENERATORS + tuple(
         n.upper() for n in plain_names() if n.upper() not in PAPER_GENERATORS)
 
@@ -69,7 +65,7 @@ def generator_names() -> tuple[str, ...]:
 def default_generators(scenario: str = "default") -> tuple[str, ...]:
     """What a rally plays unless told: the ``paper`` scenario's four, or (``default``) every
     rally name but :data:`SCENARIO_ONLY`."""
-    from eomotion.badminton.rally import scenario as scenario_of
+    from eomotion.badminton.table3 import scenario as scenario_of
 
     if scenario_of(scenario).name != "default":
         return SCENARIOS[scenario].generators
@@ -264,9 +260,9 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
 
     A generator ``NAME-ORACLE`` plays ``NAME`` told the final interception reference and the
     true hit time from each hit's first estimate on (:meth:`Hit.oracle`); beside ``NAME`` and
-    the bound it splits NAME's loss above the bound (:func:`~eomotion.badminton.rally.summary`).
+    the bound it splits NAME's loss above the bound (:func:`~eomotion.badminton.table3.summary`).
 
-    ``scenario`` (a key of :data:`~eomotion.badminton.rally.SCENARIOS`) is the named rally
+    ``scenario`` (a key of :data:`~eomotion.badminton.table3.SCENARIOS`) is the named rally
     played: ``settings.vision`` must be its regime; ``generators`` then defaults to its four,
     and the summary records it. ``generators`` defaults to :func:`default_generators`.
     ``jmax`` (finite) is the jerk limit of
@@ -282,7 +278,7 @@ def play(settings: RallySettings, generators: Sequence[str] | None = None, *,
 
     _checks.instance("settings", settings, RallySettings)
     if scenario is not None:
-        from eomotion.badminton.rally import scenario as scenario_of
+        from eomotion.badminton.table3 import scenario as scenario_of
 
         if scenario_of(scenario).vision != settings.vision:
             raise InputError("scenario", f"{scenario!r} plays vision "
@@ -523,85 +519,3 @@ def _write_all(result: RallyResult, folder: Path) -> None:
         for t, y, th in zip(hit.est_t, hit.est_y, hit.est_t_hit):
             w.writerow([f"{t:.4f}", f"{y:.6f}", f"{th - t:.6f}", f"{hit.y_true:.6f}",
                         f"{hit.t_hit:.6f}"])
-
-
-def format_table(summary: dict, run_time_s: float | None = None) -> str:
-    """The rally's table, beside the paper's Table 3 where it is comparable (84 hits, the
-    default or the paper vision, Table 1, nothing drifting or adapting); else the paper's
-    columns are left out and the reason is said. Rows with an oracle beside them get the
-    split of their loss above the bound."""
-    comparable = summary.get("paper_comparable", False)
-    lines = [(f"Rally: {summary['hits']} hits, seed {summary['seed']}, "
-             f"{summary['duration_s'] / 60:.1f} min"), scenario_line(summary)]
-    if comparable:
-        beside = [f"; {name} beside the paper's {g['paper_row']}"
-                  for name, g in summary["generators"].items()
-                  if g.get("paper_row", name) != name]
-        lines.append(f"Paper (Table 3): comparable — 84 hits, vision "
-                     f"{summary['settings'].get('vision', 'default')}" + "".join(beside))
-    else:
-        why = "; ".join(summary.get("not_comparable", [])) or "an older summary"
-        lines.append(f"Paper (Table 3, 84 hits, the default or the paper's vision): not "
-                     f"comparable "
-                     f"({why}); its columns are left out")
-
-    def paper(text: object, width: int) -> str:  # a paper column, or none
-        return f" {text:>{width}}" if comparable else ""
-
-    width = max([10] + [len(n) for n in summary["generators"]])
-    lines += ["", (f"{'generator':<{width}} {'energy kJ':>10}{paper('paper', 7)} {'missed':>7}"
-                   f"{paper('paper', 6)} {'mean err mm':>12} {'max err mm':>11} "
-                   f"{'saving vs PTOS':>15} {'loss vs bound':>14}")]
-    with_violations = any("limit_violations" in g for g in summary["generators"].values())
-    if with_violations:
-        lines[-1] += f" {'limit violations':>17}"
-    for name, g in summary["generators"].items():
-        pe = g.get("paper_energy_kJ")
-        pm = g.get("paper_missed_hits")
-        saving = g.get("saving_vs_ptos")
-        lines.append(
-            f"{name:<{width}} {g['energy_kJ']:>10.1f}{paper('' if pe is None else f'{pe:.0f}', 7)}"
-            f" {g['missed_hits']:>7d}{paper('' if pm is None else pm, 6)}"
-            f" {g['mean_abs_error_m'] * 1e3:>12.1f} {g['max_abs_error_m'] * 1e3:>11.1f}"
-            f" {'' if saving is None else f'{saving * 100:.0f} %':>15}"
-            f" {_ratio(g.get('loss_gap_to_bound')):>14}")
-        if with_violations:
-            lv = g.get("limit_violations")
-            lines[-1] += f" {'' if lv is None else lv:>17}"
-    split = {name: g for name, g in summary["generators"].items() if "information_kJ" in g}
-    if split:
-        lines += ["", "Loss above BOUND, split by the oracle rows (NAME-ORACLE: told the final "
-                      "interception point and the true hit time from the first estimate on), "
-                      "over the windows NAME, its oracle and BOUND all hit:",
-                  f"{'generator':<{width}} {'above bound kJ':>15} {'information kJ':>15} "
-                  f"{'planning kJ':>12} {'below bound':>12} {'above NAME':>11}"]
-        for name, g in split.items():
-            w = summary["generators"][name + ORACLE].get("oracle_windows", {})
-            n = w.get("compared", 0)
-            lines.append(f"{name:<{width}} "
-                         f"{g['information_hit_kJ'] + g['planning_hit_kJ']:>15.2f} "
-                         f"{g['information_hit_kJ']:>15.2f} {g['planning_hit_kJ']:>12.2f} "
-                         f"{w.get('below_bound', 0):>5d} of {n:<4d} "
-                         f"{w.get('above_run', 0):>4d} of {n:<4d}")
-        lines.append("below bound / above NAME: windows (all three hit, both runs from and to "
-                     "rest at home) where the oracle's loss is under BOUND's (never, for a true "
-                     "bound) or over the generator's (docs/rally.md says why).")
-    for name, g in summary["generators"].items():
-        if "estimate" in g:
-            est, std, true = g["estimate"], g["estimate_std"], g["true_model_end"]
-            lines += ["", f"{name}'s power model at the end (estimate ± one sigma; the meter's "
-                          f"truth then):"]
-            lines += [f"  {c} = {est[c]:.5g} ± {std[c]:.2g} {unit}   (truth {true[c]:.5g})"
-                      for c, unit in (("c0", "kW"), ("c1", "kW s²/m²"), ("c2", "kW s³/m²"),
-                                      ("c3", "kW s⁴/m²"))]
-    if run_time_s is not None:
-        lines += ["", f"run time {run_time_s:.1f} s"]
-    if "BOUND" in summary["generators"]:
-        lines += [("BOUND: a lower bound of the loss of any motion within the limits, per window "
-                   "as scored (within 3 cm at the hit time, at any speed); it misses only the "
-                   "hits no motion can make. loss vs bound = loss / bound loss.")]
-    return "\n".join(lines)
-
-
-def _ratio(gap: float | None) -> str:
-    return "" if gap is None else f"{gap + 1:.2f}x"

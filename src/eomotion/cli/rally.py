@@ -24,7 +24,8 @@ OPTIONS: dict[str, str] = {
 def add_parser(sub: Any) -> None:
     """Add ``rally`` to the sub-commands ``sub``."""
     from eomotion.badminton.play import default_generators, generator_names
-    from eomotion.badminton.rally import SCENARIOS, RallySettings
+    from eomotion.badminton.rally import RallySettings
+    from eomotion.badminton.table3 import SCENARIOS
     from eomotion.badminton.vision import REGIMES
 
     r = _command(sub, "rally")
@@ -82,12 +83,12 @@ def command(args: argparse.Namespace) -> int:
 
     from eomotion.badminton.play import (
         check_output_folder,
-        format_table,
-        new_output_folder,
+                new_output_folder,
         play,
         write_results,
     )
-    from eomotion.badminton.rally import SCENARIOS, RallySettings
+    from eomotion.badminton.rally import RallySettings
+    from eomotion.badminton.table3 import SCENARIOS, format_table
 
     _with_compiled()
     vision = SCENARIOS[args.scenario].vision
@@ -136,7 +137,7 @@ def _generator_names(args: argparse.Namespace) -> list[str]:
     """The generators of ``--generators``, each once, in order (upper case, ``compiled:DIR``
     as given)."""
     from eomotion.badminton.play import default_generators, generator_names, known_generator
-    from eomotion.badminton.rally import ORACLE, oracle_base
+    from eomotion.badminton.table3 import ORACLE, oracle_base
     from eomotion.generators.registry import has_argument, info, which
 
     known = generator_names()
@@ -167,7 +168,7 @@ def _generator_names(args: argparse.Namespace) -> list[str]:
 def _check_inputs(args: argparse.Namespace, names: list[str]) -> None:
     """Everything a worker would read, checked here before any simulation: a bad file or
     setting fails in one line now, not in a worker process."""
-    from eomotion.badminton.rally import oracle_base
+    from eomotion.badminton.table3 import oracle_base
     from eomotion.generators.registry import GeneratorSpec, has_argument, info
 
     names = list(dict.fromkeys(oracle_base(n) or n for n in names))
