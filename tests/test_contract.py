@@ -108,8 +108,12 @@ def _own_limits_time(gen: object, y: float, v: float, target: float) -> float:
     if getattr(gen, "guard", True) or not hasattr(gen, "limits"):
         return 0.0
     a, vm = gen.limits
-    v_in = max(-vm, min(vm, v))
-    return 1.3 * (abs(v) / a + min_time(a, vm, y, v_in, target)) + 0.6
+    t_slow = 0.0
+    if abs(v) > vm:  # the law first slows to the looked-up v̂ at â, travelling on meanwhile
+        t_slow = (abs(v) - vm) / a
+        y += math.copysign((abs(v) + vm) / 2.0 * t_slow, v)
+        v = math.copysign(vm, v)
+    return 1.3 * (t_slow + min_time(a, vm, y, v, target)) + 0.6
 
 
 def _check_setpoints(name: str, case: Case, y: np.ndarray, v: np.ndarray, a: np.ndarray,

@@ -178,7 +178,12 @@ def drive(name: str, model: AxisModel) -> list[int]:
                 # the published PEOS holds looked-up limits, nothing guarding them: it may
                 # be late by design; its own limits say how long it takes
                 a_l, v_l = gen.limits
-                t_own = abs(vv) / a_l + min_time(a_l, v_l, yy, max(-v_l, min(v_l, vv)), target)
+                t_slow, y_s, v_s = 0.0, yy, vv
+                if abs(vv) > v_l:  # slowed to the looked-up v̂ first, travelling on
+                    t_slow = (abs(vv) - v_l) / a_l
+                    y_s += math.copysign((abs(vv) + v_l) / 2.0 * t_slow, vv)
+                    v_s = math.copysign(v_l, vv)
+                t_own = t_slow + min_time(a_l, v_l, y_s, v_s, target)
                 bound = max(bound, math.ceil((2.0 * t_own + SETTLE_EXTRA) / dt))
             if sp.status is Status.SETTLED:
                 taken.append(k + 1)
