@@ -290,7 +290,7 @@ def _deadline_figures(planned: AxisModel, power: PowerModel, y0: float, v0: floa
                       target: float, deadline: float | None, with_optimum: bool,
                       notes: list[str]) -> tuple[float | None, float | None, tuple[str, ...]]:
     """The optimum [kJ], the earliest arrival [s] and the warnings of the move asked for."""
-    earliest = _earliest(planned, y0, v0, target)
+    earliest = earliest_time(planned, y0, v0, target)
     optimum, possible = None, None  # possible: whether the move asked for can be made
     if deadline is not None:
         if earliest is not None and deadline < earliest * (1 - 1e-12):
@@ -313,7 +313,7 @@ def _deadline_figures(planned: AxisModel, power: PowerModel, y0: float, v0: floa
     return optimum, earliest, (_late_warning(planned, y0, target, deadline, earliest),)
 
 
-def _earliest(model: AxisModel, y0: float, v0: float, target: float) -> float | None:
+def earliest_time(model: AxisModel, y0: float, v0: float, target: float) -> float | None:
     """The time-optimal time [s] to rest at ``target`` on the rigid and the jerk-limited
     axis (None on the other models: no closed form)."""
     if model.is_rigid:

@@ -1,5 +1,6 @@
 """``eomotion machine move``: move a machine's axes together to one deadline and meter its DC
-bus (:func:`eomotion.machines.move.machine_move`)."""
+bus (:func:`eomotion.machines.move.machine_move`); ``eomotion machine cycle``: a work cycle
+under its cycle time by several planners (:func:`eomotion.machines.cycle.compare_cycle`)."""
 
 from __future__ import annotations
 
@@ -42,6 +43,25 @@ def add_parser(sub: Any) -> None:
                          "...; refused if it exists unless --force)")
     mv.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     mv.set_defaults(func=move, option_of=OPTIONS)
+    cy = _command(msub, "machine cycle")
+    cy.add_argument("--machine", type=_path, required=True, metavar="M.toml",
+                    help="the machine: axes, power models, bus (examples/gantry.toml)")
+    cy.add_argument("--cycle", type=_path, required=True, metavar="C.toml",
+                    help="the cycle: stations, dwells, cycle time (examples/gantry_cycle.toml)")
+    cy.add_argument("--planners", default=None, metavar="P,...",
+                    help="some of time-optimal, ruckig-sync, equal, optimal (default all)")
+    cy.add_argument("--json", action="store_true",
+                    help="print one JSON object per planner, keyed by its name")
+    cy.add_argument("--plot", type=_path, default=None, metavar="FILE",
+                    help="draw positions, bus power and grid energy per planner into FILE "
+                         "(refused if it exists unless --force)")
+    cy.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
+    cy.set_defaults(func=cycle, option_of=CYCLE_OPTIONS)
+
+
+CYCLE_OPTIONS: dict[str, str] = {"planners": "--planners", "cycle": "--cycle",
+                                 "machine": "--machine"}
+"""The library's argument names ``machine cycle`` passes an option to."""
 
 
 def _pairs(text: str | None, option: str) -> dict[str, float]:
@@ -78,7 +98,7 @@ def move(args: argparse.Namespace) -> int:
     for warning in result.warnings:
         print(f"eomotion: warning: {warning}", file=sys.stderr)
     if args.plot is not None:
-        from eomotion.viz.plots import plot_machine_move
+        from eomotion.viz.machine_plots import plot_machine_move
 
         plot_machine_move(result, args.plot, overwrite=args.force)
     if args.json:
@@ -106,6 +126,57 @@ def move(args: argparse.Namespace) -> int:
     bound = d["bound_grid_kJ"]
     print("lower bound of the grid energy: " + ("none (see the warning)"
                                                 if bound is None else f"{bound:.4f} kJ"))
+    if args.plot is not None:
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def cycle(args: argparse.Namespace) -> int:
+    """Run ``eomotion machine cycle``."""
+    from eomotion.core._io import check_writable, dumps_json
+    from eomotion.core.cycle import Cycle
+    from eomotion.core.machine import Machine
+    from eomotion.machines.cycle import CYCLE_PLANNERS, compare_cycle, earliest_moves
+
+    machine = Machine.load(args.machine)
+    work = Cycle.load(args.cycle)
+    work.check(machine.names, {a.name: a.model.ymax for a in machine.axes})
+    planners = CYCLE_PLANNERS if args.planners is None else tuple(
+        p.strip().lower() for p in args.planners.split(","))
+    if args.plot is not None:
+        check_writable(args.plot, overwrite=args.force)
+    runs = compare_cycle(machine, work, planners)
+    for run in runs.values():
+        for warning in run.warnings:
+            print(f"eomotion: warning: {run.planner}: {warning}", file=sys.stderr)
+    if args.plot is not None:
+        from eomotion.viz.machine_plots import plot_machine_cycle
+
+        plot_machine_cycle(runs, machine, work, args.plot, overwrite=args.force)
+    if args.json:
+        print(dumps_json({name: run.to_dict() for name, run in runs.items()}))
+        return 0
+    earliest = sum(earliest_moves(machine, work))
+    print(f"machine cycle: {len(work.stations)} stations, cycle time {work.cycle_time:g} s "
+          f"(moves {work.move_time:.4g} s, earliest {earliest:.4g} s: "
+          f"{work.move_time - earliest:.4g} s free); {machine.bus.rectifier} bus, "
+          f"{machine.bus.storage_kJ:.3g} kJ of storage; a steady-state cycle:")
+    print(f"  {'planner':<13} {'met':>4} {'grid kJ':>8} {'burnt kJ':>9} {'returned kJ':>12} "
+          f"{'loss kJ':>8} {'peak grid kW':>13} {'peak chopper kW':>16} {'balance':>8}")
+    for name, run in runs.items():
+        if not run.feasible:
+            print(f"  {name:<13} infeasible: {run.reason}")
+            continue
+        b = run.bus
+        assert b is not None
+        print(f"  {name:<13} {'yes' if run.met else 'no':>4} {b.grid_kJ:>8.4f} "
+              f"{b.burnt_kJ:>9.4f} {b.returned_kJ:>12.4f} {run.loss_kJ:>8.4f} "
+              f"{b.peak_grid_kW:>13.3f} {b.peak_chopper_kW:>16.3f} "
+              f"{b.balance_residual:>8.0e}")
+    best = runs.get("optimal")
+    if best is not None and best.feasible:
+        print("optimal's move durations [s]: "
+              + ", ".join(f"{t:.3f}" for t in best.durations))
     if args.plot is not None:
         print(f"wrote {args.plot}")
     return 0

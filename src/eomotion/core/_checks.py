@@ -14,12 +14,13 @@ from __future__ import annotations
 import math
 import numbers
 import os
+from collections.abc import Mapping
 from typing import Any
 
 from eomotion.core.errors import InputError, InputTypeError
 
-__all__ = ["InputError", "InputTypeError", "finite", "instance", "integer", "nonnegative", "path",
-           "positive", "within"]
+__all__ = ["InputError", "InputTypeError", "finite", "instance", "integer", "known_keys",
+           "nonnegative", "path", "positive", "within"]
 
 
 def _describe(value: object) -> str:
@@ -136,3 +137,12 @@ def path(name: str, value: Any, *, optional: bool = False) -> str | None:
     if text == "" or text.isspace():
         raise InputError(name, f"must be a file path, got the empty string {value!r}")
     return text
+
+
+def known_keys(table: Mapping, source: str, prefix: str, allowed: set[str]) -> None:
+    """Refuse a key a file's table does not know (a typo must not pass as a default): a
+    ``ValueError`` naming ``source``, the key with its ``prefix`` and the allowed ones."""
+    unknown = sorted(str(k) for k in table if k not in allowed)
+    if unknown:
+        raise InputError(source, f": unknown key {prefix}{unknown[0]} (allowed: "
+                                 f"{', '.join(prefix + k for k in sorted(allowed))})")

@@ -182,11 +182,11 @@ class Machine:
         naming ``source`` and the key."""
         if not isinstance(data, Mapping):
             raise InputError(source, f": expected a table, got {type(data).__name__}")
-        _keys(data, source, "", {"standby_kW", "bus", "axes", "name"})
+        _checks.known_keys(data, source, "", {"standby_kW", "bus", "axes", "name"})
         bus_data = data.get("bus", {})
         if not isinstance(bus_data, Mapping):
             raise InputError(source, f": 'bus' must be a table, got {bus_data!r:.40}")
-        _keys(bus_data, source, "bus.", {"rectifier", "capacitance_F", "nominal_V",
+        _checks.known_keys(bus_data, source, "bus.", {"rectifier", "capacitance_F", "nominal_V",
                                          "chopper_V", "efficiency"})
         try:
             bus = Bus(rectifier=bus_data.get("rectifier", "diode"),
@@ -204,14 +204,14 @@ class Machine:
             where = f"axes.{name}"
             if not isinstance(table, Mapping):
                 raise InputError(source, f": '{where}' must be a table")
-            _keys(table, source, where + ".", {"model", "power"})
+            _checks.known_keys(table, source, where + ".", {"model", "power"})
             if "model" not in table:
                 raise InputError(source, f": '{where}' lacks its model")
             model = AxisModel.from_dict(table["model"], source=f"{source}: {where}.model")
             power_data = table.get("power", {})
             if not isinstance(power_data, Mapping):
                 raise InputError(source, f": '{where}.power' must be a table")
-            _keys(power_data, source, where + ".power.", {"c0", "c1", "c2", "c3"})
+            _checks.known_keys(power_data, source, where + ".power.", {"c0", "c1", "c2", "c3"})
             base = PowerModel.table1()
             try:
                 power = PowerModel(power_data.get("c0", 0.0), power_data.get("c1", base.c1),
@@ -237,14 +237,6 @@ class Machine:
         except tomllib.TOMLDecodeError as exc:
             raise InputError(source, f": not valid TOML ({exc})") from None
         return cls.from_dict(data, source)
-
-
-def _keys(table: Mapping, source: str, prefix: str, allowed: set[str]) -> None:
-    """Refuse a key a table does not know (a typo must not pass as a default)."""
-    unknown = sorted(str(k) for k in table if k not in allowed)
-    if unknown:
-        raise InputError(source, f": unknown key {prefix}{unknown[0]} (allowed: "
-                                 f"{', '.join(prefix + k for k in sorted(allowed))})")
 
 
 def _key_of(exc: Exception) -> str:

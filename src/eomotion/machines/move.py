@@ -118,13 +118,17 @@ class MachineMove:
 def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
                  planner: str = "eompc", starts: Mapping[str, float] | None = None,
                  v0: Mapping[str, float] | None = None,
-                 cap_start_kJ: float = 0.0) -> MachineMove:
+                 cap_start_kJ: float = 0.0, window: float | None = None,
+                 with_bound: bool = True) -> MachineMove:
     """Move every axis of ``machine`` to its target by the deadline ``time`` [s].
 
     ``targets``, ``starts`` and ``v0`` map axis names to values [m], [m], [m/s]; an axis
     left out of ``starts``/``v0`` starts at 0 at rest, and every axis needs a target.
     ``planner`` is one of :func:`planners`. Each axis' power model meters its energy (and is
-    the objective of a generator that takes one).
+    the objective of a generator that takes one). ``window`` is the simulated span [s]
+    (default: the deadline, or the slowest axis' time-optimal time or the synchronised
+    duration, whichever is last, plus :data:`~eomotion.analysis.moves.SETTLE_MARGIN_S`);
+    ``with_bound=False`` skips the lower bound (a QP per axis).
     """
     _checks.instance("machine", machine, Machine)
     if not isinstance(planner, str) or planner not in planners():
@@ -134,7 +138,7 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
     starts = _per_axis("starts", starts or {}, names)
     v0 = _per_axis("v0", v0 or {}, names)
     time = _checks.within("time", time, 1e-2, 60.0, "s")
-    window = time + SETTLE_MARGIN_S
+    given_window, window = window, time + SETTLE_MARGIN_S
     for a in machine.axes:  # the slowest axis decides the window
         t_opt = a.model.axis().min_time(starts[a.name], v0[a.name], targets[a.name])
         window = max(window, t_opt + SETTLE_MARGIN_S)
@@ -145,7 +149,10 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
             sync = max(sync, time)
     if sync is not None:
         window = max(window, sync + SETTLE_MARGIN_S)
-    reports, traces, warnings, losses = {}, {}, [], []
+    if given_window is not None:
+        window = _checks.within("window", given_window, time, 600.0, "s")
+    reports, traces, warnings = {}, {}, []
+    losses: list[float | None] = []
     for a in machine.axes:
         if sync is not None:
             spec = GeneratorSpec("ruckig-jit", a.model)
@@ -160,7 +167,8 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
         try:
             rep, trace = run_move(spec, targets[a.name], y0=starts[a.name], v0=v0[a.name],
                                   deadline=deadline, window=window, power=a.power,
-                                  with_optimum=False, with_bound=sync is None)
+                                  with_optimum=False,
+                                  with_bound=with_bound and sync is None)
         except InputError as exc:  # an axis' range: said with the axis and the option
             arg = {"target": "targets", "y0": "starts", "v0": "v0"}.get(exc.argument,
                                                                         exc.argument)
@@ -168,6 +176,9 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
         reports[a.name], traces[a.name] = rep, trace
         warnings += [f"axis {a.name}: {w}" for w in rep.warnings]
         done = _did_the_task(rep, trace, targets[a.name], time)
+        if not with_bound:
+            losses.append(None)
+            continue
         if not done:
             warnings.append(f"axis {a.name} is not within 1 mm of its target from the "
                             f"deadline on and at rest at the end: no lower bound")
@@ -182,7 +193,9 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
     bus = meter_bus(steps, dt, machine.bus, standby_kW=machine.standby_kW,
                     cap_start_kJ=cap_start_kJ)
     bound = None
-    if all(b is not None for b in losses):
+    if not with_bound:
+        pass
+    elif all(b is not None for b in losses):
         span = steps.shape[1] * dt
         standby = machine.standby_kW * span + sum(a.power.c0 for a in machine.axes) * span
         bound = max(0.0, float(sum(b for b in losses if b is not None)) + standby

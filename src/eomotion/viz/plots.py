@@ -170,49 +170,6 @@ def plot_move(
                         overwrite=overwrite)
 
 
-def plot_machine_move(move: Any, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
-    """Draw a machine move (:class:`eomotion.machines.move.MachineMove`): every axis'
-    position against its target, the bus's net, grid and chopper power, and the energy the
-    link's capacitors hold. The format follows the extension; returns ``path``."""
-    from matplotlib.figure import Figure
-
-    fmt = check_figure_path(path, overwrite=overwrite)
-    fig = Figure(figsize=(8, 8), layout="constrained")
-    axes = fig.subplots(3, 1, sharex=True)
-    bus = move.bus
-    t = None
-    for k, (name, trace) in enumerate(move.traces.items()):
-        t = trace.t
-        colour = list(OKABE_ITO.values())[k % len(OKABE_ITO)]
-        axes[0].plot(t, trace.y, color=colour, label=f"{name}")
-        axes[0].axhline(move.targets[name], color=colour, lw=0.8, ls=":")
-    axes[0].axvline(move.time, color="k", lw=0.8, ls="--", label="deadline")
-    axes[0].set_ylabel("position [m]")
-    axes[0].legend(loc="best", fontsize="small")
-    assert t is not None
-    steps = t[:bus.grid_kW.size]
-    axes[1].step(steps, bus.bus_kW, where="post", color="0.5", label="bus (axes + standby)")
-    axes[1].step(steps, bus.grid_kW, where="post", color=OKABE_ITO["blue"], label="grid")
-    axes[1].step(steps, bus.chopper_kW, where="post", color=OKABE_ITO["vermillion"],
-                 label="brake chopper")
-    if move.machine.bus.rectifier == "active":
-        axes[1].step(steps, -bus.returned_kW, where="post", color=OKABE_ITO["reddish purple"],
-                     label="returned to the grid (negative)")
-    axes[1].set_ylabel("power [kW]")
-    axes[1].legend(loc="best", fontsize="small")
-    axes[2].plot(t[:bus.cap_kJ.size], bus.cap_kJ, color=OKABE_ITO["bluish green"])
-    axes[2].axhline(move.machine.bus.storage_kJ, color="k", lw=0.8, ls=":",
-                    label="usable storage")
-    axes[2].set_ylabel("stored above U_n [kJ]")
-    axes[2].set_xlabel("time [s]")
-    axes[2].legend(loc="best", fontsize="small")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    fig.suptitle(f"{move.planner}: {len(move.traces)} axes, deadline {move.time:g} s")
-    return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
-                        overwrite=overwrite)
-
-
 def plot_tables(tables: Any, folder: str | os.PathLike, *,
                 overwrite: bool = False) -> list[Path]:
     """Fig. 5 and Fig. 6 (the â and v̂ maps as surfaces) and the Pareto front, as PNGs.
