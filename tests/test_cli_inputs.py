@@ -386,7 +386,7 @@ def test_every_sub_command_has_a_one_line_summary(capsys):
 
     assert set(SUMMARIES) == {"move", "tune-peos", "tables", "tables show", "simulate-log",
                               "identify", "bench", "rally", "study", "export", "machine",
-                              "machine move", "machine cycle"}
+                              "machine move", "machine cycle", "machine size"}
     for name, summary in SUMMARIES.items():
         assert "\n" not in summary and 10 < len(summary) <= 56, name  # one line at 80 columns
         code, out, _ = run(capsys, *name.split(), "--help")

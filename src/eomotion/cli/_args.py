@@ -54,6 +54,7 @@ SUMMARIES = {
     "machine": "move a machine's axes on one DC bus",
     "machine move": "move every axis to one deadline, meter the bus",
     "machine cycle": "compare planners of a cycle under its cycle time",
+    "machine size": "size the DC-link capacitor and brake resistor",
     "tune-peos": "tune PEOS lookup tables with NSGA-II",
     "tables": "inspect PEOS lookup tables",
     "tables show": "print (and draw) a PEOS table file",

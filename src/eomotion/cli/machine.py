@@ -57,6 +57,20 @@ def add_parser(sub: Any) -> None:
                          "(refused if it exists unless --force)")
     cy.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     cy.set_defaults(func=cycle, option_of=CYCLE_OPTIONS)
+    sz = _command(msub, "machine size")
+    sz.add_argument("--machine", type=_path, required=True, metavar="M.toml",
+                    help="the machine: axes, power models, bus (examples/gantry.toml)")
+    sz.add_argument("--cycle", type=_path, required=True, metavar="C.toml",
+                    help="the cycle: stations, dwells, cycle time (examples/gantry_cycle.toml)")
+    sz.add_argument("--planners", default=None, metavar="P,...",
+                    help="some of time-optimal, ruckig-sync, equal, optimal (default all)")
+    sz.add_argument("--json", action="store_true",
+                    help="print one JSON object per planner, keyed by its name")
+    sz.add_argument("--plot", type=_path, default=None, metavar="FILE",
+                    help="draw grid and burnt energy per cycle against the capacitance into "
+                         "FILE (refused if it exists unless --force)")
+    sz.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
+    sz.set_defaults(func=size, option_of=CYCLE_OPTIONS)
 
 
 CYCLE_OPTIONS: dict[str, str] = {"planners": "--planners", "cycle": "--cycle",
@@ -131,12 +145,13 @@ def move(args: argparse.Namespace) -> int:
     return 0
 
 
-def cycle(args: argparse.Namespace) -> int:
-    """Run ``eomotion machine cycle``."""
-    from eomotion.core._io import check_writable, dumps_json
+def _cycle_runs(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
+    """The machine, the cycle and every planner's run of ``machine cycle`` / ``size``, the
+    runs' warnings said on stderr."""
+    from eomotion.core._io import check_writable
     from eomotion.core.cycle import Cycle
     from eomotion.core.machine import Machine
-    from eomotion.machines.cycle import CYCLE_PLANNERS, compare_cycle, earliest_moves
+    from eomotion.machines.cycle import CYCLE_PLANNERS, compare_cycle
 
     machine = Machine.load(args.machine)
     work = Cycle.load(args.cycle)
@@ -149,6 +164,15 @@ def cycle(args: argparse.Namespace) -> int:
     for run in runs.values():
         for warning in run.warnings:
             print(f"eomotion: warning: {run.planner}: {warning}", file=sys.stderr)
+    return machine, work, runs
+
+
+def cycle(args: argparse.Namespace) -> int:
+    """Run ``eomotion machine cycle``."""
+    from eomotion.core._io import dumps_json
+    from eomotion.machines.cycle import earliest_moves
+
+    machine, work, runs = _cycle_runs(args)
     if args.plot is not None:
         from eomotion.viz.machine_plots import plot_machine_cycle
 
@@ -177,6 +201,44 @@ def cycle(args: argparse.Namespace) -> int:
     if best is not None and best.feasible:
         print("optimal's move durations [s]: "
               + ", ".join(f"{t:.3f}" for t in best.durations))
+    if args.plot is not None:
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def size(args: argparse.Namespace) -> int:
+    """Run ``eomotion machine size``."""
+    from eomotion.core._io import dumps_json
+    from eomotion.machines.sizing import size_bus
+
+    machine, _, runs = _cycle_runs(args)
+    sizings = {name: size_bus(machine, run) for name, run in runs.items() if run.feasible}
+    for name, run in runs.items():
+        if not run.feasible:
+            print(f"eomotion: warning: {name}: infeasible, not sized: {run.reason}",
+                  file=sys.stderr)
+    if args.plot is not None:
+        from eomotion.viz.machine_plots import plot_machine_sizing
+
+        plot_machine_sizing(sizings, machine, args.plot, overwrite=args.force)
+    if args.json:
+        print(dumps_json({name: s.to_dict() for name, s in sizings.items()}))
+        return 0
+    b = machine.bus
+    spilled = "returns" if b.rectifier == "active" else "burns"
+    print(f"machine size: {b.rectifier} bus, {b.u_nominal:g} V nominal, chopper at "
+          f"{b.u_chopper:g} V, {b.capacitance * 1e3:.4g} mF ({b.storage_kJ:.3g} kJ); per "
+          f"steady-state cycle:")
+    print(f"  {'planner':<13} {'no spill C mF':>14} {'storage kJ':>11} {'grid kJ':>8} "
+          f"{'brake kJ':>9} {'brake peak kW':>14} {'no C: kJ':>9} {'no C: kW':>9}")
+    for name, s in sizings.items():
+        print(f"  {name:<13} {s.capacitance_no_spill_F * 1e3:>14.4f} "
+              f"{s.storage_no_spill_kJ:>11.5f} {s.grid_kJ:>8.4f} {s.burnt_kJ:>9.4f} "
+              f"{s.peak_chopper_kW:>14.3f} {s.burnt_no_cap_kJ:>9.4f} "
+              f"{s.peak_chopper_no_cap_kW:>9.3f}")
+    print(f"(no spill C: the least capacitance at which the cycle {spilled} nothing; brake: "
+          f"the resistor's energy per cycle and peak power at {b.capacitance * 1e3:.4g} mF; "
+          f"no C: the same without a capacitor)")
     if args.plot is not None:
         print(f"wrote {args.plot}")
     return 0

@@ -311,7 +311,7 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
         steps.append(np.stack([np.diff(mv.traces[n].energy) for n in machine.names]))
         ys.append(np.stack([mv.traces[n].y[(1 if i else 0):] for n in machine.names]))
     energies = np.concatenate(steps, axis=1)
-    bus, n_cycles = _steady_bus(machine, energies)
+    bus, n_cycles = steady_bus(machine, energies)
     standby = sum(a.power.c0 for a in machine.axes) * energies.shape[1] * LOOP_DT
     loss = float(energies.sum()) - standby
     if planner == "optimal" and bus.burnt_kJ > 0.0:
@@ -323,7 +323,7 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
                     np.concatenate(ys, axis=1), join, loss, tuple(warnings))
 
 
-def _steady_bus(machine: Machine, energies: np.ndarray) -> tuple[BusEnergy, int]:
+def steady_bus(machine: Machine, energies: np.ndarray) -> tuple[BusEnergy, int]:
     """The cycle metered from empty capacitors, again and again, until it ends where it
     started (to 1e-12 kJ): the steady state and the cycles it took."""
     cap = 0.0

@@ -111,3 +111,34 @@ def plot_machine_cycle(runs: Any, machine: Any, cycle: Any, path: str | os.PathL
                  f"{machine.bus.rectifier} bus with {machine.bus.storage_kJ:.3g} kJ of storage")
     return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
                         overwrite=overwrite)
+
+
+def plot_machine_sizing(sizings: Any, machine: Any, path: str | os.PathLike, *,
+                        overwrite: bool = False) -> Path:
+    """Draw the grid energy and the brake resistor's energy per cycle against the link's
+    capacitance (a dict of :class:`eomotion.machines.sizing.Sizing` by planner), the
+    machine's capacitance and each planner's least capacitance that burns nothing marked."""
+    from matplotlib.figure import Figure
+
+    fmt = check_figure_path(path, overwrite=overwrite)
+    fig = Figure(figsize=(8, 6.5), layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    for name, s in sizings.items():
+        colour = CYCLE_COLOURS.get(name, "0.3")
+        c_mF = [c * 1e3 for c in s.curve_F]
+        top.plot(c_mF, s.curve_grid_kJ, color=colour, label=name)
+        bottom.plot(c_mF, s.curve_spill_kJ, color=colour, label=name)
+        bottom.axvline(s.capacitance_no_spill_F * 1e3, color=colour, lw=0.8, ls=":")
+    for ax in (top, bottom):
+        ax.axvline(machine.bus.capacitance * 1e3, color="k", lw=0.8, ls="--",
+                   label="the machine's")
+        ax.grid(True, alpha=0.3)
+    top.set_ylabel("grid energy per cycle [kJ]")
+    spilled = "returned" if machine.bus.rectifier == "active" else "burnt"
+    bottom.set_ylabel(f"{spilled} per cycle [kJ]")
+    bottom.set_xlabel("DC-link capacitance [mF] (dotted: the least that spills nothing)")
+    top.legend(loc="best", fontsize="small")
+    fig.suptitle(f"{machine.bus.rectifier} bus, {machine.bus.u_nominal:g} V nominal, chopper "
+                 f"at {machine.bus.u_chopper:g} V")
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110),
+                        overwrite=overwrite)
