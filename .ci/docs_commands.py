@@ -165,6 +165,15 @@ RULES: dict[str, Rule] = {
         _RALLY_CUT, instead="eomotion rally --scenario paper --hits 12"),
     "eomotion rally --scenario paper --oracle": Rule(
         _RALLY_CUT, instead="eomotion rally --scenario paper --oracle --hits 12"),
+    "eomotion machine cycle --machine examples/gantry.toml --cycle examples/gantry_cycle.toml "
+    "--plot cycle.png": Rule(
+        "the same cycle as docs/machines.md's command, which runs all four planners (30 s); "
+        "here the two without EOMPC",
+        instead="eomotion machine cycle --machine examples/gantry.toml --cycle "
+                "examples/gantry_cycle.toml --plot cycle.png --planners time-optimal,ruckig-sync"),
+    "python bench/machine_cycle.py --out machine_cycle.json": Rule(
+        "the planners of `eomotion machine cycle` above it (30 s) and the NLP of the "
+             "whole cycle, which tests/test_cycle.py runs on a smaller cycle"),
     "python bench/machine_moves.py --out machine_moves.json": Rule(
         "12 random three-axis moves for two planners; 1 shows the script works",
         instead="python bench/machine_moves.py --out machine_moves.json --moves 1"),

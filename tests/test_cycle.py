@@ -95,7 +95,7 @@ def test_a_cycle_that_does_not_fit_the_machine_is_refused_by_station_and_axis():
     with pytest.raises(ValueError, match="does not have: 'z'"):
         extra.check(machine.names, ranges)
     far = Cycle((Station("a", {"x": 0.0, "y": 0.0}), Station("b", {"x": 1.0, "y": 0.7})), 2.0)
-    with pytest.raises(ValueError, match="'b' puts axis 'y' at 0.7 m, outside its range"):
+    with pytest.raises(ValueError, match=r"'b' puts axis 'y' at 0\.7 m, outside its range"):
         far.check(machine.names, ranges)
 
 
