@@ -149,12 +149,12 @@ def earliest_moves(machine: Machine, cycle: Cycle) -> tuple[float, ...]:
     """Each move's earliest duration: the largest of its axes' time-optimal times [s]."""
     out = []
     for a_st, b_st in cycle.moves():
-        out.append(max(_earliest(ax.model, a_st.at[ax.name], b_st.at[ax.name])
+        out.append(max(earliest_duration(ax.model, a_st.at[ax.name], b_st.at[ax.name])
                        for ax in machine.axes))
     return tuple(out)
 
 
-def _earliest(model: AxisModel, y0: float, target: float) -> float:
+def earliest_duration(model: AxisModel, y0: float, target: float) -> float:
     """The time-optimal time of a rest-to-rest move on ``model`` [s]: closed form or Ruckig,
     else (two-mass, user models) the shortest duration the fine-grid optimum finds feasible,
     by bisection to 1 ms."""
@@ -168,22 +168,30 @@ def _earliest(model: AxisModel, y0: float, target: float) -> float:
         return t
     lo = model.axis().min_time(y0, 0.0, target)  # the rigid axis' is below any model's
     hi = 2.0 * lo
-    while not reference_optimum(model, _ZERO_POWER, y0, 0.0, target, hi, dt=2e-3).feasible:
+
+    def feasible(duration: float) -> bool:
+        try:
+            return reference_optimum(model, _FEASIBILITY_POWER, y0, 0.0, target, duration,
+                                     dt=2e-3).feasible
+        except RuntimeError:  # the QP failed at the edge of feasibility: not proven feasible
+            return False
+
+    while not feasible(hi):
         lo, hi = hi, 2.0 * hi
         if hi > 600.0:
             raise InputError("cycle", f": the model {model.kind} finds no move from {y0:g} to "
                                       f"{target:g} m")
     while hi - lo > 1e-3:
         mid = 0.5 * (lo + hi)
-        if reference_optimum(model, _ZERO_POWER, y0, 0.0, target, mid, dt=2e-3).feasible:
+        if feasible(mid):
             hi = mid
         else:
             lo = mid
     return hi
 
 
-_ZERO_POWER = PowerModel(0.0, 0.0, 0.0, 1e-6)
-"""A power model for a feasibility question only."""
+_FEASIBILITY_POWER = PowerModel(0.0, 0.081, 0.0, 0.005)
+"""A power model for a feasibility question only (Table 1's losses: a well-scaled QP)."""
 
 
 def allocate(machine: Machine, cycle: Cycle, share: str = "optimal") -> Allocation:
