@@ -137,7 +137,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
              plant: Plant | None = None, loop: Loop | None = None,
              power: PowerModel | None = None, rng: int | None = None,
              with_bound: bool = True, with_optimum: bool = True,
-             adapt: Any = None) -> tuple[MoveReport, Trace]:
+             adapt: Any = None, generator: Any = None) -> tuple[MoveReport, Trace]:
     """Simulate one move of ``spec``'s generator and score it.
 
     Parameters
@@ -169,6 +169,10 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
         reads its power model from ``adapt`` before every step
         (:class:`eomotion.power.adaptive.MeteredEstimate`, which the loop also feeds its
         samples).
+    generator : Generator or None
+        A generator already built to run in place of ``spec``'s (a machine's joint planner's
+        share of one axis, :class:`eomotion.machines.bus_mpc.Replay`); ``spec`` still names
+        the model and the label. Default None.
     """
     _checks.instance("spec", spec, GeneratorSpec)
     power = _checks.instance("power", power, PowerModel, optional=True) or PowerModel.table1()
@@ -180,7 +184,7 @@ def run_move(spec: GeneratorSpec, target: float, *, y0: float = 0.0, v0: float =
     target = _checks.within("target", target, -model.ymax, model.ymax, "m")
     v0 = _checks.within("v0", v0, -model.vmax, model.vmax, "m/s")
     spec = spec.with_defaults(power=power)  # a power-model objective: the meter's by default
-    gen: Any = spec.build(adapt=adapt)
+    gen: Any = spec.build(adapt=adapt) if generator is None else generator
     observer = adapt if callable(getattr(adapt, "observe", None)) else None
     if deadline is not None:
         deadline = _checks.within("deadline", deadline, max(gen.dt, loop.dt), MAX_WINDOW_S,

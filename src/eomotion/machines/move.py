@@ -42,12 +42,14 @@ from eomotion.metering.bus import BusEnergy, meter_bus
 SYNC_PLANNERS = ("ruckig-sync", "ruckig-sync-jit")
 """The machine's own planners: Ruckig's time synchronisation, time-optimal for the slowest
 axis, and the same ending at the deadline."""
+BUS_PLANNER = "eompc-bus"
+"""Every axis planned together against the bus (:mod:`eomotion.machines.bus_mpc`)."""
 
 
 def planners() -> tuple[str, ...]:
     """Every planner a machine move takes: the registry's generators, then
-    :data:`SYNC_PLANNERS`."""
-    return plain_names() + SYNC_PLANNERS
+    :data:`SYNC_PLANNERS` and :data:`BUS_PLANNER`."""
+    return plain_names() + SYNC_PLANNERS + (BUS_PLANNER,)
 
 
 @dataclass(frozen=True)
@@ -119,7 +121,8 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
                  planner: str = "eompc", starts: Mapping[str, float] | None = None,
                  v0: Mapping[str, float] | None = None,
                  cap_start_kJ: float = 0.0, window: float | None = None,
-                 with_bound: bool = True) -> MachineMove:
+                 with_bound: bool = True,
+                 peak_grid_kW: float | None = None) -> MachineMove:
     """Move every axis of ``machine`` to its target by the deadline ``time`` [s].
 
     ``targets``, ``starts`` and ``v0`` map axis names to values [m], [m], [m/s]; an axis
@@ -128,7 +131,8 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
     the objective of a generator that takes one). ``window`` is the simulated span [s]
     (default: the deadline, or the slowest axis' time-optimal time or the synchronised
     duration, whichever is last, plus :data:`~eomotion.analysis.moves.SETTLE_MARGIN_S`);
-    ``with_bound=False`` skips the lower bound (a QP per axis).
+    ``with_bound=False`` skips the lower bound (a QP per axis). ``peak_grid_kW`` is
+    ``eompc-bus``'s limit on the grid power [kW] (None: none; the other planners have none).
     """
     _checks.instance("machine", machine, Machine)
     if not isinstance(planner, str) or planner not in planners():
@@ -151,12 +155,17 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
         window = max(window, sync + SETTLE_MARGIN_S)
     if given_window is not None:
         window = _checks.within("window", given_window, time, 600.0, "s")
+    replays = (_bus_replays(machine, targets, starts, v0, time, window, cap_start_kJ,
+                            peak_grid_kW) if planner == BUS_PLANNER else {})
     reports, traces, warnings = {}, {}, []
     losses: list[float | None] = []
     for a in machine.axes:
         if sync is not None:
             spec = GeneratorSpec("ruckig-jit", a.model)
             deadline = sync
+        elif replays:
+            spec = GeneratorSpec("eompc", a.model, power=a.power)
+            deadline = time
         else:
             try:
                 spec = GeneratorSpec(planner, a.model)
@@ -168,7 +177,8 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
             rep, trace = run_move(spec, targets[a.name], y0=starts[a.name], v0=v0[a.name],
                                   deadline=deadline, window=window, power=a.power,
                                   with_optimum=False,
-                                  with_bound=with_bound and sync is None)
+                                  with_bound=with_bound and sync is None,
+                                  generator=replays.get(a.name))
         except InputError as exc:  # an axis' range: said with the axis and the option
             arg = {"target": "targets", "y0": "starts", "v0": "v0"}.get(exc.argument,
                                                                         exc.argument)
@@ -207,6 +217,26 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
                             f"not be computed")
     return MachineMove(machine, planner, time, targets, starts, v0, reports, traces, bus,
                        bound, sync, tuple(warnings))
+
+
+def _bus_replays(machine: Machine, targets: dict[str, float], starts: dict[str, float],
+                 v0: dict[str, float], time: float, window: float, cap_start_kJ: float,
+                 peak_grid_kW: float | None) -> dict[str, Any]:
+    """``eompc-bus`` over the window, each axis' share as a generator the loop replays."""
+    from eomotion.machines.bus_mpc import Replay, plan_machine
+
+    for a in machine.axes:
+        if a.power.c1 <= 0.0 and a.power.c3 <= 0.0:
+            raise InputError("planner", f"eompc-bus needs c1 > 0 or c3 > 0 on every axis, "
+                                        f"axis {a.name!r} has neither")
+
+    def command(t: float) -> tuple[dict[str, float], float]:
+        return targets, max(time - t, 0.0)
+
+    setpoints, _, planner = plan_machine(machine, command, window, starts=starts, v0=v0,
+                                         cap_kJ=cap_start_kJ, peak_grid_kW=peak_grid_kW)
+    return {ax.name: Replay(ax.gen, setpoints[ax.name], starts[ax.name], v0[ax.name])
+            for ax in planner.axes}
 
 
 def _did_the_task(report: MoveReport, trace: Trace, target: float, time: float) -> bool:

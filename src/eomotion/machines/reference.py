@@ -1,5 +1,7 @@
-"""An offline optimum of a whole cycle by another method: one NLP over every move and axis,
-the moves' durations free, solved by IPOPT (through CasADi) from several starts.
+"""Offline optima by another method, solved by IPOPT (through CasADi) from several starts:
+a whole cycle (:func:`cycle_reference`: one NLP over every move and axis, the moves'
+durations free) and a synchronised move on the bus (:func:`move_reference`: the link's state
+in the NLP), the oracles of the cycle's planners and of ``eompc-bus``.
 
 This is the oracle of :func:`eomotion.machines.cycle.allocate` and of the planners run on it,
 written apart from them: no loss curves, no per-move QPs, no MPC. Each move ``i`` is ``N``
@@ -18,7 +20,7 @@ CasADi (with IPOPT) is in the ``test`` and ``qpoases`` extras; the CLI does not 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -165,3 +167,164 @@ def _guess(what: str, y0: float, y1: float, duration: float, n: int) -> np.ndarr
     if what == "v":
         return d * (6 * s - 6 * s ** 2) / duration
     return d * (6 - 12 * s) / duration ** 2
+
+
+@dataclass(frozen=True)
+class MoveReference:
+    """The NLP's best synchronised move on the bus.
+
+    Attributes
+    ----------
+    grid_kJ : float
+        Grid energy over the window (the move and the rest after the deadline) [kJ].
+    burnt_kJ : float
+        Burnt (diode) or returned before the front end's loss (active) [kJ].
+    loss_kJ : float
+        The axes' energy of the move [kJ].
+    starts, solved : int
+        IPOPT's starts and how many converged.
+    bus_kW : ndarray, shape (intervals,)
+        The bus's mean power of each interval (axes and standby) [kW].
+    cap_kJ : ndarray, shape (intervals + 1,)
+        The capacitors' energy at the interval ends [kJ].
+    """
+
+    grid_kJ: float
+    burnt_kJ: float
+    loss_kJ: float
+    starts: int
+    solved: int
+    bus_kW: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    cap_kJ: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+
+def move_reference(machine: Machine, targets: dict[str, float], *, time: float,
+                   window: float, starts_at: dict[str, float] | None = None,
+                   v0: dict[str, float] | None = None, cap_start_kJ: float = 0.0,
+                   peak_grid_kW: float | None = None, intervals: int = 200,
+                   starts: int = 4, seed: int = 0) -> MoveReference:
+    """The least grid energy of a synchronised move of every axis to ``targets`` [m] by
+    ``time`` [s], metered on the machine's bus over ``window`` [s] (the axes at rest after
+    the deadline, the standby drawing): an NLP with the link's state — per interval the
+    capacitors' energy, the grid's and the burnt energy, the grid only giving and the
+    capacitors within ``[0, E_max]`` — over ``intervals`` held inputs per axis (the
+    jerk-limited axis: held jerks from a glide start), exact Gauss–Legendre energies, solved
+    by IPOPT from ``starts`` starts (the first a smooth cubic, the others it perturbed at
+    random); the best is returned. ``peak_grid_kW`` limits the grid power of an interval."""
+    import casadi as ca
+
+    _checks.instance("machine", machine, Machine)
+    n_int = _checks.integer("intervals", intervals, 4, 2000)
+    starts = _checks.integer("starts", starts, 1, 50)
+    time = _checks.within("time", time, 1e-2, 60.0, "s")
+    window = _checks.within("window", window, time, 600.0, "s")
+    starts_at, v0 = starts_at or {}, v0 or {}
+    bus = machine.bus
+    h = time / n_int
+    opti = ca.Opti()
+    energy: Any = [0] * n_int
+    guesses: list[tuple[Any, str, float, float, float]] = []
+    for ax in machine.axes:
+        m, p = ax.model, ax.power
+        if m.kind not in ("rigid", "jerk_limited"):
+            raise InputError("machine", f": the move reference plans rigid and jerk-limited "
+                                        f"axes, got axis {ax.name!r} of kind {m.kind}")
+        jerk = m.kind == "jerk_limited"
+        y0, s0, y1 = starts_at.get(ax.name, 0.0), v0.get(ax.name, 0.0), targets[ax.name]
+        y = opti.variable(n_int + 1)
+        v = opti.variable(n_int + 1)
+        opti.subject_to([y[0] == y0, v[0] == s0, y[n_int] == y1, v[n_int] == 0])
+        opti.subject_to(opti.bounded(-m.ymax, y, m.ymax))
+        opti.subject_to(opti.bounded(-m.vmax, v, m.vmax))
+        a0: Any
+        jj: Any
+        if jerk:
+            acc = opti.variable(n_int + 1)
+            j = opti.variable(n_int)
+            opti.subject_to([acc[0] == 0, acc[n_int] == 0])
+            opti.subject_to(opti.bounded(-m.amax, acc, m.amax))
+            opti.subject_to(opti.bounded(-m.jmax, j, m.jmax))
+            a0, jj = acc[:n_int], j
+            opti.subject_to(acc[1:] == a0 + jj * h)
+            guesses += [(acc, "a", y0, y1, s0), (j, "j", y0, y1, s0)]
+        else:
+            u = opti.variable(n_int)
+            opti.subject_to(opti.bounded(-m.amax, u, m.amax))
+            a0, jj = u, 0
+            guesses.append((u, "u", y0, y1, s0))
+        guesses += [(y, "y", y0, y1, s0), (v, "v", y0, y1, s0)]
+        yk, vk = y[:n_int], v[:n_int]
+        opti.subject_to(v[1:] == vk + a0 * h + jj * h ** 2 / 2)
+        opti.subject_to(y[1:] == yk + vk * h + a0 * h ** 2 / 2 + jj * h ** 3 / 6)
+        per: Any = 0
+        for node, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True):
+            s = node * h
+            vs = vk + a0 * s + jj * s ** 2 / 2
+            as_ = a0 + jj * s
+            if jerk:
+                opti.subject_to(opti.bounded(-m.vmax, vs, m.vmax))
+            per = per + w * h * (p.c1 * vs ** 2 + p.c2 * as_ * vs + p.c3 * as_ ** 2)
+        energy = [energy[k] + per[k] for k in range(n_int)]
+    p_fixed = machine.standby_kW + sum(a.power.c0 for a in machine.axes)
+    e = opti.variable(n_int + 1)
+    g = opti.variable(n_int)
+    b = opti.variable(n_int)
+    opti.subject_to([e[0] == cap_start_kJ, g >= 0, b >= 0])
+    opti.subject_to(opti.bounded(0.0, e, bus.storage_kJ))
+    for k in range(n_int):
+        opti.subject_to(e[k + 1] == e[k] - energy[k] - p_fixed * h + g[k] - b[k])
+    if peak_grid_kW is not None:
+        opti.subject_to(g <= peak_grid_kW * h)
+    rest = p_fixed * (window - time)
+    g_post = opti.variable()  # after the deadline: the standby, from the capacitors first
+    opti.subject_to([g_post >= 0, g_post >= rest - e[n_int]])
+    if bus.rectifier == "active":
+        grid = ca.sum1(g) + g_post - bus.efficiency * ca.sum1(b)
+    else:
+        grid = ca.sum1(g) + g_post
+    moved = sum(energy)
+    opti.minimize(grid)
+    opti.solver("ipopt", {"print_time": False},
+                {"print_level": 0, "max_iter": 3000, "tol": 1e-10, "sb": "yes"})
+    rng = np.random.default_rng(seed)
+    best: tuple[float, float, float, np.ndarray, np.ndarray] | None = None
+    solved = 0
+    bus_energy = ca.vertcat(*energy) + p_fixed * h
+    for k in range(starts):
+        for var, what, y0, y1, s0 in guesses:
+            guess = _move_guess(what, y0, y1, s0, time, n_int)
+            if k:
+                guess = guess * (1.0 + 0.3 * rng.standard_normal(guess.shape))
+            opti.set_initial(var, guess)
+        opti.set_initial(e, 0.0)
+        opti.set_initial(g, 0.0)
+        opti.set_initial(b, 0.0)
+        try:
+            sol = opti.solve()
+        except RuntimeError:
+            continue
+        solved += 1
+        value = float(sol.value(grid))
+        if best is None or value < best[0]:
+            best = (value, float(np.sum(sol.value(b))), float(sol.value(moved)),
+                    np.asarray(sol.value(bus_energy)).ravel() / h,
+                    np.asarray(sol.value(e)).ravel())
+    if best is None:
+        raise RuntimeError(f"IPOPT converged from none of {starts} starts")
+    return MoveReference(best[0], best[1], best[2], starts, solved, best[3], best[4])
+
+
+def _move_guess(what: str, y0: float, y1: float, v0: float, duration: float, n: int
+                ) -> np.ndarray:
+    """A smooth start: the cubic from ``(y0, v0)`` to rest at ``y1``."""
+    d, t = y1 - y0, duration
+    c2 = (3 * d - 2 * v0 * t) / t ** 2  # y = y0 + v0 s + c2 s² + c3 s³, y'(t) = 0
+    c3 = (v0 * t - 2 * d) / t ** 3
+    s = ((np.arange(n) + 0.5) / n if what in ("u", "j") else np.linspace(0.0, 1.0, n + 1)) * t
+    if what == "y":
+        return y0 + v0 * s + c2 * s ** 2 + c3 * s ** 3
+    if what == "v":
+        return v0 + 2 * c2 * s + 3 * c3 * s ** 2
+    if what == "j":
+        return np.full(n, 6 * c3)
+    return 2 * c2 + 6 * c3 * s

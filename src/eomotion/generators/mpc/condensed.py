@@ -41,6 +41,7 @@ import io
 import os
 import sys
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,20 @@ from eomotion.core.power import PowerModel
 
 FAST_EFFORT_WEIGHT = 1e-6
 """Weight ε [s⁴] of the input regularisation in the time-optimal objective."""
+
+
+@dataclass(frozen=True)
+class QPProblem:
+    """A Problem-A QP from one state, in its inputs: ``min ½uᵀHu + fᵀu`` with
+    ``|u| <= umax`` and ``lo <= A u <= hi`` (``sense`` 5 on the equality rows)."""
+
+    h: np.ndarray
+    f: np.ndarray
+    umax: np.ndarray
+    a: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    sense: np.ndarray
 
 
 class QPStatus(enum.Enum):
@@ -97,6 +112,9 @@ class CondensedQP:
                                              + tau[None, :] / 2.0)
         self.lv, self.ly = lv, ly
         self.a_mat = np.vstack([lv, ly])
+        self.row_keys = (np.repeat([1, 0], n), np.concatenate([t_end, t_end]))
+        """Each constraint row's kind (1: a velocity, 0: a position) and time [s], for a
+        planner that maps an active set onto the next horizon."""
 
         # The objective is ½uᵀHu + (F·p)ᵀu + const with p = (y_des, y0, v0).
         f = np.zeros((n, 3))
@@ -128,6 +146,7 @@ class CondensedQP:
         else:
             raise InputError("objective", f"must be a PowerModel or 'fast', got {objective!r}")
         self.h = 0.5 * (h + h.T)
+        self._f = f
         self.power = objective if isinstance(objective, PowerModel) else None
 
         # Shifting the variable, u = ũ + Uc·p with Uc = −H⁻¹F, removes the linear term
@@ -184,6 +203,7 @@ class CondensedQP:
                 f"c3 = {power.c3!r}"))
         h, f = self._combine(power)
         self.h = 0.5 * (h + h.T)
+        self._f = f
         uc = -np.linalg.solve(self.h, f)
         self._g = self._g_base - np.vstack([uc, self.a_mat @ uc])
         self._uc = uc
@@ -227,6 +247,26 @@ class CondensedQP:
         """Forget the solver's warm start (the active set of the last solve): the next solve
         is exactly that of a fresh workspace."""
         self._solver.cold_start(self.sense)
+
+    def problem(self, state: tuple[float, float], target: float) -> QPProblem:
+        """The QP from ``state = (y0, v0)`` toward ``target`` in the inputs themselves (no
+        variable shift), for a planner that solves it together with others."""
+        n = self.n
+        p = np.array([target, state[0], state[1]])
+        rows_lo = self._bl0[n:] + self._g_base[n:] @ p
+        rows_hi = self._bu0[n:] + self._g_base[n:] @ p
+        return QPProblem(self.h, self._f @ p, np.full(n, self.axis.amax), self.a_mat,
+                         rows_lo, rows_hi, self.sense[n:])
+
+    def block_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The states ``(y, v)`` at the block ends as ``phi @ x0 + gam @ u``: ``phi`` of shape
+        (n, 2, 2), ``gam`` of shape (n, 2, n)."""
+        n = self.n
+        phi = np.zeros((n, 2, 2))
+        phi[:, 0, 0] = phi[:, 1, 1] = 1.0
+        phi[:, 0, 1] = self.t_end
+        gam = np.stack([self.ly, self.lv], axis=1)
+        return phi, gam
 
     def planned_loss(self, u: np.ndarray, v0: float) -> float:
         """Exact loss [kJ] of the planned blocked motion (c2 term included), for the energy QP."""

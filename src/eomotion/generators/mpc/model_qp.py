@@ -31,7 +31,12 @@ from scipy.linalg import null_space
 from eomotion.core.errors import InputError, InputTypeError
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
-from eomotion.generators.mpc.condensed import FAST_EFFORT_WEIGHT, QPStatus, _make_backend
+from eomotion.generators.mpc.condensed import (
+    FAST_EFFORT_WEIGHT,
+    QPProblem,
+    QPStatus,
+    _make_backend,
+)
 
 INNER_SAMPLES = 2
 """Samples at the start of every horizon whose inner points are boxed too (the step applied,
@@ -83,6 +88,7 @@ class ModelQP:
         a_mat, p_mat, hi_arr, n_box = self._constraints(phi, gam, ends, free_end)
         h, f = self._objective(objective, phi, gam, ends)
         self.h = 0.5 * (h + h.T)
+        self._f = f
         self.power = objective if isinstance(objective, PowerModel) else None
 
         # the solver works on w = u/û (a jerk of thousands of m/s³ beside states of metres:
@@ -124,6 +130,11 @@ class ModelQP:
         # inside the first INNER_SAMPLES samples too, at INNER_POINTS points each: the step
         # applied keeps its boxes between samples, and ends where the next one can
         inner_g, inner_p, inner_hi, inner_pos = self._inner_rows(model, ts, b, box, affine)
+        # what each row is, for a planner that maps an active set onto the next horizon: the
+        # state it boxes (inner points: 100 + state; ends: 200 + row) and when [s]
+        sample, state = np.nonzero(keep)
+        kinds = [state, 100 + self._inner_kinds, 200 + np.arange(0)]
+        times = [(sample + 1) * ts, self._inner_times]
         rows_g = np.vstack([rows_g, inner_g])
         rows_p = np.vstack([rows_p, inner_p])
         hi_box = np.concatenate([hi_box, inner_hi])
@@ -141,6 +152,11 @@ class ModelQP:
             end_g, end_p = gam[-1], np.column_stack([-model.rest, phi[-1]])
         self.free_end = free_end
         self._pos_rows = np.flatnonzero(is_pos)
+        n_end = end_g.shape[0] + (1 if free_end else 0)
+        kinds[2] = 200 + np.arange(n_end)
+        times.append(np.full(n_end, self.samples * ts))
+        self.row_keys = (np.concatenate(kinds).astype(int), np.concatenate(times))
+        """Each constraint row's kind and time [s] (see above)."""
         n_box = rows_g.shape[0]
         a_mat = np.vstack([rows_g, end_g])
         p_mat = np.vstack([rows_p, end_p])
@@ -183,8 +199,7 @@ class ModelQP:
             raise InputError("objective", f"must be a PowerModel or 'fast', got {objective!r}")
         return h, f
 
-    @staticmethod
-    def _inner_rows(model: AxisModel, ts: float, blocks: np.ndarray, box: np.ndarray,
+    def _inner_rows(self, model: AxisModel, ts: float, blocks: np.ndarray, box: np.ndarray,
                     affine: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Box rows of the non-affine boxed states at the inner points of the first samples."""
         m, n = blocks.size, model.n
@@ -203,6 +218,9 @@ class ModelQP:
         sel_gam[:, :len(cut)] = gam[inner][:, rows, :].reshape(-1, len(cut))
         hi = np.tile(box[rows] - BOX_MARGIN, int(inner.sum()))
         pos = np.tile(model.position_states()[rows], int(inner.sum()))
+        point_t = (np.arange(phi.shape[0]) + 1) * ts / INNER_POINTS
+        self._inner_kinds = np.tile(np.flatnonzero(rows), int(inner.sum()))
+        self._inner_times = np.repeat(point_t[inner], int(rows.sum()))
         return (sel_gam, np.concatenate([np.zeros((sel_phi.shape[0], 1)), sel_phi], axis=1),
                 hi, pos)
 
@@ -235,6 +253,7 @@ class ModelQP:
         f = np.zeros((self.n, self.model.n + 1))
         f[:, 1:] = fx
         self.h = 0.5 * (h + h.T)
+        self._f = f
         sc = self._scale
         uc = -np.linalg.solve(self.h * sc * sc, f * sc)
         self._g = -np.vstack([uc, self.a_mat * sc @ uc + self._p_mat])
@@ -265,6 +284,20 @@ class ModelQP:
     def cold_start(self) -> None:
         """Forget the solver's warm start."""
         self._solver.cold_start(self.sense)
+
+    def problem(self, x0: np.ndarray, target: float) -> QPProblem:
+        """The QP from ``x0`` toward ``target`` in the model's inputs themselves (no variable
+        shift, no scaling), for a planner that solves it together with others."""
+        m = self.n
+        p = np.concatenate(([target], np.asarray(x0, dtype=float)))
+        shift = self._p_mat @ p
+        return QPProblem(self.h, self._f @ p, np.full(m, self._scale), self.a_mat,
+                         self._bl0[m:] - shift, self._bu0[m:] - shift, self.sense[m:])
+
+    def block_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The states at the block ends as ``phi @ x0 + gam @ u``: ``phi`` of shape
+        (m, n, n), ``gam`` of shape (m, n, m)."""
+        return self._phi_end, self._gam_end
 
     def states(self, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """Planned states at the block ends, shape (m, n)."""

@@ -91,6 +91,14 @@ class RigidStep:
     def cold_start(self) -> None:
         """Nothing beyond the families' QPs."""
 
+    def state(self) -> tuple[float, float]:
+        """The state the QPs plan from: ``(y, v)``."""
+        return self._g._y, self._g._v
+
+    def aim(self, target: float) -> float:
+        """The target the QPs plan toward: ``target`` itself."""
+        return target
+
     def plan(self, target: float, ttg: float | None) -> Plan:
         """Problem B from ``(y, v)``, after the two starts no QP can plan from."""
         g = self._g
@@ -193,15 +201,23 @@ class ModelStep:
         """Forget the approach QP's warm start."""
         self._approach.cold_start()
 
+    def state(self) -> np.ndarray:
+        """The state the QPs plan from: the model's ``x``."""
+        return self.x
+
+    def aim(self, target: float) -> float:
+        """The target the QPs plan toward: a target on the stroke's edge a hair inside it,
+        where the QP's narrowed boxes let the axis come to rest (then within settle_tol: at
+        rest on the target)."""
+        edge = self._model.ymax - 2.0 * BOX_MARGIN
+        return max(-edge, min(edge, target))
+
     def plan(self, target: float, ttg: float | None) -> Plan:
         """Problem B from ``x``."""
         g, m, x = self._g, self._model, self.x
         if m.settled(x, target, g.settle_tol):
             return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
-        # a target on the stroke's edge is planned a hair inside it, where the QP's narrowed
-        # boxes let the axis come to rest (then within settle_tol: at rest on the target)
-        edge = m.ymax - 2.0 * BOX_MARGIN
-        aim = max(-edge, min(edge, target))
+        aim = self.aim(target)
         k_lb = math.ceil(m.min_time_bound(x, aim) / g._dt - 1e-9)
         return g._plan(x, aim, ttg, k_lb)
 

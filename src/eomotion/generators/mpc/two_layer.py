@@ -43,6 +43,8 @@ from __future__ import annotations
 import math
 from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
+
 from eomotion.core import _checks
 from eomotion.core.axis import Axis
 from eomotion.core.models import KINDS, AxisModel
@@ -130,9 +132,19 @@ class _TwoLayerMPC(GeneratorBase):
         One step on every model: Problem B from the state, the plan's first input (or the
         fallback's, when no horizon is feasible) made admissible and applied; how each is
         done on the model planned on is :attr:`_step`'s (:mod:`.steps`)."""
+        return self.apply_plan(self.plan_step(target, time_to_go), target)
+
+    def plan_step(self, target: float, time_to_go: float | None = None) -> Plan:
+        """Problem B from the present state toward ``target`` [m] with ``time_to_go`` [s]
+        left: the plan :meth:`step` would apply, the state unchanged."""
         ttg = check_command(self._axis, target, time_to_go)
+        return self._step.plan(target, ttg)
+
+    def apply_plan(self, plan: Plan, target: float) -> tuple[Setpoint, Plan]:
+        """Apply ``plan`` (of :meth:`plan_step` from the present state, its inputs possibly
+        replaced by another planner's of the same horizon and constraints): its first input
+        made admissible, the state advanced, as :meth:`step` does."""
         step = self._step
-        plan = step.plan(target, ttg)
         if plan.status is Status.SETTLED:
             return step.settle(target), plan
         if plan.u.size:
@@ -142,6 +154,25 @@ class _TwoLayerMPC(GeneratorBase):
         else:  # no horizon is feasible (a FALLBACK plan)
             u = step.fallback(target)
         return step.apply(u, plan.status, target), plan
+
+    def planning_state(self) -> Any:
+        """The state the QPs plan from: the rigid axis' ``(y, v)`` or a model's ``x``."""
+        return self._step.state()
+
+    def energy_qp(self, plan: Plan, target: float) -> Any:
+        """The energy QP a MOVING plan solved, as a
+        :class:`~eomotion.generators.mpc.condensed.QPProblem` from the present state, with its
+        block maps (``(qp, problem)``); None for any other plan (or TOMPC)."""
+        fam = self._energy
+        if fam is None or plan.status is not Status.MOVING or not plan.u.size:
+            return None
+        j = fam.last_at_most(plan.samples)
+        if j < 0 or fam.samples[j] != plan.samples or \
+                not np.array_equal(fam.qps[j].blocks, plan.blocks):
+            return None
+        qp = fam.fresh(j)
+        state: Any = self._step.state()
+        return qp, qp.problem(state, self._step.aim(target))
 
     # -- Problem B -------------------------------------------------------------------------
 

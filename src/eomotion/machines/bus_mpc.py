@@ -1,0 +1,604 @@
+"""Bus-aware EOMPC (``eompc-bus``): every axis of a machine planned together against its DC
+bus, at the MPC's 100 Hz, toward targets that may move.
+
+Each axis has its own :class:`~eomotion.generators.mpc.two_layer.EOMPC` for everything a
+single axis decides alone: Problem B (the horizon that ends at the deadline, or the
+time-optimal search when it cannot be met), the settling, the fallbacks, and how an input
+is made admissible and applied. What the bus changes is Problem A: the axes' energy QPs of
+one horizon are solved as one problem with the link.
+
+**The problem.** With the axes' block inputs ``u`` (each axis' own QP: limits, boxes, at rest
+at its target at the horizon's end), the link's stored energy ``e_k`` at the block ends and
+the energy ``b_k`` it cannot hold in block ``k``,
+
+    min  Σ_axes loss_i(u_i) + w·Σ_k b_k + max(0, e_m − P_s·R)
+    s.t. g_k = e_{k+1} − e_k + Σ_i E_ik(u_i) + P_s·τ_k + b_k >= 0     (the grid only gives)
+         g_k <= P̂·τ_k,  Σ_i P_i(t) + P_s <= P̂ at every block's start, middle and end
+         0 <= e_k <= E_max,  b_k >= 0,
+
+where ``E_ik`` is axis ``i``'s exact energy of block ``k`` (``zᵀQz`` of the held block,
+:meth:`~eomotion.core.models.AxisModel.step_cost`), ``P_i`` its power, ``g_k`` the grid's
+share, ``P_s`` the standbys, ``w`` what a kJ the link cannot hold costs (1 burnt on a diode
+rectifier, ``1 − η`` returned by an active front end: :func:`spill_weight`) and ``R``
+(``store_use_s``) how long the standby draws on what is left in the capacitors after the
+horizon (the rest is as good as burnt). Over the horizon and those ``R`` seconds this is the
+grid energy, up to constants. ``P̂`` is a given limit, or by default the peak the
+independent plans would draw, as planned at the move's start. The loss is EOMPC's convex
+objective; the constraints are linear in ``e`` and ``b``, but ``E_ik`` and ``P_i`` are not
+convex in ``u``: their ``c2·u·v`` part (over a block: the change of the axis' kinetic energy,
+``c2·Δ(v²)/2``) is indefinite.
+
+**The method: sequential convex programming, one real-time iteration per step.** ``E_ik``
+and ``P_i`` are linearised and the QP solved by DAQP. At a move's first joint step the
+linearisation starts at the axes' independent EOMPC plans (which the step has solved
+anyway) and is redone at each solution, :data:`SCP_ITERATIONS` QPs at most; at the next
+steps it starts at the last joint plan moved on by a step, one QP (the move's later steps
+refine it). A QP whose solution's exact power crosses ``P̂`` is solved again with the limit
+lowered by the excess. Each QP is convex; at a fixed point the linearisation is exact at the
+solution, which then satisfies the first-order conditions of the problem itself — a local
+optimum: the problem is not convex, and the multi-start NLP of
+:func:`eomotion.machines.reference.move_reference` is its check. What keeps it cheap and safe:
+
+- where the independent plans, metered through the link exactly (the capacitors first, as
+  the link does), spill nothing and keep ``P̂``, they are optimal for the problem above —
+  nothing has less loss, and they add no spill — and are applied as they are: the joint QP
+  is solved only where the bus binds;
+- the QP holds an axis' rows that bind or nearly bind at the linearisation point, and adds
+  any other it finds crossed and solves again (the result is that of the whole QP); DAQP
+  starts from the last QP's active set, mapped onto this one by the time of each row;
+- the joint solution keeps every axis' own QP constraints, and each axis applies its first
+  input through its own EOMPC (made admissible there, as every EOMPC input is). A joint QP
+  that fails leaves the independent plans in place.
+
+The link's stored energy the planner starts each step from is its own estimate: the exact
+energy of the steps it applied, through the link (the loop's plants follow the reference; a
+drive would read the link's voltage instead).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from eomotion.core import _checks
+from eomotion.core.errors import InputError
+from eomotion.core.machine import Machine
+from eomotion.core.models import AxisModel
+from eomotion.generators.base import Setpoint, Status
+from eomotion.generators.mpc.blocking import Blocking, Plan
+from eomotion.generators.mpc.two_layer import EOMPC
+
+SCP_ITERATIONS = 3
+_RTI_ROUNDS = 1
+"""Convex QPs a step solves when it can start from the last step's joint plan (a real-time
+iteration: the move's later steps refine it), unless the peak needs more."""
+"""Convex QPs a joint step solves at most (each re-linearised at the last one's solution)."""
+def spill_weight(bus: Any) -> float:
+    """What a kJ the link cannot hold costs beside a kJ of loss: 1 on a diode rectifier (it
+    is burnt: the grid pays for it as for a loss), ``1 − η`` on an active front end (it goes
+    back to the grid but for the front end's loss)."""
+    return 1.0 if bus.rectifier == "diode" else 1.0 - bus.efficiency
+_REG = 1e-6
+"""A tie-breaker on the link's variables [1/kJ] (DAQP wants a positive-definite Hessian)."""
+_BURN_TOL_KJ = 1e-9
+"""Burn [kJ] below which the independent plans count as burning nothing."""
+_NEAR = 0.05
+"""An axis' row enters the joint QP at once if the independent plan is within this share of
+its range from a bound (else only if the solution crosses it)."""
+_NEAR_POWER = 0.25
+"""A power row enters at once if the independent plan's power is within this share of the
+peak limit."""
+_CROSS_TOL = 1e-7
+"""How far a left-out row may be crossed before it is added [its unit]."""
+_GENERATION_ROUNDS = 6
+"""Rounds of adding crossed rows at most."""
+
+
+@dataclass
+class StepInfo:
+    """What the last step did: whether the joint QP was solved, its QPs, the predicted burn
+    of the independent plans and of the applied ones over the horizon [kJ]."""
+
+    joint: bool = False
+    qps: int = 0
+    burn_independent_kJ: float = 0.0
+    burn_planned_kJ: float = 0.0
+    reason: str = ""
+
+
+@dataclass
+class _Axis:
+    name: str
+    model: AxisModel
+    gen: EOMPC
+    power: Any
+
+
+class BusEOMPC:
+    """Every axis of ``machine`` planned against its bus (see the module's docstring).
+
+    Parameters
+    ----------
+    machine : Machine
+    ts : float
+        The MPC's period [s]. Default 0.01.
+    blocking : Blocking or None
+        Every axis' horizon family. Default ``Blocking()`` (Nmax 35).
+    peak_grid_kW : float or None
+        A limit on the bus's power [kW]; None (default): the peak the independent plans
+        would draw, as planned at the move's start (a new target starts a new move).
+    scp_iterations : int
+        Convex QPs per joint step, >= 1. Default :data:`SCP_ITERATIONS`.
+    store_use_s : float
+        What the link's charge at the horizon's end is worth: what the standby draws in this
+        many seconds after it [s] (the rest is as good as burnt). Default 0.5 (the window
+        :func:`~eomotion.machines.move.machine_move` meters after the deadline).
+    """
+
+    def __init__(self, machine: Machine, *, ts: float = 0.01, blocking: Blocking | None = None,
+                 peak_grid_kW: float | None = None,
+                 scp_iterations: int = SCP_ITERATIONS, store_use_s: float = 0.5) -> None:
+        self.machine = _checks.instance("machine", machine, Machine)
+        self.ts = _checks.positive("ts", ts)
+        self.peak_grid_kW = None if peak_grid_kW is None else _checks.positive(
+            "peak_grid_kW", peak_grid_kW)
+        self.scp_iterations = _checks.integer("scp_iterations", scp_iterations, 1, 20)
+        self.store_use_s = _checks.within("store_use_s", store_use_s, 0.0, 3600.0, "s")
+        self.axes = [_Axis(a.name, a.model, EOMPC(a.model, ts=ts, blocking=blocking,
+                                                   power=a.power), a.power)
+                     for a in machine.axes]
+        self.cap_kJ = 0.0
+        self.info = StepInfo()
+        self._cost_cache: dict[tuple[int, float], np.ndarray] = {}
+        self._maps_cache: dict[tuple[int, int, bytes], tuple[np.ndarray, ...]] = {}
+        self._weights = [a.model.power_weights(a.power) for a in self.axes]
+        self._spill_weight = spill_weight(machine.bus)
+        self._move_peak: float | None = None  # the independent plans' peak at the move's start
+        self._targets: dict[str, float] | None = None
+        self._clock = 0.0  # the planner's time [s]: the warm start maps by it
+        self._active: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last_joint: dict[int, tuple[float, np.ndarray]] | None = None
+        self.iterations = 0
+        """DAQP iterations of every joint QP so far."""
+
+    @property
+    def dt(self) -> float:
+        return self.ts
+
+    def reset(self, starts: dict[str, float], v0: dict[str, float] | None = None, *,
+              cap_kJ: float = 0.0) -> None:
+        """Every axis at its start [m] and velocity [m/s]; the link holding ``cap_kJ``."""
+        for ax in self.axes:
+            ax.gen.reset(starts.get(ax.name, 0.0), (v0 or {}).get(ax.name, 0.0))
+        self.cap_kJ = _checks.within("cap_kJ", cap_kJ, 0.0, self.machine.bus.storage_kJ, "kJ")
+        self.info = StepInfo()
+        self._move_peak, self._targets = None, None
+        self._clock, self._active, self._last_joint = 0.0, None, None
+
+    # -- one step -----------------------------------------------------------------------------
+
+    def step(self, targets: dict[str, float], time_to_go: float | None
+             ) -> dict[str, Setpoint]:
+        """Re-plan every axis toward ``targets`` [m] with ``time_to_go`` [s] left; apply."""
+        if targets != self._targets:  # a new target is a new move
+            self._targets, self._move_peak, self._last_joint = dict(targets), None, None
+        plans = [ax.gen.plan_step(targets[ax.name], time_to_go) for ax in self.axes]
+        info = StepInfo(qps=sum(p.qps for p in plans))
+        plans = self._bus_plans(plans, targets, info)
+        states = [np.asarray(ax.gen.planning_state(), dtype=float).copy() for ax in self.axes]
+        out = {}
+        spent = self.machine.standby_kW * self.ts
+        for ax, plan, x0 in zip(self.axes, plans, states, strict=True):
+            sp, _ = ax.gen.apply_plan(plan, targets[ax.name])
+            u = sp.a if ax.model.is_rigid else sp.u
+            spent += self._block_energy(ax, x0, u, self.ts)
+            out[ax.name] = sp
+        self.cap_kJ = self._link_after(self.cap_kJ, spent)
+        self.info = info
+        self._clock += self.ts
+        return out
+
+    def _link_after(self, cap: float, spent: float) -> float:
+        """The link's stored energy after a step that took ``spent`` kJ (capacitors first)."""
+        store = self.machine.bus.storage_kJ
+        if spent >= 0.0:
+            return cap - min(spent, cap)
+        return min(store, cap - spent)
+
+    def _block_energy(self, ax: _Axis, x0: np.ndarray, u: float, tau: float) -> float:
+        """Axis ``ax``'s exact energy [kJ] of an input ``u`` held ``tau`` s from ``x0``."""
+        z = np.append(x0, u)
+        return float(z @ self._cost(ax, tau) @ z) + ax.power.c0 * tau
+
+    def _cost(self, k: int | _Axis, tau: float) -> np.ndarray:
+        ax = k if isinstance(k, _Axis) else self.axes[k]
+        key = (self.axes.index(ax), round(tau, 12))
+        q = self._cost_cache.get(key)
+        if q is None:
+            q = self._cost_cache[key] = ax.model.step_cost(ax.power, tau)
+        return q
+
+    # -- the bus -------------------------------------------------------------------------------
+
+    def _bus_plans(self, plans: list[Plan], targets: dict[str, float], info: StepInfo
+                   ) -> list[Plan]:
+        """The independent plans, or the joint QP's where the bus binds."""
+        qps: list[Any] = []
+        for ax, plan in zip(self.axes, plans, strict=True):
+            if plan.status is Status.SETTLED:
+                qps.append(None)
+                continue
+            got = ax.gen.energy_qp(plan, targets[ax.name])
+            if got is None:
+                info.reason = f"axis {ax.name}: no energy plan ({plan.status.value})"
+                return plans
+            qps.append(got)
+        moving = [k for k, q in enumerate(qps) if q is not None]
+        if not moving:
+            return plans
+        blocks = plans[moving[0]].blocks
+        if any(not np.array_equal(plans[k].blocks, blocks) for k in moving):
+            info.reason = "the axes' horizons differ"
+            return plans
+        tau = blocks * self.ts
+        maps = {k: self._energy_maps(k, qps[k][0]) for k in moving}
+        x0 = {k: np.asarray(self.axes[k].gen.planning_state(), dtype=float) for k in moving}
+        rest = sum(self._rest_energy(k, tau) for k in range(len(self.axes)) if k not in moving)
+        fixed = self.machine.standby_kW * tau + rest
+        u_bar = {k: plans[k].u for k in moving}
+        energies = sum(self._block_energies(maps[k], x0[k], u_bar[k]) for k in moving)
+        burn, _ = self._meter(energies + fixed, tau)
+        p_fixed = self.machine.standby_kW + sum(a.power.c0 for a in self.axes)
+        p_indep = p_fixed + sum(self._powers(k, maps[k], x0[k], u_bar[k]) for k in moving)
+        peak = float(np.max(p_indep))
+        if self._move_peak is None:
+            self._move_peak = peak
+        info.burn_independent_kJ = info.burn_planned_kJ = burn
+        limit = self._move_peak if self.peak_grid_kW is None else self.peak_grid_kW
+        if self._spill_weight * burn <= _BURN_TOL_KJ and peak <= limit * (1 + 1e-9):
+            self._last_joint = None
+            return plans
+        # the joint plan's bus power stays below the move's independent peak (and the limit)
+        info.joint = True
+        best = None
+        aim = limit  # lowered by what the linearisation let the exact power exceed
+        shifted = self._shifted(moving, plans)
+        rounds = self.scp_iterations
+        if shifted is not None:  # the last joint plan, one step on: one QP is enough
+            u_bar, rounds = shifted, _RTI_ROUNDS
+        for it in range(self.scp_iterations):
+            if it >= rounds and best is not None:
+                exact = p_fixed + sum(self._powers(k, maps[k], x0[k], best[k])
+                                      for k in moving)
+                if float(np.max(exact)) <= limit * (1 + 1e-9):
+                    break
+            u_new = self._joint_qp(moving, qps, maps, x0, u_bar, fixed, tau,
+                                   max(aim, 1e-6), p_fixed)
+            info.qps += 1
+            if u_new is None:
+                break
+            u_bar = u_new
+            best = u_new
+            exact = p_fixed + sum(self._powers(k, maps[k], x0[k], u_new[k]) for k in moving)
+            aim -= max(0.0, float(np.max(exact)) - limit)
+        if best is None:
+            info.reason = "the joint QP failed: independent plans"
+            self._last_joint = None
+            return plans
+        self._last_joint = {k: (self._clock, np.repeat(best[k], blocks)) for k in moving}
+        energies = sum(self._block_energies(maps[k], x0[k], best[k]) for k in moving)
+        info.burn_planned_kJ = self._meter(energies + fixed, tau)[0]
+        out = list(plans)
+        for k in moving:
+            p = plans[k]
+            out[k] = Plan(p.status, p.samples, np.asarray(best[k]), p.blocks, p.qps)
+        return out
+
+    def _shifted(self, moving: list[int], plans: list[Plan]
+                 ) -> dict[int, np.ndarray] | None:
+        """The last step's joint plan on this step's blocks (the mean of its inputs over
+        each block's samples; the independent plan's past its end), or None if the last step
+        made none."""
+        last = self._last_joint
+        if last is None or set(last) != set(moving):
+            return None
+        out = {}
+        for k in moving:
+            t0, seq = last[k]
+            start = round((self._clock - t0) / self.ts)
+            blocks = plans[k].blocks
+            edges = start + np.concatenate(([0], np.cumsum(blocks)))
+            u = np.array(plans[k].u, dtype=float)
+            for j in range(blocks.size):
+                lo, hi = int(edges[j]), int(edges[j + 1])
+                if hi <= seq.size:
+                    u[j] = float(seq[lo:hi].mean())
+            out[k] = u
+        return out
+
+    def _rest_energy(self, k: int, tau: np.ndarray) -> np.ndarray:
+        """A settled axis' standby over the blocks [kJ]."""
+        return self.axes[k].power.c0 * tau
+
+    def _meter(self, energies: np.ndarray, tau: np.ndarray) -> tuple[float, float]:
+        """Burnt energy [kJ] and peak grid power [kW] of block energies through the link."""
+        cap, store, burn, peak = self.cap_kJ, self.machine.bus.storage_kJ, 0.0, 0.0
+        for e, t in zip(energies, tau, strict=True):
+            if e >= 0.0:
+                take = min(e, cap)
+                cap -= take
+                peak = max(peak, (e - take) / t)
+            else:
+                put = min(-e, store - cap)
+                cap += put
+                burn += -e - put
+        return burn, peak
+
+    def _energy_maps(self, k: int, qp: Any) -> tuple[np.ndarray, ...]:
+        """Block ``j``'s ``z_j = Zu_j u + Zx_j x0`` (block-start state and input), its cost
+        ``Q_j`` and the same ``z`` at the block's end: arrays of shape (m, n+1, m),
+        (m, n+1, n), (m, n+1, n+1), (m, n+1, m), (m, n+1, n)."""
+        phi_end, gam_end = qp.block_maps()
+        m, n = gam_end.shape[0], phi_end.shape[1]
+        zu = np.zeros((m, n + 1, m))
+        zx = np.zeros((m, n + 1, n))
+        zu[1:, :n, :] = gam_end[:-1]
+        zx[0, :n, :] = np.eye(n)
+        zx[1:, :n, :] = phi_end[:-1]
+        zu[np.arange(m), n, np.arange(m)] = 1.0
+        key = (k, int(qp.samples), qp.blocks.tobytes())
+        cached = self._maps_cache.get(key)
+        if cached is not None:
+            return cached
+        taus = qp.blocks * self.ts
+        q = np.stack([self._cost(k, float(t)) for t in taus])
+        zue = np.zeros((m, n + 1, m))
+        zxe = np.zeros((m, n + 1, n))
+        zue[:, :n, :] = gam_end
+        zxe[:, :n, :] = phi_end
+        zue[np.arange(m), n, np.arange(m)] = 1.0
+        # and half-way through each block: x(t + τ/2) = A_h x + B_h u
+        model = self.axes[k].model
+        zum, zxm = np.zeros((m, n + 1, m)), np.zeros((m, n + 1, n))
+        for j, t in enumerate(taus):
+            a_h, b_h = model.discrete(float(t) / 2.0)
+            zum[j, :n, :] = a_h @ zu[j, :n, :] + np.outer(b_h, np.eye(m)[j])
+            zxm[j, :n, :] = a_h @ zx[j, :n, :]
+        zum[np.arange(m), n, np.arange(m)] = 1.0
+        maps = (zu, zx, q, zue, zxe, zum, zxm)
+        if len(self._maps_cache) > 4096:  # a long run: horizons of old moves
+            self._maps_cache.clear()
+        self._maps_cache[key] = maps
+        return maps
+
+    def _powers(self, k: int, maps: tuple[np.ndarray, ...], x0: np.ndarray, u: np.ndarray
+                ) -> np.ndarray:
+        """Axis ``k``'s power [kW] at every block's start, end and middle (its input held)."""
+        w = self._weights[k]
+        out = []
+        for zz_u, zz_x in ((maps[0], maps[1]), (maps[3], maps[4]), (maps[5], maps[6])):
+            zz = zz_u @ u + zz_x @ x0
+            out.append(np.einsum("ka,ab,kb->k", zz, w, zz))
+        return np.concatenate(out)
+
+    def _block_energies(self, maps: tuple[np.ndarray, ...], x0: np.ndarray, u: np.ndarray
+                        ) -> np.ndarray:
+        zu, zx, q = maps[:3]
+        z = zu @ u + zx @ x0  # (m, n+1)
+        return np.einsum("ka,kab,kb->k", z, q, z)
+
+    def _joint_qp(self, moving: list[int], qps: list[Any], maps: dict[int, Any],
+                  x0: dict[int, np.ndarray], u_bar: dict[int, np.ndarray],
+                  fixed: np.ndarray, tau: np.ndarray, peak_kW: float, p_fixed: float
+                  ) -> dict[int, np.ndarray] | None:
+        """One convex QP of the joint problem, ``E_ik`` linearised at ``u_bar``."""
+        import daqp
+
+        m = tau.size
+        n_u = m * len(moving)
+        nv = n_u + 2 * m + 1  # [w (scaled inputs) …, e_1 … e_m, b_0 … b_{m-1}, s]
+        h = np.zeros((nv, nv))
+        f = np.zeros(nv)
+        lb, ub = np.empty(nv), np.empty(nv)
+        rows, rlo, rhi, rsense = [], [], [], []
+        bal = np.zeros((m, nv))
+        const = fixed.astype(float).copy()
+        scales = []
+        pow_rows = np.zeros((3 * m, nv))
+        pow_const = np.full(3 * m, p_fixed)
+        t_start = np.concatenate(([0.0], np.cumsum(tau)[:-1])) + self._clock
+        t_end = t_start + tau
+        fam_v: list[np.ndarray] = []  # each constraint's family and time: the warm start's map
+        time_v: list[np.ndarray] = []
+        fam_r: list[np.ndarray] = []
+        time_r: list[np.ndarray] = []
+        for slot, k in enumerate(moving):
+            pr = qps[k][1]
+            sc = pr.umax
+            scales.append(sc)
+            sl = slice(slot * m, (slot + 1) * m)
+            h[sl, sl] = pr.h * np.outer(sc, sc)
+            f[sl] = pr.f * sc
+            lb[sl], ub[sl] = -1.0, 1.0
+            fam_v.append(np.full(m, 1000 * (k + 1)))
+            time_v.append(t_start)
+            kinds, times = qps[k][0].row_keys
+            fam_r.append(1000 * (k + 1) + 1 + kinds)
+            time_r.append(times + self._clock)
+            a = np.zeros((pr.a.shape[0], nv))
+            a[:, sl] = pr.a * sc[None, :]
+            rows.append(a)
+            rlo.append(pr.lo)
+            rhi.append(pr.hi)
+            rsense.append(pr.sense)
+            zu, zx, q, zue, zxe, zum, zxm = maps[k]
+            z = zu @ u_bar[k] + zx @ x0[k]
+            e_bar = np.einsum("ka,kab,kb->k", z, q, z)
+            grad = 2.0 * np.einsum("ka,kab,kbj->kj", z, q, zu)  # dE_k/du, (m, m)
+            bal[:, sl] = grad * sc[None, :]
+            const += e_bar - grad @ u_bar[k]
+            w = self._weights[k]
+            for half, (zz_u, zz_x) in enumerate(((zu, zx), (zue, zxe), (zum, zxm))):
+                zz = zz_u @ u_bar[k] + zz_x @ x0[k]
+                p_bar = np.einsum("ka,ab,kb->k", zz, w, zz)
+                g_p = 2.0 * np.einsum("ka,ab,kbj->kj", zz, w, zz_u)
+                rows_h = slice(half * m, (half + 1) * m)
+                pow_rows[rows_h, sl] = g_p * sc[None, :]
+                pow_const[rows_h] += p_bar - g_p @ u_bar[k]
+        ie, ib = n_u + np.arange(m), n_u + m + np.arange(m)
+        h[ie, ie] = h[ib, ib] = _REG
+        f[ib] = self._spill_weight
+        lb[ie], ub[ie] = 0.0, self.machine.bus.storage_kJ
+        lb[ib], ub[ib] = 0.0, 1e6
+        # s >= e_m − P_s·R: the charge left at the horizon's end beyond what the standby
+        # draws in the R seconds after it is as good as burnt
+        i_s = nv - 1
+        h[i_s, i_s] = _REG
+        f[i_s] = 1.0
+        lb[i_s], ub[i_s] = 0.0, 1e6
+        # g_k = e_{k+1} − e_k + Σ E_k + b_k >= 0 (and <= P̂·τ_k)
+        bal[np.arange(m), ie] = 1.0
+        bal[np.arange(1, m), ie[:-1]] = -1.0
+        bal[np.arange(m), ib] = 1.0
+        lo = -const
+        lo[0] += self.cap_kJ
+        n_axis_rows = sum(r.shape[0] for r in rows)
+        rows.append(bal)
+        rlo.append(lo)
+        rhi.append(peak_kW * tau + lo)
+        rsense.append(np.zeros(m, dtype=np.intc))
+        # the bus power at every block's start, end and middle, below the peak (the
+        # capacitors can only lower the grid's share)
+        rows.append(pow_rows)
+        rlo.append(np.full(3 * m, -1e6))
+        rhi.append(peak_kW - pow_const)
+        rsense.append(np.zeros(3 * m, dtype=np.intc))
+        left = np.zeros((1, nv))
+        left[0, i_s], left[0, ie[-1]] = 1.0, -1.0
+        rows.append(left)
+        rlo.append(np.array([-p_fixed * self.store_use_s]))
+        rhi.append(np.array([1e6]))
+        rsense.append(np.zeros(1, dtype=np.intc))
+        a_all = np.vstack(rows)
+        bu = np.concatenate([ub, *rhi])
+        bl = np.concatenate([lb, *rlo])
+        sense = np.concatenate([np.zeros(nv, dtype=np.intc), *rsense]).astype(np.intc)
+        fam = np.concatenate([*fam_v, np.full(m, 1), np.full(m, 2), [7], *fam_r,
+                              np.full(m, 3), np.repeat([4, 5, 6], m), [8]])
+        when = np.concatenate([*time_v, t_end, t_start, t_end[-1:], *time_r, t_start, t_start,
+                               t_end, t_start + tau / 2, t_end[-1:]])
+        # constraint generation: the rows near binding at the linearisation point first, the
+        # rest only if the solution crosses them (most of an axis' boxes never bind)
+        z_bar = np.concatenate([*(u_bar[k] / scales[s] for s, k in enumerate(moving)),
+                                np.zeros(2 * m + 1)])
+        r_bar = a_all @ z_bar
+        span = np.maximum(bu[nv:] - bl[nv:], 1e-9)
+        near = (np.minimum(r_bar - bl[nv:], bu[nv:] - r_bar) <= _NEAR * span) | \
+            (sense[nv:] != 0)
+        near[n_axis_rows:] |= True  # the balance rows always: they carry the bus
+        power_start = n_axis_rows + m
+        near[power_start:-1] = r_bar[power_start:-1] >= bu[nv + power_start:-1] - \
+            _NEAR_POWER * np.maximum(np.abs(bu[nv + power_start:-1]), 1e-3)
+        near[-1] = True
+        x = None
+        for _ in range(_GENERATION_ROUNDS):
+            rows_k = np.flatnonzero(near)
+            keep = np.concatenate([np.arange(nv), nv + rows_k])
+            sense_k = sense[keep]
+            warm = self._warm_sense(sense_k, fam[keep], when[keep], nv)
+            x, _, flag, info = daqp.solve(h, f, a_all[rows_k], bu[keep], bl[keep], warm,
+                                          primal_tol=1e-7, iter_limit=5000)
+            if flag != 1 and warm is not sense_k:  # a warm start DAQP could not use: cold
+                x, _, flag, info = daqp.solve(h, f, a_all[rows_k], bu[keep], bl[keep],
+                                              sense_k, primal_tol=1e-7, iter_limit=5000)
+            self.iterations += int(info.get("iterations", 0))
+            if flag != 1 or not np.all(np.isfinite(x)):
+                self._active = None
+                return None
+            lam = np.asarray(info["lam"])
+            self._active = (fam[keep], when[keep], (lam != 0.0).astype(np.intc)
+                            | ((lam < 0.0) * 2).astype(np.intc))
+            r = a_all @ x
+            crossed = ~near & ((r > bu[nv:] + _CROSS_TOL) | (r < bl[nv:] - _CROSS_TOL))
+            if not crossed.any():
+                break
+            near |= crossed
+        else:
+            return None
+        assert x is not None
+        return {k: x[slot * m:(slot + 1) * m] * scales[slot]
+                for slot, k in enumerate(moving)}
+    def _warm_sense(self, sense: np.ndarray, fam: np.ndarray, when: np.ndarray, nv: int
+                    ) -> np.ndarray:
+        """``sense`` with the last joint QP's active set mapped onto this one: each
+        constraint takes the flags of the last one of its family nearest in time (within
+        5 ms); ``sense`` itself where there is none to map (or more than ``nv`` actives)."""
+        if self._active is None:
+            return sense
+        old_fam, old_when, old_flags = self._active
+        warm = sense.copy()
+        # one sorted key per constraint: its family, then its time after now (< 1000 s)
+        old_key = old_fam * 1e3 + (old_when - self._clock)
+        new_key = fam * 1e3 + (when - self._clock)
+        order = np.argsort(old_key, kind="stable")
+        keys = old_key[order]
+        pos = np.searchsorted(keys, new_key)
+        left = np.clip(pos - 1, 0, keys.size - 1)
+        right = np.clip(pos, 0, keys.size - 1)
+        pick = np.where(np.abs(keys[left] - new_key) <= np.abs(keys[right] - new_key),
+                        left, right)
+        near = np.abs(keys[pick] - new_key) <= 5e-3  # same family, within 5 ms
+        take = near & (sense == 0)  # equality rows keep their own flags
+        warm[take] = old_flags[order[pick[take]]]
+        if int(np.count_nonzero(warm & 1)) >= nv:
+            return sense
+        return warm
+
+
+def plan_machine(machine: Machine, command: Any, duration: float, *,
+                 starts: dict[str, float], v0: dict[str, float] | None = None,
+                 cap_kJ: float = 0.0, **options: Any
+                 ) -> tuple[dict[str, list[Setpoint]], list[StepInfo], BusEOMPC]:
+    """Run :class:`BusEOMPC` over ``duration`` [s]: ``command(t) -> (targets, time_to_go)``
+    read every period. Returns every axis' setpoints, each step's :class:`StepInfo` and the
+    planner."""
+    planner = BusEOMPC(machine, **options)
+    planner.reset(starts, v0, cap_kJ=cap_kJ)
+    steps = max(1, math.ceil(duration / planner.ts - 1e-9))
+    out: dict[str, list[Setpoint]] = {a.name: [] for a in machine.axes}
+    infos = []
+    for k in range(steps):
+        targets, ttg = command(k * planner.ts)
+        sps = planner.step(targets, ttg)
+        for name, sp in sps.items():
+            out[name].append(sp)
+        infos.append(planner.info)
+    return out, infos, planner
+
+
+class Replay:
+    """One axis' setpoints of a :class:`BusEOMPC` run, replayed as a generator for the loop
+    (:func:`eomotion.loop.sim.simulate`): the joint planner ran first; each axis' loop then
+    follows its share."""
+
+    def __init__(self, gen: EOMPC, setpoints: list[Setpoint], y0: float, v0: float) -> None:
+        self._gen, self._sps, self._y0, self._v0 = gen, setpoints, y0, v0
+        self._k = 0
+        self.dt = gen.dt
+        self.axis = gen.axis
+        self.setpoint_model = gen.setpoint_model
+        self.label = "EOMPC-BUS"
+
+    def reset(self, y: float, v: float = 0.0) -> None:
+        if (y, v) != (self._y0, self._v0):
+            raise InputError("y0", f"the replay starts where the planner did, ({self._y0:g}, "
+                                   f"{self._v0:g}), got ({y:g}, {v:g})")
+        self._k = 0
+
+    def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
+        sp = self._sps[min(self._k, len(self._sps) - 1)]
+        self._k += 1
+        return sp
