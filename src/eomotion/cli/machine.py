@@ -13,7 +13,8 @@ from eomotion.cli._args import _command, _finite, _Parser, _path
 from eomotion.core.errors import InputError
 
 OPTIONS: dict[str, str] = {"targets": "--to", "starts": "--from", "v0": "--v0",
-                           "time": "--time", "planner": "--generator"}
+                           "time": "--time", "planner": "--generator",
+                           "peak_grid_kW": "--peak-grid-kW"}
 """The library's argument names this command passes an option to, by the option's name (an
 :class:`~eomotion.core.errors.InputError` about one is said with the option)."""
 
@@ -34,9 +35,12 @@ def add_parser(sub: Any) -> None:
     mv.add_argument("--time", type=_finite, required=True, metavar="T",
                     help="the deadline of every axis [s]")
     mv.add_argument("--generator", default="eompc", metavar="G",
-                    help="a generator of the registry run on every axis (eompc, ...), or "
-                         "ruckig-sync / ruckig-sync-jit (Ruckig's time synchronisation; "
-                         "default eompc)")
+                    help="a generator of the registry run on every axis (eompc, ...), "
+                         "ruckig-sync / ruckig-sync-jit (Ruckig's time synchronisation) or "
+                         "eompc-bus (every axis planned against the bus); default eompc")
+    mv.add_argument("--peak-grid-kW", dest="peak_grid_kW", type=_finite, default=None,
+                    metavar="P", help="eompc-bus: a limit on the bus power [kW] (default: "
+                                      "the peak independent EOMPCs would draw)")
     mv.add_argument("--json", action="store_true", help="print the JSON result")
     mv.add_argument("--plot", type=_path, default=None, metavar="FILE",
                     help="draw positions, bus power and stored energy into FILE (.png, .svg, "
@@ -108,7 +112,8 @@ def move(args: argparse.Namespace) -> int:
         check_writable(args.plot, overwrite=args.force)
     result = machine_move(machine, _pairs(args.to, "--to"), time=args.time,
                           planner=args.generator.lower(),
-                          starts=_pairs(args.starts, "--from"), v0=_pairs(args.v0, "--v0"))
+                          starts=_pairs(args.starts, "--from"), v0=_pairs(args.v0, "--v0"),
+                          peak_grid_kW=args.peak_grid_kW)
     for warning in result.warnings:
         print(f"eomotion: warning: {warning}", file=sys.stderr)
     if args.plot is not None:

@@ -20,8 +20,10 @@ Planners (:data:`CYCLE_PLANNERS`):
   :func:`~eomotion.analysis.optimum.reference_optimum`), and the durations that sum to the
   cycle's move time at least loss are found by SLSQP on those curves. With nothing burnt, the
   grid energy of a steady-state cycle is the motion loss plus the standby (the capacitors end
-  where they started), so this is the least grid energy. Where the bus burns energy this
-  says so in a warning: the bus-aware planner is the one to use there.
+  where they started), so this is the least grid energy. Where EOMPC's cycle spills energy
+  (the bus binds), the moves are planned by ``eompc-bus`` on the same durations, each from
+  the capacitors' steady-state charge at its start, and kept if the grid energy is lower (a
+  warning says which).
 
 Each move starts at rest at its station; the previous move ended at rest within
 :attr:`CycleRun.join_error_m` of it (reported). A planner meets the cycle time when every
@@ -266,7 +268,7 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
               allocation: Allocation | None = None) -> CycleRun:
     """One planner's steady-state cycle (see the module's docstring). ``allocation``
     overrides the durations of ``equal`` and ``optimal`` (and the slots of the others)."""
-    from eomotion.machines.move import machine_move
+    from eomotion.machines.move import BUS_PLANNER
 
     _checks.instance("machine", machine, Machine)
     _checks.instance("cycle", cycle, Cycle)
@@ -287,6 +289,39 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
     ends = np.round(np.cumsum([t + d for t, d in zip(durations, dwell_after, strict=True)])
                     / LOOP_DT).astype(int)
     slots = np.diff(np.concatenate(([0], ends)))
+    slot_run = _slots(machine, cycle, _GENERATOR[planner], durations, slots)
+    bus, n_cycles = steady_bus(machine, slot_run[0])
+    warnings = list(slot_run[5])
+    spilled = bus.burnt_kJ if machine.bus.rectifier == "diode" else bus.returned_kJ
+    if planner == "optimal" and spilled > 0.0:
+        # the bus binds: every axis planned together against it, each slot from the
+        # capacitors' steady-state charge at its start
+        caps = bus.cap_kJ[np.concatenate(([0], ends[:-1]))]
+        aware = _slots(machine, cycle, BUS_PLANNER, durations, slots, caps)
+        aware_bus, aware_cycles = steady_bus(machine, aware[0])
+        if aware_bus.grid_kJ <= bus.grid_kJ:
+            slot_run, bus, n_cycles, warnings = aware, aware_bus, aware_cycles, \
+                list(aware[5]) + [f"the bus binds (EOMPC spills {spilled:.4g} kJ per cycle): "
+                                  f"the moves are eompc-bus's"]
+        else:
+            warnings.append(f"the bus binds (EOMPC spills {spilled:.4g} kJ per cycle), and "
+                            f"eompc-bus drew more from the grid: EOMPC's moves kept")
+    energies, ys, arrivals, met, join = slot_run[:5]
+    standby = sum(a.power.c0 for a in machine.axes) * energies.shape[1] * LOOP_DT
+    loss = float(energies.sum()) - standby
+    return CycleRun(planner, True, met, tuple(float(t) for t in durations),
+                    tuple(int(s) for s in slots), tuple(arrivals), bus, n_cycles, energies,
+                    ys, join, loss, tuple(warnings))
+
+
+def _slots(machine: Machine, cycle: Cycle, generator: str, durations: tuple[float, ...],
+           slots: np.ndarray, caps: np.ndarray | None = None) -> tuple[Any, ...]:
+    """Every move of the cycle in its slot by ``generator``: the axes' step energies and
+    positions over the cycle, the arrivals, whether the cycle time was met, the largest
+    join error and the warnings. ``caps``: the capacitors' charge at each slot's start (for
+    ``eompc-bus``)."""
+    from eomotion.machines.move import machine_move
+
     warnings: list[str] = []
     steps, ys, arrivals = [], [], []
     met, join = True, 0.0
@@ -295,8 +330,10 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
         window = n_slot * LOOP_DT
         t_move = min(t_move, window)
         moving = [n for n in machine.names if a_st.at[n] != b_st.at[n]]
-        mv = machine_move(machine, dict(b_st.at), time=t_move, planner=_GENERATOR[planner],
-                          starts=dict(a_st.at), window=window, with_bound=False)
+        cap = 0.0 if caps is None else float(min(max(caps[i], 0.0), machine.bus.storage_kJ))
+        mv = machine_move(machine, dict(b_st.at), time=t_move, planner=generator,
+                          starts=dict(a_st.at), window=window, with_bound=False,
+                          cap_start_kJ=cap)
         if mv.sync_duration is not None and mv.sync_duration > t_move + ARRIVAL_TOL_S:
             met = False
             warnings.append(f"move {i + 1} ({a_st.name} → {b_st.name}): Ruckig's common "
@@ -318,17 +355,8 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
         arrivals.append(arr)
         steps.append(np.stack([np.diff(mv.traces[n].energy) for n in machine.names]))
         ys.append(np.stack([mv.traces[n].y[(1 if i else 0):] for n in machine.names]))
-    energies = np.concatenate(steps, axis=1)
-    bus, n_cycles = steady_bus(machine, energies)
-    standby = sum(a.power.c0 for a in machine.axes) * energies.shape[1] * LOOP_DT
-    loss = float(energies.sum()) - standby
-    if planner == "optimal" and bus.burnt_kJ > 0.0:
-        warnings.append(f"the bus burns {bus.burnt_kJ:.4g} kJ per cycle: the allocation "
-                        f"minimised the motion loss, which is the grid energy only where "
-                        f"nothing is burnt")
-    return CycleRun(planner, True, met, tuple(float(t) for t in durations),
-                    tuple(int(s) for s in slots), tuple(arrivals), bus, n_cycles, energies,
-                    np.concatenate(ys, axis=1), join, loss, tuple(warnings))
+    return (np.concatenate(steps, axis=1), np.concatenate(ys, axis=1), arrivals, met, join,
+            warnings)
 
 
 def steady_bus(machine: Machine, energies: np.ndarray) -> tuple[BusEnergy, int]:

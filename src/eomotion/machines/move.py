@@ -4,6 +4,8 @@ Planners (:data:`PLANNERS`):
 
 - any generator of the registry: each axis runs its own, every axis given the same deadline
   (a generator without one, PTOS or TOMPC, moves as fast as it can and waits);
+- ``eompc-bus``: every axis planned together against the bus
+  (:class:`~eomotion.machines.bus_mpc.BusEOMPC`), each axis' loop replaying its share;
 - ``ruckig-sync``: Ruckig's time synchronisation — the slowest axis time-optimal, every other
   axis stretched to the same duration — and ``ruckig-sync-jit``, the same stretched to end
   exactly at the deadline. Each axis runs Ruckig with ``minimum_duration`` = the common
@@ -142,6 +144,11 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
     starts = _per_axis("starts", starts or {}, names)
     v0 = _per_axis("v0", v0 or {}, names)
     time = _checks.within("time", time, 1e-2, 60.0, "s")
+    if peak_grid_kW is not None:
+        if planner != BUS_PLANNER:
+            raise InputError("peak_grid_kW", f"is a limit of {BUS_PLANNER}'s only, got it "
+                                             f"with {planner!r}")
+        peak_grid_kW = _checks.within("peak_grid_kW", peak_grid_kW, 1e-6, 1e6, "kW")
     given_window, window = window, time + SETTLE_MARGIN_S
     for a in machine.axes:  # the slowest axis decides the window
         t_opt = a.model.axis().min_time(starts[a.name], v0[a.name], targets[a.name])

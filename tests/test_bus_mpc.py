@@ -1,0 +1,192 @@
+"""The bus-aware EOMPC (issue 21, item 5).
+
+Oracles: DAQP on the QP as the MPC now exposes it against the MPC's own shifted solve; the
+rigid axis' block energies against ``PowerModel.loss`` (the closed form of held steps); the
+independent EOMPCs where the bus cannot bind (an ideal bus, a large capacitor); an NLP of the
+move on the bus by IPOPT (:func:`eomotion.machines.reference.move_reference`) on a machine
+built so that independent EOMPCs burn. The contract over random machines is
+``tests/test_machine_contract.py`` (``eompc-bus`` is one of its planners).
+"""
+
+from __future__ import annotations
+
+import daqp
+import numpy as np
+import pytest
+
+from eomotion.core.machine import Bus, Machine, MachineAxis
+from eomotion.core.models import AxisModel
+from eomotion.core.power import PowerModel
+from eomotion.generators import EOMPC
+from eomotion.machines.bus_mpc import BusEOMPC, plan_machine
+from eomotion.machines.move import machine_move
+from eomotion.machines.reference import move_reference
+
+P_TEST = PowerModel(0.0, 0.05, 0.03, 0.004)
+
+
+def burning_machine() -> Machine:
+    """``examples/heavy_gantry.toml``: a heavy axis moving at 1.5 m/s that must brake (its
+    kinetic energy 0.34 kJ, the link's storage 0.15 kJ) beside one that must start:
+    independent EOMPCs brake both at the end and burn."""
+    return Machine.load("examples/heavy_gantry.toml")
+
+
+TARGETS = {"x": 0.9, "y": 0.4}
+STARTS = {"x": -0.2, "y": -0.4}
+V0 = {"x": 1.5, "y": 0.0}
+
+
+@pytest.fixture(scope="module")
+def burning():
+    m = burning_machine()
+    ind = machine_move(m, TARGETS, time=1.0, planner="eompc", starts=STARTS, v0=V0,
+                       with_bound=False)
+    bus = machine_move(m, TARGETS, time=1.0, planner="eompc-bus", starts=STARTS, v0=V0,
+                       with_bound=False, peak_grid_kW=ind.bus.peak_grid_kW)
+    return m, ind, bus
+
+
+@pytest.mark.parametrize("model", [AxisModel.rigid(), AxisModel.jerk_limited(20, 2, 0.6, 2000),
+                                   AxisModel.two_mass(20, 2, 0.8, frequency_hz=12)],
+                         ids=["rigid", "jerk_limited", "two_mass"])
+def test_the_exposed_energy_qp_is_the_one_the_mpc_solves(model):
+    g = EOMPC(model, power=P_TEST)
+    g.reset(-0.2, 0.0)
+    for k in range(3):
+        g.step(0.4, 0.8 - 0.01 * k)
+    plan = g.plan_step(0.4, 0.77)
+    qp, pr = g.energy_qp(plan, 0.4)
+    m = pr.h.shape[0]
+    sc = pr.umax
+    bu = np.concatenate([np.ones(m), pr.hi])
+    bl = np.concatenate([-np.ones(m), pr.lo])
+    sense = np.concatenate([np.zeros(m, dtype=np.intc), pr.sense]).astype(np.intc)
+    x, _, flag, _ = daqp.solve(pr.h * np.outer(sc, sc), pr.f * sc, pr.a * sc[None, :], bu, bl,
+                               sense, primal_tol=1e-9)
+    assert flag == 1
+    np.testing.assert_allclose(x * sc, plan.u, rtol=0, atol=2e-9 * np.max(np.abs(plan.u)))
+    phi, gam = qp.block_maps()
+    end = phi[-1] @ np.asarray(g.planning_state(), dtype=float) + gam[-1] @ plan.u
+    assert end[model.position] == pytest.approx(0.4, abs=1e-9)
+    # applying the plan is the step
+    sp, _ = g.apply_plan(plan, 0.4)
+    twin = EOMPC(model, power=P_TEST)
+    twin.reset(-0.2, 0.0)
+    for k in range(3):
+        twin.step(0.4, 0.8 - 0.01 * k)
+    assert twin.step(0.4, 0.77) == sp
+
+
+def test_block_energies_of_the_rigid_axis_are_the_closed_form():
+    m = Machine((MachineAxis("x", AxisModel.rigid(), P_TEST),), Bus("diode", 1e-4))
+    planner = BusEOMPC(m)
+    planner.reset({"x": -0.3}, {"x": 0.4})
+    ax = planner.axes[0]
+    plan = ax.gen.plan_step(0.5, 0.9)
+    qp, _ = ax.gen.energy_qp(plan, 0.5)
+    maps = planner._energy_maps(0, qp)
+    x0 = np.asarray(ax.gen.planning_state(), dtype=float)
+    blocks = planner._block_energies(maps, x0, plan.u)
+    tau = plan.blocks * planner.ts
+    v = np.concatenate(([0.4], 0.4 + np.cumsum(plan.u * tau)))
+    closed = [P_TEST.loss(np.array([u]), np.array([t]), float(v0))
+              for u, t, v0 in zip(plan.u, tau, v[:-1], strict=True)]
+    np.testing.assert_allclose(blocks, closed, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("bus", [Bus.ideal(), Bus("diode", 1.0)], ids=["ideal", "1 F"])
+def test_where_the_bus_cannot_bind_it_is_independent_eompcs(bus):
+    m = Machine(burning_machine().axes, bus, standby_kW=0.12)
+    ind = machine_move(m, TARGETS, time=1.0, planner="eompc", starts=STARTS, v0=V0,
+                       with_bound=False)
+    aware = machine_move(m, TARGETS, time=1.0, planner="eompc-bus", starts=STARTS, v0=V0,
+                         with_bound=False)
+    for name in m.names:
+        np.testing.assert_array_equal(aware.traces[name].y, ind.traces[name].y)
+    assert aware.bus.grid_kJ == ind.bus.grid_kJ
+
+
+def test_it_burns_a_fraction_and_draws_less_at_no_higher_peak(burning):
+    _, ind, bus = burning
+    assert ind.bus.burnt_kJ > 0.15  # the case: independent EOMPCs burn
+    assert bus.bus.burnt_kJ <= 0.2 * ind.bus.burnt_kJ  # 0.07x here
+    assert bus.bus.grid_kJ <= ind.bus.grid_kJ  # 0.073 against 0.227 kJ here
+    assert bus.bus.peak_grid_kW <= ind.bus.peak_grid_kW * (1 + 1e-6)
+    for name in ("x", "y"):
+        err, vel = bus.at_deadline(name)
+        assert abs(err) <= 1e-4 and abs(vel) <= 1e-3
+    assert abs(bus.bus.balance_residual) <= 1e-9
+
+
+def test_the_nlp_of_the_move_is_below_it_and_not_far(burning):
+    m, ind, bus = burning
+    window = float(bus.traces["x"].t[-1])
+    ref = move_reference(m, TARGETS, time=1.0, window=window, starts_at=STARTS, v0=V0,
+                         intervals=100, starts=2, peak_grid_kW=ind.bus.peak_grid_kW)
+    assert ref.solved == 2
+    # the NLP (a finer parametrisation, its own optimiser) is the better plan, and eompc-bus
+    # closes 91 % of the independent EOMPCs' gap to it (0.0726 against 0.0592 and 0.227 kJ)
+    assert ref.grid_kJ <= bus.bus.grid_kJ
+    closed = (ind.bus.grid_kJ - bus.bus.grid_kJ) / (ind.bus.grid_kJ - ref.grid_kJ)
+    assert closed >= 0.85
+
+
+@pytest.mark.xfail(strict=True, reason="issue 21's target: within 2 % of the NLP; 23 % above "
+                                       "it today (a local optimum of the SCP, see "
+                                       "docs/machines.md)")
+def test_the_issues_two_per_cent_of_the_nlp(burning):
+    m, ind, bus = burning
+    ref = move_reference(m, TARGETS, time=1.0, window=float(bus.traces["x"].t[-1]),
+                         starts_at=STARTS, v0=V0, intervals=100, starts=2,
+                         peak_grid_kW=ind.bus.peak_grid_kW)
+    assert bus.bus.grid_kJ <= 1.02 * ref.grid_kJ
+
+
+def test_the_nlp_on_an_ideal_bus_is_the_fine_grid_optimum():
+    from eomotion.analysis.optimum import reference_optimum
+
+    m = Machine(burning_machine().axes, Bus.ideal(), standby_kW=0.12)
+    ref = move_reference(m, TARGETS, time=1.0, window=1.5, starts_at=STARTS, v0=V0,
+                         intervals=200, starts=1)
+    optimum = sum(reference_optimum(a.model, a.power, STARTS[a.name], V0[a.name],
+                                    TARGETS[a.name], 1.0).loss_kJ for a in m.axes)
+    assert ref.loss_kJ == pytest.approx(optimum, abs=2e-4)  # 9e-5 here
+    assert ref.grid_kJ == pytest.approx(optimum + 0.12 * 1.5, abs=2e-4)
+
+
+def test_a_new_target_is_a_new_move():
+    m = burning_machine()
+    first, second = dict(TARGETS), {"x": -0.5, "y": -0.2}
+
+    def command(t):
+        return (first, max(1.0 - t, 0.0)) if t < 0.3 else (second, max(1.2 - t, 0.0))
+
+    sps, infos, _ = plan_machine(m, command, 1.6, starts=STARTS, v0=V0)
+    assert any(i.joint for i in infos)
+    for ax in m.axes:
+        traj = sps[ax.name]
+        y = np.array([s.y for s in traj])
+        v = np.array([s.v for s in traj])
+        a = np.array([s.a for s in traj])
+        assert np.max(np.abs(a)) <= ax.model.amax * (1 + 1e-9)
+        assert np.max(np.abs(v)) <= ax.model.vmax * (1 + 1e-9)
+        assert np.max(np.abs(y)) <= ax.model.ymax * (1 + 1e-9)
+        k_deadline = round(1.2 / 0.01) - 1
+        assert abs(y[k_deadline] - second[ax.name]) <= 1e-4, ax.name
+        assert abs(v[k_deadline]) <= 1e-3
+        # after the change it never again heads for the old target and away from the new
+        after = slice(round(0.3 / 0.01) + 30, k_deadline)
+        toward_old = np.sign(first[ax.name] - y[after]) * v[after]
+        away_new = np.sign(second[ax.name] - y[after]) * v[after]
+        assert not np.any((toward_old > 1e-3) & (away_new < -1e-3)), ax.name
+
+
+def test_bad_bus_planner_input_is_refused_by_name():
+    m = burning_machine()
+    with pytest.raises(ValueError, match="peak_grid_kW is a limit of eompc-bus's only"):
+        machine_move(m, TARGETS, time=1.0, planner="eompc", peak_grid_kW=1.0)
+    with pytest.raises(ValueError, match="peak_grid_kW must be in"):
+        machine_move(m, TARGETS, time=1.0, planner="eompc-bus", peak_grid_kW=-1.0)
+    with pytest.raises(ValueError, match="scp_iterations"):
+        BusEOMPC(m, scp_iterations=0)
