@@ -171,6 +171,11 @@ RULES: dict[str, Rule] = {
         "here the two without EOMPC",
         instead="eomotion machine cycle --machine examples/gantry.toml --cycle "
                 "examples/gantry_cycle.toml --plot cycle.png --planners time-optimal,ruckig-sync"),
+    "python bench/bus_mpc.py --out bus_mpc.json": Rule(
+        "three timed runs of the move and two NLPs of four starts; one of each shows the "
+        "script works",
+        instead="python bench/bus_mpc.py --out bus_mpc.json --repeats 1 --starts 1 "
+                "--intervals 50"),
     "python bench/machine_cycle.py --out machine_cycle.json": Rule(
         "the planners of `eomotion machine cycle` above it (30 s) and the NLP of the "
              "whole cycle, which tests/test_cycle.py runs on a smaller cycle"),
