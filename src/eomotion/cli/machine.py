@@ -47,34 +47,24 @@ def add_parser(sub: Any) -> None:
                          "...; refused if it exists unless --force)")
     mv.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     mv.set_defaults(func=move, option_of=OPTIONS)
-    cy = _command(msub, "machine cycle")
-    cy.add_argument("--machine", type=_path, required=True, metavar="M.toml",
-                    help="the machine: axes, power models, bus (examples/gantry.toml)")
-    cy.add_argument("--cycle", type=_path, required=True, metavar="C.toml",
-                    help="the cycle: stations, dwells, cycle time (examples/gantry_cycle.toml)")
-    cy.add_argument("--planners", default=None, metavar="P,...",
-                    help="some of time-optimal, ruckig-sync, equal, optimal (default all)")
-    cy.add_argument("--json", action="store_true",
-                    help="print one JSON object per planner, keyed by its name")
-    cy.add_argument("--plot", type=_path, default=None, metavar="FILE",
-                    help="draw positions, bus power and grid energy per planner into FILE "
-                         "(refused if it exists unless --force)")
-    cy.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
-    cy.set_defaults(func=cycle, option_of=CYCLE_OPTIONS)
-    sz = _command(msub, "machine size")
-    sz.add_argument("--machine", type=_path, required=True, metavar="M.toml",
-                    help="the machine: axes, power models, bus (examples/gantry.toml)")
-    sz.add_argument("--cycle", type=_path, required=True, metavar="C.toml",
-                    help="the cycle: stations, dwells, cycle time (examples/gantry_cycle.toml)")
-    sz.add_argument("--planners", default=None, metavar="P,...",
-                    help="some of time-optimal, ruckig-sync, equal, optimal (default all)")
-    sz.add_argument("--json", action="store_true",
-                    help="print one JSON object per planner, keyed by its name")
-    sz.add_argument("--plot", type=_path, default=None, metavar="FILE",
-                    help="draw grid and burnt energy per cycle against the capacitance into "
-                         "FILE (refused if it exists unless --force)")
-    sz.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
-    sz.set_defaults(func=size, option_of=CYCLE_OPTIONS)
+    for name, func, drawn in (
+            ("machine cycle", cycle, "positions, bus power and grid energy per planner"),
+            ("machine size", size, "grid and burnt energy per cycle against the capacitance")):
+        cmd = _command(msub, name)
+        cmd.add_argument("--machine", type=_path, required=True, metavar="M.toml",
+                         help="the machine: axes, power models, bus (examples/gantry.toml)")
+        cmd.add_argument("--cycle", type=_path, required=True, metavar="C.toml",
+                         help="the cycle: stations, dwells, cycle time "
+                              "(examples/gantry_cycle.toml)")
+        cmd.add_argument("--planners", default=None, metavar="P,...",
+                         help="some of time-optimal, ruckig-sync, equal, optimal (default all)")
+        cmd.add_argument("--json", action="store_true",
+                         help="print one JSON object per planner, keyed by its name")
+        cmd.add_argument("--plot", type=_path, default=None, metavar="FILE",
+                         help=f"draw {drawn} into FILE (refused if it exists unless --force)")
+        cmd.add_argument("--force", action="store_true",
+                         help="overwrite an existing --plot file")
+        cmd.set_defaults(func=func, option_of=CYCLE_OPTIONS)
 
 
 CYCLE_OPTIONS: dict[str, str] = {"planners": "--planners", "cycle": "--cycle",

@@ -363,6 +363,19 @@ def read_input_text(path: str | os.PathLike, what: str, *,
         raise InputError(what, f"{_shown(path)} is not UTF-8 text: {exc}") from None
 
 
+def read_toml(path: str | os.PathLike, what: str) -> tuple[dict, str]:
+    """The table of a TOML input file and the file's name as errors say it
+    (``"<what> '<path>'"``); a file that is not TOML raises ``ValueError`` naming it."""
+    import tomllib
+
+    source = f"{what} {os.fspath(path)!r}"
+    text = read_input_text(path, what)
+    try:
+        return tomllib.loads(text), source
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(source, f": not valid TOML ({exc})") from None
+
+
 def read_json(path: str | os.PathLike, what: str) -> object:
     """Parse a JSON file (read as :func:`read_input_text` does); a missing, unreadable or
     non-regular one raises ``ValueError`` naming it.

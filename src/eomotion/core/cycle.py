@@ -26,7 +26,6 @@ its dwell is at its arrival. Every station names every axis of the machine it ru
 from __future__ import annotations
 
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -175,13 +174,8 @@ class Cycle:
     @classmethod
     def load(cls, path: str | os.PathLike) -> Cycle:
         """A cycle from a TOML file; a bad file raises ``ValueError`` naming it and the key."""
-        from eomotion.core._io import read_input_text
+        from eomotion.core._io import read_toml
 
-        source = f"cycle file {os.fspath(path)!r}"
-        text = read_input_text(path, "cycle file")
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(source, f": not valid TOML ({exc})") from None
+        data, source = read_toml(path, "cycle file")
         return cls.from_dict(data, source)
 

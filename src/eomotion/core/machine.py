@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -228,14 +227,9 @@ class Machine:
     def load(cls, path: str | os.PathLike) -> Machine:
         """A machine from a TOML file; a bad file raises ``ValueError`` naming it and the
         key."""
-        from eomotion.core._io import read_input_text
+        from eomotion.core._io import read_toml
 
-        source = f"machine file {os.fspath(path)!r}"
-        text = read_input_text(path, "machine file")
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(source, f": not valid TOML ({exc})") from None
+        data, source = read_toml(path, "machine file")
         return cls.from_dict(data, source)
 
 

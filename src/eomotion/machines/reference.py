@@ -82,44 +82,11 @@ def cycle_reference(machine: Machine, cycle: Cycle, *, intervals: int = 40, star
     energy: Any = 0
     guesses: list[tuple[Any, Any]] = []  # (variable, function of the durations)
     for ax in machine.axes:
-        m, p = ax.model, ax.power
-        jerk = m.kind == "jerk_limited"
         for i, (a_st, b_st) in enumerate(moves):
             y0, y1 = a_st.at[ax.name], b_st.at[ax.name]
-            h = durations[i] / n_int
-            y = opti.variable(n_int + 1)
-            v = opti.variable(n_int + 1)
-            opti.subject_to([y[0] == y0, v[0] == 0, y[n_int] == y1, v[n_int] == 0])
-            opti.subject_to(opti.bounded(-m.ymax, y, m.ymax))
-            opti.subject_to(opti.bounded(-m.vmax, v, m.vmax))
-            a0: Any
-            jj: Any
-            if jerk:
-                acc = opti.variable(n_int + 1)
-                j = opti.variable(n_int)
-                opti.subject_to([acc[0] == 0, acc[n_int] == 0])
-                opti.subject_to(opti.bounded(-m.amax, acc, m.amax))
-                opti.subject_to(opti.bounded(-m.jmax, j, m.jmax))
-                a0, jj = acc[:n_int], j
-                guesses.append((acc, ("a", y0, y1, i)))
-            else:
-                u = opti.variable(n_int)
-                opti.subject_to(opti.bounded(-m.amax, u, m.amax))
-                a0, jj = u, 0
-                guesses.append((u, ("u", y0, y1, i)))
-            guesses += [(y, ("y", y0, y1, i)), (v, ("v", y0, y1, i))]
-            yk, vk = y[:n_int], v[:n_int]
-            opti.subject_to(v[1:] == vk + a0 * h + jj * h ** 2 / 2)
-            opti.subject_to(y[1:] == yk + vk * h + a0 * h ** 2 / 2 + jj * h ** 3 / 6)
-            if jerk:
-                opti.subject_to(acc[1:] == a0 + jj * h)
-            for node, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True):
-                s = node * h
-                vs = vk + a0 * s + jj * s ** 2 / 2
-                as_ = a0 + jj * s
-                if jerk:
-                    opti.subject_to(opti.bounded(-m.vmax, vs, m.vmax))
-                energy += w * h * ca.sum1(p.c1 * vs ** 2 + p.c2 * as_ * vs + p.c3 * as_ ** 2)
+            per, made = _axis_nlp(opti, ax, durations[i] / n_int, y0, 0.0, y1, n_int)
+            energy += ca.sum1(per)
+            guesses += [(var, (what, y0, y1, i)) for var, what in made]
     standby_kW = machine.standby_kW + sum(a.power.c0 for a in machine.axes)
     opti.minimize(energy)
     opti.solver("ipopt", {"print_time": False},
@@ -139,7 +106,7 @@ def cycle_reference(machine: Machine, cycle: Cycle, *, intervals: int = 40, star
         t0 *= cycle.move_time / t0.sum()
         opti.set_initial(durations, t0)
         for var, (what, y0, y1, i) in guesses:
-            opti.set_initial(var, _guess(what, y0, y1, float(t0[i]), n_int))
+            opti.set_initial(var, _move_guess(what, y0, y1, 0.0, float(t0[i]), n_int))
         try:
             sol = opti.solve()
         except RuntimeError:  # IPOPT did not converge from this start
@@ -155,18 +122,50 @@ def cycle_reference(machine: Machine, cycle: Cycle, *, intervals: int = 40, star
                           tuple(float(t) for t in t_best), starts, solved)
 
 
-def _guess(what: str, y0: float, y1: float, duration: float, n: int) -> np.ndarray:
-    """A smooth rest-to-rest start for IPOPT: the cubic ``y0 + (y1 − y0)(3s² − 2s³)``."""
-    d = y1 - y0
-    if what == "u":
-        s = (np.arange(n) + 0.5) / n
+def _axis_nlp(opti: Any, ax: Any, h: Any, y0: float, v0: float, y1: float, n: int
+              ) -> tuple[Any, list[tuple[Any, str]]]:
+    """One axis' move in the NLP: ``n`` intervals of ``h`` from ``(y0, v0)`` (at zero
+    acceleration) to rest at ``y1``, its limits at every node (and the velocity of the
+    jerk-limited axis at the quadrature points), exact dynamics of the held input (the
+    acceleration; the jerk-limited axis' jerk). Returns each interval's energy by 3-point
+    Gauss–Legendre quadrature (exact: the integrands are polynomials of degree <= 4) and the
+    variables with their kinds (``y``, ``v``, ``u``; ``a``, ``j``) for the starting guess."""
+    m, p = ax.model, ax.power
+    jerk = m.kind == "jerk_limited"
+    y = opti.variable(n + 1)
+    v = opti.variable(n + 1)
+    opti.subject_to([y[0] == y0, v[0] == v0, y[n] == y1, v[n] == 0])
+    opti.subject_to(opti.bounded(-m.ymax, y, m.ymax))
+    opti.subject_to(opti.bounded(-m.vmax, v, m.vmax))
+    made: list[tuple[Any, str]] = [(y, "y"), (v, "v")]
+    a0: Any
+    jj: Any
+    if jerk:
+        acc = opti.variable(n + 1)
+        j = opti.variable(n)
+        opti.subject_to([acc[0] == 0, acc[n] == 0])
+        opti.subject_to(opti.bounded(-m.amax, acc, m.amax))
+        opti.subject_to(opti.bounded(-m.jmax, j, m.jmax))
+        a0, jj = acc[:n], j
+        opti.subject_to(acc[1:] == a0 + jj * h)
+        made += [(acc, "a"), (j, "j")]
     else:
-        s = np.linspace(0.0, 1.0, n + 1)
-    if what == "y":
-        return y0 + d * (3 * s ** 2 - 2 * s ** 3)
-    if what == "v":
-        return d * (6 * s - 6 * s ** 2) / duration
-    return d * (6 - 12 * s) / duration ** 2
+        u = opti.variable(n)
+        opti.subject_to(opti.bounded(-m.amax, u, m.amax))
+        a0, jj = u, 0
+        made.append((u, "u"))
+    yk, vk = y[:n], v[:n]
+    opti.subject_to(v[1:] == vk + a0 * h + jj * h ** 2 / 2)
+    opti.subject_to(y[1:] == yk + vk * h + a0 * h ** 2 / 2 + jj * h ** 3 / 6)
+    per: Any = 0
+    for node, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True):
+        s = node * h
+        vs = vk + a0 * s + jj * s ** 2 / 2
+        as_ = a0 + jj * s
+        if jerk:
+            opti.subject_to(opti.bounded(-m.vmax, vs, m.vmax))
+        per = per + w * h * (p.c1 * vs ** 2 + p.c2 * as_ * vs + p.c3 * as_ ** 2)
+    return per, made
 
 
 @dataclass(frozen=True)
@@ -225,46 +224,13 @@ def move_reference(machine: Machine, targets: dict[str, float], *, time: float,
     energy: Any = [0] * n_int
     guesses: list[tuple[Any, str, float, float, float]] = []
     for ax in machine.axes:
-        m, p = ax.model, ax.power
-        if m.kind not in ("rigid", "jerk_limited"):
+        if ax.model.kind not in ("rigid", "jerk_limited"):
             raise InputError("machine", f": the move reference plans rigid and jerk-limited "
-                                        f"axes, got axis {ax.name!r} of kind {m.kind}")
-        jerk = m.kind == "jerk_limited"
+                                        f"axes, got axis {ax.name!r} of kind {ax.model.kind}")
         y0, s0, y1 = starts_at.get(ax.name, 0.0), v0.get(ax.name, 0.0), targets[ax.name]
-        y = opti.variable(n_int + 1)
-        v = opti.variable(n_int + 1)
-        opti.subject_to([y[0] == y0, v[0] == s0, y[n_int] == y1, v[n_int] == 0])
-        opti.subject_to(opti.bounded(-m.ymax, y, m.ymax))
-        opti.subject_to(opti.bounded(-m.vmax, v, m.vmax))
-        a0: Any
-        jj: Any
-        if jerk:
-            acc = opti.variable(n_int + 1)
-            j = opti.variable(n_int)
-            opti.subject_to([acc[0] == 0, acc[n_int] == 0])
-            opti.subject_to(opti.bounded(-m.amax, acc, m.amax))
-            opti.subject_to(opti.bounded(-m.jmax, j, m.jmax))
-            a0, jj = acc[:n_int], j
-            opti.subject_to(acc[1:] == a0 + jj * h)
-            guesses += [(acc, "a", y0, y1, s0), (j, "j", y0, y1, s0)]
-        else:
-            u = opti.variable(n_int)
-            opti.subject_to(opti.bounded(-m.amax, u, m.amax))
-            a0, jj = u, 0
-            guesses.append((u, "u", y0, y1, s0))
-        guesses += [(y, "y", y0, y1, s0), (v, "v", y0, y1, s0)]
-        yk, vk = y[:n_int], v[:n_int]
-        opti.subject_to(v[1:] == vk + a0 * h + jj * h ** 2 / 2)
-        opti.subject_to(y[1:] == yk + vk * h + a0 * h ** 2 / 2 + jj * h ** 3 / 6)
-        per: Any = 0
-        for node, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True):
-            s = node * h
-            vs = vk + a0 * s + jj * s ** 2 / 2
-            as_ = a0 + jj * s
-            if jerk:
-                opti.subject_to(opti.bounded(-m.vmax, vs, m.vmax))
-            per = per + w * h * (p.c1 * vs ** 2 + p.c2 * as_ * vs + p.c3 * as_ ** 2)
+        per, made = _axis_nlp(opti, ax, h, y0, s0, y1, n_int)
         energy = [energy[k] + per[k] for k in range(n_int)]
+        guesses += [(var, what, y0, y1, s0) for var, what in made]
     p_fixed = machine.standby_kW + sum(a.power.c0 for a in machine.axes)
     e = opti.variable(n_int + 1)
     g = opti.variable(n_int)
