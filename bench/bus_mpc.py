@@ -83,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         r = move_reference(m, TARGETS, time=T, window=window, starts_at=STARTS, v0=V0,
                            intervals=run.args.intervals, starts=run.args.starts,
                            peak_grid_kW=peak)
-        refs[label] = {"grid_kJ": r.grid_kJ, "burnt_kJ": r.burnt_kJ, "loss_kJ": r.loss_kJ,
+        refs[label] = {"grid_kJ": r.grid_kJ, "burnt_kJ": r.burnt_kJ, "energy_kJ": r.energy_kJ,
                        "solved": r.solved, "starts": r.starts,
                        "wall_s": time.perf_counter() - t0}
     rows = {"eompc": _row(ind), "eompc-bus": _row(bus), "eompc-bus-capped": _row(capped)}

@@ -13,6 +13,8 @@ from __future__ import annotations
 import daqp
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from eomotion.core.machine import Bus, Machine, MachineAxis
 from eomotion.core.models import AxisModel
@@ -111,7 +113,7 @@ def test_it_burns_a_fraction_and_draws_less_at_no_higher_peak(burning):
     _, ind, bus = burning
     assert ind.bus.burnt_kJ > 0.15  # the case: independent EOMPCs burn
     assert bus.bus.burnt_kJ <= 0.2 * ind.bus.burnt_kJ  # 0.07x here
-    assert bus.bus.grid_kJ <= ind.bus.grid_kJ  # 0.073 against 0.227 kJ here
+    assert bus.bus.grid_kJ <= 0.5 * ind.bus.grid_kJ  # 0.073 against 0.227 kJ here
     assert bus.bus.peak_grid_kW <= ind.bus.peak_grid_kW * (1 + 1e-6)
     for name in ("x", "y"):
         err, vel = bus.at_deadline(name)
@@ -151,7 +153,7 @@ def test_the_nlp_on_an_ideal_bus_is_the_fine_grid_optimum():
                          intervals=200, starts=1)
     optimum = sum(reference_optimum(a.model, a.power, STARTS[a.name], V0[a.name],
                                     TARGETS[a.name], 1.0).loss_kJ for a in m.axes)
-    assert ref.loss_kJ == pytest.approx(optimum, abs=2e-4)  # 9e-5 here
+    assert ref.energy_kJ == pytest.approx(optimum, abs=2e-4)  # 9e-5 here
     assert ref.grid_kJ == pytest.approx(optimum + 0.12 * 1.5, abs=2e-4)
 
 
@@ -175,18 +177,65 @@ def test_a_new_target_is_a_new_move():
         k_deadline = round(1.2 / 0.01) - 1
         assert abs(y[k_deadline] - second[ax.name]) <= 1e-4, ax.name
         assert abs(v[k_deadline]) <= 1e-3
-        # after the change it never again heads for the old target and away from the new
-        after = slice(round(0.3 / 0.01) + 30, k_deadline)
-        toward_old = np.sign(first[ax.name] - y[after]) * v[after]
-        away_new = np.sign(second[ax.name] - y[after]) * v[after]
-        assert not np.any((toward_old > 1e-3) & (away_new < -1e-3)), ax.name
+        # after the change it goes on toward the old target no further than one EOMPC of
+        # the axis under the same command (both brake gently: 0.13 m for y) and never
+        # reaches it
+        gen = EOMPC(ax.model, power=ax.power)
+        gen.reset(STARTS[ax.name], V0[ax.name])
+        alone = []
+        for k in range(len(traj)):
+            tgts, ttg = command(k * 0.01)
+            alone.append(gen.step(tgts[ax.name], ttg).y)
+        k0 = round(0.3 / 0.01)
+        side = np.sign(first[ax.name] - y[k0 - 1])
+        excursion = float(np.max(side * (y[k0:] - y[k0 - 1])))
+        excursion_alone = float(np.max(side * (np.array(alone[k0:]) - alone[k0 - 1])))
+        assert excursion <= excursion_alone + 2e-3, (ax.name, excursion, excursion_alone)
+        assert np.all(side * (first[ax.name] - y[k0:]) > 0.05), ax.name
 
 
 def test_bad_bus_planner_input_is_refused_by_name():
     m = burning_machine()
+    with pytest.raises(ValueError, match=r"peak_grid_kW must be above the standbys' 0\.12 kW"):
+        machine_move(m, TARGETS, time=1.0, planner="eompc-bus", peak_grid_kW=0.1)
+    with pytest.raises(ValueError, match=r"starts of axis 'x': must be in \[-1\.9, 1\.9\]"):
+        machine_move(m, TARGETS, time=1.0, planner="eompc-bus", starts={"x": 2.5})
     with pytest.raises(ValueError, match="peak_grid_kW is a limit of eompc-bus's only"):
         machine_move(m, TARGETS, time=1.0, planner="eompc", peak_grid_kW=1.0)
     with pytest.raises(ValueError, match="peak_grid_kW must be in"):
         machine_move(m, TARGETS, time=1.0, planner="eompc-bus", peak_grid_kW=-1.0)
     with pytest.raises(ValueError, match="scp_iterations"):
         BusEOMPC(m, scp_iterations=0)
+
+
+def test_a_peak_it_cannot_keep_is_said():
+    m = burning_machine()
+    mv = machine_move(m, TARGETS, time=1.0, planner="eompc-bus", starts=STARTS, v0=V0,
+                      with_bound=False, peak_grid_kW=0.13)
+    assert any("joint QP failed" in w or "above the limit" in w for w in mv.warnings)
+    for name in m.names:  # the independent plans where it failed: still on time
+        err, vel = mv.at_deadline(name)
+        assert abs(err) <= 1e-3 and abs(vel) <= 1e-2
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(v0=st.floats(0.8, 2.0), c2=st.floats(0.15, 0.5), cap=st.floats(2e-4, 1.5e-3),
+       c0=st.sampled_from([0.0, 0.03]))
+def test_where_the_bus_binds_it_plans_jointly_within_every_limit(v0, c2, cap, c0):
+    base = burning_machine()
+    axes = tuple(MachineAxis(a.name, a.model, PowerModel(c0, a.power.c1, c2, a.power.c3))
+                 for a in base.axes)
+    m = Machine(axes, Bus("diode", cap), standby_kW=0.12)
+    sps, infos, _ = plan_machine(m, lambda t: (TARGETS, max(1.0 - t, 0.0)), 1.5,
+                                 starts=STARTS, v0={"x": v0, "y": 0.0})
+    assert any(i.joint and not i.reason for i in infos)
+    for ax in m.axes:
+        y = np.array([s.y for s in sps[ax.name]])
+        v = np.array([s.v for s in sps[ax.name]])
+        a = np.array([s.a for s in sps[ax.name]])
+        assert np.all(np.isfinite(y)) and np.all(np.isfinite(a))
+        assert np.max(np.abs(a)) <= ax.model.amax * (1 + 1e-9)
+        assert np.max(np.abs(v)) <= ax.model.vmax * (1 + 1e-9)
+        assert np.max(np.abs(y)) <= ax.model.ymax * (1 + 1e-9)
+        assert abs(y[99] - TARGETS[ax.name]) <= 1e-4 and abs(v[99]) <= 1e-3

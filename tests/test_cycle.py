@@ -117,7 +117,7 @@ def test_the_cycle_reference_finds_the_analytic_optimum():
     expected = cycle.move_time * np.sqrt(distance) / np.sqrt(distance).sum()
     ref = cycle_reference(machine, cycle, intervals=40, starts=2)
     assert ref.solved == 2
-    np.testing.assert_allclose(ref.durations, expected, rtol=1e-6)
+    np.testing.assert_allclose(ref.durations, expected, rtol=1e-9)  # 8e-14 here
     least = float(np.sum(12.0 * distance ** 2 / expected ** 3))
     # 40 held accelerations a move: 6.3e-4 above the continuous optimum here
     assert 0.0 <= ref.loss_kJ / least - 1.0 <= 2e-3
@@ -174,6 +174,31 @@ def test_a_cycle_time_too_short_makes_every_planner_infeasible():
     assert all(not r.feasible and "less than their earliest" in r.reason
                for r in runs.values())
     assert json.dumps({k: r.to_dict() for k, r in runs.items()}, allow_nan=False)
+
+
+def test_optimal_plans_against_the_bus_where_eompc_spills():
+    machine = Machine.load("examples/heavy_gantry.toml")
+    cycle = Cycle((Station("a", {"x": -1.2, "y": -0.4}, 0.05),
+                   Station("b", {"x": 1.2, "y": 0.4}, 0.05)), 2.0)
+    runs = compare_cycle(machine, cycle, ("equal", "optimal"))
+    best = runs["optimal"]
+    assert best.met and any("the bus binds" in w for w in best.warnings)
+    assert best.bus.grid_kJ <= runs["equal"].bus.grid_kJ
+    if any("eompc-bus's" in w for w in best.warnings):
+        assert best.bus.burnt_kJ < runs["equal"].bus.burnt_kJ
+    assert abs(best.bus.balance_residual) <= 1e-9
+
+
+def test_a_cycle_that_names_other_axes_is_refused_before_any_work():
+    machine = Machine.load(GANTRY)
+    only_x = Cycle((Station("a", {"x": 0.0}), Station("b", {"x": 1.0})), 2.0)
+    for call in (lambda: allocate(machine, only_x), lambda: compare_cycle(machine, only_x),
+                 lambda: earliest_moves(machine, only_x)):
+        with pytest.raises(ValueError, match="lacks axis y"):
+            call()
+    with pytest.raises(ValueError, match="cycle_time_s must be in"):
+        Cycle.from_dict({"cycle_time_s": 100.0, "stations": [{"at": {"x": 0.0}},
+                                                              {"at": {"x": 1.0}}]})
 
 
 def test_a_bus_that_burns_is_in_steady_state_and_balanced():

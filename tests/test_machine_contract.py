@@ -51,7 +51,8 @@ def axes(draw: st.DrawFn, name: str) -> MachineAxis:
     c3 = draw(st.floats(1e-3, 0.02))
     c1 = draw(st.floats(1e-3, 0.2))
     c2 = draw(st.floats(-1.0, 1.0)) * 1.8 * math.sqrt(c1 * c3)  # convex on every model
-    return MachineAxis(name, model, PowerModel(0.0, c1, c2, c3))
+    c0 = draw(st.sampled_from([0.0, 0.05]))
+    return MachineAxis(name, model, PowerModel(c0, c1, c2, c3))
 
 
 @st.composite

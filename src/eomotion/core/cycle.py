@@ -165,11 +165,11 @@ class Cycle:
                 stations.append(Station(str(table.get("name", f"station-{i}")), table["at"],
                                         table.get("dwell_s", 0.0)))
             except (ValueError, TypeError) as exc:
-                raise InputError(source, f": {where}: {exc}") from None
+                raise InputError(source, f": {where}: {_file_key(exc)}") from None
         try:
             return cls(tuple(stations), data["cycle_time_s"])
         except (ValueError, TypeError) as exc:
-            raise InputError(source, f": {exc}") from None
+            raise InputError(source, f": {_file_key(exc)}") from None
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Cycle:
@@ -178,4 +178,13 @@ class Cycle:
 
         data, source = read_toml(path, "cycle file")
         return cls.from_dict(data, source)
+
+
+def _file_key(exc: Exception) -> str:
+    """An error of a field, with the file's name of the field."""
+    text = str(exc)
+    for field, key in (("cycle_time", "cycle_time_s"), ("dwell", "dwell_s")):
+        if text.startswith(field + " "):
+            return key + text[len(field):]
+    return text
 

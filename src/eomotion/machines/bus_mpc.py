@@ -119,8 +119,11 @@ class BusEOMPC(LinkQP):
     blocking : Blocking or None
         Every axis' horizon family. Default ``Blocking()`` (Nmax 35).
     peak_grid_kW : float or None
-        A limit on the bus's power [kW]; None (default): the peak the independent plans
-        would draw, as planned at the move's start (a new target starts a new move).
+        A limit on the grid's power [kW], above the standbys: kept by holding the bus's
+        power below it (the capacitors can only lower the grid's share). None (default): the
+        peak the independent plans would draw, as planned at the move's start (a new target
+        starts a new move). A step whose joint QP cannot keep it falls back to the
+        independent plans (:attr:`StepInfo.reason` says so).
     scp_iterations : int
         Convex QPs per joint step, >= 1. Default :data:`SCP_ITERATIONS`.
     store_use_s : float
@@ -136,6 +139,11 @@ class BusEOMPC(LinkQP):
         self.ts = _checks.positive("ts", ts)
         self.peak_grid_kW = None if peak_grid_kW is None else _checks.positive(
             "peak_grid_kW", peak_grid_kW)
+        standby = machine.standby_kW + sum(a.power.c0 for a in machine.axes)
+        if self.peak_grid_kW is not None and self.peak_grid_kW <= standby:
+            raise InputError("peak_grid_kW", f"must be above the standbys' {standby:g} kW "
+                                             f"(the machine's and every axis' c0), got "
+                                             f"{self.peak_grid_kW:g} kW")
         self.scp_iterations = _checks.integer("scp_iterations", scp_iterations, 1, 20)
         self.store_use_s = _checks.within("store_use_s", store_use_s, 0.0, 3600.0, "s")
         self.axes = [_Axis(a.name, a.model, EOMPC(a.model, ts=ts, blocking=blocking,
@@ -237,12 +245,12 @@ class BusEOMPC(LinkQP):
         tau = blocks * self.ts
         maps = {k: self._energy_maps(k, qps[k][0]) for k in moving}
         x0 = {k: np.asarray(self.axes[k].gen.planning_state(), dtype=float) for k in moving}
-        rest = sum(self._rest_energy(k, tau) for k in range(len(self.axes)) if k not in moving)
-        fixed = self.machine.standby_kW * tau + rest
+        # every standby: the machine's and each axis' c0, moving or not (step_cost has no c0)
+        p_fixed = self.machine.standby_kW + sum(a.power.c0 for a in self.axes)
+        fixed = p_fixed * tau
         u_bar = {k: plans[k].u for k in moving}
         energies = sum(self._block_energies(maps[k], x0[k], u_bar[k]) for k in moving)
         burn, _ = self._meter(energies + fixed, tau)
-        p_fixed = self.machine.standby_kW + sum(a.power.c0 for a in self.axes)
         p_indep = p_fixed + sum(self._powers(k, maps[k], x0[k], u_bar[k]) for k in moving)
         peak = float(np.max(p_indep))
         if self._move_peak is None:
@@ -311,10 +319,6 @@ class BusEOMPC(LinkQP):
                     u[j] = float(seq[lo:hi].mean())
             out[k] = u
         return out
-
-    def _rest_energy(self, k: int, tau: np.ndarray) -> np.ndarray:
-        """A settled axis' standby over the blocks [kJ]."""
-        return self.axes[k].power.c0 * tau
 
     def _meter(self, energies: np.ndarray, tau: np.ndarray) -> tuple[float, float]:
         """Burnt energy [kJ] and peak grid power [kW] of block energies through the link."""

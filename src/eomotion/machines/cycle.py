@@ -61,6 +61,8 @@ MAX_BUS_CYCLES = 200
 """Cycles metered at most to reach the bus's steady state."""
 ARRIVAL_TOL_S = 1e-9
 """Slack on a deadline [s] (rounding of the loop's time base)."""
+_SPILL_TOL_KJ = 1e-9
+"""Spill per cycle [kJ] below which the bus does not bind."""
 
 
 @dataclass(frozen=True)
@@ -147,8 +149,16 @@ class CycleRun:
         return out
 
 
+def _checked(machine: Machine, cycle: Cycle) -> None:
+    """Both values, and every station naming every axis within its range."""
+    _checks.instance("machine", machine, Machine)
+    _checks.instance("cycle", cycle, Cycle)
+    cycle.check(machine.names, {a.name: a.model.ymax for a in machine.axes})
+
+
 def earliest_moves(machine: Machine, cycle: Cycle) -> tuple[float, ...]:
     """Each move's earliest duration: the largest of its axes' time-optimal times [s]."""
+    _checked(machine, cycle)
     out = []
     for a_st, b_st in cycle.moves():
         out.append(max(earliest_duration(ax.model, a_st.at[ax.name], b_st.at[ax.name])
@@ -202,7 +212,7 @@ def allocate(machine: Machine, cycle: Cycle, share: str = "optimal") -> Allocati
     if the cycle time does not leave every move its earliest time."""
     if share not in ("equal", "optimal"):
         raise InputError("share", f"must be 'equal' or 'optimal', got {share!r}")
-    earliest = earliest_moves(machine, cycle)
+    earliest = earliest_moves(machine, cycle)  # (checks both)
     free = cycle.move_time - sum(earliest)
     if free <= 0.0:
         raise InputError("cycle_time", f"of {cycle.cycle_time:g} s leaves the moves "
@@ -224,8 +234,9 @@ def allocate(machine: Machine, cycle: Cycle, share: str = "optimal") -> Allocati
                    bounds=[(lo, lo + free) for lo in earliest],
                    constraints=[{"type": "eq", "fun": lambda t: float(t.sum()) - cycle.move_time}],
                    options={"ftol": 1e-12, "maxiter": 500})
-    t = np.clip(res.x, earliest, None)
-    t *= cycle.move_time / t.sum()  # the constraint to rounding
+    # onto the constraints to rounding: every move at least its earliest, the sum exact
+    slack = np.maximum(res.x - np.array(earliest), 0.0)
+    t = np.array(earliest) + (slack * free / slack.sum() if slack.sum() > 0 else free / n)
     best = t if res.success and total(t) <= total(equal) else equal
     return Allocation(tuple(float(x) for x in best), earliest, total(best))
 
@@ -244,8 +255,12 @@ def _loss_curve(machine: Machine, a: Any, b: Any, earliest: float, free: float) 
         for ax in machine.axes:
             if a[ax.name] == b[ax.name]:
                 continue
-            ref = reference_optimum(ax.model, ax.power, a[ax.name], 0.0, b[ax.name], t,
-                                    dt=min(CURVE_DT, t / 20.0))
+            try:
+                ref = reference_optimum(ax.model, ax.power, a[ax.name], 0.0, b[ax.name], t,
+                                        dt=min(CURVE_DT, t / 20.0))
+            except RuntimeError:  # the QP failed at the edge of feasibility: left out
+                loss = math.inf
+                break
             loss += ref.loss_kJ
         if math.isfinite(loss) and loss > 0.0:
             ts.append(t)
@@ -270,12 +285,10 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
     overrides the durations of ``equal`` and ``optimal`` (and the slots of the others)."""
     from eomotion.machines.move import BUS_PLANNER
 
-    _checks.instance("machine", machine, Machine)
-    _checks.instance("cycle", cycle, Cycle)
+    _checked(machine, cycle)
     if not isinstance(planner, str) or planner not in CYCLE_PLANNERS:
         raise InputError("planner", f"must be one of {', '.join(CYCLE_PLANNERS)}, got "
                                     f"{planner!r}")
-    cycle.check(machine.names, {a.name: a.model.ymax for a in machine.axes})
     if allocation is None:
         try:
             allocation = allocate(machine, cycle, "optimal" if planner == "optimal"
@@ -289,27 +302,35 @@ def run_cycle(machine: Machine, cycle: Cycle, planner: str = "optimal", *,
     ends = np.round(np.cumsum([t + d for t, d in zip(durations, dwell_after, strict=True)])
                     / LOOP_DT).astype(int)
     slots = np.diff(np.concatenate(([0], ends)))
+    # each move's deadline inside its slot of whole loop steps (a dwell of 0 may round the
+    # slot a fraction of a step below the allocated duration)
+    durations = tuple(min(float(t), n * LOOP_DT) for t, n in zip(durations, slots,
+                                                                   strict=True))
     slot_run = _slots(machine, cycle, _GENERATOR[planner], durations, slots)
     bus, n_cycles = steady_bus(machine, slot_run[0])
     warnings = list(slot_run[5])
     spilled = bus.burnt_kJ if machine.bus.rectifier == "diode" else bus.returned_kJ
-    if planner == "optimal" and spilled > 0.0:
+    if planner == "optimal" and spilled > _SPILL_TOL_KJ:
         # the bus binds: every axis planned together against it, each slot from the
-        # capacitors' steady-state charge at its start
+        # capacitors' steady-state charge at its start; kept if it meets the cycle time as
+        # well (or better) and draws less
         caps = bus.cap_kJ[np.concatenate(([0], ends[:-1]))]
         aware = _slots(machine, cycle, BUS_PLANNER, durations, slots, caps)
         aware_bus, aware_cycles = steady_bus(machine, aware[0])
-        if aware_bus.grid_kJ <= bus.grid_kJ:
+        if (aware[3] or not slot_run[3]) and aware_bus.grid_kJ <= bus.grid_kJ:
             slot_run, bus, n_cycles, warnings = aware, aware_bus, aware_cycles, \
                 list(aware[5]) + [f"the bus binds (EOMPC spills {spilled:.4g} kJ per cycle): "
                                   f"the moves are eompc-bus's"]
         else:
             warnings.append(f"the bus binds (EOMPC spills {spilled:.4g} kJ per cycle), and "
-                            f"eompc-bus drew more from the grid: EOMPC's moves kept")
+                            f"eompc-bus did not do better: EOMPC's moves kept")
+    if n_cycles > MAX_BUS_CYCLES:
+        warnings.append(f"the bus did not settle in {MAX_BUS_CYCLES} cycles: its figures "
+                        f"are of the last one metered")
     energies, ys, arrivals, met, join = slot_run[:5]
     standby = sum(a.power.c0 for a in machine.axes) * energies.shape[1] * LOOP_DT
     loss = float(energies.sum()) - standby
-    return CycleRun(planner, True, met, tuple(float(t) for t in durations),
+    return CycleRun(planner, True, met, durations,
                     tuple(int(s) for s in slots), tuple(arrivals), bus, n_cycles, energies,
                     ys, join, loss, tuple(warnings))
 
@@ -361,7 +382,8 @@ def _slots(machine: Machine, cycle: Cycle, generator: str, durations: tuple[floa
 
 def steady_bus(machine: Machine, energies: np.ndarray) -> tuple[BusEnergy, int]:
     """The cycle metered from empty capacitors, again and again, until it ends where it
-    started (to 1e-12 kJ): the steady state and the cycles it took."""
+    started (to 1e-12 kJ): the steady state and the cycles it took (``MAX_BUS_CYCLES + 1``:
+    not settled, the last cycle metered)."""
     cap = 0.0
     for k in range(1, MAX_BUS_CYCLES + 1):
         bus = meter_bus(energies, LOOP_DT, machine.bus, standby_kW=machine.standby_kW,
@@ -369,13 +391,14 @@ def steady_bus(machine: Machine, energies: np.ndarray) -> tuple[BusEnergy, int]:
         if abs(bus.cap_end_kJ - bus.cap_start_kJ) <= 1e-12:
             return bus, k
         cap = min(max(bus.cap_end_kJ, 0.0), machine.bus.storage_kJ)
-    return bus, MAX_BUS_CYCLES
+    return bus, MAX_BUS_CYCLES + 1  # not settled: said by the caller
 
 
 def compare_cycle(machine: Machine, cycle: Cycle,
                   planners: tuple[str, ...] = CYCLE_PLANNERS) -> dict[str, CycleRun]:
     """Every planner's steady-state cycle, keyed by its name (the allocations computed
     once)."""
+    _checked(machine, cycle)
     unknown = [p for p in planners if p not in CYCLE_PLANNERS]
     if unknown or not planners:
         raise InputError("planners", f"must be some of {', '.join(CYCLE_PLANNERS)}, got "

@@ -134,7 +134,8 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
     (default: the deadline, or the slowest axis' time-optimal time or the synchronised
     duration, whichever is last, plus :data:`~eomotion.analysis.moves.SETTLE_MARGIN_S`);
     ``with_bound=False`` skips the lower bound (a QP per axis). ``peak_grid_kW`` is
-    ``eompc-bus``'s limit on the grid power [kW] (None: none; the other planners have none).
+    ``eompc-bus``'s limit on the grid power [kW], kept by holding the bus power below it
+    (None: its default; the other planners take none).
     """
     _checks.instance("machine", machine, Machine)
     if not isinstance(planner, str) or planner not in planners():
@@ -162,9 +163,10 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
         window = max(window, sync + SETTLE_MARGIN_S)
     if given_window is not None:
         window = _checks.within("window", given_window, time, 600.0, "s")
-    replays = (_bus_replays(machine, targets, starts, v0, time, window, cap_start_kJ,
-                            peak_grid_kW) if planner == BUS_PLANNER else {})
-    reports, traces, warnings = {}, {}, []
+    replays, bus_notes = (_bus_replays(machine, targets, starts, v0, time, window,
+                                       cap_start_kJ, peak_grid_kW)
+                          if planner == BUS_PLANNER else ({}, []))
+    reports, traces, warnings = {}, {}, list(bus_notes)
     losses: list[float | None] = []
     for a in machine.axes:
         if sync is not None:
@@ -209,6 +211,9 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
     dt = next(iter(traces.values())).dt
     bus = meter_bus(steps, dt, machine.bus, standby_kW=machine.standby_kW,
                     cap_start_kJ=cap_start_kJ)
+    if peak_grid_kW is not None and bus.peak_grid_kW > peak_grid_kW * (1 + 1e-6):
+        warnings.append(f"the grid's peak {bus.peak_grid_kW:.4g} kW is above the limit "
+                        f"{peak_grid_kW:.4g} kW")
     bound = None
     if not with_bound:
         pass
@@ -228,22 +233,34 @@ def machine_move(machine: Machine, targets: Mapping[str, float], *, time: float,
 
 def _bus_replays(machine: Machine, targets: dict[str, float], starts: dict[str, float],
                  v0: dict[str, float], time: float, window: float, cap_start_kJ: float,
-                 peak_grid_kW: float | None) -> dict[str, Any]:
-    """``eompc-bus`` over the window, each axis' share as a generator the loop replays."""
+                 peak_grid_kW: float | None) -> tuple[dict[str, Any], list[str]]:
+    """``eompc-bus`` over the window, each axis' share as a generator the loop replays, and
+    what the user should know of the run (steps whose joint QP failed)."""
     from eomotion.machines.bus_mpc import Replay, plan_machine
 
     for a in machine.axes:
         if a.power.c1 <= 0.0 and a.power.c3 <= 0.0:
             raise InputError("planner", f"eompc-bus needs c1 > 0 or c3 > 0 on every axis, "
                                         f"axis {a.name!r} has neither")
+        m = a.model
+        for arg, value, lim, unit in (("starts", starts[a.name], m.ymax, "m"),
+                                      ("targets", targets[a.name], m.ymax, "m"),
+                                      ("v0", v0[a.name], m.vmax, "m/s")):
+            if abs(value) > lim:
+                raise InputError(arg, f"of axis {a.name!r}: must be in [{-lim:g}, {lim:g}] "
+                                      f"{unit}, got {value!r}")
 
     def command(t: float) -> tuple[dict[str, float], float]:
         return targets, max(time - t, 0.0)
 
-    setpoints, _, planner = plan_machine(machine, command, window, starts=starts, v0=v0,
-                                         cap_kJ=cap_start_kJ, peak_grid_kW=peak_grid_kW)
-    return {ax.name: Replay(ax.gen, setpoints[ax.name], starts[ax.name], v0[ax.name])
-            for ax in planner.axes}
+    setpoints, infos, planner = plan_machine(machine, command, window, starts=starts,
+                                             v0=v0, cap_kJ=cap_start_kJ,
+                                             peak_grid_kW=peak_grid_kW)
+    failed = sum(1 for i in infos if i.reason.startswith("the joint QP failed"))
+    notes = [f"eompc-bus: the joint QP failed on {failed} of {len(infos)} steps (the "
+             f"independent plans there)"] if failed else []
+    return ({ax.name: Replay(ax.gen, setpoints[ax.name], starts[ax.name], v0[ax.name])
+             for ax in planner.axes}, notes)
 
 
 def _did_the_task(report: MoveReport, trace: Trace, target: float, time: float) -> bool:

@@ -178,8 +178,8 @@ class MoveReference:
         Grid energy over the window (the move and the rest after the deadline) [kJ].
     burnt_kJ : float
         Burnt (diode) or returned before the front end's loss (active) [kJ].
-    loss_kJ : float
-        The axes' energy of the move [kJ].
+    energy_kJ : float
+        The axes' net energy over the move (braking counted negative) [kJ].
     starts, solved : int
         IPOPT's starts and how many converged.
     bus_kW : ndarray, shape (intervals,)
@@ -190,7 +190,7 @@ class MoveReference:
 
     grid_kJ: float
     burnt_kJ: float
-    loss_kJ: float
+    energy_kJ: float
     starts: int
     solved: int
     bus_kW: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
@@ -272,7 +272,7 @@ def move_reference(machine: Machine, targets: dict[str, float], *, time: float,
         solved += 1
         value = float(sol.value(grid))
         if best is None or value < best[0]:
-            best = (value, float(np.sum(sol.value(b))), float(sol.value(moved)),
+            best = (value, max(0.0, float(np.sum(sol.value(b)))), float(sol.value(moved)),
                     np.asarray(sol.value(bus_energy)).ravel() / h,
                     np.asarray(sol.value(e)).ravel())
     if best is None:
