@@ -171,6 +171,13 @@ RULES: dict[str, Rule] = {
         "here the two without EOMPC",
         instead="eomotion machine cycle --machine examples/gantry.toml --cycle "
                 "examples/gantry_cycle.toml --plot cycle.png --planners time-optimal,ruckig-sync"),
+    "eomotion machine size --machine examples/gantry.toml --cycle examples/gantry_cycle.toml "
+    "--plot gantry_sizing.png": Rule(
+        "its planners' cycles are machine cycle's above (30 s); the two without EOMPC take "
+        "the same sizing code",
+        instead="eomotion machine size --machine examples/gantry.toml --cycle "
+                "examples/gantry_cycle.toml --plot gantry_sizing.png "
+                "--planners time-optimal,ruckig-sync"),
     "python bench/bus_mpc.py --out bus_mpc.json": Rule(
         "three timed runs of the move and two NLPs of four starts; one of each shows the "
         "script works",

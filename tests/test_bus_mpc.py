@@ -10,6 +10,8 @@ built so that independent EOMPCs burn. The contract over random machines is
 
 from __future__ import annotations
 
+import os
+
 import daqp
 import numpy as np
 import pytest
@@ -218,7 +220,8 @@ def test_a_peak_it_cannot_keep_is_said():
         assert abs(err) <= 1e-3 and abs(vel) <= 1e-2
 
 
-@settings(max_examples=8, deadline=None, derandomize=True,
+@settings(max_examples=40 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 4,
+          deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(v0=st.floats(0.8, 2.0), c2=st.floats(0.15, 0.5), cap=st.floats(2e-4, 1.5e-3),
        c0=st.sampled_from([0.0, 0.03]))

@@ -258,15 +258,16 @@ def _write_small(tmp_path) -> str:
 def test_machine_cycle_and_size_cli(tmp_path, capsys):
     cycle = _write_small(tmp_path)
     plot = tmp_path / "cycle.png"
+    # the two planners without EOMPC (the library's tests run the others on this cycle)
     assert main(["machine", "cycle", "--machine", GANTRY, "--cycle", cycle,
-                 "--planners", "equal,optimal", "--json", "--plot", str(plot)]) == 0
+                 "--planners", "time-optimal,ruckig-sync", "--json", "--plot",
+                 str(plot)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"equal", "optimal"} and plot.stat().st_size > 10_000
+    assert set(out) == {"time-optimal", "ruckig-sync"} and plot.stat().st_size > 10_000
     for key in ("grid_kJ", "burnt_kJ", "returned_kJ", "cap_start_kJ", "cap_end_kJ",
                 "peak_grid_kW", "peak_chopper_kW", "balance_residual"):
-        assert key in out["optimal"]["bus"]
-    assert out["optimal"]["met"] and out["optimal"]["bus"]["grid_kJ"] < \
-        out["equal"]["bus"]["grid_kJ"]
+        assert key in out["ruckig-sync"]["bus"]
+    assert out["ruckig-sync"]["met"] and len(out["ruckig-sync"]["durations_s"]) == 3
     # the plot is not overwritten without --force: one line, exit 2
     assert main(["machine", "cycle", "--machine", GANTRY, "--cycle", cycle,
                  "--plot", str(plot)]) == 2
