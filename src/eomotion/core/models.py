@@ -32,16 +32,23 @@ from typing import Any
 
 import numpy as np
 
-from eomotion.core import _checks
+from eomotion.core import _checks, _model_io
+from eomotion.core._model_checks import (
+    FREQUENCY_RANGE,
+    _check_blocks,
+    _check_controllable,
+    _check_matrices,
+    _square_pair,
+    _tuple2,
+)
 from eomotion.core._zoh import _discrete, _power, _step_cost
 from eomotion.core.errors import InputError, InputTypeError
 
-KINDS = ("rigid", "jerk_limited", "two_mass", "matrices")
+KINDS = _model_io.KINDS
 """The kinds of model, as written in a model file's ``"kind"``."""
+__all__ = ["DAMPING_RANGE", "DEFLECTION_MAX", "FREQUENCY_RANGE", "KINDS", "LOAD_SHARE_RANGE",
+           "AxisModel", "as_model"]
 
-FREQUENCY_RANGE = (2.0, 40.0)
-"""Accepted two-mass mode frequencies [Hz]: up to 0.8 of the Nyquist rate of the MPCs'
-Ts = 10 ms; every eigenvalue of a user's ``A`` is held to ``2π·40`` rad/s likewise."""
 DAMPING_RANGE = (0.0, 0.5)
 """Accepted two-mass damping ratios ζ [-]: up to where EOMPC's loss under the Table 1 power
 model stays convex at every corner (at 40 Hz with a load share of 0.5 it is not at ζ = 1,
@@ -51,43 +58,6 @@ LOAD_SHARE_RANGE = (0.05, 0.95)
 """Accepted two-mass load shares of the total mass [-]."""
 DEFLECTION_MAX = 0.1
 """Most deflection of a two-mass spring under full force, as a share of the stroke ŷ."""
-
-def _square_pair(a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` of :meth:`AxisModel.from_matrices` as float arrays, shapes (n, n) and (n,),
-    finite; else a ``ValueError`` naming the one at fault."""
-    am = np.asarray(a, dtype=float)
-    bm = np.asarray(b, dtype=float)
-    if am.ndim != 2 or am.shape[0] != am.shape[1] or am.shape[0] < 1:
-        raise InputError("a", f"must be a square matrix, got shape {am.shape}")
-    n = am.shape[0]
-    if bm.shape not in ((n,), (n, 1)):
-        raise InputError("b", f"must have shape ({n},) or ({n}, 1) to match a, "
-                              f"got {bm.shape}")
-    bm = bm.reshape(n)
-    if not (np.all(np.isfinite(am)) and np.all(np.isfinite(bm))):
-        raise InputError("a", message="a and b must hold finite numbers (no NaN or infinity)")
-    return am, bm
-
-
-def _check_controllable(am: np.ndarray, bm: np.ndarray) -> None:
-    """A ``ValueError`` unless ``(A, B)`` is controllable (its controllability matrix of full
-    rank, and finite)."""
-    n = am.shape[0]
-    with np.errstate(all="ignore"):  # a huge entry overflows here: refused below
-        ctrb = np.column_stack([np.linalg.matrix_power(am, i) @ bm for i in range(n)])
-    if not np.all(np.isfinite(ctrb)):
-        raise InputError("a", message=(
-            "a and b must be of a servo axis' scale: their controllability "
-            "matrix overflows"))
-    if np.linalg.matrix_rank(ctrb) < n:
-        raise InputError("a", message=(
-            f"(a, b) must be controllable: the controllability matrix has "
-            f"rank {np.linalg.matrix_rank(ctrb)} < {n}"))
-
-
-def _tuple2(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
-    return tuple(tuple(float(x) for x in row) for row in a)
-
 
 @dataclass(frozen=True)
 class AxisModel:
@@ -521,72 +491,19 @@ class AxisModel:
 
     def to_dict(self) -> dict:
         """The model as a JSON-able dict ``{"kind": …, parameters…}``."""
-        out: dict[str, Any] = {"kind": self.kind}
-        for name, value in self.params:
-            out[name] = [list(r) for r in value] if name == "a" else (
-                list(value) if isinstance(value, tuple) else value)
-        if "state_max" in out:  # no box: null (JSON has no infinity)
-            out["state_max"] = [None if math.isinf(x) else x for x in out["state_max"]]
-        return out
+        return _model_io.to_dict(self)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "model") -> AxisModel:
         """A model from :meth:`to_dict`'s form; ``ValueError`` naming ``source`` and the key."""
-        if not isinstance(data, dict):
-            raise InputError(source, f": expected a JSON object with a 'kind', got "
-                                     f"{type(data).__name__}")
-        kind = data.get("kind")
-        makers = {"rigid": cls.rigid, "jerk_limited": cls.jerk_limited,
-                  "two_mass": cls.two_mass, "matrices": cls.from_matrices}
-        if kind not in makers:
-            raise InputError(source, f": 'kind' must be one of {', '.join(KINDS)}, got {kind!r}")
-        args = {k: v for k, v in data.items() if k != "kind"}
-        if isinstance(args.get("state_max"), list):
-            args["state_max"] = [math.inf if x is None else x for x in args["state_max"]]
-        try:
-            return makers[kind](**args)  # type: ignore[operator]
-        except TypeError as exc:
-            raise InputError(source, f": {exc}") from None
-        except ValueError as exc:
-            raise InputError(source, f": {exc}") from None
+        makers: dict[str, Any] = {"rigid": cls.rigid, "jerk_limited": cls.jerk_limited,
+                                  "two_mass": cls.two_mass, "matrices": cls.from_matrices}
+        return _model_io.from_dict(makers, data, source)
 
     @classmethod
     def load(cls, path: Any) -> AxisModel:
         """Read a model file (JSON of :meth:`to_dict`)."""
-        import json
-
-        from eomotion.core._io import read_input_text
-
-        p = _checks.path("path", path)
-        assert p is not None
-        # only a regular file under the size cap (never a device, a FIFO or a folder)
-        text = read_input_text(p, "model file")
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError("path", message=f"model file {p} is not JSON: {exc}") from None
-        return cls.from_dict(data, source=f"model file {p}")
-
-
-def _check_matrices(model: AxisModel) -> None:
-    """The ranges of a user's model (see :meth:`AxisModel.from_matrices`)."""
-    from eomotion.core.axis import check_jerk, check_limits
-
-    acc = ("input_max" if model.acceleration is None
-           else f"state_max[{model.acceleration}]")
-    amax, _, _ = check_limits(model.amax, model.vmax, model.ymax,
-                                    (acc, f"state_max[{model.velocity}]",
-                                     f"state_max[{model.position}]"))
-    if model.acceleration is not None:
-        check_jerk(model.input_max, amax, "input_max")
-    fastest = float(np.max(np.abs(np.linalg.eigvals(model.A))))
-    top = 2.0 * math.pi * FREQUENCY_RANGE[1]
-    if fastest > top:
-        raise InputError("a", (
-            f"must have eigenvalues of at most 2π·{FREQUENCY_RANGE[1]:g} = "
-            f"{top:.4g} rad/s in size (0.8 of the MPCs' Nyquist rate at Ts = "
-            f"10 ms), got one of {fastest:.4g} rad/s"))
-
+        return _model_io.load(cls.from_dict, path)
 
 def as_model(axis: Any) -> AxisModel:
     """An :class:`AxisModel` from an ``Axis`` (the rigid model of its limits) or a model."""
@@ -599,10 +516,3 @@ def as_model(axis: Any) -> AxisModel:
     if isinstance(axis, Axis):
         return AxisModel.rigid(axis.amax, axis.vmax, axis.ymax)
     raise InputTypeError("axis", f"must be an Axis or an AxisModel, got {type(axis).__name__}")
-
-
-def _check_blocks(blocks: Any) -> np.ndarray:
-    b = np.asarray(blocks)
-    if b.ndim != 1 or b.size == 0 or not np.issubdtype(b.dtype, np.integer) or np.any(b < 1):
-        raise InputError("blocks", f"must be a non-empty sequence of integers >= 1, got {blocks!r}")
-    return b

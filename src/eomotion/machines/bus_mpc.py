@@ -190,10 +190,10 @@ class BusEOMPC(LinkQP):
         states = [np.asarray(ax.gen.planning_state(), dtype=float).copy() for ax in self.axes]
         out = {}
         spent = self.machine.standby_kW * self.ts
-        for ax, plan, x0 in zip(self.axes, plans, states, strict=True):
+        for k, (ax, plan, x0) in enumerate(zip(self.axes, plans, states, strict=True)):
             sp, _ = ax.gen.apply_plan(plan, targets[ax.name])
             u = sp.a if ax.model.is_rigid else sp.u
-            spent += self._block_energy(ax, x0, u, self.ts)
+            spent += self._block_energy(k, x0, u, self.ts)
             out[ax.name] = sp
         self.cap_kJ = self._link_after(self.cap_kJ, spent)
         self.info = info
@@ -207,16 +207,17 @@ class BusEOMPC(LinkQP):
             return cap - min(spent, cap)
         return min(store, cap - spent)
 
-    def _block_energy(self, ax: _Axis, x0: np.ndarray, u: float, tau: float) -> float:
-        """Axis ``ax``'s exact energy [kJ] of an input ``u`` held ``tau`` s from ``x0``."""
+    def _block_energy(self, k: int, x0: np.ndarray, u: float, tau: float) -> float:
+        """Axis ``k``'s exact energy [kJ] of an input ``u`` held ``tau`` s from ``x0``."""
         z = np.append(x0, u)
-        return float(z @ self._cost(ax, tau) @ z) + ax.power.c0 * tau
+        return float(z @ self._cost(k, tau) @ z) + self.axes[k].power.c0 * tau
 
-    def _cost(self, k: int | _Axis, tau: float) -> np.ndarray:
-        ax = k if isinstance(k, _Axis) else self.axes[k]
-        key = (self.axes.index(ax), round(tau, 12))
+    def _cost(self, k: int, tau: float) -> np.ndarray:
+        """Axis ``k``'s ``Q`` of a step held ``tau`` s (cached by the step)."""
+        key = (k, round(tau, 12))
         q = self._cost_cache.get(key)
         if q is None:
+            ax = self.axes[k]
             q = self._cost_cache[key] = ax.model.step_cost(ax.power, tau)
         return q
 

@@ -38,7 +38,7 @@ class LinkQP:
     _spill_weight: float
     _maps_cache: dict[tuple[int, int, bytes], tuple[np.ndarray, ...]]
 
-    def _cost(self, k: Any, tau: float) -> np.ndarray:
+    def _cost(self, k: int, tau: float) -> np.ndarray:
         raise NotImplementedError
 
     def _energy_maps(self, k: int, qp: Any) -> tuple[np.ndarray, ...]:
