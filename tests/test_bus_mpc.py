@@ -242,3 +242,16 @@ def test_where_the_bus_binds_it_plans_jointly_within_every_limit(v0, c2, cap, c0
         assert np.max(np.abs(v)) <= ax.model.vmax * (1 + 1e-9)
         assert np.max(np.abs(y)) <= ax.model.ymax * (1 + 1e-9)
         assert abs(y[99] - TARGETS[ax.name]) <= 1e-4 and abs(v[99]) <= 1e-3
+
+
+def test_the_peak_option_of_another_planner_is_refused_in_one_line(capsys):
+    from eomotion.cli import main
+
+    argv = ["machine", "move", "--machine", "examples/heavy_gantry.toml", "--to",
+            "x=0.9,y=0.4", "--time", "1.0", "--generator", "eompc", "--peak-grid-kW", "0.5"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--peak-grid-kW" in err and "Traceback" not in err
+    assert main(argv[:-3] + ["eompc-bus", "--peak-grid-kW", "0.05"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "above the standbys" in err
