@@ -6,9 +6,11 @@ an NLP of the move on the bus; the step's time.
 
 The move: x from -0.2 m at 1.5 m/s to 0.9 m, y from rest at -0.4 m to 0.4 m, deadline 1 s,
 metered over 1.5 s. Per planner the grid, burnt energy, peak grid power and stored energy at
-the end; eompc-bus without a limit and with the independent EOMPCs' measured peak as its
-limit. The reference: :func:`eomotion.machines.reference.move_reference` (IPOPT from
-``--starts`` starts, ``--intervals`` held inputs), with and without that peak limit. The
+the end; eompc-bus with its default limit (the independent plans' peak as planned at the
+move's start), with the independent EOMPCs' measured peak as its limit, and with a limit
+that cannot bind (1 MW: grid energy alone). The reference:
+:func:`eomotion.machines.reference.move_reference` (IPOPT from ``--starts`` starts,
+``--intervals`` held inputs), with and without that peak limit. The
 step: :class:`eomotion.machines.bus_mpc.BusEOMPC` stepped over the move ``--repeats`` times
 (median, p90, max; the steps that solved the joint QP apart), and over a move of
 ``examples/gantry.toml`` on which the bus does not bind.
@@ -32,6 +34,8 @@ TARGETS = {"x": 0.9, "y": 0.4}
 STARTS = {"x": -0.2, "y": -0.4}
 V0 = {"x": 1.5, "y": 0.0}
 T = 1.0
+UNLIMITED_KW = 1e3
+"""A peak limit that cannot bind: eompc-bus for grid energy alone."""
 
 
 def _row(mv) -> dict[str, float]:
@@ -76,6 +80,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     bus = machine_move(m, TARGETS, planner="eompc-bus", **kw)
     capped = machine_move(m, TARGETS, planner="eompc-bus", peak_grid_kW=ind.bus.peak_grid_kW,
                           **kw)
+    unlimited = machine_move(m, TARGETS, planner="eompc-bus", peak_grid_kW=UNLIMITED_KW, **kw)
     window = float(bus.traces["x"].t[-1])
     refs = {}
     for label, peak in (("free", None), ("capped", ind.bus.peak_grid_kW)):
@@ -86,13 +91,15 @@ def main(argv: Sequence[str] | None = None) -> None:
         refs[label] = {"grid_kJ": r.grid_kJ, "burnt_kJ": r.burnt_kJ, "energy_kJ": r.energy_kJ,
                        "solved": r.solved, "starts": r.starts,
                        "wall_s": time.perf_counter() - t0}
-    rows = {"eompc": _row(ind), "eompc-bus": _row(bus), "eompc-bus-capped": _row(capped)}
+    rows = {"eompc": _row(ind), "eompc-bus": _row(bus), "eompc-bus-capped": _row(capped),
+            "eompc-bus-unlimited": _row(unlimited)}
     ratios = {
         "burnt_capped_over_independent": capped.bus.burnt_kJ / ind.bus.burnt_kJ,
         "grid_capped_over_independent": capped.bus.grid_kJ / ind.bus.grid_kJ,
         "peak_capped_over_independent": capped.bus.peak_grid_kW / ind.bus.peak_grid_kW,
         "grid_capped_over_reference": capped.bus.grid_kJ / refs["capped"]["grid_kJ"],
-        "grid_free_over_reference": bus.bus.grid_kJ / refs["free"]["grid_kJ"],
+        "grid_unlimited_over_reference": unlimited.bus.grid_kJ / refs["free"]["grid_kJ"],
+        "grid_default_over_reference": bus.bus.grid_kJ / refs["capped"]["grid_kJ"],
         "gap_closed": (ind.bus.grid_kJ - capped.bus.grid_kJ)
         / (ind.bus.grid_kJ - refs["capped"]["grid_kJ"])}
     binding = _step_times(m, TARGETS, STARTS, V0, run.args.repeats)
@@ -111,14 +118,15 @@ def main(argv: Sequence[str] | None = None) -> None:
           f"y {STARTS['y']} -> {TARGETS['y']} m, deadline {T} s; link "
           f"{m.bus.storage_kJ:.3g} kJ")
     for name, r in rows.items():
-        print(f"  {name:<17} grid {r['grid_kJ']:.4f} kJ, burnt {r['burnt_kJ']:.4f}, peak grid "
+        print(f"  {name:<19} grid {r['grid_kJ']:.4f} kJ, burnt {r['burnt_kJ']:.4f}, peak grid "
               f"{r['peak_grid_kW']:.3f} kW, stored at the end {r['cap_end_kJ']:.4f}")
     for label, r in refs.items():
         print(f"  NLP ({label:<6})     grid {r['grid_kJ']:.4f} kJ, burnt {r['burnt_kJ']:.4f} "
               f"({r['solved']} of {r['starts']} starts, {r['wall_s']:.1f} s)")
     print("  capped eompc-bus / independent: burnt {burnt_capped_over_independent:.3f}, grid "
           "{grid_capped_over_independent:.3f}, peak {peak_capped_over_independent:.4f}; / "
-          "NLP {grid_capped_over_reference:.3f} (free: {grid_free_over_reference:.3f}); "
+          "capped NLP {grid_capped_over_reference:.3f}; unlimited / free NLP "
+          "{grid_unlimited_over_reference:.4f}; "
           "share of the gap closed {gap_closed:.3f}".format(**ratios))
     for label, s in (("binding", binding), ("not binding", free)):
         print(f"  step ({label}): median {s['median_ms']:.3f} ms, p90 {s['p90_ms']:.3f}, max "

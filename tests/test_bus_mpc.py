@@ -22,7 +22,7 @@ from eomotion.core.machine import Bus, Machine, MachineAxis
 from eomotion.core.models import AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators import EOMPC
-from eomotion.machines.bus_mpc import BusEOMPC, plan_machine
+from eomotion.machines.bus_mpc import BUS_BLOCKING, BusEOMPC, plan_machine
 from eomotion.machines.move import machine_move
 from eomotion.machines.reference import move_reference
 
@@ -99,23 +99,28 @@ def test_block_energies_of_the_rigid_axis_are_the_closed_form():
     np.testing.assert_allclose(blocks, closed, rtol=1e-10, atol=1e-14)
 
 
-@pytest.mark.parametrize("bus", [Bus.ideal(), Bus("diode", 1.0)], ids=["ideal", "1 F"])
-def test_where_the_bus_cannot_bind_it_is_independent_eompcs(bus):
-    m = Machine(burning_machine().axes, bus, standby_kW=0.12)
-    ind = machine_move(m, TARGETS, time=1.0, planner="eompc", starts=STARTS, v0=V0,
-                       with_bound=False)
-    aware = machine_move(m, TARGETS, time=1.0, planner="eompc-bus", starts=STARTS, v0=V0,
-                         with_bound=False)
-    for name in m.names:
-        np.testing.assert_array_equal(aware.traces[name].y, ind.traces[name].y)
-    assert aware.bus.grid_kJ == ind.bus.grid_kJ
+@pytest.mark.parametrize(("bus", "standby"), [(Bus.ideal(), 0.12), (Bus("diode", 1.0), 2.0)],
+                         ids=["ideal", "1 F"])
+def test_where_the_bus_cannot_bind_it_is_independent_eompcs(bus, standby):
+    # an ideal bus wastes nothing; on 1 F (147 kJ) nothing spills, and a 2 kW standby uses
+    # all the braking (< 0.7 kJ) within the 0.5 s after the move
+    m = Machine(burning_machine().axes, bus, standby_kW=standby)
+    v0 = V0
+    command = lambda t: (TARGETS, max(1.0 - t, 0.0))  # noqa: E731
+    got, infos, _ = plan_machine(m, command, 1.5, starts=STARTS, v0=v0)
+    assert not any(i.joint for i in infos)
+    for ax in m.axes:
+        alone = EOMPC(ax.model, power=ax.power, blocking=BUS_BLOCKING)
+        alone.reset(STARTS[ax.name], v0[ax.name])
+        want = [alone.step(TARGETS[ax.name], max(1.0 - 0.01 * k, 0.0)) for k in range(150)]
+        assert got[ax.name] == want
 
 
 def test_it_burns_a_fraction_and_draws_less_at_no_higher_peak(burning):
     _, ind, bus = burning
     assert ind.bus.burnt_kJ > 0.15  # the case: independent EOMPCs burn
-    assert bus.bus.burnt_kJ <= 0.2 * ind.bus.burnt_kJ  # 0.07x here
-    assert bus.bus.grid_kJ <= 0.5 * ind.bus.grid_kJ  # 0.073 against 0.227 kJ here
+    assert bus.bus.burnt_kJ <= 1e-3 * ind.bus.burnt_kJ  # nothing here
+    assert bus.bus.grid_kJ <= 0.35 * ind.bus.grid_kJ  # 0.066 against 0.227 kJ here
     assert bus.bus.peak_grid_kW <= ind.bus.peak_grid_kW * (1 + 1e-6)
     for name in ("x", "y"):
         err, vel = bus.at_deadline(name)
@@ -130,16 +135,26 @@ def test_the_nlp_of_the_move_is_below_it_and_not_far(burning):
                          intervals=100, starts=2, peak_grid_kW=ind.bus.peak_grid_kW)
     assert ref.solved == 2
     # the NLP (a finer parametrisation, its own optimiser) is the better plan, and eompc-bus
-    # closes 91 % of the independent EOMPCs' gap to it (0.0726 against 0.0592 and 0.227 kJ)
+    # closes 98 % of the independent EOMPCs' gap to it (0.0663 against 0.0637 and 0.227 kJ)
     assert ref.grid_kJ <= bus.bus.grid_kJ
     closed = (ind.bus.grid_kJ - bus.bus.grid_kJ) / (ind.bus.grid_kJ - ref.grid_kJ)
-    assert closed >= 0.85
+    assert closed >= 0.95
 
 
-@pytest.mark.xfail(strict=True, reason="issue 21's target: within 2 % of the NLP; 23 % above "
-                                       "it today (a local optimum of the SCP, see "
-                                       "docs/machines.md)")
-def test_the_issues_two_per_cent_of_the_nlp(burning):
+def test_for_grid_energy_alone_it_is_within_two_per_cent_of_the_nlp(burning):
+    m, _, _ = burning
+    free = machine_move(m, TARGETS, time=1.0, planner="eompc-bus", starts=STARTS, v0=V0,
+                        with_bound=False, peak_grid_kW=1e3)  # a limit that cannot bind
+    ref = move_reference(m, TARGETS, time=1.0, window=float(free.traces["x"].t[-1]),
+                         starts_at=STARTS, v0=V0, intervals=100, starts=2)
+    assert ref.grid_kJ <= free.bus.grid_kJ <= 1.02 * ref.grid_kJ  # 0.5 % above here
+    assert free.bus.burnt_kJ <= 1e-6
+
+
+@pytest.mark.xfail(strict=True, reason="issue 21's target at the independent EOMPCs' peak: "
+                                       "within 2 % of the NLP with that limit; 6 % above it "
+                                       "today (docs/machines.md)")
+def test_the_issues_two_per_cent_of_the_nlp_at_their_peak(burning):
     m, ind, bus = burning
     ref = move_reference(m, TARGETS, time=1.0, window=float(bus.traces["x"].t[-1]),
                          starts_at=STARTS, v0=V0, intervals=100, starts=2,

@@ -193,18 +193,24 @@ def test_paper_fixed_blocking_searches_block_ends():
     assert m.limits_ok and m.error_at_deadline_m <= 1e-3
 
 
-@given(st.integers(2, 400), st.integers(5, 60), st.integers(1, 20), st.floats(0.8, 1.3))
-def test_aligned_blocking_sums_exactly(k, n_max, fine, growth):
-    blk = Blocking(n_max=n_max, fine=min(fine, n_max - 1), growth=growth, k_max=max(k, 2))
+@given(st.integers(2, 400), st.integers(5, 60), st.integers(1, 20), st.floats(0.8, 1.3),
+       st.integers(0, 20))
+def test_aligned_blocking_sums_exactly(k, n_max, fine, growth, fine_end):
+    fine = min(fine, n_max - 1)
+    blk = Blocking(n_max=n_max, fine=fine, growth=growth, k_max=max(k, 2),
+                   fine_end=min(fine_end, n_max - fine - 1))
     b = blk.aligned(k)
     assert b.sum() == k and b.size <= n_max and b.min() >= 1
     if k > n_max:
         assert np.all(b[:blk.fine] == 1)
+        assert np.all(b[b.size - blk.fine_end:] == 1)
 
 
 @pytest.mark.parametrize("kw,match", [({"n_max": 1}, "n_max"), ({"fine": 0}, "fine"),
                                       ({"fine": 35}, "fine"), ({"growth": 5.0}, "growth"),
-                                      ({"fixed": (1, 0, 2)}, "fixed"), ({"k_max": 1}, "k_max")])
+                                      ({"fixed": (1, 0, 2)}, "fixed"), ({"k_max": 1}, "k_max"),
+                                      ({"fine_end": 30}, "fine_end"),
+                                      ({"fine_end": -1}, "fine_end")])
 def test_blocking_rejects_bad_settings(kw, match):
     with pytest.raises(ValueError, match=match):
         Blocking(**kw)

@@ -66,7 +66,9 @@ def _with_n_max(spec: GeneratorSpec, gen: Any, n_max: object) -> Any:
     b = gen.blocking
     if b.fixed is not None:
         raise InputError("n_max", ": the generator has a fixed blocking; give its blocks instead")
-    blocking = dataclasses.replace(b, n_max=n_max, fine=min(b.fine, n_max - 1))
+    fine = min(b.fine, n_max - 1)
+    blocking = dataclasses.replace(b, n_max=n_max, fine=fine,
+                                   fine_end=min(b.fine_end, n_max - fine - 1))
     return spec.replace(blocking=blocking).build()
 
 

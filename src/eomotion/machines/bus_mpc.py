@@ -31,24 +31,32 @@ convex in ``u``: their ``c2·u·v`` part (over a block: the change of the axis' 
 **The method: sequential convex programming, one real-time iteration per step.** ``E_ik``
 and ``P_i`` are linearised and the QP solved by DAQP. At a move's first joint step the
 linearisation starts at the axes' independent EOMPC plans (which the step has solved
-anyway) and is redone at each solution, :data:`SCP_ITERATIONS` QPs at most; at the next
-steps it starts at the last joint plan moved on by a step, one QP (the move's later steps
-refine it). A QP whose solution's exact power crosses ``P̂`` is solved again with the limit
-lowered by the excess. Each QP is convex; at a fixed point the linearisation is exact at the
-solution, which then satisfies the first-order conditions of the problem itself — a local
-optimum: the problem is not convex, and the multi-start NLP of
+anyway) and is redone at each accepted point, :data:`SCP_ITERATIONS` QPs at most; at the
+next steps it starts at the last joint plan moved on by a step, one QP (the move's later
+steps refine it). A QP's solution is accepted only if it lowers the exact merit — the grid
+energy of the horizon metered block by block through the link (the capacitors first, what
+they cannot hold spilled, the standby after the horizon drawing on what is left), with
+``P̂`` kept by the exact powers; else half, a quarter, an eighth of the step toward it; else
+the SCP stops (a fixed point). A solution whose exact power crosses ``P̂`` is solved again
+from there with the limit lowered by the excess. The plan applied is the best the step
+found: the independent plans, the last joint plan one step on (if it is still a plan of
+every axis) or an accepted SCP point. Each QP is convex; at a fixed point the linearisation
+is exact at the solution, which then satisfies the first-order conditions of the problem
+itself — a local optimum: the problem is not convex, and the multi-start NLP of
 :func:`eomotion.machines.reference.move_reference` is its check. What keeps it cheap and safe:
 
-- where the independent plans, metered through the link exactly (the capacitors first, as
-  the link does), spill nothing and keep ``P̂``, they are optimal for the problem above —
-  nothing has less loss, and they add no spill — and are applied as they are: the joint QP
-  is solved only where the bus binds;
+- where the independent plans, metered through the link exactly, waste nothing — spill
+  nothing, leave no more charge at the horizon's end than the standby uses after it — and
+  keep ``P̂``, they are optimal for the problem above (nothing has less loss, and the grid's
+  energy is the loss and the waste, up to constants) and are applied as they are: the joint
+  QP is solved only where the bus binds;
+- the horizons are :data:`BUS_BLOCKING`'s: EOMPC's, with one-sample blocks at the end too,
+  where a move's braking meets the link;
 - the QP holds an axis' rows that bind or nearly bind at the linearisation point, and adds
   any other it finds crossed and solves again (the result is that of the whole QP); DAQP
   starts from the last QP's active set, mapped onto this one by the time of each row;
 - the joint solution keeps every axis' own QP constraints, and each axis applies its first
-  input through its own EOMPC (made admissible there, as every EOMPC input is). A joint QP
-  that fails leaves the independent plans in place.
+  input through its own EOMPC (made admissible there, as every EOMPC input is).
 
 The link's stored energy the planner starts each step from is its own estimate: the exact
 energy of the steps it applied, through the link (the loop's plants follow the reference; a
@@ -72,11 +80,20 @@ from eomotion.generators.mpc.blocking import Blocking, Plan
 from eomotion.generators.mpc.two_layer import EOMPC
 from eomotion.machines.bus_qp import LinkQP
 
-SCP_ITERATIONS = 3
+SCP_ITERATIONS = 10
 """Convex QPs a joint step solves at most (each re-linearised at the last one's solution)."""
 _RTI_ROUNDS = 1
 """Convex QPs a step solves when it can start from the last step's joint plan (a real-time
 iteration: the move's later steps refine it), unless the peak needs more."""
+BUS_BLOCKING = Blocking(fine_end=5)
+"""The horizons of ``eompc-bus``: EOMPC's (Nmax 35, five one-sample blocks first, then
+growing) with the last five blocks one sample each, where a move's final braking meets the
+link (on ``examples/heavy_gantry.toml`` without a peak limit: 11.7 % above the NLP with
+EOMPC's own blocking, 1.1 % with this one; docs/machines.md)."""
+_LINE_SEARCH = (1.0, 0.5, 0.25, 0.125)
+"""Shares of the step toward a joint QP's solution tried, largest first."""
+_ROW_TOL = 1e-7
+"""How far a shifted plan may cross an axis' row [its unit] and still count as a plan."""
 _BURN_TOL_KJ = 1e-9
 """Burn [kJ] below which the independent plans count as burning nothing."""
 
@@ -117,7 +134,8 @@ class BusEOMPC(LinkQP):
     ts : float
         The MPC's period [s]. Default 0.01.
     blocking : Blocking or None
-        Every axis' horizon family. Default ``Blocking()`` (Nmax 35).
+        Every axis' horizon family. Default :data:`BUS_BLOCKING` (Nmax 35, its last five
+        blocks one sample each: a move's final braking is where the link binds).
     peak_grid_kW : float or None
         A limit on the grid's power [kW], above the standbys: kept by holding the bus's
         power below it (the capacitors can only lower the grid's share). None (default): the
@@ -146,6 +164,8 @@ class BusEOMPC(LinkQP):
                                              f"{self.peak_grid_kW:g} kW")
         self.scp_iterations = _checks.integer("scp_iterations", scp_iterations, 1, 20)
         self.store_use_s = _checks.within("store_use_s", store_use_s, 0.0, 3600.0, "s")
+        blocking = BUS_BLOCKING if blocking is None else _checks.instance(
+            "blocking", blocking, Blocking)
         self.axes = [_Axis(a.name, a.model, EOMPC(a.model, ts=ts, blocking=blocking,
                                                    power=a.power), a.power)
                      for a in machine.axes]
@@ -251,7 +271,7 @@ class BusEOMPC(LinkQP):
         fixed = p_fixed * tau
         u_bar = {k: plans[k].u for k in moving}
         energies = sum(self._block_energies(maps[k], x0[k], u_bar[k]) for k in moving)
-        burn, _ = self._meter(energies + fixed, tau)
+        burn, _, left = self._meter(energies + fixed, tau)
         p_indep = p_fixed + sum(self._powers(k, maps[k], x0[k], u_bar[k]) for k in moving)
         peak = float(np.max(p_indep))
         if self._move_peak is None:
@@ -260,36 +280,61 @@ class BusEOMPC(LinkQP):
         limit = self._move_peak if self.peak_grid_kW is None else self.peak_grid_kW
         # the default limit bounds a joint plan; only a given one makes a step joint
         over = self.peak_grid_kW is not None and peak > limit * (1 + 1e-9)
-        if self._spill_weight * burn <= _BURN_TOL_KJ and not over:
+        # what the independent plans waste: the spill, and the charge left beyond what the
+        # standby uses after the horizon
+        waste = self._spill_weight * burn + max(0.0, left - p_fixed * self.store_use_s)
+        if waste <= _BURN_TOL_KJ and not over:
             self._last_joint = None
             return plans
         # the joint plan's bus power stays below the move's independent peak (and the limit)
         info.joint = True
-        best = None
-        aim = limit  # lowered by what the linearisation let the exact power exceed
+
+        def score(u: dict[int, np.ndarray]) -> tuple[tuple[float, float], float]:
+            """A plan's exact peak excess and grid value (the merit the SCP descends)."""
+            en = fixed + sum(self._block_energies(maps[k], x0[k], u[k]) for k in moving)
+            power = p_fixed + sum(self._powers(k, maps[k], x0[k], u[k]) for k in moving)
+            excess = max(0.0, float(np.max(power)) - limit)
+            return (excess if excess > limit * 1e-9 else 0.0,
+                    self._grid_value(en, tau, p_fixed)), excess
+
+        # the plan kept so far: the independent plans, or the last joint plan one step on
+        # if it is still a plan of every axis and better
+        best, (best_score, best_excess) = u_bar, score(u_bar)
         shifted = self._shifted(moving, plans)
         rounds = self.scp_iterations
         if shifted is not None:  # the last joint plan, one step on: one QP is enough
             u_bar, rounds = shifted, _RTI_ROUNDS
+            if self._feasible(qps, moving, shifted):
+                got = score(shifted)
+                if got[0] < best_score:
+                    best, (best_score, best_excess) = shifted, got
+        aim = limit
         for it in range(self.scp_iterations):
-            if it >= rounds and best is not None:
-                exact = p_fixed + sum(self._powers(k, maps[k], x0[k], best[k])
-                                      for k in moving)
-                if float(np.max(exact)) <= limit * (1 + 1e-9):
-                    break
+            if it >= rounds and best_excess <= limit * 1e-9:
+                break
             u_new = self._joint_qp(moving, qps, maps, x0, u_bar, fixed, tau,
                                    max(aim, 1e-6), p_fixed)
             info.qps += 1
             if u_new is None:
+                info.reason = "a joint QP failed: the best plan before it"
                 break
-            u_bar = u_new
-            best = u_new
-            exact = p_fixed + sum(self._powers(k, maps[k], x0[k], u_new[k]) for k in moving)
-            aim -= max(0.0, float(np.max(exact)) - limit)
-        if best is None:
-            info.reason = "the joint QP failed: independent plans"
-            self._last_joint = None
-            return plans
+            new_score, new_excess = score(u_new)
+            aim = limit - new_excess  # what the linearisation let the exact power exceed
+            # a step toward the QP's solution that lowers the exact merit (the linearisation
+            # is exact only at u_bar): the whole step, else halves of it
+            for alpha in _LINE_SEARCH:
+                cand = u_new if alpha == 1.0 else {
+                    k: best[k] + alpha * (u_new[k] - best[k]) for k in moving}
+                got = (new_score, new_excess) if alpha == 1.0 else score(cand)
+                if got[0] < best_score:
+                    break
+            else:
+                if new_excess > 0.0:
+                    u_bar = u_new  # over the peak: again from there, the limit lowered
+                    continue
+                break  # no descent: a fixed point of the merit
+            best, (best_score, best_excess) = cand, got
+            u_bar = cand
         self._last_joint = {k: (self._clock, np.repeat(best[k], blocks)) for k in moving}
         energies = sum(self._block_energies(maps[k], x0[k], best[k]) for k in moving)
         info.burn_planned_kJ = self._meter(energies + fixed, tau)[0]
@@ -321,8 +366,38 @@ class BusEOMPC(LinkQP):
             out[k] = u
         return out
 
-    def _meter(self, energies: np.ndarray, tau: np.ndarray) -> tuple[float, float]:
-        """Burnt energy [kJ] and peak grid power [kW] of block energies through the link."""
+    def _feasible(self, qps: list[Any], moving: list[int], u: dict[int, np.ndarray]) -> bool:
+        """Whether ``u`` keeps every moving axis' own QP rows and input bounds."""
+        for k in moving:
+            pr = qps[k][1]
+            w = u[k] / pr.umax
+            if np.any(np.abs(w) > 1.0 + _ROW_TOL):
+                return False
+            r = pr.a @ w
+            if np.any(r < pr.lo - _ROW_TOL) or np.any(r > pr.hi + _ROW_TOL):
+                return False
+        return True
+
+    def _grid_value(self, energies: np.ndarray, tau: np.ndarray, p_fixed: float) -> float:
+        """What the grid gives for block energies [kJ] through the link (the capacitors
+        first; what they cannot hold burnt, or returned ``× η``), the standby drawing on what
+        is left for :attr:`store_use_s` after the horizon."""
+        cap, store, grid, spill = self.cap_kJ, self.machine.bus.storage_kJ, 0.0, 0.0
+        for e in energies:
+            if e >= 0.0:
+                take = min(e, cap)
+                cap -= take
+                grid += e - take
+            else:
+                put = min(-e, store - cap)
+                cap += put
+                spill += -e - put
+        return grid - (1.0 - self._spill_weight) * spill + max(
+            0.0, p_fixed * self.store_use_s - cap)
+
+    def _meter(self, energies: np.ndarray, tau: np.ndarray) -> tuple[float, float, float]:
+        """Burnt energy [kJ], peak grid power [kW] and the charge left [kJ] of block energies
+        through the link."""
         cap, store, burn, peak = self.cap_kJ, self.machine.bus.storage_kJ, 0.0, 0.0
         for e, t in zip(energies, tau, strict=True):
             if e >= 0.0:
@@ -333,7 +408,7 @@ class BusEOMPC(LinkQP):
                 put = min(-e, store - cap)
                 cap += put
                 burn += -e - put
-        return burn, peak
+        return burn, peak, cap
 
 
 def plan_machine(machine: Machine, command: Any, duration: float, *,

@@ -98,7 +98,7 @@ class LinkQP:
                   x0: dict[int, np.ndarray], u_bar: dict[int, np.ndarray],
                   fixed: np.ndarray, tau: np.ndarray, peak_kW: float, p_fixed: float
                   ) -> dict[int, np.ndarray] | None:
-        """One convex QP of the joint problem, ``E_ik`` linearised at ``u_bar``."""
+        """One convex QP of the joint problem, ``E_ik`` and ``P_i`` linearised at ``u_bar``."""
         import daqp
 
         m = tau.size

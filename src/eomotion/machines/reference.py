@@ -84,7 +84,7 @@ def cycle_reference(machine: Machine, cycle: Cycle, *, intervals: int = 40, star
     for ax in machine.axes:
         for i, (a_st, b_st) in enumerate(moves):
             y0, y1 = a_st.at[ax.name], b_st.at[ax.name]
-            per, made = _axis_nlp(opti, ax, durations[i] / n_int, y0, 0.0, y1, n_int)
+            per, made, _ = _axis_nlp(opti, ax, durations[i] / n_int, y0, 0.0, y1, n_int)
             energy += ca.sum1(per)
             guesses += [(var, (what, y0, y1, i)) for var, what in made]
     standby_kW = machine.standby_kW + sum(a.power.c0 for a in machine.axes)
@@ -123,13 +123,14 @@ def cycle_reference(machine: Machine, cycle: Cycle, *, intervals: int = 40, star
 
 
 def _axis_nlp(opti: Any, ax: Any, h: Any, y0: float, v0: float, y1: float, n: int
-              ) -> tuple[Any, list[tuple[Any, str]]]:
+              ) -> tuple[Any, list[tuple[Any, str]], list[Any]]:
     """One axis' move in the NLP: ``n`` intervals of ``h`` from ``(y0, v0)`` (at zero
     acceleration) to rest at ``y1``, its limits at every node (and the velocity of the
     jerk-limited axis at the quadrature points), exact dynamics of the held input (the
     acceleration; the jerk-limited axis' jerk). Returns each interval's energy by 3-point
-    Gauss–Legendre quadrature (exact: the integrands are polynomials of degree <= 4) and the
-    variables with their kinds (``y``, ``v``, ``u``; ``a``, ``j``) for the starting guess."""
+    Gauss–Legendre quadrature (exact: the integrands are polynomials of degree <= 4), the
+    variables with their kinds (``y``, ``v``, ``u``; ``a``, ``j``) for the starting guess, and
+    each interval's power [kW] at its start, its quadrature points and its end."""
     m, p = ax.model, ax.power
     jerk = m.kind == "jerk_limited"
     y = opti.variable(n + 1)
@@ -158,14 +159,18 @@ def _axis_nlp(opti: Any, ax: Any, h: Any, y0: float, v0: float, y1: float, n: in
     opti.subject_to(v[1:] == vk + a0 * h + jj * h ** 2 / 2)
     opti.subject_to(y[1:] == yk + vk * h + a0 * h ** 2 / 2 + jj * h ** 3 / 6)
     per: Any = 0
-    for node, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True):
+    powers = []
+    for node, w in ((0.0, 0.0), *zip(_GL_NODES, _GL_WEIGHTS, strict=True), (1.0, 0.0)):
         s = node * h
         vs = vk + a0 * s + jj * s ** 2 / 2
         as_ = a0 + jj * s
-        if jerk:
+        if jerk and w:
             opti.subject_to(opti.bounded(-m.vmax, vs, m.vmax))
-        per = per + w * h * (p.c1 * vs ** 2 + p.c2 * as_ * vs + p.c3 * as_ ** 2)
-    return per, made
+        power = p.c1 * vs ** 2 + p.c2 * as_ * vs + p.c3 * as_ ** 2
+        powers.append(power)
+        if w:
+            per = per + w * h * power
+    return per, made, powers
 
 
 @dataclass(frozen=True)
@@ -209,7 +214,10 @@ def move_reference(machine: Machine, targets: dict[str, float], *, time: float,
     capacitors within ``[0, E_max]`` — over ``intervals`` held inputs per axis (the
     jerk-limited axis: held jerks from a glide start), exact Gauss–Legendre energies, solved
     by IPOPT from ``starts`` starts (the first a smooth cubic, the others it perturbed at
-    random); the best is returned. ``peak_grid_kW`` limits the grid power of an interval."""
+    random); the best is returned. ``peak_grid_kW`` limits the bus's power at every
+    interval's start, quadrature points and end, as ``eompc-bus`` keeps a peak limit (a bound
+    on the grid's power: the capacitors can only lower its share; without it the NLP could
+    charge the capacitors from the grid ahead of a peak, which a diode rectifier cannot)."""
     import casadi as ca
 
     _checks.instance("machine", machine, Machine)
@@ -222,14 +230,16 @@ def move_reference(machine: Machine, targets: dict[str, float], *, time: float,
     h = time / n_int
     opti = ca.Opti()
     energy: Any = [0] * n_int
+    power: Any = 0  # the bus's power at each interval's start, quadrature points, end
     guesses: list[tuple[Any, str, float, float, float]] = []
     for ax in machine.axes:
         if ax.model.kind not in ("rigid", "jerk_limited"):
             raise InputError("machine", f": the move reference plans rigid and jerk-limited "
                                         f"axes, got axis {ax.name!r} of kind {ax.model.kind}")
         y0, s0, y1 = starts_at.get(ax.name, 0.0), v0.get(ax.name, 0.0), targets[ax.name]
-        per, made = _axis_nlp(opti, ax, h, y0, s0, y1, n_int)
+        per, made, powers = _axis_nlp(opti, ax, h, y0, s0, y1, n_int)
         energy = [energy[k] + per[k] for k in range(n_int)]
+        power = power + ca.vertcat(*powers)
         guesses += [(var, what, y0, y1, s0) for var, what in made]
     p_fixed = machine.standby_kW + sum(a.power.c0 for a in machine.axes)
     e = opti.variable(n_int + 1)
@@ -239,8 +249,9 @@ def move_reference(machine: Machine, targets: dict[str, float], *, time: float,
     opti.subject_to(opti.bounded(0.0, e, bus.storage_kJ))
     for k in range(n_int):
         opti.subject_to(e[k + 1] == e[k] - energy[k] - p_fixed * h + g[k] - b[k])
-    if peak_grid_kW is not None:
-        opti.subject_to(g <= peak_grid_kW * h)
+    if peak_grid_kW is not None:  # as eompc-bus keeps it: the bus's power, which bounds
+        opti.subject_to(g <= peak_grid_kW * h)  # the grid's (the capacitors only lower it)
+        opti.subject_to(power + p_fixed <= peak_grid_kW)
     rest = p_fixed * (window - time)
     g_post = opti.variable()  # after the deadline: the standby, from the capacitors first
     opti.subject_to([g_post >= 0, g_post >= rest - e[n_int]])

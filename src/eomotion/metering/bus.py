@@ -11,11 +11,12 @@ conserved per step, so over any run
     grid − burnt − returned/η − (E_cap,end − E_cap,start) = Σ e_k = ∫ P_bus dt
 
 up to rounding: :attr:`BusEnergy.balance_residual` is that difference relative to the
-largest of the terms. Each step conserves energy by construction, so the residual measures
-rounding only; the tests hold the flows against an independent recurrence on the link's
-voltage and against hand-made sequences. The per-step energies are the exact ones of each
-axis' held steps (a trace's ``energy`` differences), netted over the step: within one 1 ms
-step a drawing and a braking axis share their energy before it reaches the capacitors.
+largest of the terms and of the capacitors' stored energy. Each step conserves energy by
+construction, so the residual measures rounding only; the tests hold the flows against an
+independent recurrence on the link's voltage and against hand-made sequences. The per-step
+energies are the exact ones of each axis' held steps (a trace's ``energy`` differences),
+netted over the step: within one 1 ms step a drawing and a braking axis share their energy
+before it reaches the capacitors.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class BusEnergy:
         Mean power of each step the bus took (axes and standby; negative: braking), drew
         from the grid, burnt in the chopper and returned to the grid (after η).
     balance_residual : float
-        ``(grid − burnt − returned/η − ΔE_cap − bus) / max(|terms|, 1e-12)``.
+        ``(grid − burnt − returned/η − ΔE_cap − bus) / max(|terms|, max E_cap, 1e-12)``.
     """
 
     grid_kJ: float
@@ -138,7 +139,9 @@ def meter_bus(step_energies: Any, dt: float, bus: Bus, *, standby_kW: float = 0.
     d_cap = cap - cap_kJ[0]
     lost = returned / bus.efficiency if active else burnt
     residual = grid_kJ - lost - d_cap - bus_kJ
-    scale = max(abs(grid_kJ), abs(lost), abs(d_cap), abs(bus_kJ), 1e-12)
+    # the capacitors' level too: a tiny flow into a full link rounds at the level's scale
+    scale = max(abs(grid_kJ), abs(lost), abs(d_cap), abs(bus_kJ), float(np.max(cap_kJ)),
+                1e-12)
     return BusEnergy(grid_kJ, burnt, returned, bus_kJ, float(cap_kJ[0]), float(cap),
                      cap_kJ, net / dt, grid / dt, (np.zeros(n) if active else spill / dt),
                      (spill * bus.efficiency / dt if active else np.zeros(n)),

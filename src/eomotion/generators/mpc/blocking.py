@@ -37,6 +37,9 @@ class Blocking:
         aligned candidates tie).
     growth : float
         Aligned blocking: ratio of successive block lengths after the fine ones (1 = equal).
+    fine_end : int
+        Aligned blocking: trailing one-sample blocks, the last ones before the horizon's end
+        (where a move brakes). Default 0; ``fine + fine_end < n_max``.
     k_max : int
         Aligned blocking: longest settling time [samples]. Default 200 (2 s at 10 ms).
     fixed : tuple of int or None
@@ -52,6 +55,7 @@ class Blocking:
     k_max: int = 200
     fixed: tuple[int, ...] | None = None
     n_min: int = 2
+    fine_end: int = 0
 
     def __post_init__(self) -> None:
         if self.fixed is not None:
@@ -68,6 +72,10 @@ class Blocking:
             raise _checks.InputError("fine", (
                 f"must be an integer in [1, n_max - 1 = {self.n_max - 1}], "
                 f"got {self.fine!r}"))
+        if not isinstance(self.fine_end, int) or not 0 <= self.fine_end < self.n_max - self.fine:
+            raise _checks.InputError("fine_end", (
+                f"must be an integer in [0, n_max - fine - 1 = {self.n_max - self.fine - 1}], "
+                f"got {self.fine_end!r}"))
         if not 0.5 <= _checks.finite("growth", self.growth) <= 2.0:
             raise _checks.InputError("growth", f"must be in [0.5, 2], got {self.growth!r}")
         if self.k_max < self.n_min:
@@ -85,15 +93,16 @@ class Blocking:
         """A blocking of at most ``n_max`` blocks summing to exactly ``k`` samples."""
         if k <= self.n_max:
             return np.ones(k, dtype=int)
-        rest_blocks = self.n_max - self.fine
-        rest = k - self.fine
+        rest_blocks = self.n_max - self.fine - self.fine_end
+        rest = k - self.fine - self.fine_end
         w = self.growth ** np.arange(rest_blocks)
         ideal = 1.0 + (rest - rest_blocks) * w / w.sum()  # every block >= 1 sample
         b = np.floor(ideal).astype(int)
         short = rest - int(b.sum())  # hand the remainder to the largest fractional parts
         if short:
             b[np.argsort(b - ideal)[:short]] += 1
-        return np.concatenate([np.ones(self.fine, dtype=int), b])
+        return np.concatenate([np.ones(self.fine, dtype=int), b,
+                               np.ones(self.fine_end, dtype=int)])
 
 
 @dataclass(frozen=True)
