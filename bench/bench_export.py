@@ -32,8 +32,10 @@ from eomotion.analysis import benchmark
 from eomotion.generators.registry import GeneratorSpec
 
 QP_GENERATORS = ("tompc", "eompc")
-TARGETS = {  # the issue's numbers: (figure, bound, "max" or "min")
-    "c_eompc_median_us": (3.0, "max"), "c_eompc_p99_us": (30.0, "max"),
+TARGETS = {  # the issues' numbers: (figure, bound, "max" or "min")
+    "c_eompc_median_us": (2.5, "max"), "c_eompc_p99_us": (15.0, "max"),
+    "c_eompc_max_us": (40.0, "max"), "iterations_worst": (25.0, "max"),
+    "python_eompc_median_us": (12.0, "max"), "python_eompc_p99_us": (40.0, "max"),
     "compiled_eompc_median_us": (8.0, "max"), "qpoases_over_c": (30.0, "min"),
     "export_build_s": (20.0, "max")}
 SLOW_US = 30.0
@@ -282,7 +284,7 @@ def python_steps(gen, cases, passes: int = 1) -> dict[str, np.ndarray]:
     after one warm-up pass: ``step_plan`` for the Python MPCs (as ``time_generator``),
     ``step`` for the others and for ``Compiled`` (its ``last_qps``)."""
     plan = hasattr(gen, "step_plan")
-    lat, qps, ys = [], [], []
+    lat, qps, ys, its = [], [], [], []
     for p in range(-1, passes):  # pass -1: warm-up, not kept
         last = -1
         for m, _k, tgt, ttg in commands(cases, gen.dt):
@@ -303,7 +305,10 @@ def python_steps(gen, cases, passes: int = 1) -> dict[str, np.ndarray]:
                 lat.append(t)
                 qps.append(q)
                 ys.append(sp.y)
-    return {"s": np.array(lat), "qps": np.array(qps), "y": np.array(ys)}
+                its.append(getattr(sp, "iterations", 0) if plan else
+                           getattr(gen, "last_iterations", 0))
+    return {"s": np.array(lat), "qps": np.array(qps), "y": np.array(ys),
+            "iterations": np.array(its)}
 
 
 def stats(seconds: np.ndarray, qps: np.ndarray, qp_generator: bool) -> dict[str, float | int]:
@@ -456,9 +461,13 @@ def main(argv: Sequence[str] | None = None) -> None:
                 rows.append({"generator": "EOMPC", "path": "Compiled (Python, ctypes)",
                              "precision": "double", "passes": passes,
                              **stats(cp["s"], cp["qps"], True)})
+                keep = py["qps"] > 0
                 rows.append({"generator": "EOMPC", "path": "Python, DAQP",
                              "precision": "double", "passes": 1,
-                             **stats(py["s"], py["qps"], True)})
+                             **stats(py["s"], py["qps"], True),
+                             "iterations_mean": float(py["iterations"][keep].mean()),
+                             "iterations_max": int(py["iterations"][keep].max()),
+                             "iteration_cap": py_gen.iteration_cap})
                 qp_gen = GeneratorSpec("eompc", backend="qpoases").build()
                 qo = python_steps(qp_gen, cases)
                 rows.append({"generator": "EOMPC", "path": "Python, CasADi-qpOASES",
@@ -471,7 +480,11 @@ def main(argv: Sequence[str] | None = None) -> None:
               "qpOASES / Compiled, EOMPC": extra["qpoases"]["median_us"]
               / extra["compiled"]["median_us"],
               "Compiled / C, EOMPC": extra["compiled"]["median_us"] / c_med}
+    worst = max(int(row.get("iterations_max", 0)) for row in rows)
     values = {"c_eompc_median_us": c_med, "c_eompc_p99_us": extra["c"]["p99_us"],
+              "c_eompc_max_us": extra["c"]["max_us"], "iterations_worst": float(worst),
+              "python_eompc_median_us": extra["daqp"]["median_us"],
+              "python_eompc_p99_us": extra["daqp"]["p99_us"],
               "compiled_eompc_median_us": extra["compiled"]["median_us"],
               "qpoases_over_c": ratios["qpOASES / C, EOMPC"], "export_build_s": build_s}
     results = {"rows": rows, "ratios": ratios, "export_build_s": build_s, "flags": fl,

@@ -80,7 +80,8 @@ def test_the_folder_holds_what_the_record_lists(tmp_path, daqp_src, name):
         "EO_INFO": f"eomotion_{name}_info",
         "EO_STATE_BYTES": f"EOMOTION_{name.upper()}_STATE_BYTES",
         "EOMOTION_ARENA_BYTES": str(record["arena_bytes"]),
-        "EOMOTION_CONDENSE_ON_TARGET": "0", "EOMOTION_SINGLE": "0"}
+        "EOMOTION_CONDENSE_ON_TARGET": "0", "EOMOTION_SINGLE": "0",
+        "EOMOTION_N_MAX": str(max(record["n_max"], 1))}
     cmake = (out / "CMakeLists.txt").read_text()
     assert all(f"daqp/src/{s}.c" in cmake for s in _daqp.SOURCES)
     assert "DAQP_SINGLE_PRECISION" not in cmake and "-fassociative-math" in cmake

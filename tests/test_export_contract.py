@@ -734,15 +734,13 @@ def test_single_precision_comes_to_rest(built, name, y0, target, seconds):
 
 # -- the Python twin: reset, and the same move again -------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the Python EOMPC's reset keeps the QPs' warm starts; its cold_start docstring says they "
-    "change the inputs only in the last bits (~1e-12 m/s²), but from a start riding the edge "
-    "of what can stop inside the stroke those bits flip the stoppable test: the same move "
-    "after reset brakes on other steps and plans another motion, 18 m/s² and 20 mm from the "
-    "first run (the compiled EOMPC repeats itself within 1e-11 here; cold_start() restores "
-    "the Python's)"))
 def test_python_eompc_repeats_a_move_after_reset():
-    """The Python generator the compiled one is held to: the same move twice, with reset."""
+    """The Python generator the compiled one is held to: the same move twice, with reset.
+
+    (Once a known failure: reset kept each QP's own last working set, and from a start
+    riding the edge of what can stop inside the stroke the last bits they changed flipped
+    the stoppable test, 20 mm apart. Reset now forgets the last solve, and a move's first
+    QPs start from the analytic time-optimal motion or from no active bound.)"""
     gen = GeneratorSpec("eompc").build()
     commands = [(0.01, 0.0, 2), (0.0, 1.1681161978212222, 14), (1.2e-07, None, 24),
                 (-1.6523333582972044, 0.0, 150)]

@@ -67,6 +67,7 @@ def standard_moves(axis: Axis) -> list[tuple[float, float, float, float, float]]
                 cases.append((y0, v0, yt, t, yt))
     cases += [(0.0, 0.0, 1.0, 0.3, 1.0), (0.5, 2.0, -1.0, 0.4, -1.0)]  # infeasible deadlines
     cases += [(-1.0, 0.0, 0.8, 1.0, 0.2), (0.0, 0.0, -1.2, 0.9, 1.0)]  # target moves mid-way
+    cases += [(0.0, 0.0, 1.0, 0.2, -0.6), (-1.2, -1.0, 1.5, 0.3, -1.5)]  # ... after the deadline
     return [c for c in cases if abs(c[0] + c[1] * abs(c[1]) / (2 * axis.amax)) < axis.ymax]
 
 

@@ -40,7 +40,8 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("t_grid", "ptr"), ("y_grid", "ptr"), ("v_grid", "ptr"), ("a_tab", "ptr"),
     ("v_tab", "ptr"), ("n_horizons", "int"), ("n_max", "int"), ("n_blocks", "ptr"),
     ("offset", "ptr"), ("blocks", "ptr"), ("samples", "ptr"), ("c1", "real"), ("c3", "real"),
-    ("fast_effort", "real"), ("primal_tol", "real"), ("iter_limit", "int"))
+    ("fast_effort", "real"), ("primal_tol", "real"), ("iter_limit", "int"),
+    ("iter_cap", "int"))
 """The fields of ``eo_data`` (``c/eomotion_rt.h``) in order, with their kind (a test holds
 this list to the header)."""
 
@@ -132,7 +133,9 @@ def collect(name: str, gen: Any, precision: str) -> ExportData:
                       c3=gen.power.c3 if entry.takes("power") else 0.0,
                       fast_effort=qp.FAST_EFFORT_WEIGHT,
                       primal_tol=settings.get("primal_tol", PRIMAL_TOL),
-                      iter_limit=settings.get("iter_limit", ITER_LIMIT))
+                      # (a step's cap lowers a solve's limit for that solve only)
+                      iter_limit=qp.ITER_LIMIT,
+                      iter_cap=gen.iteration_cap or 0)
         arrays += [Array("n_blocks", "int", tuple(n_blocks)),
                    Array("offset", "int", tuple(offset)),
                    Array("blocks", "short", tuple(int(b) for h in horizons for b in h)),
@@ -232,6 +235,7 @@ def config_header(data: ExportData, version: str, arena_bytes: int) -> str:
         f"#define EOMOTION_ARENA_BYTES {int(arena_bytes)}",
         f"#define EOMOTION_CONDENSE_ON_TARGET {single}",
         f"#define EOMOTION_SINGLE {single}",
+        f"#define EOMOTION_N_MAX {max(data.n_max, 1)} /* most blocks in a horizon */",
         "",
         "#endif",
         ""])

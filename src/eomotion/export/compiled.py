@@ -60,6 +60,7 @@ def _structs(real: Any) -> tuple[type[ctypes.Structure], type[ctypes.Structure]]
         _fields_ = [("dt", ctypes.c_double), ("amax", ctypes.c_double),
                     ("vmax", ctypes.c_double), ("ymax", ctypes.c_double),
                     ("precision", ctypes.c_int), ("iter_limit", ctypes.c_int),
+                    ("iteration_cap", ctypes.c_int),
                     ("n_horizons", ctypes.c_int), ("heap", ctypes.c_int),
                     ("arena_bytes", ctypes.c_size_t), ("arena_used", ctypes.c_size_t)]
 
@@ -166,8 +167,8 @@ class Compiled(GeneratorBase):
     @property
     def info(self) -> dict[str, Any]:
         """What ``get_info`` says now: ``dt``, limits, ``precision`` (64 or 32),
-        ``iter_limit``, ``n_horizons``, ``heap``, ``arena_bytes``, ``arena_used`` (the most
-        of the arena used so far)."""
+        ``iter_limit``, ``iteration_cap``, ``n_horizons``, ``heap``, ``arena_bytes``,
+        ``arena_used`` (the most of the arena used so far)."""
         self._live()
         info = self._info_t()
         self._check(f"eomotion_{self.generator}_get_info",
@@ -217,7 +218,7 @@ class Compiled(GeneratorBase):
         p = self._point
         self.last_qps = p.qps
         self.last_iterations = p.iterations
-        return Setpoint(p.y, p.v, p.a, STATUSES[rc])
+        return Setpoint(p.y, p.v, p.a, STATUSES[rc], (), 0.0, p.iterations)
 
     # -- lifetime ----------------------------------------------------------------------------
 

@@ -78,6 +78,10 @@ def _ts(name: str, value: Any) -> float:
     return _checks.positive(name, value)
 
 
+def _cap(name: str, value: Any) -> int:
+    return _checks.integer(name, value, 1, 10 ** 6)
+
+
 def _decode_power(data: Any) -> PowerModel:
     if not isinstance(data, dict):
         raise _checks.InputError("power", f"must be a power model's dict, got {data!r}")
@@ -115,3 +119,5 @@ BACKEND = Option("daqp", _backend, doc="the QP solver, one of " + ", ".join(BACK
 BLOCKING = Option(None, _blocking, _encode_blocking, _decode_blocking,
                   "the horizons' blocking (default Blocking(): Nmax 35)")
 TS = Option(None, _ts, doc="the sample time and update period [s] (default 0.01)")
+ITERATION_CAP = Option(None, _cap, doc="DAQP iterations per step, over all its QPs (default "
+                                       "25 on the rigid axis, none on other models)")

@@ -63,6 +63,8 @@ class Setpoint:
     u : float
         The model's input held over the step (the jerk of a jerk-limited model, the force per
         mass of a two-mass one); 0 for the rigid axis, whose input is ``a``.
+    iterations : int
+        QP solver iterations the step spent, over every QP it solved (0 without a QP).
 
     For a model other than the rigid one, ``y`` is its position of interest, ``v`` the rate of
     that position and ``a`` the equivalent acceleration at the end of the step.
@@ -74,6 +76,7 @@ class Setpoint:
     status: Status
     state: tuple[float, ...] = ()
     u: float = 0.0
+    iterations: int = 0
 
 
 @runtime_checkable

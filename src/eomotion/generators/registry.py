@@ -70,7 +70,16 @@ from eomotion.core import _checks
 from eomotion.core.axis import Axis
 from eomotion.core.errors import InputError
 from eomotion.core.models import KINDS, AxisModel, as_model
-from eomotion.generators._options import BACKEND, BACKENDS, BLOCKING, POWER, TABLES, TS, Option
+from eomotion.generators._options import (
+    BACKEND,
+    BACKENDS,
+    BLOCKING,
+    ITERATION_CAP,
+    POWER,
+    TABLES,
+    TS,
+    Option,
+)
 from eomotion.generators.base import Generator
 
 ENTRY_POINTS = "eomotion.generators"
@@ -561,7 +570,7 @@ def _ruckig_jit(model: AxisModel) -> Generator:
     return RuckigGenerator(_rigid(model), just_in_time=True)
 
 
-_MPC = {"backend": BACKEND, "blocking": BLOCKING, "ts": TS}
+_MPC = {"backend": BACKEND, "blocking": BLOCKING, "ts": TS, "iteration_cap": ITERATION_CAP}
 register("ptos", _ptos, deadline=False, exports=True)
 register("peos", _peos, accepts={"tables": TABLES}, exports=True)
 register("tompc", _tompc, kinds=KINDS, accepts=_MPC, deadline=False, exports=True)

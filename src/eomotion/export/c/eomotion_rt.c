@@ -43,6 +43,9 @@
 #define EO_QP_OPTIMAL 0
 #define EO_QP_INFEASIBLE 1
 #define EO_QP_FAILED 2
+#define EO_QP_CAPPED 3 /* the step's iteration cap ran out before an answer */
+#define EO_DAQP_ITERLIMIT (-4) /* DAQP's exit flag of a solve out of iterations */
+#define EO_NO_CAP 1000000000   /* a step's budget without a cap: never reached */
 
 /* One condensed Problem A (eomotion.generators.qp.CondensedQP) and its DAQP workspace */
 typedef struct {
@@ -69,6 +72,17 @@ typedef struct {
 #endif
 #if EO_IS_MPC
     int prev_samples;
+    long clock;          /* steps taken: the warm start maps by it */
+    int budget, capped;  /* the step's iterations left; whether it ran out */
+    int resume;          /* where a search up that ran out goes on [samples] (0: none) */
+    int has_last, last_family, last_j; /* the last QP solved to its optimum ... */
+    long last_clock;     /* ... at that step ... */
+    eo_real last_target; /* ... toward that target, and its multipliers */
+    c_float last_lam[3 * EOMOTION_N_MAX], lam[3 * EOMOTION_N_MAX];
+    c_float plan_u[EOMOTION_N_MAX]; /* the inputs of the plan kept this step */
+    int has_tail, tail_j, tail_used; /* the applied plan, for a step out of iterations */
+    eo_real tail_target;
+    c_float tail_u[EOMOTION_N_MAX];
 #if EOMOTION_CONDENSE_ON_TARGET
     eo_qp slot;        /* the one QP held: family slot_family (0 fast, 1 energy), horizon slot_j */
     int slot_family, slot_j;
@@ -751,13 +765,101 @@ static eo_qp *qp_get(eo_state *s, int family, int j) {
 #endif
 }
 
-/* [qp.CondensedQP.solve]: u (n) from (y0, v0) to target; stroke > ymax widens the stroke */
+/* The base sense of horizon j's QP into sense (3n): its two equalities */
+static void base_sense(int n, int *sense) {
+    int i;
+    for (i = 0; i < 3 * n; i++) sense[i] = 0;
+    sense[2 * n - 1] = sense[3 * n - 1] = 5;
+}
+
+/* [warm.time_optimal_sense]: a working set for horizon j's time-optimal QP from the analytic
+   time-optimal motion from (y0, v0) to rest at target */
+static void time_optimal_sense(int j, eo_real y0, eo_real v0, eo_real target, int *sense) {
+    int n = D.n_blocks[j], k, cruise, up, down;
+    const short *b = D.blocks + D.offset[j];
+    eo_real amax = D.amax, vmax = D.vmax, d = target - y0, sg, v, arg, peak, top, t1, t2, t3;
+    eo_real acc = 0, lo;
+    sg = (d - v0 * eo_fabs(v0) / (2 * amax) >= 0) ? 1 : -1; /* the first phase's sign */
+    d = sg * d;
+    v = sg * v0;
+    arg = amax * d + (eo_real)0.5 * v * v;
+    peak = eo_sqrt(arg > 0 ? arg : 0);
+    cruise = peak > vmax;
+    top = cruise ? vmax : peak;
+    t1 = (top - v > 0 ? top - v : 0) / amax;
+    t2 = 0;
+    if (cruise) {
+        t2 = (d - (top * top - v * v) / (2 * amax) - top * top / (2 * amax)) / vmax;
+        if (t2 < 0) t2 = 0;
+    }
+    t3 = t1 + t2 + top / amax;
+    up = sg > 0 ? 1 : 3;
+    down = sg > 0 ? 3 : 1;
+    lo = t1 + t2;
+    base_sense(n, sense);
+    for (k = 0; k < n; k++) {
+        eo_real tau = (eo_real)b[k] * D.dt, end, start;
+        acc += tau;
+        end = acc;
+        start = end - tau;
+        if ((end < t1 ? end : t1) - (start < t1 ? start : t1) >= (eo_real)0.9 * tau)
+            sense[k] = up;
+        if (clip(end, lo, t3) - clip(start, lo, t3) >= (eo_real)0.9 * tau) sense[k] = down;
+        if (cruise && k < n - 1 && end > t1 + (eo_real)1e-9 && end < t1 + t2 - (eo_real)1e-9)
+            sense[n + k] = up;
+    }
+}
+
+/* [warm.HorizonWarmStart.before]: the last optimal solve's active set (horizon last_j,
+   shift steps ago) mapped onto horizon j into sense (3n): each input bound onto the one of
+   the block that starts at the same instant, each row onto the row of its kind that ends
+   then, the nearest within a sample (of two as near, the earlier); no match: inactive */
+static void map_sense(const eo_state *s, int j, long shift, int *sense) {
+    int n = D.n_blocks[j], no = D.n_blocks[s->last_j], k, g;
+    const short *b = D.blocks + D.offset[j], *bo = D.blocks + D.offset[s->last_j];
+    long t_new[EOMOTION_N_MAX], t_old[EOMOTION_N_MAX];
+    for (g = 0; g < 3; g++) { /* inputs (their starts), v rows, y rows (their ends) */
+        long acc = 0;
+        int l = 0;
+        for (k = 0; k < n; k++) {
+            t_new[k] = g == 0 ? acc : acc + b[k];
+            acc += b[k];
+        }
+        acc = 0;
+        for (k = 0; k < no; k++) {
+            t_old[k] = g == 0 ? acc : acc + bo[k];
+            acc += bo[k];
+        }
+        for (k = 0; k < n; k++) {
+            long t = t_new[k] + shift, dist;
+            int best;
+            c_float lam;
+            while (l + 1 < no && t_old[l + 1] <= t) l++;
+            best = l;
+            if (t_old[l] < t && l + 1 < no && t_old[l + 1] - t < t - t_old[l]) best = l + 1;
+            dist = t_old[best] > t ? t_old[best] - t : t - t_old[best];
+            lam = s->last_lam[g * no + best];
+            sense[g * n + k] = dist > 1 ? 0 : (lam > 0 ? 1 : (lam < 0 ? 3 : 0));
+        }
+    }
+    sense[2 * n - 1] = sense[3 * n - 1] = 5;
+}
+
+/* [two_layer._TwoLayerMPC._solve, qp.CondensedQP.solve]: u (n) from (y0, v0) to target with
+   what is left of the step's iterations, warm-started from the last optimal solve (mapped
+   onto this QP), the analytic time-optimal motion (a time-optimal QP without one toward this
+   target) or no active bound; stroke > ymax widens the stroke */
 static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_real target,
                     eo_real stroke, const c_float **u) {
-    eo_qp *q = qp_get(s, family, j);
+    eo_qp *q;
     DAQPResult res;
-    int n, m, i, flag;
+    int n, m, i, flag, mask = DAQP_UPDATE_d;
     s->step_qps += 1;
+    if (s->budget <= 0) {
+        s->capped = 1;
+        return EO_QP_CAPPED;
+    }
+    q = qp_get(s, family, j);
     if (q == NULL) return EO_QP_FAILED;
     n = q->n;
     m = 3 * n;
@@ -774,23 +876,53 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
             q->bl[i] -= extra;
         }
     }
+    if (family == 0 && !(s->has_last && s->last_target == target)) {
+        time_optimal_sense(j, y0, v0, target, q->sense);
+        mask |= DAQP_UPDATE_sense;
+    } else if (!s->has_last) {
+        base_sense(n, q->sense);
+        mask |= DAQP_UPDATE_sense;
+    } else if (!(s->last_family == family && s->last_j == j && s->last_clock == s->clock)) {
+        map_sense(s, j, s->clock - s->last_clock, q->sense);
+        mask |= DAQP_UPDATE_sense;
+    }
     q->qp.bupper = q->bu;
     q->qp.blower = q->bl;
-    flag = daqp_update_ldp(DAQP_UPDATE_d, &q->work, &q->qp);
+    q->work.settings->iter_limit = s->budget < D.iter_limit ? s->budget : D.iter_limit;
+    flag = daqp_update_ldp(mask, &q->work, &q->qp);
     if (flag < 0) return EO_QP_FAILED;
     memset(&res, 0, sizeof(res));
     res.x = q->x;
-    res.lam = NULL; /* the multipliers are not needed */
+    res.lam = s->lam;
     daqp_solve(&res, &q->work);
     s->step_iters += res.iter;
+    s->budget -= res.iter;
     for (i = 0; i < n; i++) {
         const c_float *c = q->uc + i * 3;
         q->x[i] += c[0] * target + c[1] * y0 + c[2] * v0;
     }
     *u = q->x;
-    if (res.exitflag == 1) return EO_QP_OPTIMAL;
+    if (res.exitflag == 1) {
+        memcpy(s->last_lam, s->lam, sizeof(c_float) * (size_t)m);
+        s->has_last = 1;
+        s->last_family = family;
+        s->last_j = j;
+        s->last_clock = s->clock;
+        s->last_target = target;
+        return EO_QP_OPTIMAL;
+    }
     if (res.exitflag == -1) return EO_QP_INFEASIBLE;
+    if (res.exitflag == EO_DAQP_ITERLIMIT) {
+        s->capped = 1;
+        s->has_last = 0; /* (its working set is no plan's) */
+        return EO_QP_CAPPED;
+    }
     return EO_QP_FAILED;
+}
+
+/* keep the n inputs of a plan found this step (a later solve may reuse the QP's buffer) */
+static void keep_plan(eo_state *s, int j, const c_float *u) {
+    memcpy(s->plan_u, u, sizeof(c_float) * (size_t)D.n_blocks[j]);
 }
 
 /* [horizons._Family.first_at_least]: first j with samples[j] >= k (n_horizons if none) */
@@ -827,6 +959,14 @@ static int last_at_most(int k) {
 #define EO_SAMPLE_EPS 1e-9
 #endif
 
+/* [two_layer.K_LB_SLACK]: what the time-optimal time may exceed a whole number of samples by
+   and still bound the horizon below by it (a float's resolution in single precision) */
+#ifdef DAQP_SINGLE_PRECISION
+#define EO_K_LB_SLACK ((eo_real)1e-4)
+#else
+#define EO_K_LB_SLACK 1e-6
+#endif
+
 /* a whole number of samples from a time, clamped to the int range: ceil or floor */
 static int to_samples(eo_real x, int up) {
     eo_real r;
@@ -844,38 +984,50 @@ static int to_samples(eo_real x, int up) {
 typedef struct {
     int status, samples, has_u;
     eo_real u0;
+    int j; /* its horizon (has_u) */
 } eo_plan;
 
 /* [mpc._TwoLayerMPC._fastest] */
 static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_lb, int status,
                        eo_real stroke) {
-    eo_plan p = {EOMOTION_FALLBACK, 0, 0, 0};
+    eo_plan p = {EOMOTION_FALLBACK, 0, 0, 0, 0};
     int last = D.n_horizons - 1, j_lb = first_at_least(k_lb), j, result;
     const c_float *u = NULL, *u2 = NULL;
     if (j_lb > last) return p;
     j = last_at_most(s->prev_samples - 1);
     j = j_lb > j ? j_lb : j;
+    if (s->resume) { /* the last step ran out of iterations searching up from here */
+        int r = first_at_least(s->resume);
+        r = r < last ? r : last;
+        j = r > j ? r : j;
+        s->resume = 0;
+    }
     result = qp_solve(s, 0, j, y, v, target, stroke, &u);
     if (result == EO_QP_OPTIMAL) {
         eo_real keep = u[0];
-        while (j > j_lb) {
+        keep_plan(s, j, u);
+        while (j > j_lb) { /* (out of iterations: the shortest horizon found so far) */
             int r2 = qp_solve(s, 0, j - 1, y, v, target, stroke, &u2);
             if (r2 != EO_QP_OPTIMAL) break;
             j -= 1;
             keep = u2[0];
+            keep_plan(s, j, u2);
         }
         p.u0 = keep;
     } else {
-        while (result != EO_QP_OPTIMAL && j < last) {
+        while (result != EO_QP_OPTIMAL && result != EO_QP_CAPPED && j < last) {
             j += 1;
             result = qp_solve(s, 0, j, y, v, target, stroke, &u);
         }
+        if (result == EO_QP_CAPPED) s->resume = D.samples[j];
         if (result != EO_QP_OPTIMAL) return p;
         p.u0 = u[0];
+        keep_plan(s, j, u);
     }
     p.status = status;
     p.samples = D.samples[j];
     p.has_u = 1;
+    p.j = j;
     return p;
 }
 
@@ -892,7 +1044,12 @@ static eo_plan plan_b(eo_state *s, eo_real y, eo_real v, eo_real target, int has
                 const c_float *u = NULL;
                 int status = qp_solve(s, 1, j, y, v, target, 0, &u);
                 if (status == EO_QP_OPTIMAL) {
-                    eo_plan p = {EOMOTION_MOVING, D.samples[j], 1, u[0]};
+                    eo_plan p = {EOMOTION_MOVING, D.samples[j], 1, u[0], j};
+                    keep_plan(s, j, u);
+                    return p;
+                }
+                if (status == EO_QP_CAPPED) {
+                    eo_plan p = {EOMOTION_FALLBACK, 0, 0, 0, 0};
                     return p;
                 }
                 if (status == EO_QP_FAILED) {
@@ -915,24 +1072,28 @@ static eo_plan plan_b(eo_state *s, eo_real y, eo_real v, eo_real target, int has
 
 /* [mpc._TwoLayerMPC.step_plan] on the rigid axis */
 static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
-    eo_real y = s->y, v = s->v, ts = D.dt, ym = D.ymax, tol = D.settle_tol, u;
+    eo_real y = s->y, v = s->v, ts = D.dt, ym = D.ymax, tol = D.settle_tol, u = 0;
     eo_plan p;
     int status;
+    s->budget = D.iter_cap > 0 ? D.iter_cap : EO_NO_CAP;
+    s->capped = 0;
     if (eo_fabs(y) > ym && y * v <= 0) {
-        int k_lb = to_samples(min_time(D.amax, D.vmax, y, v, target) / ts - EO_SAMPLE_EPS, 1);
+        int k_lb = to_samples(min_time(D.amax, D.vmax, y, v, target) / ts - EO_K_LB_SLACK, 1);
         p = fastest(s, y, v, target, k_lb, EOMOTION_FALLBACK, eo_fabs(y));
     } else if (!stoppable(y, v, ts)) {
-        eo_plan brake = {EOMOTION_FALLBACK, 0, 0, 0};
+        eo_plan brake = {EOMOTION_FALLBACK, 0, 0, 0, 0};
         p = brake;
     } else if (settled(target, y, v, tol, ts)) { /* [mpc.plan] */
-        eo_plan settled = {EOMOTION_SETTLED, 0, 0, 0};
+        eo_plan settled = {EOMOTION_SETTLED, 0, 0, 0, 0};
         p = settled;
     } else {
         eo_real vm = D.vmax, vc = v > vm ? vm : (v < -vm ? -vm : v);
-        int k_lb = to_samples(min_time(D.amax, D.vmax, y, vc, target) / ts - EO_SAMPLE_EPS, 1);
+        int k_lb = to_samples(min_time(D.amax, D.vmax, y, vc, target) / ts - EO_K_LB_SLACK, 1);
         p = plan_b(s, y, v, target, has_ttg, ttg, k_lb);
     }
+    s->clock += 1;
     if (p.status == EOMOTION_SETTLED) {
+        s->has_tail = 0;
         u = admissible_input(-v / ts, y, v, ts, 0, 0);
         advance(&y, &v, u, ts);
         if (eo_fabs(v) <= (eo_real)1e-15) v = 0;
@@ -941,11 +1102,35 @@ static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
         s->u = u;
         return EOMOTION_SETTLED;
     }
-    if (p.status == EOMOTION_FALLBACK && !p.has_u)
-        u = law_accel(&s->law, target - y, v);
-    else
+    if (p.has_u) { /* [steps.RigidStep.follow] */
         u = p.u0;
-    s->prev_samples = p.samples;
+        s->prev_samples = p.samples;
+        memcpy(s->tail_u, s->plan_u, sizeof(c_float) * (size_t)D.n_blocks[p.j]);
+        s->has_tail = 1;
+        s->tail_j = p.j;
+        s->tail_used = 1;
+        s->tail_target = target;
+    } else { /* [steps.RigidStep.fallback] */
+        int found = 0;
+        if (s->capped && s->has_tail && s->tail_target == target) {
+            const short *b = D.blocks + D.offset[s->tail_j];
+            int k = 0, i;
+            for (i = 0; i < D.n_blocks[s->tail_j]; i++) { /* the block of sample tail_used */
+                k += b[i];
+                if (s->tail_used < k) {
+                    s->tail_used += 1;
+                    u = s->tail_u[i];
+                    found = 1;
+                    break;
+                }
+            }
+        }
+        if (!found) {
+            s->has_tail = 0;
+            s->prev_samples = 0;
+            u = law_accel(&s->law, target - y, v);
+        }
+    }
     u = admissible_input(u, y, v, ts, 0, 0);
     advance(&y, &v, u, ts);
     s->y = y;
@@ -1051,6 +1236,9 @@ int EO_NAME(reset)(EO_STATE_TYPE *g, eo_real y, eo_real v) {
 #endif
 #if EO_IS_MPC
     s->prev_samples = 0;
+    s->has_last = 0;
+    s->has_tail = 0;
+    s->resume = 0;
 #endif
     return 0;
 }
@@ -1096,6 +1284,7 @@ int EO_NAME(get_info)(const EO_STATE_TYPE *g, EO_INFO *info) {
     info->ymax = D.ymax;
     info->precision = (int)(8 * sizeof(eo_real));
     info->iter_limit = EO_IS_MPC ? D.iter_limit : 0;
+    info->iteration_cap = EO_IS_MPC ? D.iter_cap : 0;
     info->n_horizons = EO_IS_MPC ? D.n_horizons : 0;
 #if EOMOTION_CONDENSE_ON_TARGET
     info->heap = 0;

@@ -48,6 +48,7 @@ typedef struct {
     eo_real fast_effort; /* weight of the input regularisation of the time-optimal objective */
     eo_real primal_tol;  /* DAQP settings */
     int iter_limit;
+    int iter_cap;        /* DAQP iterations a step may spend, over all its QPs (0: no cap) */
 } eo_data;
 
 extern const eo_data EO_DATA_NAME;

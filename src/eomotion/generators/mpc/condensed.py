@@ -52,6 +52,10 @@ from eomotion.core.power import PowerModel
 
 FAST_EFFORT_WEIGHT = 1e-6
 """Weight ε [s⁴] of the input regularisation in the time-optimal objective."""
+ITER_LIMIT = 2000
+"""DAQP's iterations per solve unless a generator's per-step cap gives fewer."""
+_DAQP_ITERLIMIT = -4
+"""DAQP's exit flag of a solve that ran out of iterations."""
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,8 @@ class QPStatus(enum.Enum):
     OPTIMAL = "optimal"
     INFEASIBLE = "infeasible"
     FAILED = "failed"
+    CAPPED = "capped"
+    """The iteration limit the solve was given ran out before an answer."""
 
 
 class CondensedQP:
@@ -309,14 +315,29 @@ class _DAQP:
         # it by at most that much, loose enough for the degenerate vertices of bang-bang plans
         # (a rest-at-target end with every input at the limit), which DAQP calls infeasible at
         # 1e-9.
-        self.model.settings = {"primal_tol": 1e-7, "iter_limit": 2000}
+        self.model.settings = {"primal_tol": 1e-7, "iter_limit": ITER_LIMIT}
+        self._limit = ITER_LIMIT
         exitflag, _ = self.model.setup(h, np.zeros(h.shape[0]), a, bu.copy(), bl.copy(), sense)
         if exitflag < 0:
             raise RuntimeError(f"DAQP setup failed with exit flag {exitflag}")
         self._sense: np.ndarray | None = None
+        self.iterations = 0
+        """DAQP iterations of the last solve."""
+        self.lam: np.ndarray = np.zeros(0)
+        """The multipliers of the last solve (bounds, then rows): its active set."""
 
     def cold_start(self, sense: np.ndarray) -> None:
         self._sense = sense.copy()
+
+    def warm(self, sense: np.ndarray) -> None:
+        """Start the next solve from the working set ``sense`` marks (DAQP's sense bits)."""
+        self._sense = sense
+
+    def set_limit(self, limit: int) -> None:
+        """At most ``limit`` iterations for the next solves."""
+        if limit != self._limit:
+            self.model.settings = {"iter_limit": limit}
+            self._limit = limit
 
     def set_hessian(self, h: np.ndarray) -> None:
         flag = self.model.update(H=h)
@@ -330,12 +351,17 @@ class _DAQP:
         else:
             flag = self.model.update(bupper=bu, blower=bl)
         if flag < 0:
+            self.iterations = 0
             return QPStatus.FAILED, np.zeros(self._n)
-        x, _, exitflag, _ = self.model.solve()
+        x, _, exitflag, info = self.model.solve()
+        self.iterations = info["iterations"]
+        self.lam = info["lam"]
         if exitflag == 1:
             return QPStatus.OPTIMAL, x
         if exitflag == -1:
             return QPStatus.INFEASIBLE, x
+        if exitflag == _DAQP_ITERLIMIT:
+            return QPStatus.CAPPED, x
         return QPStatus.FAILED, x
 
 
@@ -384,8 +410,17 @@ class _QPOases:
             self.solver = casadi.conic("qp", "qpoases",
                                        {"h": self.h.sparsity(), "a": self.a.sparsity()}, opts)
 
+    iterations = 0
+    lam: np.ndarray = np.zeros(0)
+
     def cold_start(self, sense: np.ndarray) -> None:
         pass  # every call through CasADi starts afresh
+
+    def warm(self, sense: np.ndarray) -> None:
+        pass
+
+    def set_limit(self, limit: int) -> None:
+        pass  # qpOASES through CasADi: no per-solve cap
 
     def set_hessian(self, h: np.ndarray) -> None:
         import casadi

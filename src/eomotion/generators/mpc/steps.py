@@ -48,6 +48,8 @@ class _TwoLayerMPC(Protocol):
     _prev_samples: int
     _fast: Any
     settle_tol: float
+    _step_iterations: int
+    _capped: bool
 
     @property
     def model(self) -> AxisModel: ...
@@ -60,6 +62,8 @@ class _TwoLayerMPC(Protocol):
     def _plan(self, state: Any, target: float, time_to_go: float | None, k_lb: int) -> Plan: ...
     def _fastest(self, state: Any, target: float, k_lb: int, status: Status, qps: int,
                  stroke: float | None = None) -> Plan: ...
+    def _solve(self, qp: Any, state: Any, target: float, stroke: float | None = None
+               ) -> tuple[QPStatus, np.ndarray]: ...
 
 __all__ = ["SUBSTEPS", "ModelStep", "RigidStep", "crossing_bound"]
 
@@ -84,9 +88,13 @@ class RigidStep:
 
     def __init__(self, mpc: _TwoLayerMPC) -> None:
         self._g = mpc
+        self.reset()
 
     def reset(self) -> None:
-        """Nothing to do: the state is the generator's ``(y, v)``, which ``reset`` set."""
+        """Forget the last plan: the state is the generator's ``(y, v)``, which ``reset``
+        set."""
+        self._plan: Plan | None = None
+        self._plan_target, self._used = 0.0, 0
 
     def cold_start(self) -> None:
         """Nothing beyond the families' QPs."""
@@ -107,7 +115,7 @@ class RigidStep:
         if abs(y) > axis.ymax and y * v <= 0.0:
             # outside the stroke after a start that could not stop inside it, at rest or on
             # the way back: time-optimally back, no excursion beyond the present one
-            k_lb = math.ceil(axis.min_time(y, v, target) / ts - 1e-9)
+            k_lb = math.ceil(axis.min_time(y, v, target) / ts - 1e-6)  # (two_layer.K_LB_SLACK)
             return g._fastest((y, v), target, k_lb, Status.FALLBACK, 0, stroke=abs(y))
         if not stoppable(axis, y, v, ts):
             # a start that cannot stop inside the stroke: brake at once at â (the QPs' stroke
@@ -128,15 +136,30 @@ class RigidStep:
         y, v = advance(g._axis, y, v, u, ts)
         v = 0.0 if abs(v) <= 1e-15 else v
         g._y, g._v = y, v
-        return Setpoint(y, v, u, Status.SETTLED)
+        self._plan = None
+        return Setpoint(y, v, u, Status.SETTLED, (), 0.0, g._step_iterations)
 
     def follow(self, plan: Plan, target: float) -> None:
-        """Nothing kept of the plan beyond its first input: every step re-plans."""
+        """Keep the plan (a reference: nothing is copied) for a step that runs out of
+        iterations (:meth:`fallback`)."""
+        self._plan, self._plan_target, self._used = plan, target, 1
 
     def fallback(self, target: float) -> float:
-        """No horizon is feasible: the sampled PTOS law toward ``target`` [m/s²]; the next
-        search starts from the shortest horizon."""
+        """No plan this step [m/s²]. If the step ran out of iterations and the last plan was
+        toward this very target: that plan's next input (it keeps every limit from the state
+        it planned, which the reference followed). Else (no horizon is feasible, or a new
+        target) the sampled PTOS law toward ``target``; the next search starts from the
+        shortest horizon."""
         g = self._g
+        plan = self._plan
+        if g._capped and plan is not None and self._plan_target == target:
+            k, used = 0, self._used
+            for j, b in enumerate(plan.blocks):  # the block that holds sample ``used``
+                k += int(b)
+                if used < k:
+                    self._used = used + 1
+                    return float(plan.u[j])
+        self._plan = None
         g._prev_samples = 0
         return g._fallback.accel(target - g._y, g._v)
 
@@ -154,7 +177,7 @@ class RigidStep:
         tol = g.settle_tol
         if abs(target - y) <= tol and abs(v) <= tol:
             status = Status.SETTLED
-        return Setpoint(y, v, u, status)
+        return Setpoint(y, v, u, status, (), 0.0, g._step_iterations)
 
 
 class ModelStep:
@@ -252,7 +275,8 @@ class ModelStep:
         a = u if m.acceleration is None else float(x[m.acceleration])
         rate = float(self._rate @ x)
         self._g._y, self._g._v = float(x[m.position]), float(x[m.velocity])
-        return Setpoint(float(x[m.position]), rate, a, status, tuple(float(c) for c in x), u)
+        return Setpoint(float(x[m.position]), rate, a, status, tuple(float(c) for c in x), u,
+                        self._g._step_iterations)
 
     def fallback(self, target: float) -> float:
         """No horizon reaches the target.
@@ -269,7 +293,7 @@ class ModelStep:
             u, self._tail = float(self._tail[0]), self._tail[1:]
             return u
         self._tail = _EMPTY
-        status, w = self._approach.solve_state(x, aim)
+        status, w = g._solve(self._approach, x, aim)
         if status is QPStatus.OPTIMAL:
             return float(w[0])  # re-planned every step: no tail
         y = float(x[m.position])
@@ -293,7 +317,7 @@ class ModelStep:
                 return float(plan.u[0])
             # a target no horizon reaches, from the stroke's edge (where the QPs' narrowed
             # boxes do not hold the start): the approach, the stroke widened as much
-            status, w = self._approach.solve_state(x, aim, stroke)
+            status, w = g._solve(self._approach, x, aim, stroke)
             if status is QPStatus.OPTIMAL:
                 return float(w[0])
         return 0.0

@@ -51,11 +51,26 @@ from eomotion.core.models import KINDS, AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import GeneratorBase, Setpoint, Status, check_command
 from eomotion.generators.mpc.blocking import _EMPTY, _EMPTY_INT, Blocking, Plan, _Family
-from eomotion.generators.mpc.condensed import QPStatus
+from eomotion.generators.mpc.condensed import ITER_LIMIT, QPStatus
 from eomotion.generators.mpc.steps import ModelStep, RigidStep
+from eomotion.generators.mpc.warm import HorizonWarmStart, time_optimal_sense
 from eomotion.generators.ptos import sampled_ptos
 
-__all__ = ["EOMPC", "TOMPC", "Blocking", "ModelSource", "Plan"]
+__all__ = ["EOMPC", "ITERATION_CAP", "TOMPC", "Blocking", "ModelSource", "Plan"]
+
+ITERATION_CAP = {"rigid": 25}
+"""DAQP iterations one step may spend by default, over every QP it solves, per kind of model
+(see :class:`EOMPC`): the rigid axis' 25, above its worst step over the benchmark's moves
+(20; docs/export.md). Other models have no cap by default (their worst steps, hundreds of
+iterations where a move starts at the stroke's end, are what the search needs)."""
+
+K_LB_SLACK = 1e-6
+"""What the analytic time-optimal time may exceed a whole number of samples by [samples] and
+still bound the horizon below by it: on the braking curve the time is a square root of a
+difference near 0, and a state an ulp off moves it by ~1e-9 s (the C export, a few ulps from
+the Python state, would otherwise skip or solve the deadline's QP on the other side)."""
+_NO_CAP = 10 ** 12
+"""A step's budget without a cap: never reached (each solve keeps DAQP's own limit)."""
 
 _State = Any
 """A state Problem B plans from: the rigid axis' ``(y, v)`` or a model's ``x`` (each family's
@@ -77,8 +92,18 @@ class _TwoLayerMPC(GeneratorBase):
     kinds = KINDS
 
     def __init__(self, axis: Axis | AxisModel | None, *, ts: float, blocking: Blocking | None,
-                 power: PowerModel | None, backend: str, settle_tol: float) -> None:
+                 power: PowerModel | None, backend: str, settle_tol: float,
+                 iteration_cap: int | None) -> None:
         super().__init__(axis, _checks.positive("ts", ts))
+        self.iteration_cap: int | None = (
+            ITERATION_CAP.get(self._model.kind) if iteration_cap is None else
+            _checks.integer("iteration_cap", iteration_cap, 1, 10 ** 6))
+        self._warm = HorizonWarmStart()
+        self._clock = 0  # steps taken: the warm start maps the last QP's set by it
+        self._budget = self._cap()  # what this step may still spend
+        self._step_iterations = 0  # what it spent
+        self._capped = False  # whether it ran out
+        self._resume = 0  # where a search up that ran out of iterations goes on [samples]
         self.blocking = _checks.instance("blocking", blocking, Blocking,
                                          optional=True) or Blocking()
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
@@ -104,21 +129,24 @@ class _TwoLayerMPC(GeneratorBase):
         super().reset(y, v)
         self._prev_samples = 0
         self._step.reset()
+        self._warm.clear()
+        self._resume = 0
 
     def cold_start(self) -> None:
-        """Forget the QP solvers' warm starts, so that after ``reset`` the generator computes
-        exactly, to the last bit, what a fresh one would.
+        """Forget every QP solver's own working set and the last solve, so that after
+        ``reset`` the generator computes exactly, to the last bit, what a fresh one would.
 
-        ``reset`` keeps them: nearly every re-plan solves a different horizon's QP, and the
-        active set that QP had in an earlier move is the best guess for the next one (a cold
-        start of every QP per move more than doubled EOMPC's median step time, 15 → 38 µs).
-        Kept, they change the inputs only in the last bits (≈1e-12 m/s²).
+        ``reset`` forgets the last solve (the warm start that follows the horizon,
+        :mod:`eomotion.generators.mpc.warm`) but keeps each QP's own working set, which a
+        step uses only when it solves the same QP twice; kept, it changes the inputs only in
+        the last bits (≈1e-12 m/s²).
         """
         for family in (self._fast, self._energy):
             if family is not None:
                 for qp in family.qps:
                     qp.cold_start()
         self._step.cold_start()
+        self._warm.clear()
 
     def step(self, target: float, time_to_go: float | None = None) -> Setpoint:
         """Re-plan toward ``target`` [m] with ``time_to_go`` [s] left, apply the first input."""
@@ -138,6 +166,7 @@ class _TwoLayerMPC(GeneratorBase):
         """Problem B from the present state toward ``target`` [m] with ``time_to_go`` [s]
         left: the plan :meth:`step` would apply, the state unchanged."""
         ttg = check_command(self._axis, target, time_to_go)
+        self._budget, self._step_iterations, self._capped = self._cap(), 0, False
         return self._step.plan(target, ttg)
 
     def apply_plan(self, plan: Plan, target: float) -> tuple[Setpoint, Plan]:
@@ -145,15 +174,52 @@ class _TwoLayerMPC(GeneratorBase):
         replaced by another planner's of the same horizon and constraints): its first input
         made admissible, the state advanced, as :meth:`step` does."""
         step = self._step
+        self._clock += 1
         if plan.status is Status.SETTLED:
             return step.settle(target), plan
         if plan.u.size:
             u = float(plan.u[0])
             self._prev_samples = plan.samples
             step.follow(plan, target)
-        else:  # no horizon is feasible (a FALLBACK plan)
+        else:  # no horizon is feasible, or the step ran out of iterations (a FALLBACK plan)
+            if self._capped:
+                self._budget = self._cap()  # a fallback's QPs get a cap of their own
             u = step.fallback(target)
         return step.apply(u, plan.status, target), plan
+
+    def _cap(self) -> int:
+        """A step's iterations: the cap, or (none) DAQP's own limit per solve, every solve."""
+        return self.iteration_cap if self.iteration_cap is not None else _NO_CAP
+
+    def _solve(self, qp: Any, state: _State, target: float, stroke: float | None = None
+               ) -> tuple[QPStatus, np.ndarray]:
+        """One QP of this step: warm-started from the last QP solved (mapped onto this one),
+        with what is left of the step's iteration cap; CAPPED when that runs out."""
+        if self._budget <= 0:
+            self._capped = True
+            return QPStatus.CAPPED, _EMPTY
+        warm = self._warm
+        if qp.power is None and self._model.is_rigid and not warm.toward(target):
+            # nothing to map (or a plan toward another target): the time-optimal QP from the
+            # analytic time-optimal motion
+            ax = self._axis
+            qp._solver.warm(time_optimal_sense(qp, state[0], state[1], target, ax.amax,
+                                               ax.vmax))
+        elif warm.empty:  # nothing to map: from no active bound (an energy plan has few)
+            qp._solver.warm(qp.sense)
+        else:
+            warm.before(qp, self._clock)
+        qp._solver.set_limit(min(self._budget, ITER_LIMIT))
+        status, u = qp.solve_state(state, target, stroke)
+        spent = qp._solver.iterations
+        self._budget -= spent
+        self._step_iterations += spent
+        if status is QPStatus.OPTIMAL:  # (an infeasible solve's set is no plan's)
+            warm.after(qp, self._clock, target)
+        elif status is QPStatus.CAPPED:
+            self._capped = True
+            warm.clear()  # (its working set is no plan's either)
+        return status, u
 
     def planning_state(self) -> Any:
         """The state the QPs plan from: the rigid axis' ``(y, v)`` or a model's ``x``."""
@@ -183,7 +249,8 @@ class _TwoLayerMPC(GeneratorBase):
         if abs(target - y) <= tol and abs(v) <= tol:
             return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
         vm = self._axis.vmax  # |v| <= v̂ holds; the clip only keeps min_time's check of it exact
-        k_lb = math.ceil(self._axis.min_time(y, max(-vm, min(vm, v)), target) / self._dt - 1e-9)
+        k_lb = math.ceil(self._axis.min_time(y, max(-vm, min(vm, v)), target) / self._dt
+                         - K_LB_SLACK)
         return self._plan((y, v), target, time_to_go, k_lb)
 
     def _plan(self, state: _State, target: float,
@@ -195,9 +262,11 @@ class _TwoLayerMPC(GeneratorBase):
             fam = self._energy
             j = min(fam.last_at_most(k_star), len(fam.qps) - 1)
             if j >= fam.first_at_least(k_lb):
-                status, u = fam.fresh(j).solve_state(state, target)
+                status, u = self._solve(fam.fresh(j), state, target)
                 if status is QPStatus.OPTIMAL:
                     return Plan(Status.MOVING, fam.samples[j], u, fam.qps[j].blocks, 1)
+                if status is QPStatus.CAPPED:
+                    return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 1)
                 if status is QPStatus.FAILED:  # the time-optimal QPs may still solve
                     plan = self._fastest(state, target, k_lb, Status.FALLBACK, 1)
                     return Plan(Status.FALLBACK, plan.samples, plan.u, plan.blocks, plan.qps)
@@ -215,28 +284,36 @@ class _TwoLayerMPC(GeneratorBase):
         if j_lb > last:
             return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
         j = max(j_lb, fam.last_at_most(self._prev_samples - 1))
-        result, u = fam.qps[j].solve_state(state, target, stroke)
+        if self._resume:  # the last step ran out of iterations searching up from here
+            j = max(j, min(fam.first_at_least(self._resume), last))
+            self._resume = 0
+        result, u = self._solve(fam.qps[j], state, target, stroke)
         qps += 1
         if result is QPStatus.OPTIMAL:
-            while j > j_lb:
-                r2, u2 = fam.qps[j - 1].solve_state(state, target, stroke)
+            while j > j_lb:  # (out of iterations: the shortest horizon found so far)
+                r2, u2 = self._solve(fam.qps[j - 1], state, target, stroke)
                 qps += 1
                 if r2 is not QPStatus.OPTIMAL:
                     break
                 j, u = j - 1, u2
         else:
-            if not self._step.exact_k_lb and j < last:
+            if not self._step.exact_k_lb and j < last and result is not QPStatus.CAPPED:
                 # a model's k_lb is the rigid bound only: when the longest horizon cannot
                 # reach the target, none can (the approach takes over), and the search up
                 # would solve every horizon in between, each step
-                r_last, _ = fam.qps[last].solve_state(state, target, stroke)
+                r_last, _ = self._solve(fam.qps[last], state, target, stroke)
                 qps += 1
-                if r_last is QPStatus.INFEASIBLE:  # (a solver failure: the others may solve)
+                if r_last is QPStatus.INFEASIBLE or r_last is QPStatus.CAPPED:
                     return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
-            while result is not QPStatus.OPTIMAL and j < last:  # a failure too: try longer
+            # a failure too: try longer (out of iterations: the fallback, and the next step's
+            # search goes on from the horizon it could not finish)
+            while result is not QPStatus.OPTIMAL and result is not QPStatus.CAPPED \
+                    and j < last:
                 j += 1
-                result, u = fam.qps[j].solve_state(state, target, stroke)
+                result, u = self._solve(fam.qps[j], state, target, stroke)
                 qps += 1
+            if result is QPStatus.CAPPED:
+                self._resume = fam.samples[j]
             if result is not QPStatus.OPTIMAL:
                 return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
         return Plan(status, fam.samples[j], u, fam.qps[j].blocks, qps)
@@ -268,6 +345,14 @@ class EOMPC(_TwoLayerMPC):
         fixed model. ``power`` is then the starting model. Default None (fixed).
     adapt_tol : float
         Relative change of ``c1`` or ``c3`` that re-weights the objective. Default 1e-3.
+    iteration_cap : int or None
+        DAQP iterations one step may spend, over every QP it solves (each solve is given
+        what is left). A step that runs out applies the rest of its last plan if that plan
+        was toward the present target (it keeps every limit and still arrives), else the
+        fallback toward the present target (``Status.FALLBACK``; a model's fallback QPs get
+        a cap of their own). Default None: :data:`ITERATION_CAP` of the model's kind (none
+        for a model without one). Each setpoint carries the iterations its step spent
+        (``Setpoint.iterations``).
 
     Notes
     -----
@@ -278,7 +363,7 @@ class EOMPC(_TwoLayerMPC):
                  blocking: Blocking | None = None, power: PowerModel | None = None,
                  backend: str = "daqp", settle_tol: float = 1e-6,
                  adapt: ModelSource | None = None,
-                 adapt_tol: float = 1e-3) -> None:
+                 adapt_tol: float = 1e-3, iteration_cap: int | None = None) -> None:
         if power is not None and not isinstance(power, PowerModel):
             raise _checks.InputTypeError("power", (
                 f"must be a PowerModel or None, got {type(power).__name__}"))
@@ -296,7 +381,7 @@ class EOMPC(_TwoLayerMPC):
         self.reweights = 0
         """Times the objective was re-weighted from ``adapt``."""
         super().__init__(axis, ts=ts, blocking=blocking, power=self.power, backend=backend,
-                         settle_tol=settle_tol)
+                         settle_tol=settle_tol, iteration_cap=iteration_cap)
 
     def step_plan(self, target: float, time_to_go: float | None = None
                   ) -> tuple[Setpoint, Plan]:
@@ -325,14 +410,14 @@ class EOMPC(_TwoLayerMPC):
 class TOMPC(_TwoLayerMPC):
     """Time-optimal MPC: at rest at the target as soon as possible; ignores the deadline.
 
-    Same parameters as :class:`EOMPC` but ``power``. The TOMPC paper's own Problem-A objective
-    is not available to us; at the least settling time the time-optimal objective of
-    :mod:`eomotion.generators.mpc.condensed` picks, among the few feasible motions, the one that
-    closes the distance earliest.
+    Same parameters as :class:`EOMPC` but ``power``, ``adapt`` and ``adapt_tol``. The TOMPC
+    paper's own Problem-A objective is not available to us; at the least settling time the
+    time-optimal objective of :mod:`eomotion.generators.mpc.condensed` picks, among the few
+    feasible motions, the one that closes the distance earliest.
     """
 
     def __init__(self, axis: Axis | AxisModel | None = None, *, ts: float = 0.01,
                  blocking: Blocking | None = None, backend: str = "daqp",
-                 settle_tol: float = 1e-6) -> None:
+                 settle_tol: float = 1e-6, iteration_cap: int | None = None) -> None:
         super().__init__(axis, ts=ts, blocking=blocking, power=None, backend=backend,
-                         settle_tol=settle_tol)
+                         settle_tol=settle_tol, iteration_cap=iteration_cap)
