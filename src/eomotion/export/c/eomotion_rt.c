@@ -75,6 +75,8 @@ typedef struct {
     long clock;          /* steps taken: the warm start maps by it */
     int budget, capped;  /* the step's iterations left; whether it ran out */
     int resume;          /* where a search up that ran out goes on [samples] (0: none) */
+    int has_search;      /* a time-optimal search ran, toward search_target */
+    eo_real search_target;
     int has_last, last_family, last_j; /* the last QP solved to its optimum ... */
     long last_clock;     /* ... at that step ... */
     eo_real last_target; /* ... toward that target, and its multipliers */
@@ -994,8 +996,12 @@ static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_
     int last = D.n_horizons - 1, j_lb = first_at_least(k_lb), j, result;
     const c_float *u = NULL, *u2 = NULL;
     if (j_lb > last) return p;
+    /* from the last settling time - 1; toward a new target from the bound */
     j = last_at_most(s->prev_samples - 1);
     j = j_lb > j ? j_lb : j;
+    if (!(s->has_search && s->search_target == target)) j = j_lb;
+    s->has_search = 1;
+    s->search_target = target;
     if (s->resume) { /* the last step ran out of iterations searching up from here */
         int r = first_at_least(s->resume);
         r = r < last ? r : last;

@@ -104,6 +104,7 @@ class _TwoLayerMPC(GeneratorBase):
         self._step_iterations = 0  # what it spent
         self._capped = False  # whether it ran out
         self._resume = 0  # where a search up that ran out of iterations goes on [samples]
+        self._search_target = math.nan  # the target of the last time-optimal search
         self.blocking = _checks.instance("blocking", blocking, Blocking,
                                          optional=True) or Blocking()
         self.settle_tol = _checks.positive("settle_tol", settle_tol)
@@ -283,7 +284,11 @@ class _TwoLayerMPC(GeneratorBase):
         j_lb = fam.first_at_least(k_lb)
         if j_lb > last:
             return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
-        j = max(j_lb, fam.last_at_most(self._prev_samples - 1))
+        # from the last settling time − 1; toward a new target from the bound (the last
+        # settling time was another move's: walking down from it solves every horizon between)
+        j = max(j_lb, fam.last_at_most(self._prev_samples - 1)) \
+            if target == self._search_target else j_lb
+        self._search_target = target
         if self._resume:  # the last step ran out of iterations searching up from here
             j = max(j, min(fam.first_at_least(self._resume), last))
             self._resume = 0
