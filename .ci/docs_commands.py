@@ -240,6 +240,10 @@ RULES: dict[str, Rule] = {
     'python bench/bench_export.py --release-flags "-O3 -march=native -DNDEBUG"'
     " --out /tmp/bench-out/bench_export.json": Rule(
         "four exports built and timed over many passes; the doc's next line, --quick, runs"),
+    "python bench/bench_warm.py --models --out bench_warm.json": Rule(
+        "300 random moves and every model's MPC on the standard moves (90 s); 20 random "
+        "moves of the rigid MPCs take the same code",
+        instead="python bench/bench_warm.py --random 20 --out bench_warm.json"),
     "python bench/size_export.py --out /tmp/bench-out/size_export.json": Rule(
         "cross-compiles for a Cortex-M4F", requires="arm-none-eabi-gcc"),
     "cmake -S eompc_m4 -B eompc_m4/build-m4 -DCMAKE_TOOLCHAIN_FILE=cmake/arm-none-eabi.cmake"

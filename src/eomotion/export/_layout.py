@@ -38,6 +38,6 @@ def arena_bytes(gen: str, n_max: int, precision: str) -> int:
 def state_bytes(gen: str, n_max: int, precision: str) -> int:
     """Bytes the public state type reserves: the runtime's scalars, the QP slot, the arena."""
     base = 1024 if _has_qps(gen) else 512  # 344 bytes on a Cortex-M4, under 1 kB on 64 bits
-    if _has_qps(gen):  # the warm start's multipliers (two sets of 3n), the plan and its tail
-        base += _REAL_BYTES[precision] * 8 * max(int(n_max), 1) + 128  # (and their scalars)
+    if _has_qps(gen):  # the warm start's multipliers (3n), the plan and its tail (n each)
+        base += _REAL_BYTES[precision] * 5 * max(int(n_max), 1) + 128  # (and their scalars)
     return -(-(base + arena_bytes(gen, n_max, precision)) // 16) * 16  # a multiple of 16

@@ -52,6 +52,8 @@ typedef struct {
     int n;           /* blocks */
     int ready;       /* set up */
     c_float *H, *f, *A, *bu, *bl, *g, *uc, *x;
+    c_float *lam;    /* the multipliers of its last solve (0 where it failed): its own set */
+    int n_mutable;   /* ... and how many of its bounds and inequalities were active */
     int *sense;
     DAQPProblem qp;
     DAQPWorkspace work;
@@ -77,10 +79,10 @@ typedef struct {
     int resume;          /* where a search up that ran out goes on [samples] (0: none) */
     int has_search;      /* a time-optimal search ran, toward search_target */
     eo_real search_target;
-    int has_last, last_family, last_j; /* the last QP solved to its optimum ... */
+    int has_last, last_family, last_j, last_mutable; /* the last QP solved to its optimum ... */
     long last_clock;     /* ... at that step ... */
     eo_real last_target; /* ... toward that target, and its multipliers */
-    c_float last_lam[3 * EOMOTION_N_MAX], lam[3 * EOMOTION_N_MAX];
+    c_float last_lam[3 * EOMOTION_N_MAX];
     c_float plan_u[EOMOTION_N_MAX]; /* the inputs of the plan kept this step */
     int has_tail, tail_j, tail_used; /* the applied plan, for a step out of iterations */
     eo_real tail_target;
@@ -623,6 +625,7 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
     q->g = EO_ALLOC(sizeof(c_float) * (size_t)m * 3);
     q->uc = EO_ALLOC(sizeof(c_float) * (size_t)n * 3);
     q->x = EO_ALLOC(sizeof(c_float) * (size_t)n);
+    q->lam = EO_ALLOC(sizeof(c_float) * (size_t)m);
     q->sense = EO_ALLOC(sizeof(int) * (size_t)m);
 #if EOMOTION_CONDENSE_ON_TARGET
     /* the temporaries live past the arena's top, unreserved: DAQP's set-up, after them, may
@@ -638,7 +641,7 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
     tmp = EO_ALLOC(sizeof(c_float) * (size_t)(n + 1) * n);
 #endif
     if (!q->H || !q->f || !q->A || !q->bu || !q->bl || !q->g || !q->uc || !q->x ||
-        !q->sense || !tau || !t_end || !F || !tmp) {
+        !q->lam || !q->sense || !tau || !t_end || !F || !tmp) {
         flag = -1;
         goto done;
     }
@@ -661,6 +664,7 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
     for (i = 0; i < n; i++) q->f[i] = 0;
     for (i = 0; i < m; i++) {
         q->sense[i] = 0;
+        q->lam[i] = 0;
         q->g[i * 3 + 0] = q->g[i * 3 + 1] = q->g[i * 3 + 2] = 0;
     }
     q->sense[2 * n - 1] = q->sense[3 * n - 1] = 5; /* equalities */
@@ -737,6 +741,7 @@ static void qp_release(eo_qp *q, int owns_a) {
     EO_FREE(q->g);
     EO_FREE(q->uc);
     EO_FREE(q->x);
+    EO_FREE(q->lam);
     EO_FREE(q->sense);
     memset(q, 0, sizeof(*q));
 }
@@ -816,35 +821,46 @@ static void time_optimal_sense(int j, eo_real y0, eo_real v0, eo_real target, in
    shift steps ago) mapped onto horizon j into sense (3n): each input bound onto the one of
    the block that starts at the same instant, each row onto the row of its kind that ends
    then, the nearest within a sample (of two as near, the earlier); no match: inactive */
-static void map_sense(const eo_state *s, int j, long shift, int *sense) {
+static void map_sense(const eo_state *s, int j, int shift, int *sense) {
     int n = D.n_blocks[j], no = D.n_blocks[s->last_j], k, g;
     const short *b = D.blocks + D.offset[j], *bo = D.blocks + D.offset[s->last_j];
-    long t_new[EOMOTION_N_MAX], t_old[EOMOTION_N_MAX];
-    for (g = 0; g < 3; g++) { /* inputs (their starts), v rows, y rows (their ends) */
-        long acc = 0;
-        int l = 0;
+    int t_new[EOMOTION_N_MAX], t_old[EOMOTION_N_MAX], pick[EOMOTION_N_MAX];
+    for (g = 0; g < 2; g++) { /* the blocks' starts (inputs), then their ends (v and y rows) */
+        int acc = 0, l = 0;
         for (k = 0; k < n; k++) {
-            t_new[k] = g == 0 ? acc : acc + b[k];
             acc += b[k];
+            t_new[k] = (g == 0 ? acc - b[k] : acc) + shift;
         }
         acc = 0;
         for (k = 0; k < no; k++) {
-            t_old[k] = g == 0 ? acc : acc + bo[k];
             acc += bo[k];
+            t_old[k] = g == 0 ? acc - bo[k] : acc;
         }
         for (k = 0; k < n; k++) {
-            long t = t_new[k] + shift, dist;
-            int best;
-            c_float lam;
+            int t = t_new[k], best, dist;
             while (l + 1 < no && t_old[l + 1] <= t) l++;
             best = l;
             if (t_old[l] < t && l + 1 < no && t_old[l + 1] - t < t - t_old[l]) best = l + 1;
             dist = t_old[best] > t ? t_old[best] - t : t - t_old[best];
-            lam = s->last_lam[g * no + best];
-            sense[g * n + k] = dist > 1 ? 0 : (lam > 0 ? 1 : (lam < 0 ? 3 : 0));
+            pick[k] = dist > 1 ? -1 : best;
+        }
+        for (k = 0; k < n; k++) { /* g 0: the inputs; g 1: the v rows and the y rows */
+            int r;
+            for (r = (g == 0 ? 0 : 1); r <= (g == 0 ? 0 : 2); r++) {
+                c_float lam = pick[k] < 0 ? 0 : s->last_lam[r * no + pick[k]];
+                sense[r * n + k] = lam > 0 ? 1 : (lam < 0 ? 3 : 0);
+            }
         }
     }
     sense[2 * n - 1] = sense[3 * n - 1] = 5;
+}
+
+/* the mutable constraints active in multipliers lam of an n-block QP (its equalities left out) */
+static int mutable_active(const c_float *lam, int n) {
+    int i, count = 0;
+    for (i = 0; i < 3 * n; i++)
+        if (lam[i] != 0 && i != 2 * n - 1 && i != 3 * n - 1) count++;
+    return count;
 }
 
 /* [two_layer._TwoLayerMPC._solve, qp.CondensedQP.solve]: u (n) from (y0, v0) to target with
@@ -884,9 +900,18 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
     } else if (!s->has_last) {
         base_sense(n, q->sense);
         mask |= DAQP_UPDATE_sense;
-    } else if (!(s->last_family == family && s->last_j == j && s->last_clock == s->clock)) {
-        map_sense(s, j, s->clock - s->last_clock, q->sense);
-        mask |= DAQP_UPDATE_sense;
+    } else if (!(s->last_family == family && s->last_j == j && s->last_clock == s->clock) &&
+               (s->last_mutable > 0 || q->n_mutable > 0)) {
+        /* (neither with an active bound: the map is the QP's own set, its equalities) */
+        long shift = s->clock - s->last_clock;
+        map_sense(s, j, shift < INT_MAX / 4 ? (int)shift : INT_MAX / 4, q->sense);
+        /* unless it is the QP's own last set, which DAQP keeps factorised */
+        for (i = 0; i < m; i++) {
+            int own = (i == 2 * n - 1 || i == 3 * n - 1)
+                          ? 5 : (q->lam[i] > 0 ? 1 : (q->lam[i] < 0 ? 3 : 0));
+            if (own != q->sense[i]) break;
+        }
+        if (i < m) mask |= DAQP_UPDATE_sense;
     }
     q->qp.bupper = q->bu;
     q->qp.blower = q->bl;
@@ -895,8 +920,11 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
     if (flag < 0) return EO_QP_FAILED;
     memset(&res, 0, sizeof(res));
     res.x = q->x;
-    res.lam = s->lam;
+    res.lam = q->lam;
     daqp_solve(&res, &q->work);
+    if (res.exitflag <= 0) /* (DAQP leaves them as they were) */
+        for (i = 0; i < m; i++) q->lam[i] = 0;
+    q->n_mutable = mutable_active(q->lam, n);
     s->step_iters += res.iter;
     s->budget -= res.iter;
     for (i = 0; i < n; i++) {
@@ -905,7 +933,8 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
     }
     *u = q->x;
     if (res.exitflag == 1) {
-        memcpy(s->last_lam, s->lam, sizeof(c_float) * (size_t)m);
+        memcpy(s->last_lam, q->lam, sizeof(c_float) * (size_t)m);
+        s->last_mutable = q->n_mutable;
         s->has_last = 1;
         s->last_family = family;
         s->last_j = j;

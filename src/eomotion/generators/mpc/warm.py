@@ -10,9 +10,11 @@ input bound of the block that starts at the same time, a state row onto the row 
 kind (the state it bounds, at a block end, a sample or between samples) at the same time,
 each time counted from the present step (so shifted by the steps in between), the nearest
 within :data:`MATCH_SAMPLES` samples; a constraint with no match starts inactive, an
-equality as its own. DAQP takes the result as its starting working set (its ``sense`` bits)
-and drops what is dependent; every solve still ends at the QP's own optimum, so a warm start
-changes the iterations, and the result only within the solver's tolerance.
+equality as its own. DAQP takes the result as its starting working set (its ``sense`` bits;
+unless it is the QP's own last one, which DAQP keeps factorised: setting a working set up
+anew costs a factorisation per active constraint) and drops what is dependent; every solve
+still ends at the QP's own optimum, so a warm start changes the iterations, and the result
+only within the solver's tolerance.
 
 The maps depend only on the two QPs and the steps between them: each is built once and kept.
 
@@ -96,6 +98,7 @@ class HorizonWarmStart:
         self._target = 0.0
         self._maps: dict[tuple[int, int, int], np.ndarray] = {}
         self._keys: dict[int, tuple[Any, np.ndarray]] = {}
+        self._eq: dict[int, tuple[Any, np.ndarray]] = {}
 
     def clear(self) -> None:
         """Forget the last solve (a reset, a cold start, a solve out of iterations)."""
@@ -127,7 +130,15 @@ class HorizonWarmStart:
         flags[:-2] = lam > 0.0  # active at the upper bound: 1; at the lower: 3
         flags[:-2] += 3 * (lam < 0.0)
         flags[-2], flags[-1] = 0, _EQUALITY
-        qp._solver.warm(flags[index])
+        warm = flags[index]
+        own = qp._solver.lam  # the QP's own last solve: if its working set is this one,
+        if own.size == warm.size:  # DAQP keeps it, factorised (a new one is set up anew)
+            mine = (own > 0.0).astype(np.intc)
+            mine += 3 * (own < 0.0)
+            mine[self._equalities_of(qp)] = _EQUALITY
+            if np.array_equal(mine, warm):
+                return
+        qp._solver.warm(warm)
 
     def after(self, qp: Any, clock: int, target: float) -> None:
         """Keep ``qp``'s last solve toward ``target``, at step ``clock`` (an optimal one: an
@@ -159,6 +170,12 @@ class HorizonWarmStart:
             self._maps.clear()
         self._maps[(id(old), id(new), steps)] = index
         return index
+
+    def _equalities_of(self, qp: Any) -> np.ndarray:
+        got = self._eq.get(id(qp))
+        if got is None or got[0] is not qp:
+            got = self._eq[id(qp)] = (qp, np.asarray(qp.sense) == _EQUALITY)
+        return got[1]
 
     def _keys_of(self, qp: Any) -> np.ndarray:
         got = self._keys.get(id(qp))
