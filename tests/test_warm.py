@@ -148,3 +148,15 @@ def test_a_model_mpc_has_no_cap_by_default_and_takes_one():
     assert sp.status is Status.SETTLED
     with pytest.raises(ValueError, match="iteration_cap"):
         EOMPC(iteration_cap=0)
+
+
+@pytest.mark.parametrize("cls", [EOMPC, TOMPC])
+def test_cold_start_and_reset_give_a_fresh_generator_to_the_bit(cls):
+    # (a review found a cold start that kept the QPs' own multipliers: 16 of 150 steps then
+    # ran out of iterations where a fresh generator spent one)
+    used, fresh = cls(), cls()
+    move = (0.0, 0.0, 1.0, 1.0, 1.0)
+    _run(used, move)
+    used.cold_start()
+    again, first = _run(used, move), _run(fresh, move)
+    assert again == first

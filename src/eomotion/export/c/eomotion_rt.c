@@ -53,7 +53,8 @@ typedef struct {
     int ready;       /* set up */
     c_float *H, *f, *A, *bu, *bl, *g, *uc, *x;
     c_float *lam;    /* the multipliers of its last solve (0 where it failed): its own set */
-    int n_mutable;   /* ... and how many of its bounds and inequalities were active */
+    int n_mutable;   /* ... and how many of its bounds and inequalities were active (-1:
+                        its last solve failed, its working set is unknown) */
     int *sense;
     DAQPProblem qp;
     DAQPWorkspace work;
@@ -76,7 +77,8 @@ typedef struct {
     int prev_samples;
     long clock;          /* steps taken: the warm start maps by it */
     int budget, capped;  /* the step's iterations left; whether it ran out */
-    int resume;          /* where a search up that ran out goes on [samples] (0: none) */
+    int resume;          /* where a search up that ran out goes on [samples] (0: none) ... */
+    long resume_clock;   /* ... as of that step */
     int has_search;      /* a time-optimal search ran, toward search_target */
     eo_real search_target;
     int has_last, last_family, last_j, last_mutable; /* the last QP solved to its optimum ... */
@@ -847,7 +849,9 @@ static void map_sense(const eo_state *s, int j, int shift, int *sense) {
         for (k = 0; k < n; k++) { /* g 0: the inputs; g 1: the v rows and the y rows */
             int r;
             for (r = (g == 0 ? 0 : 1); r <= (g == 0 ? 0 : 2); r++) {
-                c_float lam = pick[k] < 0 ? 0 : s->last_lam[r * no + pick[k]];
+                /* (the old QP's equalities, its end at rest, map onto nothing) */
+                c_float lam = pick[k] < 0 || (r > 0 && pick[k] == no - 1)
+                                  ? 0 : s->last_lam[r * no + pick[k]];
                 sense[r * n + k] = lam > 0 ? 1 : (lam < 0 ? 3 : 0);
             }
         }
@@ -901,17 +905,18 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
         base_sense(n, q->sense);
         mask |= DAQP_UPDATE_sense;
     } else if (!(s->last_family == family && s->last_j == j && s->last_clock == s->clock) &&
-               (s->last_mutable > 0 || q->n_mutable > 0)) {
+               (s->last_mutable > 0 || q->n_mutable != 0)) {
         /* (neither with an active bound: the map is the QP's own set, its equalities) */
         long shift = s->clock - s->last_clock;
         map_sense(s, j, shift < INT_MAX / 4 ? (int)shift : INT_MAX / 4, q->sense);
-        /* unless it is the QP's own last set, which DAQP keeps factorised */
-        for (i = 0; i < m; i++) {
+        /* unless it is the QP's own last set, which DAQP keeps factorised (none known after
+           a solve that failed) */
+        for (i = 0; i < m && q->n_mutable >= 0; i++) {
             int own = (i == 2 * n - 1 || i == 3 * n - 1)
                           ? 5 : (q->lam[i] > 0 ? 1 : (q->lam[i] < 0 ? 3 : 0));
             if (own != q->sense[i]) break;
         }
-        if (i < m) mask |= DAQP_UPDATE_sense;
+        if (q->n_mutable < 0 || i < m) mask |= DAQP_UPDATE_sense;
     }
     q->qp.bupper = q->bu;
     q->qp.blower = q->bl;
@@ -922,9 +927,8 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
     res.x = q->x;
     res.lam = q->lam;
     daqp_solve(&res, &q->work);
-    if (res.exitflag <= 0) /* (DAQP leaves them as they were) */
-        for (i = 0; i < m; i++) q->lam[i] = 0;
-    q->n_mutable = mutable_active(q->lam, n);
+    /* (DAQP leaves the multipliers as they were where a solve fails: its own set unknown) */
+    q->n_mutable = res.exitflag > 0 ? mutable_active(q->lam, n) : -1;
     s->step_iters += res.iter;
     s->budget -= res.iter;
     for (i = 0; i < n; i++) {
@@ -1022,21 +1026,28 @@ typedef struct {
 static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_lb, int status,
                        eo_real stroke) {
     eo_plan p = {EOMOTION_FALLBACK, 0, 0, 0, 0};
-    int last = D.n_horizons - 1, j_lb = first_at_least(k_lb), j, result;
+    int last = D.n_horizons - 1, j_lb = first_at_least(k_lb), j, result, start;
     const c_float *u = NULL, *u2 = NULL;
     if (j_lb > last) return p;
     /* from the last settling time - 1; toward a new target from the bound */
     j = last_at_most(s->prev_samples - 1);
     j = j_lb > j ? j_lb : j;
-    if (!(s->has_search && s->search_target == target)) j = j_lb;
-    s->has_search = 1;
-    s->search_target = target;
-    if (s->resume) { /* the last step ran out of iterations searching up from here */
-        int r = first_at_least(s->resume);
-        r = r < last ? r : last;
-        j = r > j ? r : j;
+    if (!(s->has_search && s->search_target == target)) {
+        j = j_lb;
         s->resume = 0;
     }
+    s->has_search = 1;
+    s->search_target = target;
+    if (s->resume) { /* a search up ran out of iterations there, steps ago */
+        long left = (long)s->resume - (s->clock - s->resume_clock);
+        s->resume = 0;
+        if (left > 0) {
+            int r = first_at_least((int)left);
+            r = r < last ? r : last;
+            j = r > j ? r : j;
+        }
+    }
+    start = j;
     result = qp_solve(s, 0, j, y, v, target, stroke, &u);
     if (result == EO_QP_OPTIMAL) {
         eo_real keep = u[0];
@@ -1054,7 +1065,10 @@ static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_
             j += 1;
             result = qp_solve(s, 0, j, y, v, target, stroke, &u);
         }
-        if (result == EO_QP_CAPPED) s->resume = D.samples[j];
+        if (result == EO_QP_CAPPED && j > start) {
+            s->resume = D.samples[j];
+            s->resume_clock = s->clock;
+        }
         if (result != EO_QP_OPTIMAL) return p;
         p.u0 = u[0];
         keep_plan(s, j, u);
@@ -1080,6 +1094,7 @@ static eo_plan plan_b(eo_state *s, eo_real y, eo_real v, eo_real target, int has
                 int status = qp_solve(s, 1, j, y, v, target, 0, &u);
                 if (status == EO_QP_OPTIMAL) {
                     eo_plan p = {EOMOTION_MOVING, D.samples[j], 1, u[0], j};
+                    s->resume = 0;
                     keep_plan(s, j, u);
                     return p;
                 }

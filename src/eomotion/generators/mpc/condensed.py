@@ -328,6 +328,7 @@ class _DAQP:
 
     def cold_start(self, sense: np.ndarray) -> None:
         self._sense = sense.copy()
+        self.lam = np.zeros(0)  # no own working set to keep
 
     def warm(self, sense: np.ndarray) -> None:
         """Start the next solve from the working set ``sense`` marks (DAQP's sense bits)."""
@@ -355,7 +356,9 @@ class _DAQP:
             return QPStatus.FAILED, np.zeros(self._n)
         x, _, exitflag, info = self.model.solve()
         self.iterations = info["iterations"]
-        self.lam = info["lam"]
+        # (DAQP leaves the multipliers as they were where a solve fails: its own working set
+        # is then unknown)
+        self.lam = info["lam"] if exitflag > 0 else np.zeros(0)
         if exitflag == 1:
             return QPStatus.OPTIMAL, x
         if exitflag == -1:

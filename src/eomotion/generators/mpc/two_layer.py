@@ -103,7 +103,8 @@ class _TwoLayerMPC(GeneratorBase):
         self._budget = self._cap()  # what this step may still spend
         self._step_iterations = 0  # what it spent
         self._capped = False  # whether it ran out
-        self._resume = 0  # where a search up that ran out of iterations goes on [samples]
+        # where a search up that ran out of iterations goes on: (samples, at which step)
+        self._resume: tuple[int, int] | None = None
         self._search_target = math.nan  # the target of the last time-optimal search
         self.blocking = _checks.instance("blocking", blocking, Blocking,
                                          optional=True) or Blocking()
@@ -131,7 +132,7 @@ class _TwoLayerMPC(GeneratorBase):
         self._prev_samples = 0
         self._step.reset()
         self._warm.clear()
-        self._resume = 0
+        self._resume = None
 
     def cold_start(self) -> None:
         """Forget every QP solver's own working set and the last solve, so that after
@@ -265,6 +266,7 @@ class _TwoLayerMPC(GeneratorBase):
             if j >= fam.first_at_least(k_lb):
                 status, u = self._solve(fam.fresh(j), state, target)
                 if status is QPStatus.OPTIMAL:
+                    self._resume = None
                     return Plan(Status.MOVING, fam.samples[j], u, fam.qps[j].blocks, 1)
                 if status is QPStatus.CAPPED:
                     return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 1)
@@ -286,12 +288,18 @@ class _TwoLayerMPC(GeneratorBase):
             return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
         # from the last settling time − 1; toward a new target from the bound (the last
         # settling time was another move's: walking down from it solves every horizon between)
+        if target != self._search_target:
+            self._resume = None
         j = max(j_lb, fam.last_at_most(self._prev_samples - 1)) \
             if target == self._search_target else j_lb
         self._search_target = target
-        if self._resume:  # the last step ran out of iterations searching up from here
-            j = max(j, min(fam.first_at_least(self._resume), last))
-            self._resume = 0
+        if self._resume is not None:  # a search up ran out of iterations there, steps ago
+            samples, clock = self._resume
+            self._resume = None
+            left = samples - (self._clock - clock)
+            if left > 0:
+                j = max(j, min(fam.first_at_least(left), last))
+        start = j
         result, u = self._solve(fam.qps[j], state, target, stroke)
         qps += 1
         if result is QPStatus.OPTIMAL:
@@ -317,8 +325,8 @@ class _TwoLayerMPC(GeneratorBase):
                 j += 1
                 result, u = self._solve(fam.qps[j], state, target, stroke)
                 qps += 1
-            if result is QPStatus.CAPPED:
-                self._resume = fam.samples[j]
+            if result is QPStatus.CAPPED and j > start:
+                self._resume = (fam.samples[j], self._clock)
             if result is not QPStatus.OPTIMAL:
                 return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, qps)
         return Plan(status, fam.samples[j], u, fam.qps[j].blocks, qps)

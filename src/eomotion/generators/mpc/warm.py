@@ -10,11 +10,11 @@ input bound of the block that starts at the same time, a state row onto the row 
 kind (the state it bounds, at a block end, a sample or between samples) at the same time,
 each time counted from the present step (so shifted by the steps in between), the nearest
 within :data:`MATCH_SAMPLES` samples; a constraint with no match starts inactive, an
-equality as its own. DAQP takes the result as its starting working set (its ``sense`` bits;
-unless it is the QP's own last one, which DAQP keeps factorised: setting a working set up
-anew costs a factorisation per active constraint) and drops what is dependent; every solve
-still ends at the QP's own optimum, so a warm start changes the iterations, and the result
-only within the solver's tolerance.
+equality as its own (the old QP's equalities map onto nothing). DAQP takes the result as its
+starting working set (its ``sense`` bits; unless it is the QP's own last one, which DAQP
+keeps factorised: setting a working set up anew costs a factorisation per active constraint)
+and drops what is dependent; every solve still ends at the QP's own optimum, so a warm start
+changes the iterations, and the result only within the solver's tolerance.
 
 The maps depend only on the two QPs and the steps between them: each is built once and kept.
 
@@ -129,10 +129,12 @@ class HorizonWarmStart:
         flags = np.empty(lam.size + 2, dtype=np.intc)
         flags[:-2] = lam > 0.0  # active at the upper bound: 1; at the lower: 3
         flags[:-2] += 3 * (lam < 0.0)
+        flags[:-2][self._equalities_of(old)] = 0  # (an end at rest is no row of the next)
         flags[-2], flags[-1] = 0, _EQUALITY
         warm = flags[index]
         own = qp._solver.lam  # the QP's own last solve: if its working set is this one,
-        if own.size == warm.size:  # DAQP keeps it, factorised (a new one is set up anew)
+        if own.size == warm.size:  # DAQP keeps it, factorised (a new one is set up anew;
+            # none after a solve that failed: its working set is unknown)
             mine = (own > 0.0).astype(np.intc)
             mine += 3 * (own < 0.0)
             mine[self._equalities_of(qp)] = _EQUALITY
