@@ -166,7 +166,9 @@ class _TwoLayerMPC(GeneratorBase):
 
     def plan_step(self, target: float, time_to_go: float | None = None) -> Plan:
         """Problem B from the present state toward ``target`` [m] with ``time_to_go`` [s]
-        left: the plan :meth:`step` would apply, the state unchanged."""
+        left: the plan :meth:`step` would apply, the reference state unchanged (the step's
+        iteration budget, the warm start's memory and the search's are this step's: call it
+        once per step, then :meth:`apply_plan`, as :meth:`step` does)."""
         ttg = check_command(self._axis, target, time_to_go)
         self._budget, self._step_iterations, self._capped = self._cap(), 0, False
         return self._step.plan(target, ttg)
