@@ -88,8 +88,7 @@ iteration: the move's later steps refine it), unless the peak needs more."""
 BUS_BLOCKING = Blocking(fine_end=5)
 """The horizons of ``eompc-bus``: EOMPC's (Nmax 35, five one-sample blocks first, then
 growing) with the last five blocks one sample each, where a move's final braking meets the
-link (on ``examples/heavy_gantry.toml`` without a peak limit: 11.7 % above the NLP with
-EOMPC's own blocking, 1.1 % with this one; docs/machines.md)."""
+link (what that gains: docs/machines.md)."""
 _LINE_SEARCH = (1.0, 0.5, 0.25, 0.125)
 """Shares of the step toward a joint QP's solution tried, largest first."""
 _ROW_TOL = 1e-7

@@ -60,9 +60,10 @@ __all__ = ["EOMPC", "ITERATION_CAP", "TOMPC", "Blocking", "ModelSource", "Plan"]
 
 ITERATION_CAP = {"rigid": 25}
 """DAQP iterations one step may spend by default, over every QP it solves, per kind of model
-(see :class:`EOMPC`): the rigid axis' 25, above its worst step over the benchmark's moves
-(20; docs/export.md). Other models have no cap by default (their worst steps, hundreds of
-iterations where a move starts at the stroke's end, are what the search needs)."""
+(see :class:`EOMPC`): on the rigid axis above its worst step over the benchmark's moves
+(docs/export.md). Other models have no cap by default (their worst steps, where a move
+starts at the stroke's end and the search walks up through infeasible horizons, are what
+the search needs)."""
 
 K_LB_SLACK = 1e-6
 """What the analytic time-optimal time may exceed a whole number of samples by [samples] and

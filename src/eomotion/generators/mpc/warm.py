@@ -3,18 +3,18 @@
 From one step to the next the MPC solves another horizon's QP: EOMPC's horizon ends at the
 deadline, one sample nearer each step; the time-optimal search moves by a sample or two.
 Each QP's own workspace remembers only the active set of its own last solve — often of an
-earlier move, a stale start (about 80 DAQP iterations, up to 167, on the steps that were
-slow). The last QP solved to its optimum is the better guess: the same motion, one step on.
-Its active set is mapped onto the next QP constraint by constraint: an input bound onto the
-input bound of the block that starts at the same time, a state row onto the row of the same
-kind (the state it bounds, at a block end, a sample or between samples) at the same time,
-each time counted from the present step (so shifted by the steps in between), the nearest
-within :data:`MATCH_SAMPLES` samples; a constraint with no match starts inactive, an
-equality as its own (the old QP's equalities map onto nothing). DAQP takes the result as its
-starting working set (its ``sense`` bits; unless it is the QP's own last one, which DAQP
-keeps factorised: setting a working set up anew costs a factorisation per active constraint)
-and drops what is dependent; every solve still ends at the QP's own optimum, so a warm start
-changes the iterations, and the result only within the solver's tolerance.
+earlier move, a stale start (docs/export.md measures what it cost). The last QP solved to
+its optimum is the better guess: the same motion, one step on. Its active set is mapped onto
+the next QP constraint by constraint: an input bound onto the input bound of the block that
+starts at the same time, a state row onto the row of the same kind (the state it bounds, at
+a block end, a sample or between samples) at the same time, each time counted from the
+present step (so shifted by the steps in between), the nearest within :data:`MATCH_SAMPLES`
+samples; a constraint with no match starts inactive, an equality as its own (the old QP's
+equalities map onto nothing). DAQP takes the result as its starting working set (its
+``sense`` bits; unless it is the QP's own last one, which DAQP keeps factorised: setting a
+working set up anew costs a factorisation per active constraint) and drops what is
+dependent; every solve still ends at the QP's own optimum, so a warm start changes the
+iterations, and the result only within the solver's tolerance.
 
 The maps depend only on the two QPs and the steps between them: each is built once and kept.
 
