@@ -28,9 +28,10 @@ def generators() -> tuple[str, ...]:
 
 PRECISIONS = ("double", "single")
 """The precisions of an export's numbers."""
-PRIMAL_TOL, ITER_LIMIT = 1e-7, 2000
-"""DAQP's settings in the Python generators (``generators/qp.py``), used when a built QP's
-own settings cannot be read."""
+PRIMAL_TOL = 1e-7
+"""DAQP's primal tolerance in the Python generators (``generators/mpc/condensed.py``), used
+when a built QP's own settings cannot be read (its iteration limit per solve is
+``condensed.ITER_LIMIT``)."""
 
 FIELDS: tuple[tuple[str, str], ...] = (
     ("dt", "real"), ("amax", "real"), ("vmax", "real"), ("ymax", "real"),

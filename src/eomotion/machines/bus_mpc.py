@@ -270,7 +270,7 @@ class BusEOMPC(LinkQP):
         fixed = p_fixed * tau
         u_bar = {k: plans[k].u for k in moving}
         energies = sum(self._block_energies(maps[k], x0[k], u_bar[k]) for k in moving)
-        burn, _, left = self._meter(energies + fixed, tau)
+        _, burn, left = self._meter(energies + fixed)
         p_indep = p_fixed + sum(self._powers(k, maps[k], x0[k], u_bar[k]) for k in moving)
         peak = float(np.max(p_indep))
         if self._move_peak is None:
@@ -294,7 +294,7 @@ class BusEOMPC(LinkQP):
             power = p_fixed + sum(self._powers(k, maps[k], x0[k], u[k]) for k in moving)
             excess = max(0.0, float(np.max(power)) - limit)
             return (excess if excess > limit * 1e-9 else 0.0,
-                    self._grid_value(en, tau, p_fixed)), excess
+                    self._grid_value(en, p_fixed)), excess
 
         # the plan kept so far: the independent plans, or the last joint plan one step on
         # if it is still a plan of every axis and better
@@ -336,7 +336,7 @@ class BusEOMPC(LinkQP):
             u_bar = cand
         self._last_joint = {k: (self._clock, np.repeat(best[k], blocks)) for k in moving}
         energies = sum(self._block_energies(maps[k], x0[k], best[k]) for k in moving)
-        info.burn_planned_kJ = self._meter(energies + fixed, tau)[0]
+        info.burn_planned_kJ = self._meter(energies + fixed)[1]
         out = list(plans)
         for k in moving:
             p = plans[k]
@@ -377,10 +377,17 @@ class BusEOMPC(LinkQP):
                 return False
         return True
 
-    def _grid_value(self, energies: np.ndarray, tau: np.ndarray, p_fixed: float) -> float:
-        """What the grid gives for block energies [kJ] through the link (the capacitors
-        first; what they cannot hold burnt, or returned ``× η``), the standby drawing on what
-        is left for :attr:`store_use_s` after the horizon."""
+    def _grid_value(self, energies: np.ndarray, p_fixed: float) -> float:
+        """What the grid gives for block energies [kJ] through the link (what the
+        capacitors cannot hold burnt, or returned ``× η``), the standby drawing on what is
+        left for :attr:`store_use_s` after the horizon."""
+        grid, spill, cap = self._meter(energies)
+        return grid - (1.0 - self._spill_weight) * spill + max(
+            0.0, p_fixed * self.store_use_s - cap)
+
+    def _meter(self, energies: np.ndarray) -> tuple[float, float, float]:
+        """Block energies [kJ] through the link, the capacitors first: what the grid gives,
+        what the link cannot hold, and the charge left [kJ]."""
         cap, store, grid, spill = self.cap_kJ, self.machine.bus.storage_kJ, 0.0, 0.0
         for e in energies:
             if e >= 0.0:
@@ -391,23 +398,7 @@ class BusEOMPC(LinkQP):
                 put = min(-e, store - cap)
                 cap += put
                 spill += -e - put
-        return grid - (1.0 - self._spill_weight) * spill + max(
-            0.0, p_fixed * self.store_use_s - cap)
-
-    def _meter(self, energies: np.ndarray, tau: np.ndarray) -> tuple[float, float, float]:
-        """Burnt energy [kJ], peak grid power [kW] and the charge left [kJ] of block energies
-        through the link."""
-        cap, store, burn, peak = self.cap_kJ, self.machine.bus.storage_kJ, 0.0, 0.0
-        for e, t in zip(energies, tau, strict=True):
-            if e >= 0.0:
-                take = min(e, cap)
-                cap -= take
-                peak = max(peak, (e - take) / t)
-            else:
-                put = min(-e, store - cap)
-                cap += put
-                burn += -e - put
-        return burn, peak, cap
+        return grid, spill, cap
 
 
 def plan_machine(machine: Machine, command: Any, duration: float, *,

@@ -994,7 +994,7 @@ static int last_at_most(int k) {
 #define EO_SAMPLE_EPS 1e-9
 #endif
 
-/* [two_layer.K_LB_SLACK]: what the time-optimal time may exceed a whole number of samples by
+/* [steps.K_LB_SLACK]: what the time-optimal time may exceed a whole number of samples by
    and still bound the horizon below by it (a float's resolution in single precision) */
 #ifdef DAQP_SINGLE_PRECISION
 #define EO_K_LB_SLACK ((eo_real)1e-4)

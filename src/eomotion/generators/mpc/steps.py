@@ -65,8 +65,13 @@ class _TwoLayerMPC(Protocol):
     def _solve(self, qp: Any, state: Any, target: float, stroke: float | None = None
                ) -> tuple[QPStatus, np.ndarray]: ...
 
-__all__ = ["SUBSTEPS", "ModelStep", "RigidStep", "crossing_bound"]
+__all__ = ["K_LB_SLACK", "SUBSTEPS", "ModelStep", "RigidStep", "crossing_bound"]
 
+K_LB_SLACK = 1e-6
+"""What the analytic time-optimal time may exceed a whole number of samples by [samples] and
+still bound the horizon below by it: on the braking curve the time is a square root of a
+difference near 0, and a state an ulp off moves it by ~1e-9 s (the C export, a few ulps from
+the Python state, would otherwise skip or solve the deadline's QP on the other side)."""
 SUBSTEPS = 100
 """Points per step (its end included) at which a model's MPC keeps every box of the applied
 step (the QP keeps them at the samples). The loop's 1 ms instants are among them; between two
@@ -115,7 +120,7 @@ class RigidStep:
         if abs(y) > axis.ymax and y * v <= 0.0:
             # outside the stroke after a start that could not stop inside it, at rest or on
             # the way back: time-optimally back, no excursion beyond the present one
-            k_lb = math.ceil(axis.min_time(y, v, target) / ts - 1e-6)  # (two_layer.K_LB_SLACK)
+            k_lb = math.ceil(axis.min_time(y, v, target) / ts - K_LB_SLACK)
             return g._fastest((y, v), target, k_lb, Status.FALLBACK, 0, stroke=abs(y))
         if not stoppable(axis, y, v, ts):
             # a start that cannot stop inside the stroke: brake at once at â (the QPs' stroke

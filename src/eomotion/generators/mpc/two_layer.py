@@ -52,7 +52,7 @@ from eomotion.core.power import PowerModel
 from eomotion.generators.base import GeneratorBase, Setpoint, Status, check_command
 from eomotion.generators.mpc.blocking import _EMPTY, _EMPTY_INT, Blocking, Plan, _Family
 from eomotion.generators.mpc.condensed import ITER_LIMIT, QPStatus
-from eomotion.generators.mpc.steps import ModelStep, RigidStep
+from eomotion.generators.mpc.steps import K_LB_SLACK, ModelStep, RigidStep
 from eomotion.generators.mpc.warm import HorizonWarmStart, time_optimal_sense
 from eomotion.generators.ptos import sampled_ptos
 
@@ -65,11 +65,6 @@ ITERATION_CAP = {"rigid": 25}
 starts at the stroke's end and the search walks up through infeasible horizons, are what
 the search needs)."""
 
-K_LB_SLACK = 1e-6
-"""What the analytic time-optimal time may exceed a whole number of samples by [samples] and
-still bound the horizon below by it: on the braking curve the time is a square root of a
-difference near 0, and a state an ulp off moves it by ~1e-9 s (the C export, a few ulps from
-the Python state, would otherwise skip or solve the deadline's QP on the other side)."""
 _NO_CAP = 10 ** 12
 """A step's budget without a cap: never reached (each solve keeps DAQP's own limit)."""
 
