@@ -182,8 +182,8 @@ class _TwoLayerMPC(GeneratorBase):
             self._prev_samples = plan.samples
             step.follow(plan, target)
         else:  # no horizon is feasible, or the step ran out of iterations (a FALLBACK plan)
-            if self._capped:
-                self._budget = self._cap()  # a fallback's QPs get a cap of their own
+            if self._capped:  # a model's fallback QPs are not capped: failing them, it
+                self._budget = _NO_CAP  # could only hold its input (rigid: no QP)
             u = step.fallback(target)
         return step.apply(u, plan.status, target), plan
 
@@ -360,8 +360,8 @@ class EOMPC(_TwoLayerMPC):
         DAQP iterations one step may spend, over every QP it solves (each solve is given
         what is left). A step that runs out applies the rest of its last plan if that plan
         was toward the present target (it keeps every limit and still arrives), else the
-        fallback toward the present target (``Status.FALLBACK``; a model's fallback QPs get
-        a cap of their own). Default None: :data:`ITERATION_CAP` of the model's kind (none
+        fallback toward the present target (``Status.FALLBACK``; a model's fallback QPs are
+        not capped). Default None: :data:`ITERATION_CAP` of the model's kind (none
         for a model without one). Each setpoint carries the iterations its step spent
         (``Setpoint.iterations``).
 
