@@ -244,6 +244,17 @@ RULES: dict[str, Rule] = {
         "300 random moves and every model's MPC on the standard moves (90 s); 20 random "
         "moves of the rigid MPCs take the same code",
         instead="python bench/bench_warm.py --random 20 --out bench_warm.json"),
+    "python bench/bench_m4.py --out /tmp/bench-out/bench_m4.json": Rule(
+        "six exports cross-built and emulated (about 2 minutes); the cut-down run instead",
+        instead="python bench/bench_m4.py --quick --out /tmp/bench-out/bench_m4.json",
+        requires="qemu-system-arm"),
+    "sudo halcompile --install eomotion_eompc.comp": Rule(
+        "installs into the system's LinuxCNC modules folder; tests/test_linuxcnc.py builds "
+        "and runs the component under a name of its own"),
+    "halrun -f demo.hal": Rule(
+        "needs the component installed (the command above); tests/test_linuxcnc.py runs the "
+        "demo"),
+    "cd eompc_hal/linuxcnc": Rule("the folder of the two commands after it, skipped"),
     "python bench/size_export.py --out /tmp/bench-out/size_export.json": Rule(
         "cross-compiles for a Cortex-M4F", requires="arm-none-eabi-gcc"),
     "cmake -S eompc_m4 -B eompc_m4/build-m4 -DCMAKE_TOOLCHAIN_FILE=cmake/arm-none-eabi.cmake"

@@ -657,3 +657,42 @@ def test_another_daqp_minor_version_is_refused_in_one_line(tmp_path, monkeypatch
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "pip install 'daqp==0.11.*'" in err[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_a_single_precision_step_sets_up_at_most_its_cap_and_keeps_every_limit(tmp_path,
+                                                                                daqp_src):
+    """``setup_cap=1``: no step condenses more than one QP; a step out of set-ups falls back
+    as one out of iterations (its plan's rest toward the same target, else the law) and the
+    random moves keep |a|, |v|, |y| within the limits and end as near their last target as
+    the export without a set-up cap (within 1 mm). The default cap is recorded and reported
+    by ``get_info``."""
+    from eomotion.export import SETUP_CAP, Compiled
+
+    out = export(GeneratorSpec("eompc"), tmp_path / "s1", precision="single",
+                 daqp_src=daqp_src, build=True, setup_cap=1)
+    free = export(GeneratorSpec("eompc"), tmp_path / "s0", precision="single",
+                  daqp_src=daqp_src, build=True, setup_cap=0)
+    c, ref = Compiled(out), Compiled(free)
+    assert c.info["setup_cap"] == 1 and read_record(out)["setup_cap"] == 1
+    ax, dt = c.axis, c.dt
+    capped = 0
+    for y0, v0, commands in _random_moves(np.random.default_rng(11), ax, dt, 60):
+        c.reset(y0, v0)
+        ref.reset(y0, v0)
+        inside = stoppable(ax, y0, v0, dt)  # (else it overshoots the stroke whatever it does)
+        for target, ttg, duration in commands:
+            for k in range(max(1, round(duration / dt))):
+                left = None if ttg is None else max(ttg - k * dt, 0.0)
+                sp, free_sp = c.step(target, left), ref.step(target, left)
+                assert c.last_setups <= 1
+                capped += ref.last_setups > 1
+                assert abs(sp.a) <= ax.amax * (1 + 1e-6) and abs(sp.v) <= ax.vmax * (1 + 1e-6)
+                assert abs(sp.y) <= ax.ymax + 1e-6 or not inside
+        assert abs(sp.y - target) <= abs(free_sp.y - target) + 1e-3, (y0, v0, commands)
+    assert capped > 0  # steps that needed more than the cap were among these
+    default = export(GeneratorSpec("eompc"), tmp_path / "s2", precision="single",
+                     daqp_src=daqp_src)
+    assert read_record(default)["setup_cap"] == SETUP_CAP
+    with pytest.raises(ValueError, match="setup_cap must be an integer >= 0, got -1"):
+        export(GeneratorSpec("eompc"), tmp_path / "s3", precision="single", daqp_src=daqp_src,
+               setup_cap=-1)

@@ -14,6 +14,7 @@ from eomotion.core.errors import InputError
 OPTIONS: dict[str, str] = {
     "out": "--out", "daqp_src": "--daqp-src", "precision": "--precision",
     "power": "--power-model", "tables": "--tables", "axis": "--axis", "n_max": "--n-max",
+    "setup_cap": "--setup-cap",
 }
 """The library's argument names this command passes an option to, by the option's name (an
 :class:`~eomotion.core.errors.InputError` about one is said with the option)."""
@@ -47,6 +48,12 @@ def add_parser(sub: Any) -> None:
                    help="replace an earlier export in --out (what it did not write is kept)")
     e.add_argument("--build", action="store_true",
                    help="also build it with CMake into DIR/build")
+    e.add_argument("--setup-cap", type=int, default=None, metavar="N",
+                   help="single precision, tompc, eompc: QPs a step may set up (default 2; "
+                        "0: no cap)")
+    e.add_argument("--linuxcnc", action="store_true",
+                   help="also write linuxcnc/: a HAL component for halcompile and a demo .hal "
+                        "(docs/export.md)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.set_defaults(func=command, option_of=OPTIONS)
 
@@ -90,7 +97,8 @@ def command(args: argparse.Namespace) -> int:
             f"--n-max: only {only('blocking')} have horizons of blocks, got "
             f"--generator {gen}")
     out = export(spec, args.out, precision=args.precision, daqp_src=args.daqp_src,
-                 force=args.force, n_max=args.n_max)
+                 force=args.force, n_max=args.n_max, linuxcnc=args.linuxcnc,
+                 setup_cap=args.setup_cap)
     export_s = time.perf_counter() - t0
     build_s = None if not args.build else build_export(out)
     record = read_record(out)

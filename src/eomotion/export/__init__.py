@@ -37,8 +37,12 @@ from eomotion.export.record import BUILD_DIR, FORMAT, KIND, MANIFEST, read_recor
 if TYPE_CHECKING:
     from eomotion.generators.registry import GeneratorSpec
 
-__all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "Compiled", "build_export",
-           "export", "read_record"]
+__all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "SETUP_CAP", "Compiled",
+           "build_export", "export", "read_record"]
+
+SETUP_CAP = 2
+"""QP set-ups a single-precision MPC step may do by default: what the measured moves need
+(docs/export.md: the set-up cap)."""
 
 
 
@@ -74,7 +78,8 @@ def _with_n_max(spec: GeneratorSpec, gen: Any, n_max: object) -> Any:
 
 def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "double",
            daqp_src: str | os.PathLike | None = None, force: bool = False,
-           build: bool = False, n_max: int | None = None) -> Path:
+           build: bool = False, n_max: int | None = None, linuxcnc: bool = False,
+           setup_cap: int | None = None) -> Path:
     """Write the generator of ``spec`` as C99 + CMake into the folder ``out``.
 
     Parameters
@@ -99,6 +104,13 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
         TOMPC, EOMPC: the most blocks of a horizon (the default blocking's ``Nmax`` = 35 when
         None), in [2, 200]. A smaller QP for a smaller target: Nmax 30 keeps a
         single-precision EOMPC within 32 kB of RAM (docs/export.md).
+    setup_cap : int or None
+        Single precision, TOMPC, EOMPC: the QPs a step may condense and set up (each costs
+        about as much as the rest of the step, docs/export.md); a step out of them falls back
+        as one out of iterations. None: :data:`SETUP_CAP`; 0: no cap.
+    linuxcnc : bool
+        Also write ``linuxcnc/``: a LinuxCNC HAL component around the exported C (for
+        ``halcompile``) and a demo ``.hal`` (:mod:`eomotion.export._linuxcnc`).
 
     Returns
     -------
@@ -128,6 +140,11 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
                                       f"{precision!r}")
     instance("force", force, bool)
     instance("build", build, bool)
+    instance("linuxcnc", linuxcnc, bool)
+    if setup_cap is not None:
+        from eomotion.core._checks import integer
+
+        integer("setup_cap", setup_cap, lo=0)
     if n_max is not None:
         _check_n_max(spec.name, n_max)
     target, old = _check_out(out, force)
@@ -135,10 +152,16 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     gen = spec.build()
     if n_max is not None:
         gen = _with_n_max(spec, gen, n_max)  # before anything is written
-    data = collect(spec.name, gen, precision)
+    data = collect(spec.name, gen, precision, SETUP_CAP if setup_cap is None else setup_cap)
     state_bytes, arena_bytes = _sizes(spec.name, data.n_max, precision)
     name = spec.name
     files = _files(name, data, sources, state_bytes, arena_bytes)
+    if linuxcnc:
+        from eomotion.core._version import __version__
+        from eomotion.export._linuxcnc import hal_files
+
+        headers = sorted(rel for rel in files if rel.endswith(".h"))
+        files.update(hal_files(name, precision, __version__, data.values, headers))
     record = _record(spec, gen, data, sources, precision, (state_bytes, arena_bytes), files)
     _install(target, old, files, record)
     if build:
@@ -157,6 +180,7 @@ def _record(spec: GeneratorSpec, gen: Any, data: Any, sources: Any, precision: s
             "spec": spec.to_dict(), "eomotion": __version__, "daqp": sources.version,
             "daqp_origin": sources.origin, "state_bytes": state_bytes,
             "arena_bytes": arena_bytes, "n_max": data.n_max, "dt": data.values["dt"],
+            "setup_cap": data.values["setup_cap"],
             "blocking": (None if not hasattr(gen, "blocking") else
                          dataclasses.asdict(gen.blocking)),
             "axis": {k: data.values[k] for k in ("amax", "vmax", "ymax")},

@@ -29,6 +29,7 @@ endif()
 option(EOMOTION_BUILD_SHARED "Build the shared library too (eomotion.export.Compiled loads it)"
        ON)
 set(EOMOTION_CONDENSE_ON_TARGET @CONDENSE@) # as src/eomotion_config.h (single precision: 1)
+set(EOMOTION_SINGLE_MATH @CONDENSE@) # single precision: DAQP in float throughout
 option(EOMOTION_DAQP_O3 "Release: DAQP's sources at -O3, as DAQP's own build (its setup.py) \
 compiles them (faster on a host; the default -O2 keeps the Python generator's statuses at \
 every knife edge tested)" OFF)
@@ -60,6 +61,14 @@ endif()
 if(EOMOTION_CONDENSE_ON_TARGET)
   # DAQP's malloc, calloc and free go to the generator state's arena: no heap at all
   list(APPEND EOMOTION_DAQP_OPTIONS -include ${CMAKE_CURRENT_SOURCE_DIR}/src/eomotion_arena.h)
+endif()
+if(EOMOTION_SINGLE_MATH)
+  # DAQP's math and constants in float (src/eomotion_single.h): no double arithmetic, which
+  # a single-precision FPU does in software
+  list(APPEND EOMOTION_DAQP_OPTIONS -include ${CMAKE_CURRENT_SOURCE_DIR}/src/eomotion_single.h)
+  if(CMAKE_C_COMPILER_ID STREQUAL "GNU")
+    list(APPEND EOMOTION_DAQP_OPTIONS -fsingle-precision-constant)
+  endif()
 endif()
 set_source_files_properties(${EOMOTION_DAQP_SOURCES} PROPERTIES
                             COMPILE_OPTIONS "${EOMOTION_DAQP_OPTIONS}")
@@ -271,7 +280,9 @@ def readme(data: ExportData, version: str, daqp_version: str, state_bytes: int,
                   f"differ from double precision's by float rounding (tested: within 0.1 mm "
                   f"at every deadline).")
     single_note = (" and `DAQP_SINGLE_PRECISION` defined (and DAQP's sources compiled with "
-                   "`-include src/eomotion_arena.h`)" if data.precision == "single" else "")
+                   "`-include src/eomotion_arena.h -include src/eomotion_single.h "
+                   "-fsingle-precision-constant`: no heap, and float throughout)"
+                   if data.precision == "single" else "")
     subs = {"@GENU@": g.upper(), "@GEN@": g, "@PRECISION@": data.precision,
             "@VERSION@": version, "@DAQP@": daqp_version, "@WHAT@": what, "@DATA@": stored,
             "@REAL@": data.real, "@DT@": f"{v['dt']:g}", "@AMAX@": f"{v['amax']:g}",

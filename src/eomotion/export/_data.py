@@ -42,7 +42,7 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("v_tab", "ptr"), ("n_horizons", "int"), ("n_max", "int"), ("n_blocks", "ptr"),
     ("offset", "ptr"), ("blocks", "ptr"), ("samples", "ptr"), ("c1", "real"), ("c3", "real"),
     ("fast_effort", "real"), ("primal_tol", "real"), ("iter_limit", "int"),
-    ("iter_cap", "int"))
+    ("iter_cap", "int"), ("setup_cap", "int"))
 """The fields of ``eo_data`` (``c/eomotion_rt.h``) in order, with their kind (a test holds
 this list to the header)."""
 
@@ -88,8 +88,9 @@ class ExportData:
         return "double" if self.precision == "double" else "float"
 
 
-def collect(name: str, gen: Any, precision: str) -> ExportData:
-    """The numbers of ``gen`` (a built PTOS, PEOS, TOMPC or EOMPC on the rigid axis)."""
+def collect(name: str, gen: Any, precision: str, setup_cap: int = 0) -> ExportData:
+    """The numbers of ``gen`` (a built PTOS, PEOS, TOMPC or EOMPC on the rigid axis);
+    ``setup_cap``: the QP set-ups a single-precision step may do (0: no cap)."""
     from eomotion.generators.mpc import condensed as qp
     from eomotion.generators.registry import info
 
@@ -136,7 +137,8 @@ def collect(name: str, gen: Any, precision: str) -> ExportData:
                       primal_tol=settings.get("primal_tol", PRIMAL_TOL),
                       # (a step's cap lowers a solve's limit for that solve only)
                       iter_limit=qp.ITER_LIMIT,
-                      iter_cap=gen.iteration_cap or 0)
+                      iter_cap=gen.iteration_cap or 0,
+                      setup_cap=setup_cap if precision == "single" else 0)
         arrays += [Array("n_blocks", "int", tuple(n_blocks)),
                    Array("offset", "int", tuple(offset)),
                    Array("blocks", "short", tuple(int(b) for h in horizons for b in h)),

@@ -54,13 +54,14 @@ def _structs(real: Any) -> tuple[type[ctypes.Structure], type[ctypes.Structure]]
 
     class Point(ctypes.Structure):
         _fields_ = [("y", real), ("v", real), ("a", real), ("status", ctypes.c_int),
-                    ("qps", ctypes.c_int), ("iterations", ctypes.c_int)]
+                    ("qps", ctypes.c_int), ("iterations", ctypes.c_int),
+                    ("setups", ctypes.c_int)]
 
     class Info(ctypes.Structure):
         _fields_ = [("dt", ctypes.c_double), ("amax", ctypes.c_double),
                     ("vmax", ctypes.c_double), ("ymax", ctypes.c_double),
                     ("precision", ctypes.c_int), ("iter_limit", ctypes.c_int),
-                    ("iteration_cap", ctypes.c_int),
+                    ("iteration_cap", ctypes.c_int), ("setup_cap", ctypes.c_int),
                     ("n_horizons", ctypes.c_int), ("heap", ctypes.c_int),
                     ("arena_bytes", ctypes.c_size_t), ("arena_used", ctypes.c_size_t)]
 
@@ -81,8 +82,9 @@ class Compiled(GeneratorBase):
         Which generator the export is (``ptos`` … ``eompc``).
     precision : str
         ``double`` or ``single``.
-    last_qps, last_iterations : int
-        QPs solved and their DAQP iterations in the last step (0 for PTOS and PEOS).
+    last_qps, last_iterations, last_setups : int
+        QPs solved and their DAQP iterations in the last step (0 for PTOS and PEOS), and the
+        QPs it condensed and set up (single precision; 0 in double).
     """
 
     def __init__(self, folder: str | os.PathLike) -> None:
@@ -163,11 +165,12 @@ class Compiled(GeneratorBase):
         self._point_ref = ctypes.byref(self._point)
         self.last_qps = 0
         self.last_iterations = 0
+        self.last_setups = 0
 
     @property
     def info(self) -> dict[str, Any]:
         """What ``get_info`` says now: ``dt``, limits, ``precision`` (64 or 32),
-        ``iter_limit``, ``iteration_cap``, ``n_horizons``, ``heap``, ``arena_bytes``,
+        ``iter_limit``, ``iteration_cap``, ``setup_cap``, ``n_horizons``, ``heap``, ``arena_bytes``,
         ``arena_used`` (the most of the arena used so far)."""
         self._live()
         info = self._info_t()
@@ -218,6 +221,7 @@ class Compiled(GeneratorBase):
         p = self._point
         self.last_qps = p.qps
         self.last_iterations = p.iterations
+        self.last_setups = p.setups
         return Setpoint(p.y, p.v, p.a, STATUSES[rc], (), 0.0, p.iterations)
 
     # -- lifetime ----------------------------------------------------------------------------

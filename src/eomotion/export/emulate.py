@@ -178,6 +178,7 @@ int main(void) {
             put_int(status);
             put_int(sp.qps);
             put_int(sp.iterations);
+            put_int(sp.setups);
             put_hex(ticks);
             put_hex(bits(sp.y));
             put_hex(bits(sp.v));
@@ -191,7 +192,7 @@ int main(void) {
 }
 """
 
-COLUMNS = ("move", "status", "qps", "iterations", "instructions", "y", "v", "a")
+COLUMNS = ("move", "status", "qps", "iterations", "setups", "instructions", "y", "v", "a")
 """What :func:`emulate` returns per step."""
 CALIBRATION = 1_000_000
 """Loops of two instructions the firmware times first, to check the clock."""
@@ -235,7 +236,9 @@ def commands_header(moves: Sequence[tuple[float, float, Sequence[tuple[float, fl
             f"static const float COMMAND[][2] = {{\n{rows}}};\n")
 
 
-def build_firmware(folder: str | os.PathLike, moves, work: str | os.PathLike) -> Path:
+def build_firmware(folder: str | os.PathLike,
+                   moves: Sequence[tuple[float, float, Sequence[tuple[float, float]]]],
+                   work: str | os.PathLike) -> Path:
     """Cross-build the single-precision export in ``folder`` for the M4 (its CMake, its
     toolchain file, into ``folder/build-m4``) and link the firmware stepping ``moves`` into
     ``work``; the ELF."""
@@ -294,11 +297,11 @@ def run_firmware(elf: str | os.PathLike, timeout: float = 1800.0) -> dict[str, n
                            f"tick")
     rows = lines[1:]
     out: dict[str, np.ndarray] = {}
-    for j, name in enumerate(COLUMNS[:4]):
+    for j, name in enumerate(COLUMNS[:5]):
         out[name] = np.array([int(r[j]) for r in rows], dtype=np.int64)
-    ticks = np.array([int(r[4], 16) for r in rows], dtype=np.int64) - overhead
+    ticks = np.array([int(r[5], 16) for r in rows], dtype=np.int64) - overhead
     out["instructions"] = ticks * INSTRUCTIONS_PER_TICK
-    for j, name in enumerate(COLUMNS[5:], start=5):
+    for j, name in enumerate(COLUMNS[6:], start=6):
         out[name] = np.array([struct.unpack(">f", bytes.fromhex(r[j]))[0] for r in rows],
                              dtype=np.float64)
     return out

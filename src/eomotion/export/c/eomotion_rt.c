@@ -65,7 +65,7 @@ typedef struct {
     eo_real y, v;
     eo_real u;         /* the input held over the last step */
     eo_law law;        /* PTOS/PEOS: the axis limits' law; MPC: the fallback law */
-    int step_qps, step_iters;
+    int step_qps, step_iters, step_setups;
 #if EOMOTION_GENERATOR == EO_GEN_PEOS
     double clock, cmd_deadline; /* the generator's own clock [s]: double in either precision
                                    (a float's would stop counting 1 ms steps after hours) */
@@ -754,6 +754,7 @@ static eo_qp *qp_get(eo_state *s, int family, int j) {
 #if EOMOTION_CONDENSE_ON_TARGET
     if (!(s->slot.ready && s->slot_family == family && s->slot_j == j)) {
         s->slot.ready = 0; /* the arena is emptied: nothing of the last QP is freed */
+        s->step_setups += 1;
         s->arena_top = 0;
         s->arena_overflow = 0;
         eo_arena_owner = s;
@@ -881,6 +882,13 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
         s->capped = 1;
         return EO_QP_CAPPED;
     }
+#if EOMOTION_CONDENSE_ON_TARGET
+    if (D.setup_cap > 0 && s->step_setups >= D.setup_cap &&
+        !(s->slot.ready && s->slot_family == family && s->slot_j == j)) {
+        s->capped = 1; /* out of set-ups: as out of iterations */
+        return EO_QP_CAPPED;
+    }
+#endif
     q = qp_get(s, family, j);
     if (q == NULL) return EO_QP_FAILED;
     n = q->n;
@@ -1303,7 +1311,7 @@ int EO_NAME(step)(EO_STATE_TYPE *g, eo_real target, eo_real time_to_go, EO_SETPO
         time_to_go < 0)
         return EOMOTION_ERR_ARGUMENT;
     has_ttg = !isinf(time_to_go); /* +infinity: no deadline */
-    s->step_qps = s->step_iters = 0;
+    s->step_qps = s->step_iters = s->step_setups = 0;
 #if EOMOTION_GENERATOR == EO_GEN_PTOS
     (void)has_ttg;
     status = ptos_advance(s, &s->law, target);
@@ -1318,6 +1326,7 @@ int EO_NAME(step)(EO_STATE_TYPE *g, eo_real target, eo_real time_to_go, EO_SETPO
     sp->status = status;
     sp->qps = s->step_qps;
     sp->iterations = s->step_iters;
+    sp->setups = s->step_setups;
     return status;
 }
 
@@ -1335,6 +1344,7 @@ int EO_NAME(get_info)(const EO_STATE_TYPE *g, EO_INFO *info) {
     info->precision = (int)(8 * sizeof(eo_real));
     info->iter_limit = EO_IS_MPC ? D.iter_limit : 0;
     info->iteration_cap = EO_IS_MPC ? D.iter_cap : 0;
+    info->setup_cap = EO_IS_MPC ? D.setup_cap : 0;
     info->n_horizons = EO_IS_MPC ? D.n_horizons : 0;
 #if EOMOTION_CONDENSE_ON_TARGET
     info->heap = 0;

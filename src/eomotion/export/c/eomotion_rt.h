@@ -49,6 +49,7 @@ typedef struct {
     eo_real primal_tol;  /* DAQP settings */
     int iter_limit;
     int iter_cap;        /* DAQP iterations a step may spend, over all its QPs (0: no cap) */
+    int setup_cap;       /* single precision: QPs a step may condense and set up (0: no cap) */
 } eo_data;
 
 extern const eo_data EO_DATA_NAME;
