@@ -203,13 +203,15 @@ def run(cmd: Sequence[str], what: str, cwd: Path | None = None) -> str:
     return proc.stdout
 
 
-def export_built(spec: GeneratorSpec, folder: Path, precision: str = "double") -> float:
+def export_built(spec: GeneratorSpec, folder: Path, precision: str = "double",
+                 n_max: int | None = None) -> float:
     """Export ``spec`` into ``folder`` and build it (``export(..., build=True)``); then
     configure again with ``CMAKE_EXPORT_COMPILE_COMMANDS`` for :func:`flags` (nothing is
     rebuilt). Returns the wall time [s] of the export and build alone."""
     from eomotion.export import export
 
-    _, seconds = timed(lambda: export(spec, folder, precision=precision, build=True))
+    _, seconds = timed(lambda: export(spec, folder, precision=precision, build=True,
+                                      n_max=n_max))
     run(["cmake", "-S", str(folder), "-B", str(folder / "build"),
          "-DCMAKE_EXPORT_COMPILE_COMMANDS=ON"], f"configuring {folder} again")
     return seconds

@@ -3,7 +3,7 @@ host build of the same export, and instructions per step.
 
     python bench/bench_m4.py [--json] [--quick] [--out PATH [--force]]
 
-EOMPC (Nmax 35, the default, and 30 and 25) and PEOS are exported with ``precision="single"``,
+EOMPC (Nmax 35, 30 — the single-precision default — and 25) and PEOS are exported with ``precision="single"``,
 built for this host (``Compiled``) and cross-built with their own toolchain file into a
 firmware that steps the standard moves of bench_mpc (``eomotion.export.emulate``), run under
 ``qemu-system-arm -icount shift=0``. Instructions per step come from the core's SysTick

@@ -220,8 +220,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             folder = work / (f"{gen}{n_max}" if n_max else gen)
             spec = GeneratorSpec(gen)
             if (gen, n_max) == ("eompc", 35):
-                export_built(spec, folder, "single")  # the host build too, for below
-            else:  # Nmax 30, 25: the export's own n_max (eomotion export --n-max)
+                export_built(spec, folder, "single", n_max=35)  # the host build too, for below
+            else:  # Nmax 30 (single precision's default), 25: export(n_max=...)
                 export(spec, folder, precision="single",
                        n_max=n_max if gen == "eompc" else None)
             row = cross(folder, gen, work)

@@ -696,3 +696,22 @@ def test_a_single_precision_step_sets_up_at_most_its_cap_and_keeps_every_limit(t
     with pytest.raises(ValueError, match="setup_cap must be an integer >= 0, got -1"):
         export(GeneratorSpec("eompc"), tmp_path / "s3", precision="single", daqp_src=daqp_src,
                setup_cap=-1)
+
+
+def test_single_precision_defaults_to_the_largest_n_max_that_fits_32_kib(tmp_path, daqp_src):
+    """The state at the default Nmax and a firmware's reserve fit 32 KiB; one block more does
+    not. A double export keeps the blocking's 35; an explicit n_max wins."""
+    from eomotion.export import FIRMWARE_RESERVE, RAM_GOAL, _layout, single_n_max
+
+    n = single_n_max("eompc")
+    assert n == 30
+    assert _layout.state_bytes("eompc", n, "single") + FIRMWARE_RESERVE <= RAM_GOAL
+    assert _layout.state_bytes("eompc", n + 1, "single") + FIRMWARE_RESERVE > RAM_GOAL
+    single = export(GeneratorSpec("eompc"), tmp_path / "s", precision="single",
+                    daqp_src=daqp_src)
+    assert read_record(single)["n_max"] == n and read_record(single)["state_bytes"] <= RAM_GOAL
+    double = export(GeneratorSpec("eompc"), tmp_path / "d", daqp_src=daqp_src)
+    assert read_record(double)["n_max"] == 35
+    wide = export(GeneratorSpec("tompc"), tmp_path / "w", precision="single", n_max=35,
+                  daqp_src=daqp_src)
+    assert read_record(wide)["n_max"] == 35

@@ -39,7 +39,7 @@ def add_parser(sub: Any) -> None:
                         "(float, no heap at all)")
     e.add_argument("--n-max", type=int, default=None, metavar="N",
                    help="tompc, eompc: at most N blocks per horizon, in [2, 200] (default 35; "
-                        "30 keeps a single-precision EOMPC within 32 kB of RAM)")
+                        "single precision: 30, the most that fits 32 KiB of RAM)")
     e.add_argument("--daqp-src", type=_path, default=None, metavar="DIR",
                    help="DAQP's C sources of the installed version (a folder, or "
                         "daqp-<version>.tar.gz; default: $EOMOTION_DAQP_SRC, the cache, "

@@ -37,12 +37,29 @@ from eomotion.export.record import BUILD_DIR, FORMAT, KIND, MANIFEST, read_recor
 if TYPE_CHECKING:
     from eomotion.generators.registry import GeneratorSpec
 
-__all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "SETUP_CAP", "Compiled",
-           "build_export", "export", "read_record"]
+__all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "RAM_GOAL", "SETUP_CAP", "Compiled",
+           "build_export", "export", "read_record", "single_n_max"]
 
 SETUP_CAP = 2
 """QP set-ups a single-precision MPC step may do by default: what the measured moves need
 (docs/export.md: the set-up cap)."""
+RAM_GOAL = 32 * 1024
+"""The RAM a single-precision export's default Nmax fits in [bytes]: the generator's state
+and :data:`FIRMWARE_RESERVE`."""
+FIRMWARE_RESERVE = 512
+"""RAM of a firmware besides the generator's state [bytes] (newlib-nano's start-up alone
+takes 280, docs/export.md; the stack is not counted)."""
+
+
+def single_n_max(name: str) -> int:
+    """The largest Nmax whose single-precision state of ``name`` (TOMPC, EOMPC) and
+    :data:`FIRMWARE_RESERVE` fit in :data:`RAM_GOAL`: a single-precision export's default
+    Nmax (at most the default blocking's 35)."""
+    from eomotion.export import _layout
+
+    fits = [n for n in range(2, 36)
+            if _layout.state_bytes(name, n, "single") + FIRMWARE_RESERVE <= RAM_GOAL]
+    return max(fits)
 
 
 
@@ -101,9 +118,9 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     build : bool
         Also configure and build it with CMake (:func:`build_export`).
     n_max : int or None
-        TOMPC, EOMPC: the most blocks of a horizon (the default blocking's ``Nmax`` = 35 when
-        None), in [2, 200]. A smaller QP for a smaller target: Nmax 30 keeps a
-        single-precision EOMPC within 32 kB of RAM (docs/export.md).
+        TOMPC, EOMPC: the most blocks of a horizon, in [2, 200]. None: the spec's blocking
+        (``Nmax`` 35 by default) in double precision; in single precision at most
+        :func:`single_n_max` (30: the largest whose state fits 32 KiB of RAM, docs/export.md).
     setup_cap : int or None
         Single precision, TOMPC, EOMPC: the QPs a step may condense and set up (each costs
         about as much as the rest of the step, docs/export.md); a step out of them falls back
@@ -150,6 +167,9 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     target, old = _check_out(out, force)
     sources = _daqp.find_sources(daqp_src)
     gen = spec.build()
+    if (n_max is None and precision == "single" and spec.info.takes("blocking")
+            and gen.blocking.fixed is None and gen.blocking.n_max > single_n_max(spec.name)):
+        n_max = single_n_max(spec.name)
     if n_max is not None:
         gen = _with_n_max(spec, gen, n_max)  # before anything is written
     data = collect(spec.name, gen, precision, SETUP_CAP if setup_cap is None else setup_cap)
