@@ -472,8 +472,10 @@ def _contract_params(precision: str, fast: tuple[str, ...]):
                   for n in names]
 
 
-def _run(name: str, precision: str, examples: int | None, folder: Path) -> None:
-    c, py = Compiled(folder), GeneratorSpec(name).build()
+def _run(name: str, precision: str, examples: int | None, folder: Path,
+         spec: GeneratorSpec | None = None) -> None:
+    c = Compiled(folder)
+    py = (GeneratorSpec(name) if spec is None else spec).build()
 
     @settings(max_examples=examples or settings.default.max_examples, deadline=None,
               derandomize=os.environ.get("CI") is not None,
@@ -502,6 +504,23 @@ def test_compiled_double_keeps_the_promises_and_is_the_python(built, name, examp
 @pytest.mark.parametrize("name,examples", _contract_params("single", ("eompc", "peos")))
 def test_compiled_single_keeps_the_promises(built, name, examples):
     _run(name, "single", examples, built(name, "single"))
+
+
+@pytest.mark.parametrize("precision,setup_cap", [("double", None), ("single", 1)])
+def test_a_capped_compiled_step_keeps_the_promises(tmp_path_factory, precision, setup_cap):
+    """EOMPC with 3 DAQP iterations a step (and, in single precision, one QP set-up): on the
+    standard moves 281 of 3 084 QP steps run out (161 fall back: their plan's rest toward the
+    same target, else the law, the others keep the shortest horizon found).
+    The promises hold on the random moves, in double the Python generator with the same cap
+    step for step."""
+    spec = GeneratorSpec("eompc").replace(iteration_cap=3)
+    folder = tmp_path_factory.mktemp("capped") / precision
+    export(spec, folder, precision=precision, daqp_src=str(_daqp.find_sources().src.parent),
+           build=True, setup_cap=setup_cap)
+    with Compiled(folder) as c:
+        assert c.info["iteration_cap"] == 3
+        assert c.info["setup_cap"] == (setup_cap or 0)
+    _run("eompc", precision, EXAMPLES[precision], folder, spec)
 
 
 # -- the heap: free gives back all of init's, a failed allocation is EOMOTION_ERR_INIT --------
