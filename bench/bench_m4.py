@@ -3,13 +3,14 @@ host build of the same export, and instructions per step.
 
     python bench/bench_m4.py [--json] [--quick] [--out PATH [--force]]
 
-EOMPC (Nmax 35, 30 — the single-precision default — and 25) and PEOS are exported with ``precision="single"``,
-built for this host (``Compiled``) and cross-built with their own toolchain file into a
-firmware that steps the standard moves of bench_mpc (``eomotion.export.emulate``), run under
-``qemu-system-arm -icount shift=0``. Instructions per step come from the core's SysTick
-(exact to 40 instructions); a real M4 at 168 MHz needs at least one cycle per instruction, so
-``instructions / 168e6`` is a lower bound of its step time, not an estimate of it.
-``--quick``: EOMPC Nmax 35 and PEOS only.
+EOMPC (Nmax 35, 30 — the single-precision default — and 25) and PEOS are exported with
+``precision="single"``, built for this host (``Compiled``) and cross-built with their own
+toolchain file into a firmware that steps the standard moves of bench_mpc
+(``eomotion.export.emulate``), run under ``qemu-system-arm -icount shift=0``; the setpoints
+(y, v, a) are compared with the host build's step by step. Instructions per step come from
+the core's SysTick (exact to 40 instructions); a real M4 at 168 MHz needs at least one cycle
+per instruction, so ``instructions / 168e6`` is a lower bound of its step time, not an
+estimate of it. ``--quick``: EOMPC Nmax 35 and PEOS only.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ EXPORTS = (("eompc", 35, None), ("eompc", 35, 1), ("eompc", 30, None), ("eompc",
 def host_steps(folder: Path, cases) -> dict[str, np.ndarray]:
     """The host build's steps of ``cases``: y, status, iterations, QPs."""
     c = Compiled(folder)
-    ys, st, its, qps = [], [], [], []
+    ys, vs, acc, st, its, qps = [], [], [], [], [], []
     last = -1
     for m, _k, tgt, ttg in commands(cases, c.dt):
         if m != last:
@@ -48,12 +49,14 @@ def host_steps(folder: Path, cases) -> dict[str, np.ndarray]:
             last = m
         sp = c.step(tgt, ttg)
         ys.append(sp.y)
+        vs.append(sp.v)
+        acc.append(sp.a)
         st.append(STATUSES.index(sp.status))
         its.append(c.last_iterations)
         qps.append(c.last_qps)
     c.close()
-    return {"y": np.array(ys), "status": np.array(st), "iterations": np.array(its),
-            "qps": np.array(qps)}
+    return {"y": np.array(ys), "v": np.array(vs), "a": np.array(acc), "status": np.array(st),
+            "iterations": np.array(its), "qps": np.array(qps)}
 
 
 def row(gen: str, n_max: int, setup_cap: int | None, cases, work: Path) -> dict[str, object]:
@@ -74,6 +77,8 @@ def row(gen: str, n_max: int, setup_cap: int | None, cases, work: Path) -> dict[
         "generator": gen.upper(), "n_max": n_max or None, "setup_cap": cap if n_max else None,
         "dt_s": dt, "steps": int(ins.size),
         "max_dy_m": float(np.max(np.abs(m4["y"] - host["y"]))),
+        "max_dv_m_s": float(np.max(np.abs(m4["v"] - host["v"]))),
+        "max_da_m_s2": float(np.max(np.abs(m4["a"] - host["a"]))),
         "statuses_equal": bool(np.array_equal(m4["status"], host["status"])),
         "iterations_equal": bool(np.array_equal(m4["iterations"], host["iterations"])),
         "instructions_median": float(np.median(ins)),

@@ -49,7 +49,8 @@ def _host(folder, moves):
         c.reset(y0, v0)
         for target, ttg in cmds:
             sp = c.step(target, ttg)
-            rows.append((sp.y, sp.v, sp.a, STATUSES.index(sp.status), c.last_iterations))
+            rows.append((sp.y, sp.v, sp.a, STATUSES.index(sp.status), c.last_iterations,
+                         c.last_setups))
     return np.array(rows)
 
 
@@ -67,9 +68,9 @@ def test_the_emulated_m4_steps_as_the_host_single_precision_build(tmp_path, daqp
     host = _host(out, moves)
     assert len(m4["y"]) == len(host) == sum(len(c) for _, _, c in moves)
     assert np.abs(m4["y"] - host[:, 0]).max() <= 1e-6  # the figure
-    assert np.abs(m4["v"] - host[:, 1]).max() <= 1e-5
-    assert np.array_equal(m4["status"], host[:, 3])
-    assert np.array_equal(m4["iterations"], host[:, 4])
+    # what is achieved: the same floats (IEEE single, no fused multiply-add on either side)
+    for j, name in enumerate(("y", "v", "a", "status", "iterations", "setups")):
+        assert np.array_equal(m4[name], host[:, j]), name
     ins = m4["instructions"]
     assert (ins > 0).all() and np.isfinite(ins).all()
     if gen == "peos":  # a law and a table lookup: a few hundred instructions

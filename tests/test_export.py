@@ -59,7 +59,7 @@ def test_the_folder_holds_what_the_record_lists(tmp_path, daqp_src, name):
     out = export(GeneratorSpec(name), tmp_path / name, daqp_src=daqp_src)
     record = read_record(out)
     assert _files(out) == set(record["files"]) | {MANIFEST}
-    assert record["kind"] == "eomotion-export" and record["version"] == 1
+    assert record["kind"] == "eomotion-export" and record["version"] == 2
     assert record["generator"] == name and record["precision"] == "double"
     assert record["spec"] == GeneratorSpec(name).to_dict()
     assert record["daqp"] == _daqp.installed_version()
@@ -693,7 +693,7 @@ def test_a_single_precision_step_sets_up_at_most_its_cap_and_keeps_every_limit(t
     default = export(GeneratorSpec("eompc"), tmp_path / "s2", precision="single",
                      daqp_src=daqp_src)
     assert read_record(default)["setup_cap"] == SETUP_CAP
-    with pytest.raises(ValueError, match="setup_cap must be an integer >= 0, got -1"):
+    with pytest.raises(ValueError, match=r"setup_cap must be an integer in \[0, 1000000\], got -1"):
         export(GeneratorSpec("eompc"), tmp_path / "s3", precision="single", daqp_src=daqp_src,
                setup_cap=-1)
 
@@ -715,3 +715,45 @@ def test_single_precision_defaults_to_the_largest_n_max_that_fits_32_kib(tmp_pat
     wide = export(GeneratorSpec("tompc"), tmp_path / "w", precision="single", n_max=35,
                   daqp_src=daqp_src)
     assert read_record(wide)["n_max"] == 35
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"precision": "single", "setup_cap": 2**32 + 1}, "setup_cap must be an integer in"),
+    ({"precision": "single", "setup_cap": True}, "setup_cap must be an integer"),
+    ({"precision": "single", "setup_cap": 1.5}, "setup_cap must be an integer"),
+    ({"setup_cap": 1}, "only a single-precision export sets QPs up"),
+    ({"precision": "single", "setup_cap": 1, "gen": "peos"}, "only tompc and eompc set QPs up"),
+    ({"linuxcnc": 1}, "linuxcnc must be"),
+])
+def test_bad_setup_caps_and_flags_are_refused_before_anything_is_written(tmp_path, daqp_src,
+                                                                          kwargs, needle):
+    gen = kwargs.pop("gen", "eompc")
+    with pytest.raises((ValueError, TypeError), match=needle):
+        export(GeneratorSpec(gen), tmp_path / "x", daqp_src=daqp_src, **kwargs)
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("moves,needle", [
+    ([(0.0, 0.0, [(math.nan, 1.0)])], "target nan must be finite"),
+    ([(0.0, 0.0, [(0.5, -1.0)])], "time to go -1.0 >= 0"),
+    ([(0.0, 0.0, [(0.5, -math.inf)])], "time to go -inf >= 0"),
+    ([(math.inf, 0.0, [(0.5, None)])], "both must be finite"),
+])
+def test_emulate_refuses_commands_it_cannot_encode(tmp_path, moves, needle):
+    from eomotion.export.emulate import emulate
+
+    with pytest.raises(ValueError, match=needle):
+        emulate(tmp_path, moves)
+
+
+def test_an_export_of_the_former_format_is_refused_but_force_replaces_it(tmp_path, daqp_src):
+    """Format 1 had a setpoint without ``setups`` and an info without ``setup_cap``: its
+    library would be misread, so its record is refused; ``force`` still replaces it."""
+    out = export(GeneratorSpec("ptos"), tmp_path / "p", daqp_src=daqp_src)
+    record = json.loads((out / MANIFEST).read_text())
+    record["version"] = 1
+    (out / MANIFEST).write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="has format version 1; this eomotion reads version 2"):
+        read_record(out)
+    export(GeneratorSpec("ptos"), out, daqp_src=daqp_src, force=True)
+    assert read_record(out)["version"] == 2

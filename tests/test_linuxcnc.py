@@ -3,8 +3,8 @@
 
 Needs Debian's ``linuxcnc-uspace`` and ``linuxcnc-uspace-dev`` and root (``halcompile
 --install`` writes LinuxCNC's modules folder, the only one ``rtapi_app`` loads from); skipped
-without them, unless ``EOMOTION_REQUIRE_TOOLS`` is set (``.ci/run`` sets it after installing
-them)."""
+without them, unless ``EOMOTION_REQUIRE_TOOLS`` is set and this is root (``.ci/run`` sets it
+after installing them)."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ MODULES = Path("/usr/lib/linuxcnc/modules")
 READY = (all(shutil.which(t) for t in ("halcompile", "halrun", "halsampler", "halstreamer"))
          and MODULES.is_dir() and os.access(MODULES, os.W_OK))
 pytestmark = pytest.mark.skipif(
-    not READY and not os.environ.get("EOMOTION_REQUIRE_TOOLS"),
+    not READY and not (os.environ.get("EOMOTION_REQUIRE_TOOLS") and os.geteuid() == 0),
     reason="needs linuxcnc-uspace(-dev) and a writable LinuxCNC modules folder (root)")
 
 
@@ -45,11 +45,12 @@ def _run(cmd: list[str], cwd: Path, env: dict[str, str] | None = None) -> str:
 
 
 def _demo(tmp_path: Path, daqp_src: str, gen: str, precision: str = "double"
-          ) -> dict[str, list[float]]:
-    """Export ``gen`` with ``--linuxcnc``, build its component under a name of this test's
-    own (installed, then removed), run the demo; its samples."""
+          ) -> tuple[dict[str, list[float]], Path]:
+    """Export ``gen`` with ``--linuxcnc`` (and built, for ``Compiled``), build its component
+    under a name of this test's own (installed, then removed), run the demo; its samples and
+    the export."""
     out = export(GeneratorSpec(gen), tmp_path / gen, precision=precision, daqp_src=daqp_src,
-                 linuxcnc=True)
+                 linuxcnc=True, build=True)
     hal = out / "linuxcnc"
     name = f"eomotion_{gen}"
     mine = f"eomt{os.getpid()}_{gen}"  # never a module of somebody else's
@@ -73,7 +74,7 @@ def _demo(tmp_path: Path, daqp_src: str, gen: str, precision: str = "double"
         _run(["halrun", "-f", "demo_test.hal"], hal, env)
     finally:
         (MODULES / f"{mine}.so").unlink(missing_ok=True)
-    return read_samples((hal / "samples.txt").read_text())
+    return read_samples((hal / "samples.txt").read_text()), out
 
 
 @pytest.fixture
@@ -92,11 +93,12 @@ def test_the_hal_component_steps_as_the_python_generator(open_tmp, daqp_src):
     held), the same statuses (LATE where the demo's deadline cannot be met), the simulated
     axis following."""
     gen = GeneratorSpec("eompc").build()
-    got = _demo(open_tmp, daqp_src, "eompc")
+    got, _ = _demo(open_tmp, daqp_src, "eompc")
     want = reference(gen)
     assert len(got["pos"]) == len(want["pos"]) == 5000
     dy = np.abs(np.array(got["pos"]) - np.array(want["pos"]))
-    assert dy.max() <= 1e-9, (dy.max(), int(dy.argmax()))
+    assert dy.max() <= 1e-9, (dy.max(), int(dy.argmax()))  # the issue's bound
+    assert dy.max() <= 1e-11  # what is achieved (5e-13 m): a regression guard
     assert got["status"] == want["status"]
     assert {0, 1, 2} <= set(got["status"])  # moving, settled and LATE all seen
     # every command's target reached, then held
@@ -108,3 +110,28 @@ def test_the_hal_component_steps_as_the_python_generator(open_tmp, daqp_src):
     assert np.abs(np.diff(np.array(got["pos"])) / 1e-3 - 0.5 * (v[1:] + v[:-1])).max() <= 1e-5
     # the PID on the double integrator follows within 2 mm
     assert np.abs(np.array(got["axis"]) - np.array(got["pos"])).max() <= 2e-3
+
+
+def test_the_single_precision_component_is_its_generator_and_rests_when_settled(open_tmp,
+                                                                                 daqp_src):
+    """Single precision (no heap): every period's pos-cmd is the single-precision library's
+    own motion (its setpoint at each step's end) to float rounding — the component is
+    compiled by halcompile's flags, the library by the export's CMake (DAQP's
+    ``-fassociative-math``, ``-fsingle-precision-constant``): 3.1e-8 m here — and once settled
+    pos-cmd stays exactly where the generator is (no drift from a float velocity left
+    over)."""
+    from eomotion.export import Compiled
+
+    got, out = _demo(open_tmp, daqp_src, "eompc", "single")
+    with Compiled(out) as c:
+        want = reference(c)
+    dy = np.abs(np.array(got["pos"]) - np.array(want["pos"]))
+    assert dy.max() <= 1e-6, (dy.max(), int(dy.argmax()))  # the issue's single-precision bound
+    assert dy.max() <= 3e-7  # ten times what is achieved: a regression guard
+    # (a status decided at a knife edge may differ: one step here, late in one, fallback in
+    # the other, with the same motion)
+    assert sum(a != b for a, b in zip(got["status"], want["status"], strict=True)) <= 30
+    settled = [k for k in range(1000, 1200) if got["status"][k] == 1]  # the 0.8 m target
+    assert len(settled) > 100
+    assert len({got["pos"][k] for k in settled}) == 1 and {got["vel"][k] for k in settled} <= {
+        0.0, -0.0}

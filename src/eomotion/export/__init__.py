@@ -43,6 +43,8 @@ __all__ = ["GENERATORS", "KIND", "MANIFEST", "PRECISIONS", "RAM_GOAL", "SETUP_CA
 SETUP_CAP = 2
 """QP set-ups a single-precision MPC step may do by default: what the measured moves need
 (docs/export.md: the set-up cap)."""
+SETUP_CAP_MAX = 1_000_000
+"""The largest set-up cap (a C int; a family has a few hundred horizons)."""
 RAM_GOAL = 32 * 1024
 """The RAM a single-precision export's default Nmax fits in [bytes]: the generator's state
 and :data:`FIRMWARE_RESERVE`."""
@@ -77,6 +79,20 @@ def _check_n_max(name: str, n_max: object) -> None:
                          f"have horizons of blocks, got {name!r}")
     if isinstance(n_max, bool) or not isinstance(n_max, int) or not 2 <= n_max <= 200:
         raise InputError("n_max", f"must be an integer in [2, 200], got {n_max!r}")
+
+
+def _check_setup_cap(name: str, precision: str, setup_cap: object) -> None:
+    from eomotion.core._checks import integer
+    from eomotion.generators.registry import info, which
+
+    integer("setup_cap", setup_cap, lo=0, hi=SETUP_CAP_MAX)  # type: ignore[arg-type]
+    if not info(name).takes("blocking"):
+        raise InputError("setup_cap", f": only {' and '.join(which(lambda g: g.takes('blocking')))}"
+                                      f" set QPs up, got {name!r}")
+    if precision != "single":
+        raise InputError("setup_cap", f": only a single-precision export sets QPs up in a step "
+                                      f"(a double one sets them all up in init), got precision "
+                                      f"{precision!r}")
 
 
 def _with_n_max(spec: GeneratorSpec, gen: Any, n_max: object) -> Any:
@@ -159,16 +175,15 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     instance("build", build, bool)
     instance("linuxcnc", linuxcnc, bool)
     if setup_cap is not None:
-        from eomotion.core._checks import integer
-
-        integer("setup_cap", setup_cap, lo=0)
+        _check_setup_cap(spec.name, precision, setup_cap)
     if n_max is not None:
         _check_n_max(spec.name, n_max)
     target, old = _check_out(out, force)
     sources = _daqp.find_sources(daqp_src)
     gen = spec.build()
-    if (n_max is None and precision == "single" and spec.info.takes("blocking")
-            and gen.blocking.fixed is None and gen.blocking.n_max > single_n_max(spec.name)):
+    blocking = getattr(gen, "blocking", None)
+    if (n_max is None and precision == "single" and blocking is not None
+            and blocking.fixed is None and blocking.n_max > single_n_max(spec.name)):
         n_max = single_n_max(spec.name)
     if n_max is not None:
         gen = _with_n_max(spec, gen, n_max)  # before anything is written
@@ -273,7 +288,7 @@ def _check_out(out: str | os.PathLike, force: bool) -> tuple[Path, Path | None]:
             raise InputError("out", f"{shown} is not an eomotion export (no {MANIFEST}): refusing "
                                     f"to replace a folder eomotion did not write, even with force")
         try:
-            read_record(p)
+            read_record(p, any_version=True)
         except ValueError as exc:
             raise InputError("out", f"{shown}: refusing to replace it, its {MANIFEST} is not "
                                     f"an eomotion export's ({exc})") from None

@@ -39,7 +39,8 @@ component eomotion_@GEN@ "eomotion's @GENU@ setpoint generator (exported C, @PRE
 description \"\"\"
 The generator exported by eomotion @VERSION@ (eomotion export --generator @GEN@ --linuxcnc),
 stepped every @DT@ s (every dt/period calls of its function) and followed in between by its own
-motion with the acceleration held, so pos-cmd, vel-cmd and acc-cmd change every period.
+motion with the acceleration held, so pos-cmd, vel-cmd and acc-cmd change every period; at a
+step's end they are the generator's own state.
 Limits: acceleration @AMAX@ m/s^2, velocity @VMAX@ m/s, position within +-@YMAX@ m.
 While enable is false, pos-cmd follows pos-fb (vel-cmd, acc-cmd 0, status -4); at its rising
 edge the generator starts at rest at pos-fb.
@@ -64,6 +65,8 @@ variable double last_target;
 variable double y_k;
 variable double v_k;
 variable double a_k;
+variable double y_end;
+variable double v_end;
 function _ fp "step the generator (every dt/period calls) and follow its motion";
 license "MIT";
 author "eomotion";
@@ -107,8 +110,14 @@ FUNCTION(_) {
         ratio = info.dt / (period * 1e-9);
         per_step = (int)(ratio + 0.5);
         if (per_step < 1 || fabs(ratio - per_step) > 1e-6 * ratio) {
-            per_step = 0;
+            per_step = 0; /* (checked again next period; said once) */
+            if (status != @BAD_PERIOD@)
+                rtapi_print_msg(RTAPI_MSG_ERR, "eomotion_@GEN@: the thread's period does not "
+                                "divide the generator's dt\\n");
             status = @BAD_PERIOD@;
+            pos_cmd = pos_fb;
+            vel_cmd = 0;
+            acc_cmd = 0;
             return;
         }
     }
@@ -143,15 +152,21 @@ FUNCTION(_) {
         status = code >= 0 ? eo_hal_status(&sp) : code;
         iterations = eo_hal_iterations(&sp);
         a_k = sp.a;
+        y_end = sp.y;
+        v_end = sp.v;
     }
-    tau = (tick + 1) * (period * 1e-9);
-    pos_cmd = y_k + v_k * tau + 0.5 * a_k * tau * tau;
-    vel_cmd = v_k + a_k * tau;
     acc_cmd = a_k;
-    if (++tick == per_step) {
+    if (tick + 1 == per_step) { /* the step's end: the generator's own state */
+        pos_cmd = y_end;
+        vel_cmd = v_end;
         tick = 0;
-        y_k = pos_cmd;
-        v_k = vel_cmd;
+        y_k = y_end;
+        v_k = v_end;
+    } else { /* inside the step: its motion from its start, the acceleration held */
+        tau = (tick + 1) * (period * 1e-9);
+        pos_cmd = y_k + v_k * tau + 0.5 * a_k * tau * tau;
+        vel_cmd = v_k + a_k * tau;
+        tick += 1;
     }
 }
 """
@@ -288,7 +303,8 @@ def _num(x: float) -> str:
 def reference(gen: object, period_ns: int = PERIOD_NS) -> dict[str, list[float]]:
     """What the demo's component puts out every period, from the Python generator ``gen``
     (a generator of the protocol: ``dt``, ``reset``, ``step``) at rest at 0: pos-cmd [m],
-    vel-cmd [m/s], acc-cmd [m/s²] and status, as the component computes them."""
+    vel-cmd [m/s], acc-cmd [m/s²] and status, as the component computes them: the generator's
+    state at every step's end, its motion from the step's start in between."""
     dt = float(gen.dt)  # type: ignore[attr-defined]
     tick = period_ns * 1e-9
     per = round(dt / tick)
@@ -301,12 +317,14 @@ def reference(gen: object, period_ns: int = PERIOD_NS) -> dict[str, list[float]]
         if j == 0:
             sp = gen.step(target, None if ttg < 0 else ttg)  # type: ignore[attr-defined]
             a, status = float(sp.a), STATUSES.index(sp.status)
-        tau = (j + 1) * tick
-        y, v = y_k + v_k * tau + 0.5 * a * tau * tau, v_k + a * tau
+        if j == per - 1:
+            y, v = float(sp.y), float(sp.v)
+            y_k, v_k = y, v
+        else:
+            tau = (j + 1) * tick
+            y, v = y_k + v_k * tau + 0.5 * a * tau * tau, v_k + a * tau
         for key, value in (("pos", y), ("vel", v), ("acc", a), ("status", status)):
             out[key].append(float(value))
-        if j == per - 1:
-            y_k, v_k = y, v
     return out
 
 

@@ -217,9 +217,11 @@ def _run(cmd: Sequence[str], what: str, timeout: float = 1800.0) -> str:
 
 def _float(x: float) -> str:
     """``x`` as a C float literal that rounds to the float the host library is given."""
-    if math.isinf(x):
-        return "INFINITY"
-    return f"{float(np.float32(x))!r}f"
+    with np.errstate(over="ignore"):
+        f = float(np.float32(x))  # (beyond a float's range: infinite, as the host's cast)
+    if math.isinf(f):
+        return "INFINITY" if f > 0 else "-INFINITY"
+    return f"{f!r}f"
 
 
 def commands_header(moves: Sequence[tuple[float, float, Sequence[tuple[float, float]]]]) -> str:
@@ -317,12 +319,20 @@ def emulate(folder: str | os.PathLike,
     time_to_go)`` (None: no deadline). ``work``: where the firmware is written (default: a
     temporary folder, removed after). Raises ``RuntimeError`` when a tool is missing or fails.
     """
+    cases = [(float(y0), float(v0), [(float(t), math.inf if g is None else float(g))
+                                     for t, g in cmds]) for y0, v0, cmds in moves]
+    for m, (y0, v0, cmds) in enumerate(cases):
+        if not (math.isfinite(y0) and math.isfinite(v0)):
+            raise InputError("moves", f": move {m} starts at y0={y0!r}, v0={v0!r}; both must be "
+                                      f"finite")
+        for k, (t, g) in enumerate(cmds):
+            if not math.isfinite(t) or math.isnan(g) or g < 0:
+                raise InputError("moves", f": move {m}, step {k}: target {t!r} must be finite "
+                                          f"and time to go {g!r} >= 0 (None or inf: none)")
     lacking = missing_tools()
     if lacking:
         raise RuntimeError(f"{', '.join(lacking)} not found: install Debian's "
                            f"gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm")
-    cases = [(float(y0), float(v0), [(float(t), math.inf if g is None else float(g))
-                                     for t, g in cmds]) for y0, v0, cmds in moves]
     if work is not None:
         return run_firmware(build_firmware(folder, cases, work))
     with tempfile.TemporaryDirectory(prefix="eomotion-m4-") as tmp:

@@ -13,16 +13,18 @@ from eomotion.export._data import PRECISIONS, generators
 
 MANIFEST = "eomotion_export.json"
 """The record of an export, in its folder."""
-KIND, FORMAT = "eomotion-export", 1
-"""The record's ``kind`` and ``version``."""
+KIND, FORMAT = "eomotion-export", 2
+"""The record's ``kind`` and ``version`` (2: the setpoint's ``setups`` and the info's
+``setup_cap``; a library of version 1 has other structs and is refused)."""
 BUILD_DIR = "build"
 """Where :func:`build_export` builds (and :class:`Compiled` looks for the library)."""
 
 
-def read_record(folder: str | os.PathLike) -> dict[str, Any]:
+def read_record(folder: str | os.PathLike, *, any_version: bool = False) -> dict[str, Any]:
     """The record (``eomotion_export.json``) of the export in ``folder``.
 
-    Raises ``ValueError`` if ``folder`` holds no export of this format.
+    Raises ``ValueError`` if ``folder`` holds no export of this format (``any_version``: of
+    any format version, as ``export(..., force=True)`` replaces an older export).
     """
     from eomotion.core._io import read_json
 
@@ -36,7 +38,8 @@ def read_record(folder: str | os.PathLike) -> dict[str, Any]:
         raise InputError("folder", message=
             f"{os.fspath(path)!r} is not an eomotion export record (kind "
             f"{KIND!r})")
-    if data.get("version") != FORMAT:
+    if data.get("version") != FORMAT and not (any_version and isinstance(data.get("version"),
+                                                                         int)):
         raise InputError("folder", message=
             f"{os.fspath(path)!r} has format version {data.get('version')!r}; "
             f"this eomotion reads version {FORMAT}: export again")

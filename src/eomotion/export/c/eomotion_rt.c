@@ -522,13 +522,13 @@ static void condense_objective(int energy, const c_float *A, const c_float *tau,
                 sm[k * n + j] = acc;
             }
         }
-        for (i = 0; i < n; i++) {
-            for (j = 0; j < n; j++) {
-                c_float acc = 0;
-                for (k = i + 1; k <= n; k++) acc += tau[i] * sm[k * n + j];
-                H[i * n + j] = D.c1 * ((c_float)2.0 * acc);
-            }
-        }
+        /* H_ij = 2 c1 tau_i sum_{k > i} (S M)_kj: the rows of S M summed from the bottom up,
+           in place (row k becomes the sum of rows k ... n), n^2 instead of n^3/2 */
+        for (k = n - 1; k >= 1; k--)
+            for (j = 0; j < n; j++) sm[k * n + j] += sm[(k + 1) * n + j];
+        for (i = 0; i < n; i++)
+            for (j = 0; j < n; j++)
+                H[i * n + j] = D.c1 * ((c_float)2.0 * (tau[i] * sm[(i + 1) * n + j]));
         for (i = 0; i < n; i++) { /* S summed over its columns */
             c_float acc = 0;
             for (k = i + 1; k <= n; k++) {
@@ -549,14 +549,17 @@ static void condense_objective(int energy, const c_float *A, const c_float *tau,
         }
     } else {
         /* sum_k tau_k (y_k - y_des)^2 + eps sum_k tau_k u_k^2 */
+        /* ly is lower triangular (ly_ki = 0 for k < i): H_ij sums k >= max(i, j) only, and
+           H is symmetric: the upper triangle, mirrored (n^3/6 instead of n^3) */
         for (i = 0; i < n; i++) {
             c_float s0 = 0, s2 = 0;
-            for (j = 0; j < n; j++) {
+            for (j = i; j < n; j++) {
                 c_float acc = 0;
-                for (k = 0; k < n; k++) acc += ly[k * n + i] * tau[k] * ly[k * n + j];
-                H[i * n + j] = (c_float)2.0 * (acc + (i == j ? D.fast_effort * tau[i] : 0));
+                for (k = j; k < n; k++) acc += ly[k * n + i] * tau[k] * ly[k * n + j];
+                H[i * n + j] = H[j * n + i] =
+                    (c_float)2.0 * (acc + (i == j ? D.fast_effort * tau[i] : 0));
             }
-            for (k = 0; k < n; k++) {
+            for (k = i; k < n; k++) {
                 s0 += ly[k * n + i] * tau[k];
                 s2 += ly[k * n + i] * tau[k] * t_end[k];
             }
@@ -564,11 +567,6 @@ static void condense_objective(int energy, const c_float *A, const c_float *tau,
             F[i * 3 + 1] = (c_float)2.0 * s0;
             F[i * 3 + 2] = (c_float)2.0 * s2;
         }
-        for (i = 0; i < n; i++)
-            for (j = 0; j < i; j++) {
-                c_float h = (c_float)0.5 * (H[i * n + j] + H[j * n + i]);
-                H[i * n + j] = H[j * n + i] = h;
-            }
     }
 }
 
