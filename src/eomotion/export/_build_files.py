@@ -181,7 +181,8 @@ status, as `eomotion.Status`: `EOMOTION_MOVING` 0, `EOMOTION_SETTLED` 1, `EOMOTI
 negative time to go, a target outside ±ŷ; nothing is changed) or `EOMOTION_ERR_INIT` (−2).
 The setpoint holds the position `y` [m] and velocity `v` [m/s] at the end of the step and the
 acceleration `a` [m/s²] held over it (the feed-forward), the QPs solved and their solver
-iterations in the step. Limits: â = @AMAX@ m/s², v̂ = @VMAX@ m/s, ŷ = ±@YMAX@ m.
+iterations in the step, and the QPs it set up (single precision; `info.setup_cap` bounds
+them). Limits: â = @AMAX@ m/s², v̂ = @VMAX@ m/s, ŷ = ±@YMAX@ m.
 
 ## A loop: the drive's 1 kHz position loop, the generator every dt
 
