@@ -246,7 +246,7 @@ RULES: dict[str, Rule] = {
         instead="python bench/bench_warm.py --random 20 --out bench_warm.json"),
     "python bench/bench_m4.py --out /tmp/bench-out/bench_m4.json": Rule(
         "six exports cross-built and emulated (about 2 minutes); the cut-down run instead",
-        instead="python bench/bench_m4.py --quick --out /tmp/bench-out/bench_m4.json",
+        instead="python bench/bench_m4.py --quick --out bench_m4.json",
         requires="qemu-system-arm"),
     "sudo halcompile --install eomotion_eompc.comp": Rule(
         "installs into the system's LinuxCNC modules folder; tests/test_linuxcnc.py builds "
