@@ -41,6 +41,16 @@ _EQUALITY = 5
 """DAQP's sense of an equality (active and immutable)."""
 _MAX_MAPS = 4096
 """Maps kept at most (a long run visits few pairs of horizons; beyond, they are rebuilt)."""
+_FLAGS = np.array([0, 1, 3, 0], dtype=np.intc)
+"""DAQP's sense bits by (multiplier > 0) + 2·(multiplier < 0): inactive 0, active at the
+upper bound 1, at the lower 3 (a NaN is neither: inactive)."""
+
+
+def _sense_of(lam: np.ndarray) -> np.ndarray:
+    """The working set of multipliers ``lam`` as DAQP's sense bits (a table lookup: the
+    step's fastest form, the warm start is on every solve's path)."""
+    return _FLAGS.take(np.greater(lam, 0.0).view(np.int8)
+                       | (np.less(lam, 0.0).view(np.int8) << 1))
 
 
 def constraint_keys(qp: Any) -> np.ndarray:
@@ -95,6 +105,7 @@ class HorizonWarmStart:
 
     def __init__(self) -> None:
         self._last: tuple[Any, np.ndarray, int] | None = None
+        self._flags: np.ndarray | None = None  # the last solve's, as sense bits (lazily)
         self._target = 0.0
         self._maps: dict[tuple[int, int, int], np.ndarray] = {}
         self._keys: dict[int, tuple[Any, np.ndarray]] = {}
@@ -103,6 +114,7 @@ class HorizonWarmStart:
     def clear(self) -> None:
         """Forget the last solve (a reset, a cold start, a solve out of iterations)."""
         self._last = None
+        self._flags = None
 
     @property
     def empty(self) -> bool:
@@ -126,19 +138,20 @@ class HorizonWarmStart:
         index = self._maps.get(key)
         if index is None:
             index = self._map(old, qp, clock - old_clock)
-        flags = np.empty(lam.size + 2, dtype=np.intc)
-        flags[:-2] = lam > 0.0  # active at the upper bound: 1; at the lower: 3
-        flags[:-2] += 3 * (lam < 0.0)
-        flags[:-2][self._equalities_of(old)] = 0  # (an end at rest is no row of the next)
-        flags[-2], flags[-1] = 0, _EQUALITY
-        warm = flags[index]
+        flags = self._flags
+        if flags is None:  # the last solve's set: active at the upper bound 1, the lower 3
+            flags = np.empty(lam.size + 2, dtype=np.intc)
+            flags[:-2] = _sense_of(lam)
+            flags[:-2][self._equalities_of(old)] = 0  # (an end at rest is no row of the next)
+            flags[-2], flags[-1] = 0, _EQUALITY
+            self._flags = flags
+        warm = flags.take(index)
         own = qp._solver.lam  # the QP's own last solve: if its working set is this one,
         if own.size == warm.size:  # DAQP keeps it, factorised (a new one is set up anew;
             # none after a solve that failed: its working set is unknown)
-            mine = (own > 0.0).astype(np.intc)
-            mine += 3 * (own < 0.0)
+            mine = _sense_of(own)
             mine[self._equalities_of(qp)] = _EQUALITY
-            if np.array_equal(mine, warm):
+            if mine.tobytes() == warm.tobytes():
                 return
         qp._solver.warm(warm)
 
@@ -148,8 +161,10 @@ class HorizonWarmStart:
         lam = qp._solver.lam
         if lam.size == 0:  # a solver without multipliers (qpOASES through CasADi)
             self._last = None
+            self._flags = None
             return
         self._last = (qp, lam, clock)
+        self._flags = None
         self._target = target
 
     def _map(self, old: Any, new: Any, steps: int) -> np.ndarray:
