@@ -59,6 +59,8 @@ class _TwoLayerMPC(Protocol):
     def backend(self) -> str: ...
 
     def plan(self, y: float, v: float, target: float, time_to_go: float | None) -> Plan: ...
+    def _plan_from(self, y: float, v: float, target: float, time_to_go: float | None
+                   ) -> Plan: ...
     def _plan(self, state: Any, target: float, time_to_go: float | None, k_lb: int) -> Plan: ...
     def _fastest(self, state: Any, target: float, k_lb: int, status: Status, qps: int,
                  stroke: float | None = None) -> Plan: ...
@@ -126,7 +128,7 @@ class RigidStep:
             # a start that cannot stop inside the stroke: brake at once at â (the QPs' stroke
             # limits cannot hold from here), as every generator does
             return Plan(Status.FALLBACK, 0, _EMPTY, _EMPTY_INT, 0)
-        return g.plan(y, v, target, ttg)
+        return g._plan_from(y, v, target, ttg)
 
     def settle(self, target: float) -> Setpoint:
         """At most ``settle_tol`` from rest at ``target``: come to rest over this step.

@@ -46,7 +46,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from eomotion.core import _checks
-from eomotion.core.axis import Axis
+from eomotion.core.axis import Axis, min_time
 from eomotion.core.models import KINDS, AxisModel
 from eomotion.core.power import PowerModel
 from eomotion.generators.base import GeneratorBase, Setpoint, Status, check_command
@@ -245,11 +245,19 @@ class _TwoLayerMPC(GeneratorBase):
     def plan(self, y: float, v: float, target: float, time_to_go: float | None) -> Plan:
         """Solve Problem B from the rigid axis' ``(y, v)``; reads but does not change the
         generator's state."""
+        vm = self._axis.vmax
+        _checks.finite("y0", y)
+        _checks.within("v0", max(-vm, min(vm, v)), -vm, vm, "m/s")
+        _checks.finite("target", target)
+        return self._plan_from(float(y), float(v), float(target), time_to_go)
+
+    def _plan_from(self, y: float, v: float, target: float, time_to_go: float | None) -> Plan:
+        """:meth:`plan` from a state and a command already checked (the step's own)."""
         tol = self.settle_tol
         if abs(target - y) <= tol and abs(v) <= tol:
             return Plan(Status.SETTLED, 0, _EMPTY, _EMPTY_INT, 0)
-        vm = self._axis.vmax  # |v| <= v̂ holds; the clip only keeps min_time's check of it exact
-        k_lb = math.ceil(self._axis.min_time(y, max(-vm, min(vm, v)), target) / self._dt
+        vm, ax = self._axis.vmax, self._axis  # |v| <= v̂ holds; the clip keeps min_time exact
+        k_lb = math.ceil(min_time(ax.amax, vm, y, max(-vm, min(vm, v)), target) / self._dt
                          - K_LB_SLACK)
         return self._plan((y, v), target, time_to_go, k_lb)
 
