@@ -256,10 +256,9 @@ RULES: dict[str, Rule] = {
         "demo"),
     "cd eompc_hal/linuxcnc": Rule("the folder of the two commands after it, skipped"),
     "python bench/size_export.py --out /tmp/bench-out/size_export.json": Rule(
-        "cross-compiles for a Cortex-M4F; one timed pass, written into the scratch folder (not "
-        "into a /tmp other runs share)",
-        instead="python bench/size_export.py --passes 1 --out size_export.json",
-        requires="arm-none-eabi-gcc"),
+        "four exports cross-built and measured (about 75 s, and into a /tmp other runs share);"
+        " the cross build, its toolchain file and a firmware link run in bench_m4's cut-down"
+        " run and in tests/test_emulate.py"),
     "cmake -S eompc_m4 -B eompc_m4/build-m4 -DCMAKE_TOOLCHAIN_FILE=cmake/arm-none-eabi.cmake"
     " -DEOMOTION_BUILD_SHARED=OFF && cmake --build eompc_m4/build-m4": Rule(
         "cross-compiles for a Cortex-M4F (Debian: apt-get install gcc-arm-none-eabi"
