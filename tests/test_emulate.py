@@ -56,7 +56,7 @@ def _host(folder, moves):
 
 @pytest.mark.parametrize("gen,picks", [
     ("eompc", (0, 13, 27, 28, 31, 32)),  # rest, moving start, infeasible, jumps late
-    ("peos", (0, 13, 27)),
+    pytest.param("peos", (0, 13, 27), marks=pytest.mark.slow),  # (bench_m4 runs it too)
 ])
 def test_the_emulated_m4_steps_as_the_host_single_precision_build(tmp_path, daqp_src, gen,
                                                                   picks):
