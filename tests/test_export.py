@@ -296,6 +296,11 @@ def test_cli_export_prints_what_it_wrote(capsys, tmp_path, daqp_src):
     (["--generator", "eompc", "--axis", "missing.json"], "--axis"),
     (["--generator", "eompc", "--power-model", "ZERO"], "--power-model"),
     (["--generator", "eompc", "--out", "EXISTS"], "--force"),
+    (["--generator", "eompc", "--precision", "single", "--setup-cap", "-1"], "--setup-cap"),
+    (["--generator", "eompc", "--precision", "single", "--setup-cap", "4294967297"],
+     "--setup-cap"),
+    (["--generator", "eompc", "--setup-cap", "1"], "--setup-cap"),
+    (["--generator", "ptos", "--precision", "single", "--setup-cap", "1"], "--setup-cap"),
 ])
 def test_cli_export_bad_input_is_one_line_and_exit_2(capsys, tmp_path, daqp_src, argv, needle):
     jerk = tmp_path / "jerk.json"

@@ -36,8 +36,8 @@ BOARD = "mps2-an386"
 """QEMU's Cortex-M4 (with FPU) board: 4 MB of code memory at 0, 4 MB of RAM at 0x20000000."""
 SYSTICK_HZ = 25_000_000
 """The board's system clock, SysTick's source [Hz]."""
-INSTRUCTIONS_PER_TICK = 40
-"""Instructions per SysTick tick under ``-icount shift=0`` (1 ns each, ticks of 40 ns)."""
+INSTRUCTIONS_PER_TICK = 1_000_000_000 // SYSTICK_HZ
+"""Instructions per SysTick tick under ``-icount shift=0`` (1 ns each: 40 a tick)."""
 M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-Os",
             "-ffunction-sections", "-fdata-sections", "-std=c99", "-ffp-contract=off")
 """The firmware's own flags (the export's library keeps those of its toolchain file)."""
