@@ -81,7 +81,8 @@ def test_the_folder_holds_what_the_record_lists(tmp_path, daqp_src, name):
         "EO_STATE_BYTES": f"EOMOTION_{name.upper()}_STATE_BYTES",
         "EOMOTION_ARENA_BYTES": str(record["arena_bytes"]),
         "EOMOTION_CONDENSE_ON_TARGET": "0", "EOMOTION_SINGLE": "0",
-        "EOMOTION_N_MAX": str(max(record["n_max"], 1))}
+        "EOMOTION_N_MAX": str(max(record["n_max"], 1)), "EOMOTION_MODEL": "0",
+        "EOMOTION_MODEL_N": "1", "EOMOTION_ROWS_MAX": "1", "EOMOTION_N_SUB": "1"}
     cmake = (out / "CMakeLists.txt").read_text()
     assert all(f"daqp/src/{s}.c" in cmake for s in _daqp.SOURCES)
     assert "DAQP_SINGLE_PRECISION" not in cmake and "-fassociative-math" in cmake
@@ -154,7 +155,6 @@ def test_the_data_fields_are_the_runtime_headers():
 
 @pytest.mark.parametrize("spec,needle", [
     (GeneratorSpec("ruckig"), "ptos, peos, tompc, eompc"),
-    (GeneratorSpec("eompc", AxisModel.jerk_limited(30, 3, 1.9, 2000)), "rigid"),
     (GeneratorSpec("tompc", backend="qpoases"), "backend"),
 ])
 def test_a_generator_it_cannot_write_is_refused(tmp_path, spec, needle):

@@ -84,10 +84,10 @@ def command(args: argparse.Namespace) -> int:
             f"--tables: only {only('tables')} has lookup tables, got "
             f"--generator {gen}")
     model = AxisModel.rigid() if args.axis is None else _model_file(args.axis, "--axis")
-    if not model.is_rigid:
+    if not model.is_rigid and not entry.takes("blocking"):
         raise InputError("--axis", message=(
-            f"--axis: export writes generators on the rigid axis only, got a "
-            f"{model.kind} model"))
+            f"--axis: export writes {gen} on the rigid axis only (TOMPC and EOMPC on any "
+            f"model), got a {model.kind} model"))
     power = None if args.power_model is None else _power(args.power_model)
     tables = _tables(args.tables, "--tables", note=True) if entry.takes("tables") else None
     spec = GeneratorSpec(gen, model).with_defaults(power=power, tables=tables)

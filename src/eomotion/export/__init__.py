@@ -162,18 +162,26 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     if not spec.info.exports:
         raise InputError("spec", f": export writes the generators {', '.join(generators())}, "
                          f"got {spec.name!r}")
-    if not spec.axis.is_rigid:
-        raise InputError("spec", f": export writes generators on the rigid axis only, got a "
-                         f"{spec.axis.kind} model")
+    if not spec.axis.is_rigid and not spec.info.takes("blocking"):
+        raise InputError("spec", f": export writes {spec.name} on the rigid axis only (TOMPC "
+                         f"and EOMPC on any model), got a {spec.axis.kind} model")
     if spec.info.takes("backend") and spec.option("backend") != "daqp":
         raise InputError("spec", f": the export solves its QPs with DAQP; the spec's backend is "
                          f"{spec.option('backend')!r} (use 'daqp')")
     if precision not in PRECISIONS:
         raise InputError("precision", f"must be one of {', '.join(PRECISIONS)}, got "
                                       f"{precision!r}")
+    if precision == "single" and not spec.axis.is_rigid:
+        raise InputError("precision", f": a {spec.axis.kind} model's {spec.name} exports in "
+                         f"double precision only, got 'single' (its QPs' Hessians have "
+                         f"condition numbers up to about 1e7, beyond a float's 6e-8: in float "
+                         f"they fail and the step falls back; docs/export.md)")
     instance("force", force, bool)
     instance("build", build, bool)
     instance("linuxcnc", linuxcnc, bool)
+    if linuxcnc and not spec.axis.is_rigid:
+        raise InputError("linuxcnc", f": the HAL component wraps the rigid axis' exports (its "
+                         f"demo and its test are the rigid axis'), got a {spec.axis.kind} model")
     if setup_cap is not None:
         _check_setup_cap(spec.name, precision, setup_cap)
     if n_max is not None:
@@ -188,7 +196,7 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     if n_max is not None:
         gen = _with_n_max(spec, gen, n_max)  # before anything is written
     data = collect(spec.name, gen, precision, SETUP_CAP if setup_cap is None else setup_cap)
-    state_bytes, arena_bytes = _sizes(spec.name, data.n_max, precision)
+    state_bytes, arena_bytes = _sizes(spec.name, data, precision)
     name = spec.name
     files = _files(name, data, sources, state_bytes, arena_bytes)
     if linuxcnc:
@@ -219,6 +227,7 @@ def _record(spec: GeneratorSpec, gen: Any, data: Any, sources: Any, precision: s
             "blocking": (None if not hasattr(gen, "blocking") else
                          dataclasses.asdict(gen.blocking)),
             "axis": {k: data.values[k] for k in ("amax", "vmax", "ymax")},
+            "model": None if spec.axis.is_rigid else spec.axis.to_dict(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "files": sorted(files)}
 
@@ -255,12 +264,14 @@ def _files(name: str, data: Any, sources: Any, state_bytes: int, arena_bytes: in
     return files
 
 
-def _sizes(name: str, n_max: int, precision: str) -> tuple[int, int]:
-    """``(state_bytes, arena_bytes)`` of the runtime's layout for this export."""
+def _sizes(name: str, data: Any, precision: str) -> tuple[int, int]:
+    """``(state_bytes, arena_bytes)`` of the runtime's layout for this export (``data``: its
+    :class:`~eomotion.export._data.ExportData`)."""
     from eomotion.export import _layout
 
-    return (int(_layout.state_bytes(name, n_max, precision)),
-            int(_layout.arena_bytes(name, n_max, precision)))
+    model = (data.model_n, data.rows_max)
+    return (int(_layout.state_bytes(name, data.n_max, precision, model)),
+            int(_layout.arena_bytes(name, data.n_max, precision, model)))
 
 
 # -- writing the folder: all or nothing, never over what is not ours -------------------------

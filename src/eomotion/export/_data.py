@@ -42,7 +42,15 @@ FIELDS: tuple[tuple[str, str], ...] = (
     ("v_tab", "ptr"), ("n_horizons", "int"), ("n_max", "int"), ("n_blocks", "ptr"),
     ("offset", "ptr"), ("blocks", "ptr"), ("samples", "ptr"), ("c1", "real"), ("c3", "real"),
     ("fast_effort", "real"), ("primal_tol", "real"), ("iter_limit", "int"),
-    ("iter_cap", "int"), ("setup_cap", "int"))
+    ("iter_cap", "int"), ("setup_cap", "int"),
+    ("model_n", "int"), ("model_kind", "int"), ("m_pos", "int"), ("m_vel", "int"),
+    ("m_acc", "int"), ("m_kinetic", "int"), ("m_in_samples", "int"), ("m_in_points", "int"),
+    ("m_n_sub", "int"), ("c2", "real"), ("m_umax", "real"), ("m_share", "real"),
+    ("m_brake", "real"), ("m_margin", "real"), ("m_powers", "ptr"), ("m_prefix", "ptr"),
+    ("m_in_powers", "ptr"), ("m_in_prefix", "ptr"), ("m_rest", "ptr"), ("m_glide", "ptr"),
+    ("m_box", "ptr"), ("m_rate", "ptr"), ("m_boxed", "ptr"), ("m_affine", "ptr"),
+    ("m_is_pos", "ptr"), ("m_cost", "ptr"), ("m_perp", "ptr"), ("m_sub_x", "ptr"),
+    ("m_sub_u", "ptr"), ("m_sub_box", "ptr"), ("m_sub_pos", "ptr"))
 """The fields of ``eo_data`` (``c/eomotion_rt.h``) in order, with their kind (a test holds
 this list to the header)."""
 
@@ -83,6 +91,16 @@ class ExportData:
         return int(self.values["n_max"])
 
     @property
+    def model_n(self) -> int:
+        """The model's states (0: the rigid axis, the runtime's closed form)."""
+        return int(self.values["model_n"])
+
+    @property
+    def rows_max(self) -> int:
+        """A model's most constraints (bounds and rows) of a QP (0 on the rigid axis)."""
+        return int(self.values.get("_rows_max", 0))
+
+    @property
     def real(self) -> str:
         """The C type of the API's numbers."""
         return "double" if self.precision == "double" else "float"
@@ -119,6 +137,8 @@ def collect(name: str, gen: Any, precision: str, setup_cap: int = 0) -> ExportDa
         law = gen._fallback
         values.update(y_l=law.y_l, xi=law.xi, alpha=law.alpha)
         horizons = [np.asarray(h, dtype=int) for h in gen.blocking.horizons()]
+        if not gen.model.is_rigid:  # (a model's family leaves out horizons too short)
+            horizons = [h for h in horizons if h.size >= gen.model.n]
         samples = [int(h.sum()) for h in horizons]
         if samples != [int(s) for s in gen._fast.samples]:
             raise InputError(name, f": the blocking's horizons are not the family the "
@@ -143,6 +163,11 @@ def collect(name: str, gen: Any, precision: str, setup_cap: int = 0) -> ExportDa
                    Array("offset", "int", tuple(offset)),
                    Array("blocks", "short", tuple(int(b) for h in horizons for b in h)),
                    Array("samples", "int", tuple(samples))]
+        if not gen.model.is_rigid:
+            model_values, model_arrays = _model_data(gen, horizons, entry.takes("power"))
+            values.update(model_values)
+            arrays += model_arrays
+    rows_max = values.pop("_rows_max", 0)
     kinds = dict(FIELDS)
     for key, value in values.items():
         if kinds[key] == "real":
@@ -156,7 +181,80 @@ def collect(name: str, gen: Any, precision: str, setup_cap: int = 0) -> ExportDa
     for arr in arrays:
         if arr.ctype == "eo_real" and not all(math.isfinite(x) for x in arr.values):
             raise InputError(name, f": {arr.field} holds a value that is not finite")
+    if rows_max:
+        values["_rows_max"] = rows_max
     return ExportData(name, precision, values, tuple(arrays))
+
+
+MODEL_KINDS = {"rigid": 1, "jerk_limited": 1, "two_mass": 2}
+"""How the C bounds a model's time to rest from below (``AxisModel.min_time_bound``): 1 the
+rigid axis' time from ``(y, v)``, 2 the two-mass axis' centre of mass; any other model 0."""
+
+
+def _model_data(gen: Any, horizons: list[np.ndarray], energy: bool
+                ) -> tuple[dict[str, float | int], list[Array]]:
+    """The numbers of an MPC on a model other than the rigid axis, read from its built QPs
+    and its step (:mod:`eomotion.generators.mpc.model_qp`, :mod:`.steps`): the sample maps'
+    powers and prefix sums (the same recursion as ``AxisModel.sample_maps``: the C condenses
+    from the very numbers the Python did), the boxes, the step costs, the maps inside a step.
+    ``_rows_max`` is the most constraints of a QP (the C's state keeps the last solve's)."""
+    from scipy.linalg import null_space
+
+    from eomotion.generators.mpc import model_qp
+
+    model, ts = gen.model, gen.dt
+    n = model.n
+    k_all = max(int(h.sum()) for h in horizons)
+    phi, gam = model.sample_maps(ts, [k_all])  # one block: gam[s] is the prefix sum itself
+    powers = np.concatenate([np.eye(n)[None], phi])
+    prefix = np.concatenate([np.zeros((1, n)), gam[:, :, 0]])
+    points = model_qp.INNER_SAMPLES * model_qp.INNER_POINTS
+    in_phi, in_gam = model.sample_maps(ts / model_qp.INNER_POINTS, [points])
+    in_powers = np.concatenate([np.eye(n)[None], in_phi])
+    in_prefix = np.concatenate([np.zeros((1, n)), in_gam[:, :, 0]])
+    box = np.asarray(model.state_max, dtype=float)
+    boxed = np.isfinite(box)
+    longest = max(int(b) for h in horizons for b in h)
+    cost = np.zeros((longest, 3, n + 1, n + 1))
+    if energy:
+        from eomotion.core.power import PowerModel
+
+        for b in range(1, longest + 1):
+            for part, c in enumerate(((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))):
+                cost[b - 1, part] = model.step_cost(PowerModel(0.0, *c), float(b * ts))
+    step = gen._step
+    qps = list(gen._fast.qps) + ([] if gen._energy is None else list(gen._energy.qps))
+    rows_max = max(len(qp.sense) for qp in [*qps, step._approach])
+    jerk = model.jmax
+    values: dict[str, float | int] = dict(
+        model_n=n, model_kind=MODEL_KINDS.get(model.kind, 0), m_pos=model.position,
+        m_vel=model.velocity, m_acc=-1 if model.acceleration is None else model.acceleration,
+        m_kinetic=int(bool(model.work_is_kinetic)), m_in_samples=model_qp.INNER_SAMPLES,
+        m_in_points=model_qp.INNER_POINTS, m_n_sub=int(step._sub_u.size),
+        c2=gen.power.c2 if energy else 0.0, m_umax=model.input_max,
+        m_share=model._load_share if model.kind == "two_mass" else 0.0,
+        m_brake=model.amax / jerk if math.isfinite(jerk) else 0.0,
+        m_margin=model_qp.BOX_MARGIN, _rows_max=rows_max)
+    def ints(name: str, a: Any) -> Array:
+        return Array(name, "int", tuple(int(x) for x in np.asarray(a).ravel()))
+
+    arrays = [Array("m_powers", "eo_real", _reals(powers)),
+              Array("m_prefix", "eo_real", _reals(prefix)),
+              Array("m_in_powers", "eo_real", _reals(in_powers)),
+              Array("m_in_prefix", "eo_real", _reals(in_prefix)),
+              Array("m_rest", "eo_real", _reals(model.rest)),
+              Array("m_glide", "eo_real", _reals(model.glide)),
+              Array("m_box", "eo_real", _reals(np.where(boxed, box, 0.0))),
+              Array("m_rate", "eo_real", _reals(step._rate)),
+              ints("m_boxed", boxed), ints("m_affine", model.affine_states()),
+              ints("m_is_pos", model.position_states()),
+              Array("m_cost", "eo_real", _reals(cost)),
+              Array("m_perp", "eo_real", _reals(null_space(model.rest[None, :]).T)),
+              Array("m_sub_x", "eo_real", _reals(step._sub_x)),
+              Array("m_sub_u", "eo_real", _reals(step._sub_u)),
+              Array("m_sub_box", "eo_real", _reals(step._sub_box)),
+              ints("m_sub_pos", step._sub_pos)]
+    return values, arrays
 
 
 def _reals(a: Any) -> tuple[float, ...]:
@@ -239,6 +337,12 @@ def config_header(data: ExportData, version: str, arena_bytes: int) -> str:
         f"#define EOMOTION_CONDENSE_ON_TARGET {single}",
         f"#define EOMOTION_SINGLE {single}",
         f"#define EOMOTION_N_MAX {max(data.n_max, 1)} /* most blocks in a horizon */",
+        f"#define EOMOTION_MODEL {int(data.model_n > 0)} /* an MPC on a model: "
+        f"eomotion_model.inc */",
+        f"#define EOMOTION_MODEL_N {max(data.model_n, 1)} /* the model's states */",
+        f"#define EOMOTION_ROWS_MAX {max(data.rows_max, 1)} /* a model QP's most constraints */",
+        f"#define EOMOTION_N_SUB {max(int(data.values['m_n_sub']), 1)} "
+        f"/* a model's rows inside a step */",
         "",
         "#endif",
         ""])

@@ -36,6 +36,7 @@
 #define EO_MAGIC 0x656f6d6fL /* "eomo": an initialised state */
 #define EO_IS_MPC (EOMOTION_GENERATOR == EO_GEN_TOMPC || EOMOTION_GENERATOR == EO_GEN_EOMPC)
 #define EO_PTOS_FAMILY (EOMOTION_GENERATOR == EO_GEN_PTOS || EOMOTION_GENERATOR == EO_GEN_PEOS)
+#define EO_IS_MODEL (EO_IS_MPC && EOMOTION_MODEL) /* an MPC on a model (eomotion_model.inc) */
 
 #define D EO_DATA_NAME
 
@@ -56,6 +57,13 @@ typedef struct {
     int n_mutable;   /* ... and how many of its bounds and inequalities were active (-1:
                         its last solve failed, its working set is unknown) */
     int *sense;
+    /* a model's QP (eomotion_model.inc): its rows after the n bounds, the box rows among them
+       (then the equalities), the rows' limits bu0, which rows box a position, and its
+       constraints' keys, sorted, with their indices */
+    int rows, n_box, n_pos;
+    c_float *bu0;
+    int *pos_rows, *order;
+    long long *keys_s;
     DAQPProblem qp;
     DAQPWorkspace work;
 } eo_qp;
@@ -90,10 +98,20 @@ typedef struct {
     eo_real tail_target;
     c_float tail_u[EOMOTION_N_MAX];
 #if EOMOTION_CONDENSE_ON_TARGET
-    eo_qp slot;        /* the one QP held: family slot_family (0 fast, 1 energy), horizon slot_j */
+    eo_qp slot;        /* the one QP held: family slot_family (0 fast, 1 energy, 2 a model's
+                          approach), horizon slot_j */
     int slot_family, slot_j;
 #else
     eo_qp *fast, *energy;
+#if EO_IS_MODEL
+    eo_qp approach;    /* toward a target no horizon reaches: at rest anywhere at the end */
+#endif
+#endif
+#if EO_IS_MODEL
+    eo_real x[EOMOTION_MODEL_N]; /* the model's state */
+    int last_count;    /* the last optimal solve's constraints: their keys, sorted, and ... */
+    long long last_keys[EOMOTION_ROWS_MAX];
+    signed char last_flags[EOMOTION_ROWS_MAX]; /* ... their sense bits (equalities: 0) */
 #endif
 #endif
 #if EOMOTION_CONDENSE_ON_TARGET
@@ -171,6 +189,7 @@ static eo_real eo_sqrt(eo_real x) {
 #endif
 }
 
+#if !EO_IS_MODEL
 static eo_real eo_copysign(eo_real x, eo_real s) {
 #ifdef DAQP_SINGLE_PRECISION
     return copysignf(x, s);
@@ -186,6 +205,7 @@ static eo_real eo_floor(eo_real x) {
     return floor(x);
 #endif
 }
+#endif /* !EO_IS_MODEL */
 
 /* [ptos.PTOSLaw] constants for limits (amax, vmax) */
 static eo_law make_law(eo_real amax, eo_real vmax, eo_real y_l, eo_real xi, eo_real alpha) {
@@ -201,6 +221,7 @@ static eo_law make_law(eo_real amax, eo_real vmax, eo_real y_l, eo_real xi, eo_r
     return w;
 }
 
+#if !EO_IS_MODEL /* (a model's MPC keeps its limits its own way: eomotion_model.inc) */
 /* [ptos.ptos_accel] */
 static eo_real law_accel(const eo_law *w, eo_real e, eo_real v) {
     eo_real ae = eo_fabs(e), vd;
@@ -324,6 +345,8 @@ static int settled(eo_real target, eo_real y, eo_real v, eo_real tol, eo_real dt
     return eo_fabs(target - y) <= tol && eo_fabs(v) <= tol;
 #endif
 }
+
+#endif /* !EO_IS_MODEL */
 
 #if EO_IS_MPC || EOMOTION_GENERATOR == EO_GEN_PEOS
 /* [axis.Axis.min_time] under limits (a, vm), v0 within +-vm */
@@ -477,6 +500,7 @@ static int peos_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
 
 #if EO_IS_MPC
 
+#if !EO_IS_MODEL
 /* The decision u in blocks; block k lasts tau_k; rows k of lv, ly give v_{k+1}, y_{k+1}. */
 static void condense_a(const short *b, int n, eo_real ts, c_float *A, c_float *tau,
                        c_float *t_end) {
@@ -570,8 +594,12 @@ static void condense_objective(int energy, const c_float *A, const c_float *tau,
     }
 }
 
-/* uc = -H^{-1} F by Cholesky (L in tmp, n x n); 0 or -1 (H not positive definite) */
-static int solve_shift(const c_float *H, const c_float *F, int n, c_float *uc, c_float *L) {
+#endif /* !EO_IS_MODEL */
+
+/* uc = -H^{-1} F (F: n x cols) by Cholesky (L in tmp, n x n); 0 or -1 (H not positive
+   definite) */
+static int solve_shift(const c_float *H, const c_float *F, int n, int cols, c_float *uc,
+                       c_float *L) {
     int i, j, k, c;
     for (i = 0; i < n; i++) {
         for (j = 0; j <= i; j++) {
@@ -585,21 +613,22 @@ static int solve_shift(const c_float *H, const c_float *F, int n, c_float *uc, c
             }
         }
     }
-    for (c = 0; c < 3; c++) {
+    for (c = 0; c < cols; c++) {
         for (i = 0; i < n; i++) { /* L z = -F */
-            c_float acc = -F[i * 3 + c];
-            for (k = 0; k < i; k++) acc -= L[i * n + k] * uc[k * 3 + c];
-            uc[i * 3 + c] = acc / L[i * n + i];
+            c_float acc = -F[i * cols + c];
+            for (k = 0; k < i; k++) acc -= L[i * n + k] * uc[k * cols + c];
+            uc[i * cols + c] = acc / L[i * n + i];
         }
         for (i = n - 1; i >= 0; i--) { /* L' uc = z */
-            c_float acc = uc[i * 3 + c];
-            for (k = i + 1; k < n; k++) acc -= L[k * n + i] * uc[k * 3 + c];
-            uc[i * 3 + c] = acc / L[i * n + i];
+            c_float acc = uc[i * cols + c];
+            for (k = i + 1; k < n; k++) acc -= L[k * n + i] * uc[k * cols + c];
+            uc[i * cols + c] = acc / L[i * n + i];
         }
     }
     return 0;
 }
 
+#if !EO_IS_MODEL
 /* The limit of row i of [u (n); v rows (n); y rows (n)]: 0 on the rows of the equalities (at
  * rest at the target at the horizon's end) */
 static c_float bound(int i, int n) {
@@ -656,7 +685,7 @@ static int qp_setup(eo_qp *q, int j, int energy, c_float *shared_a) {
         condense_a(b, n, D.dt, q->A, tau, t_end);
     }
     condense_objective(energy, q->A, tau, t_end, n, q->H, F, tmp);
-    if (solve_shift(q->H, F, n, q->uc, tmp) < 0) {
+    if (solve_shift(q->H, F, n, 3, q->uc, tmp) < 0) {
         flag = -1;
         goto done;
     }
@@ -727,6 +756,15 @@ done:
     return flag;
 }
 
+#endif /* !EO_IS_MODEL */
+
+#if EO_IS_MODEL
+static int mqp_setup(eo_qp *q, int j, int family);
+#define EO_SETUP(q, family, j) mqp_setup((q), (j), (family))
+#else
+#define EO_SETUP(q, family, j) qp_setup((q), (j), (family), NULL)
+#endif
+
 #if !EOMOTION_CONDENSE_ON_TARGET
 static void qp_release(eo_qp *q, int owns_a) {
     if (q->ready) {
@@ -743,6 +781,10 @@ static void qp_release(eo_qp *q, int owns_a) {
     EO_FREE(q->x);
     EO_FREE(q->lam);
     EO_FREE(q->sense);
+    EO_FREE(q->bu0);
+    EO_FREE(q->pos_rows);
+    EO_FREE(q->order);
+    EO_FREE(q->keys_s);
     memset(q, 0, sizeof(*q));
 }
 #endif
@@ -756,7 +798,7 @@ static eo_qp *qp_get(eo_state *s, int family, int j) {
         s->arena_top = 0;
         s->arena_overflow = 0;
         eo_arena_owner = s;
-        if (qp_setup(&s->slot, j, family, NULL) < 0 || s->arena_overflow) {
+        if (EO_SETUP(&s->slot, family, j) < 0 || s->arena_overflow) {
             eo_arena_owner = NULL;
             s->slot.ready = 0;
             s->slot_j = -1;
@@ -768,11 +810,16 @@ static eo_qp *qp_get(eo_state *s, int family, int j) {
     }
     return &s->slot;
 #else
+#if EO_IS_MODEL
+    eo_qp *q = family == 2 ? &s->approach : (family ? &s->energy[j] : &s->fast[j]);
+#else
     eo_qp *q = family ? &s->energy[j] : &s->fast[j];
+#endif
     return q->ready ? q : NULL;
 #endif
 }
 
+#if !EO_IS_MODEL
 /* The base sense of horizon j's QP into sense (3n): its two equalities */
 static void base_sense(int n, int *sense) {
     int i;
@@ -961,6 +1008,8 @@ static int qp_solve(eo_state *s, int family, int j, eo_real y0, eo_real v0, eo_r
     return EO_QP_FAILED;
 }
 
+#endif /* !EO_IS_MODEL */
+
 /* keep the n inputs of a plan found this step (a later solve may reuse the QP's buffer) */
 static void keep_plan(eo_state *s, int j, const c_float *u) {
     memcpy(s->plan_u, u, sizeof(c_float) * (size_t)D.n_blocks[j]);
@@ -1028,8 +1077,19 @@ typedef struct {
     int j; /* its horizon (has_u) */
 } eo_plan;
 
+#if EO_IS_MODEL
+#include "eomotion_model.inc"
+/* one QP of the step from the state st (the model's x) */
+#define EO_SOLVE(s, family, j, st, target, stroke, u) \
+    mqp_solve((s), (family), (j), (st), (target), (stroke), (u))
+#else
+/* one QP of the step from the state st = (y, v) */
+#define EO_SOLVE(s, family, j, st, target, stroke, u) \
+    qp_solve((s), (family), (j), (st)[0], (st)[1], (target), (stroke), (u))
+#endif
+
 /* [mpc._TwoLayerMPC._fastest] */
-static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_lb, int status,
+static eo_plan fastest(eo_state *s, const eo_real *st, eo_real target, int k_lb, int status,
                        eo_real stroke) {
     eo_plan p = {EOMOTION_FALLBACK, 0, 0, 0, 0};
     int last = D.n_horizons - 1, j_lb = first_at_least(k_lb), j, result, start;
@@ -1054,12 +1114,12 @@ static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_
         }
     }
     start = j;
-    result = qp_solve(s, 0, j, y, v, target, stroke, &u);
+    result = EO_SOLVE(s, 0, j, st, target, stroke, &u);
     if (result == EO_QP_OPTIMAL) {
         eo_real keep = u[0];
         keep_plan(s, j, u);
         while (j > j_lb) { /* (out of iterations: the shortest horizon found so far) */
-            int r2 = qp_solve(s, 0, j - 1, y, v, target, stroke, &u2);
+            int r2 = EO_SOLVE(s, 0, j - 1, st, target, stroke, &u2);
             if (r2 != EO_QP_OPTIMAL) break;
             j -= 1;
             keep = u2[0];
@@ -1067,9 +1127,17 @@ static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_
         }
         p.u0 = keep;
     } else {
+#if EO_IS_MODEL
+        if (j < last && result != EO_QP_CAPPED) {
+            /* a model's k_lb is the rigid bound only: when the longest horizon cannot reach
+               the target, none can (the approach takes over) */
+            int r_last = EO_SOLVE(s, 0, last, st, target, stroke, &u2);
+            if (r_last == EO_QP_INFEASIBLE || r_last == EO_QP_CAPPED) return p;
+        }
+#endif
         while (result != EO_QP_OPTIMAL && result != EO_QP_CAPPED && j < last) {
             j += 1;
-            result = qp_solve(s, 0, j, y, v, target, stroke, &u);
+            result = EO_SOLVE(s, 0, j, st, target, stroke, &u);
         }
         if (result == EO_QP_CAPPED && j > start) {
             s->resume = D.samples[j];
@@ -1087,7 +1155,7 @@ static eo_plan fastest(eo_state *s, eo_real y, eo_real v, eo_real target, int k_
 }
 
 /* [mpc._TwoLayerMPC._plan] (has_ttg = 0: no deadline) */
-static eo_plan plan_b(eo_state *s, eo_real y, eo_real v, eo_real target, int has_ttg,
+static eo_plan plan_b(eo_state *s, const eo_real *st, eo_real target, int has_ttg,
                       eo_real ttg, int k_lb) {
 #if EOMOTION_GENERATOR == EO_GEN_EOMPC
     if (has_ttg) {
@@ -1097,7 +1165,7 @@ static eo_plan plan_b(eo_state *s, eo_real y, eo_real v, eo_real target, int has
             j = j < D.n_horizons - 1 ? j : D.n_horizons - 1;
             if (j >= first_at_least(k_lb)) {
                 const c_float *u = NULL;
-                int status = qp_solve(s, 1, j, y, v, target, 0, &u);
+                int status = EO_SOLVE(s, 1, j, st, target, 0, &u);
                 if (status == EO_QP_OPTIMAL) {
                     eo_plan p = {EOMOTION_MOVING, D.samples[j], 1, u[0], j};
                     s->resume = 0;
@@ -1109,33 +1177,37 @@ static eo_plan plan_b(eo_state *s, eo_real y, eo_real v, eo_real target, int has
                     return p;
                 }
                 if (status == EO_QP_FAILED) {
-                    eo_plan p = fastest(s, y, v, target, k_lb, EOMOTION_FALLBACK, 0);
+                    eo_plan p = fastest(s, st, target, k_lb, EOMOTION_FALLBACK, 0);
                     p.status = EOMOTION_FALLBACK;
                     return p;
                 }
                 k_lb = k_lb > D.samples[j] + 1 ? k_lb : D.samples[j] + 1;
-                return fastest(s, y, v, target, k_lb, EOMOTION_LATE, 0);
+                return fastest(s, st, target, k_lb, EOMOTION_LATE, 0);
             }
         }
-        return fastest(s, y, v, target, k_lb, EOMOTION_LATE, 0);
+        return fastest(s, st, target, k_lb, EOMOTION_LATE, 0);
     }
 #else
     (void)has_ttg;
     (void)ttg;
 #endif
-    return fastest(s, y, v, target, k_lb, EOMOTION_MOVING, 0);
+    return fastest(s, st, target, k_lb, EOMOTION_MOVING, 0);
 }
 
+#if !EO_IS_MODEL
 /* [mpc._TwoLayerMPC.step_plan] on the rigid axis */
 static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
     eo_real y = s->y, v = s->v, ts = D.dt, ym = D.ymax, tol = D.settle_tol, u = 0;
+    eo_real st[2];
     eo_plan p;
     int status;
+    st[0] = y;
+    st[1] = v;
     s->budget = D.iter_cap > 0 ? D.iter_cap : EO_NO_CAP;
     s->capped = 0;
     if (eo_fabs(y) > ym && y * v <= 0) {
         int k_lb = to_samples(min_time(D.amax, D.vmax, y, v, target) / ts - EO_K_LB_SLACK, 1);
-        p = fastest(s, y, v, target, k_lb, EOMOTION_FALLBACK, eo_fabs(y));
+        p = fastest(s, st, target, k_lb, EOMOTION_FALLBACK, eo_fabs(y));
     } else if (!stoppable(y, v, ts)) {
         eo_plan brake = {EOMOTION_FALLBACK, 0, 0, 0, 0};
         p = brake;
@@ -1145,7 +1217,7 @@ static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
     } else {
         eo_real vm = D.vmax, vc = v > vm ? vm : (v < -vm ? -vm : v);
         int k_lb = to_samples(min_time(D.amax, D.vmax, y, vc, target) / ts - EO_K_LB_SLACK, 1);
-        p = plan_b(s, y, v, target, has_ttg, ttg, k_lb);
+        p = plan_b(s, st, target, has_ttg, ttg, k_lb);
     }
     s->clock += 1;
     if (p.status == EOMOTION_SETTLED) {
@@ -1196,6 +1268,7 @@ static int mpc_step(eo_state *s, eo_real target, int has_ttg, eo_real ttg) {
     if (settled(target, y, v, tol, ts)) status = EOMOTION_SETTLED;
     return status;
 }
+#endif /* !EO_IS_MODEL */
 #endif /* EO_IS_MPC */
 
 /* -- the API --------------------------------------------------------------------------------- */
@@ -1217,12 +1290,15 @@ void EO_NAME(free)(EO_STATE_TYPE *g) {
     if (s->fast != NULL || s->energy != NULL) {
         int j;
         for (j = 0; j < D.n_horizons; j++) {
-            if (s->energy != NULL) qp_release(&s->energy[j], 0);
+            if (s->energy != NULL) qp_release(&s->energy[j], EO_IS_MODEL);
             if (s->fast != NULL) qp_release(&s->fast[j], 1);
         }
         EO_FREE(s->fast);
         EO_FREE(s->energy);
     }
+#if EO_IS_MODEL
+    qp_release(&s->approach, 1);
+#endif
 #endif
     memset(s, 0, sizeof(*s));
 }
@@ -1245,6 +1321,7 @@ int EO_NAME(init)(EO_STATE_TYPE *g) {
         s->slot_j = -1;
         for (j = 0; j < D.n_horizons; j++)
             if (D.n_blocks[j] > D.n_blocks[widest]) widest = j;
+        if (EO_IS_MODEL) widest = D.n_horizons - 1; /* a model's: the most rows */
         if (qp_get(s, EOMOTION_GENERATOR == EO_GEN_EOMPC, widest) == NULL) {
             s->magic = 0;
             return EOMOTION_ERR_INIT;
@@ -1264,12 +1341,23 @@ int EO_NAME(init)(EO_STATE_TYPE *g) {
             return EOMOTION_ERR_INIT;
         }
         for (j = 0; j < D.n_horizons; j++) {
+#if EO_IS_MODEL
+            if (mqp_setup(&s->fast[j], j, 0) < 0 ||
+                (s->energy != NULL && mqp_setup(&s->energy[j], j, 1) < 0)) {
+#else
             if (qp_setup(&s->fast[j], j, 0, NULL) < 0 ||
                 (s->energy != NULL && qp_setup(&s->energy[j], j, 1, s->fast[j].A) < 0)) {
+#endif
                 EO_NAME(free)(g);
                 return EOMOTION_ERR_INIT;
             }
         }
+#if EO_IS_MODEL
+        if (mqp_setup(&s->approach, D.n_horizons - 1, 2) < 0) {
+            EO_NAME(free)(g);
+            return EOMOTION_ERR_INIT;
+        }
+#endif
     }
 #endif
 #endif
@@ -1296,6 +1384,12 @@ int EO_NAME(reset)(EO_STATE_TYPE *g, eo_real y, eo_real v) {
     s->has_tail = 0;
     s->resume = 0;
 #endif
+#if EO_IS_MODEL
+    { /* [AxisModel.state]: gliding at v through y */
+        int i;
+        for (i = 0; i < EOMOTION_MODEL_N; i++) s->x[i] = y * D.m_rest[i] + v * D.m_glide[i];
+    }
+#endif
     return 0;
 }
 
@@ -1315,6 +1409,8 @@ int EO_NAME(step)(EO_STATE_TYPE *g, eo_real target, eo_real time_to_go, EO_SETPO
     status = ptos_advance(s, &s->law, target);
 #elif EOMOTION_GENERATOR == EO_GEN_PEOS
     status = peos_step(s, target, has_ttg, time_to_go);
+#elif EO_IS_MODEL
+    status = model_step(s, target, has_ttg, time_to_go);
 #else
     status = mpc_step(s, target, has_ttg, time_to_go);
 #endif

@@ -50,6 +50,28 @@ typedef struct {
     int iter_limit;
     int iter_cap;        /* DAQP iterations a step may spend, over all its QPs (0: no cap) */
     int setup_cap;       /* single precision: QPs a step may condense and set up (0: no cap) */
+    /* TOMPC, EOMPC on a model other than the rigid axis (eomotion_model.inc; model_n = 0 on
+       the rigid axis): its states, what bounds its time from below (1 the rigid axis' from
+       (y, v), 2 the two-mass axis' centre of mass, 0 none) */
+    int model_n, model_kind;
+    int m_pos, m_vel, m_acc; /* the position of interest, its velocity, the acceleration (-1) */
+    int m_kinetic;       /* the c2 term is fixed by the ends (left out) */
+    int m_in_samples, m_in_points; /* boxed inside the first samples, at points each */
+    int m_n_sub;         /* rows of the boxes inside a step */
+    eo_real c2;          /* EOMPC's objective: the power model's c2 */
+    eo_real m_umax;      /* the input's limit */
+    eo_real m_share;     /* two-mass: the load's share of the mass */
+    eo_real m_brake;     /* amax / jmax (0 without a jerk limit) [s] */
+    eo_real m_margin;    /* the QPs' narrowing of the boxes */
+    /* (K+1, n, n) Ad^s and (K+1, n) the sums of Ad^i Bd over i < s, for s = 0 ... K */
+    const eo_real *m_powers, *m_prefix;
+    const eo_real *m_in_powers, *m_in_prefix; /* the same at Ts / m_in_points */
+    const eo_real *m_rest, *m_glide, *m_box, *m_rate; /* (n): at rest, gliding, box, dy/dt */
+    const int *m_boxed, *m_affine, *m_is_pos; /* (n) */
+    const eo_real *m_cost; /* (longest block, 3, n+1, n+1) step costs of c1, c2, c3 */
+    const eo_real *m_perp; /* (n-1, n) the complement of the rest direction */
+    const eo_real *m_sub_x, *m_sub_u, *m_sub_box; /* (n_sub, n), (n_sub), (n_sub) */
+    const int *m_sub_pos; /* (n_sub) */
 } eo_data;
 
 extern const eo_data EO_DATA_NAME;

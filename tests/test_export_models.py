@@ -1,0 +1,148 @@
+"""TOMPC and EOMPC exported on the jerk-limited and the two-mass axis: the built C in the loop
+of the contract test's random moves on models (tests/test_contract.py ``model_cases``), beside
+the Python generator.
+
+On every step: a finite setpoint, |a| <= â, |v| <= v̂, |y| <= ŷ (relative 1e-9), the same
+status as the Python generator, and y, v, a within :data:`TOL` of it; at the end, both at rest
+at the target. The tolerances are not the rigid export's 1e-9: a model's QPs are condensed
+from the same sample maps but summed in another order (numpy's BLAS against the C's loops),
+and their Hessians' condition numbers reach 1e7 (the jerk-limited axis' time-optimal QPs
+2.5e6, the two-mass axis' 6.5e6). Rounding of 1e-16 then moves a solution by up to the
+solver's tolerance (DAQP's primal 1e-7 on the boxes), and a cruise at v̂ or a spring's swing
+carries that on: the Python generator against itself with ``uc`` from a Cholesky instead of
+an LU solve differs by 6e-8 m/s² in a. Measured over 25 random moves each (docs/export.md):
+median 4e-14 m in y, 68 % (jerk-limited EOMPC) and 52 % (two-mass TOMPC) of the moves within
+1e-9 on y, v and a throughout, worst 3.4e-8 and 6.2e-7 m, 1.3e-5 m/s, 2.9e-3 m/s².
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from eomotion.core.models import AxisModel
+from eomotion.export import Compiled, _daqp, export
+from eomotion.generators import GeneratorSpec, Status
+from test_contract import MODELS, model_cases
+
+TOL = {"y": 2e-6, "v": 5e-5, "a": 1e-2}
+"""Compiled double against the Python generator on a model [m], [m/s], [m/s²]: about three
+times the worst measured (module docstring)."""
+REL = 1e-9
+"""Relative tolerance on the limits."""
+PAIRS = [pytest.param("eompc", "jerk", 12, id="eompc-jerk"),
+         pytest.param("tompc", "two-mass", 6, id="tompc-two-mass"),
+         pytest.param("tompc", "jerk", None, id="tompc-jerk", marks=pytest.mark.slow),
+         pytest.param("eompc", "two-mass", None, id="eompc-two-mass", marks=pytest.mark.slow),
+         pytest.param("eompc", "jerk-small", None, id="eompc-jerk-small",
+                      marks=pytest.mark.slow),
+         pytest.param("eompc", "two-mass-stiff", None, id="eompc-two-mass-stiff",
+                      marks=pytest.mark.slow)]
+"""(generator, model, random moves): the default run builds and drives a jerk-limited EOMPC
+and a two-mass TOMPC; ``-m slow`` the others, with the settings profile's count."""
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """``built(name, model_key)``: the double-precision export of ``name`` on the model,
+    built once per module under a path with spaces."""
+    assert shutil.which("cmake"), "the build tests need CMake and a C compiler"
+    daqp_src = str(_daqp.find_sources().src.parent)
+    root = tmp_path_factory.mktemp("model exports") / "with spaces"
+    done: dict[tuple[str, str], object] = {}
+
+    def get(name: str, key: str):
+        if (name, key) not in done:
+            out = root / f"{name} {key}"
+            export(GeneratorSpec(name, MODELS[key]), out, daqp_src=daqp_src, build=True)
+            done[name, key] = out
+        return done[name, key]
+
+    return get
+
+
+def _drive(c: Compiled, py, model: AxisModel, y0: float, v0: float, segments) -> None:
+    c.reset(y0, v0)
+    py.reset(y0, v0)
+    last = len(segments) - 1
+    y, v = y0, v0
+    a = b = None
+    for i, (duration, target, ttg) in enumerate(segments):
+        if i == last:  # as test_contract's: the bang-bang time, the jerk ramps, the deadline
+            t_min = model.axis().min_time(y, max(-model.vmax, min(model.vmax, v)), target)
+            duration = max((ttg or 0.0) + 0.5, 1.5 * t_min + 3 * model.amax / model.jmax
+                           if math.isfinite(model.jmax) else 1.5 * t_min + 0.6) + 0.6
+        for k in range(max(1, math.ceil(duration / c.dt - 1e-9))):
+            left = None if ttg is None else max(ttg - k * c.dt, 0.0)
+            a, b = c.step(target, left), py.step(target, left)
+            assert all(math.isfinite(x) for x in (a.y, a.v, a.a)), a
+            assert abs(a.a) <= model.amax * (1 + REL) and abs(a.v) <= model.vmax * (1 + REL) \
+                and abs(a.y) <= model.ymax * (1 + REL), a
+            assert a.status is b.status, (i, k, a, b)
+            off = {"y": abs(a.y - b.y), "v": abs(a.v - b.v), "a": abs(a.a - b.a)}
+            assert all(off[q] <= TOL[q] for q in TOL), (i, k, off)
+            y, v = a.y, a.v
+    assert a is not None and a.status is Status.SETTLED, (a, b)
+    assert abs(a.y - segments[-1][1]) <= 1e-6 and abs(a.v) <= 1e-6, a
+
+
+@pytest.mark.parametrize("name,key,examples", PAIRS)
+def test_a_model_export_keeps_the_promises_and_follows_the_python(built, name, key, examples):
+    model = MODELS[key]
+    c = Compiled(built(name, key))
+    py = GeneratorSpec(name, model).build()
+
+    @settings(max_examples=examples or settings.default.max_examples, deadline=None,
+              derandomize=os.environ.get("CI") is not None,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+    @given(data=st.data())
+    def check(data):
+        y0, v0, segments = data.draw(model_cases(model), label="case")
+        _drive(c, py, model, y0, v0, segments)
+
+    try:
+        check()
+    finally:
+        c.close()
+
+
+STARTS = [(0.0, 0.0, 0.5, None), (0.2, 0.0, -0.8, 1.0), (-1.0, 1.0, 1.2, None)]
+"""Moves from a start, toward a target, with a deadline or none: (y0, v0, target, ttg)."""
+
+
+@pytest.mark.parametrize("name,key", [("eompc", "jerk"), ("tompc", "two-mass")])
+def test_a_model_export_moves_as_the_python_to_1e_9(built, name, key):
+    """A few whole moves, each from a fresh generator: y, v and a within 1e-9 of the Python
+    generator's on every step (the rigid export's tolerance; the random moves above go past
+    the cruises and swings that carry rounding on)."""
+    model = MODELS[key]
+    with Compiled(built(name, key)) as c:
+        for y0, v0, target, ttg in STARTS:
+            py = GeneratorSpec(name, model).build()
+            c.reset(y0, v0)
+            py.reset(y0, v0)
+            off = np.zeros(3)
+            for k in range(150):
+                left = None if ttg is None else max(ttg - k * c.dt, 0.0)
+                a, b = c.step(target, left), py.step(target, left)
+                assert a.status is b.status, (k, a, b)
+                off = np.maximum(off, [abs(a.y - b.y), abs(a.v - b.v), abs(a.a - b.a)])
+            assert np.all(off <= 1e-9), (y0, v0, target, ttg, off)
+            assert a.status is Status.SETTLED
+
+
+def test_model_exports_refuse_what_they_cannot_do(tmp_path):
+    spec = GeneratorSpec("eompc", MODELS["jerk"])
+    with pytest.raises(ValueError, match="double precision only"):
+        export(spec, tmp_path / "single", precision="single")
+    with pytest.raises(ValueError, match="linuxcnc"):
+        export(spec, tmp_path / "hal", linuxcnc=True)
+    with pytest.raises(ValueError, match="rigid"):
+        export(GeneratorSpec("peos", MODELS["jerk"]), tmp_path / "peos")
+    assert not any(tmp_path.iterdir())
