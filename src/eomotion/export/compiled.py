@@ -279,6 +279,11 @@ def _prepare(model: Any, options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         raise InputError("library", message=
             f"generator {NAME} needs the export's folder: {NAME}:DIR")
     record = read_record(lib)
+    if record.get("model") is not None:
+        raise InputError("library", message=(
+            f"generator {NAME}:{lib}: the export plans on a {record['model'].get('kind')} "
+            f"model, and {NAME}:DIR runs rigid-axis exports in the loop (its setpoints carry "
+            f"no model state to interpolate); load it with eomotion.export.Compiled"))
     axis = record["axis"]
     export_model = AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]),
                                    float(axis["ymax"]))
