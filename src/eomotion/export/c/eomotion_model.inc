@@ -376,21 +376,16 @@ static int sense_of(c_float lam) { return lam > 0 ? 1 : (lam < 0 ? 3 : 0); }
    own. Returns whether that is q's own last working set (DAQP keeps it factorised). */
 static int mqp_map(const eo_state *s, eo_qp *q, long shift) {
     int tot = q->n + q->rows, eq0 = q->n + q->n_box, k, own = q->n_mutable >= 0;
-    int count = s->last_count;
-    for (k = 0; k < tot; k++) {
+    int count = s->last_count, lo = 0;
+    for (k = 0; k < tot; k++) { /* both key lists ascending: one merge */
         int ci = q->order[k], flag;
+        long long key = q->keys_s[k] + (long long)shift * 1000;
+        while (lo < count && s->last_keys[lo] < key) lo++; /* the first old key >= key */
         if (ci >= eq0) {
             flag = 5;
         } else {
-            long long key = q->keys_s[k] + (long long)shift * 1000, dl, dr;
-            int lo = 0, hi = count, left, right, best;
-            while (lo < hi) { /* the first old key >= key */
-                int mid = (lo + hi) / 2;
-                if (s->last_keys[mid] < key)
-                    lo = mid + 1;
-                else
-                    hi = mid;
-            }
+            long long dl, dr;
+            int left, right, best;
             left = lo - 1 < 0 ? 0 : lo - 1;
             right = lo > count - 1 ? count - 1 : lo;
             dl = s->last_keys[left] - key;
