@@ -137,6 +137,36 @@ def test_a_model_export_moves_as_the_python_to_1e_9(built, name, key):
             assert a.status is Status.SETTLED
 
 
+@pytest.mark.parametrize("name,key", [("eompc", "jerk"), ("tompc", "two-mass")])
+def test_a_model_export_in_the_loop_is_the_python_generator(built, name, key):
+    """``compiled:DIR`` through ``simulate``, the 1 kHz loop: the export's setpoints carry its
+    model's state and input (``get_state``), so the loop interpolates them with the model as
+    it does the Python generator's. On these moves (as whole moves above: within 1e-9) the
+    traces agree as the rigid export's do: 1e-9 on the reference and the plant's position,
+    1e-8 on the feed-forward (measured: 2e-14 m, 1e-12 m/s, 8e-11 m/s², 3e-13 kJ)."""
+    from eomotion.loop.sim import simulate
+
+    model = MODELS[key]
+    folder = built(name, key)
+    spec = GeneratorSpec(f"compiled:{folder}", model)
+    assert spec.axis == model
+    c = spec.build()
+    assert c.setpoint_model == model
+    py = GeneratorSpec(name, model).build()
+    for y0, v0, target, ttg in STARTS:
+        def command(t, target=target, ttg=ttg):
+            return target, None if ttg is None else max(ttg - t, 0.0)
+
+        traces = [simulate(g, command, duration=1.5, y0=y0, v0=v0) for g in (c, py)]
+        assert list(traces[0].status) == list(traces[1].status)
+        for field, tol in (("y_ref", 1e-9), ("v_ref", 1e-9), ("u_ff", 1e-8), ("y", 1e-9),
+                           ("energy", 1e-9)):
+            diff = np.max(np.abs(getattr(traces[0], field) - getattr(traces[1], field)))
+            assert diff <= tol, (field, diff)
+        assert traces[0].status[-1] is Status.SETTLED
+        assert abs(traces[0].y_ref[-1] - target) <= 1e-6
+
+
 def test_model_exports_refuse_what_they_cannot_do(tmp_path):
     spec = GeneratorSpec("eompc", MODELS["jerk"])
     with pytest.raises(ValueError, match="double precision only"):

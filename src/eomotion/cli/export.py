@@ -125,10 +125,7 @@ def command(args: argparse.Namespace) -> int:
     print(f"  DAQP {record['daqp']} from {record['daqp_origin']}")
     if build_s is not None:
         print(f"built {', '.join(libs)} in {build_s:.1f} s")
-        if model.is_rigid:
-            print(f"run it: eomotion move --generator compiled:{os.fspath(out)} --to 1")
-        else:  # (the loop's compiled:DIR plans on the rigid axis of its record)
-            print(f"run it: eomotion.export.Compiled({os.fspath(out)!r}) in Python")
+        print(f"run it: eomotion move --generator compiled:{os.fspath(out)} --to 1")
     else:
         print(f"build it: cmake -S {os.fspath(out)} -B {os.fspath(out)}/build && cmake --build "
               f"{os.fspath(out)}/build  (or add --build)")

@@ -20,6 +20,7 @@ from typing import Any
 
 from eomotion.core.axis import Axis
 from eomotion.core.errors import InputError, InputTypeError
+from eomotion.core.models import AxisModel
 from eomotion.generators.base import (
     GeneratorBase,
     Setpoint,
@@ -107,6 +108,10 @@ class Compiled(GeneratorBase):
         # the axis, the period, the rigid model and the reference state, as every generator
         super().__init__(Axis(amax=float(axis["amax"]), vmax=float(axis["vmax"]),
                               ymax=float(axis["ymax"])), float(record["dt"]))
+        # a model's export steps that model's state: its setpoints carry it (the loop
+        # interpolates the reference with the model, as for the Python generator)
+        self._stepped = (None if record.get("model") is None
+                         else AxisModel.from_dict(record["model"], "the export's record"))
         real = ctypes.c_double if self.precision == "double" else ctypes.c_float
         self._point_t, info_t = _structs(real)
         try:
@@ -125,6 +130,9 @@ class Compiled(GeneratorBase):
             self._get_info = self._function(f"eomotion_{gen}_get_info",
                                             [p, ctypes.POINTER(info_t)], ctypes.c_int)
             self._free = self._function(f"eomotion_{gen}_free", [p], None)
+            self._get_state = None if self._stepped is None else self._function(
+                f"eomotion_{gen}_get_state", [p, ctypes.POINTER(real), ctypes.c_int,
+                                              ctypes.POINTER(real)], ctypes.c_int)
             state_size = self._function(f"eomotion_{gen}_state_size", [], ctypes.c_size_t)
         except AttributeError as exc:
             raise InputError("folder", message=(
@@ -163,6 +171,9 @@ class Compiled(GeneratorBase):
                 f"`cmake --build {shown}/build`"))
         self._point = self._point_t()
         self._point_ref = ctypes.byref(self._point)
+        n_x = 0 if self._stepped is None else self._stepped.n
+        self._x = (real * max(n_x, 1))()
+        self._u = real()
         self.last_qps = 0
         self.last_iterations = 0
         self.last_setups = 0
@@ -222,7 +233,19 @@ class Compiled(GeneratorBase):
         self.last_qps = p.qps
         self.last_iterations = p.iterations
         self.last_setups = p.setups
-        return Setpoint(p.y, p.v, p.a, STATUSES[rc], (), 0.0, p.iterations)
+        if self._stepped is None:
+            return Setpoint(p.y, p.v, p.a, STATUSES[rc], (), 0.0, p.iterations)
+        n_x = self._stepped.n
+        self._check(f"eomotion_{self.generator}_get_state",
+                    self._get_state(self._state, self._x, n_x, ctypes.byref(self._u)))
+        return Setpoint(p.y, p.v, p.a, STATUSES[rc], tuple(self._x[:n_x]), self._u.value,
+                        p.iterations)
+
+    @property
+    def setpoint_model(self) -> AxisModel:
+        """The model whose state and input the setpoints carry: a model's export's own (the
+        record's), else the rigid axis."""
+        return self._stepped if self._stepped is not None else super().setpoint_model
 
     # -- lifetime ----------------------------------------------------------------------------
 
@@ -271,7 +294,6 @@ def _library(name: str, value: Any) -> str:
 
 def _prepare(model: Any, options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """The export's own axis, and its folder made absolute (worker processes find it)."""
-    from eomotion.core.models import AxisModel
     from eomotion.export.record import read_record
 
     lib = options.get("library")
@@ -279,14 +301,11 @@ def _prepare(model: Any, options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         raise InputError("library", message=
             f"generator {NAME} needs the export's folder: {NAME}:DIR")
     record = read_record(lib)
-    if record.get("model") is not None:
-        raise InputError("library", message=(
-            f"generator {NAME}:{lib}: the export plans on a {record['model'].get('kind')} "
-            f"model, and {NAME}:DIR runs rigid-axis exports in the loop (its setpoints carry "
-            f"no model state to interpolate); load it with eomotion.export.Compiled"))
     axis = record["axis"]
-    export_model = AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]),
-                                   float(axis["ymax"]))
+    export_model = (AxisModel.from_dict(record["model"], "the export's record")
+                    if record.get("model") is not None else
+                    AxisModel.rigid(float(axis["amax"]), float(axis["vmax"]),
+                                    float(axis["ymax"])))
     if model != export_model and model != AxisModel.rigid():
         raise InputError("axis", f": the compiled {record['generator']} of {lib!r} plans on the "
                          f"axis of its export (amax {export_model.amax:g}, vmax "
@@ -312,10 +331,12 @@ def _factory(model: Any, *, library: str) -> Compiled:
 def register() -> None:
     """Enter ``compiled`` (``compiled:DIR``) in :mod:`eomotion.generators.registry` (done when
     this module is imported; the entry point ``eomotion.generators: compiled`` names it)."""
+    from eomotion.core.models import KINDS
     from eomotion.generators.registry import Option
     from eomotion.generators.registry import register as enter
 
-    enter(NAME, _factory, kinds=("rigid",), accepts={"library": Option(None, _library)},
+    # (the model is the export's own: a rigid axis' export, or TOMPC/EOMPC on any model)
+    enter(NAME, _factory, kinds=KINDS, accepts={"library": Option(None, _library)},
           label=_label, argument="library", prepare=_prepare, replace=True,
           hint=f"the {NAME} generator has them fixed in its export; export again to change "
                f"them")

@@ -530,6 +530,7 @@ static eo_real m_rate(const eo_real *x) {
 /* the setpoint of the state after input u: the position of interest, its rate, the
    acceleration (the model's, or the input of a model without one) */
 static void m_setpoint(eo_state *s, eo_real u) {
+    s->m_u = u;
     s->y = s->x[D.m_pos];
     s->v = m_rate(s->x);
     s->u = D.m_acc < 0 ? u : s->x[D.m_acc];

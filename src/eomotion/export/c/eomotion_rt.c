@@ -109,6 +109,7 @@ typedef struct {
 #endif
 #if EO_IS_MODEL
     eo_real x[EOMOTION_MODEL_N]; /* the model's state */
+    eo_real m_u;       /* the model's input held over the last step */
     int last_count;    /* the last optimal solve's constraints: their keys, sorted, and ... */
     long long last_keys[EOMOTION_ROWS_MAX];
     signed char last_flags[EOMOTION_ROWS_MAX]; /* ... their sense bits (equalities: 0) */
@@ -1388,6 +1389,7 @@ int EO_NAME(reset)(EO_STATE_TYPE *g, eo_real y, eo_real v) {
     { /* [AxisModel.state]: gliding at v through y */
         int i;
         for (i = 0; i < EOMOTION_MODEL_N; i++) s->x[i] = y * D.m_rest[i] + v * D.m_glide[i];
+        s->m_u = 0;
     }
 #endif
     return 0;
@@ -1425,6 +1427,24 @@ int EO_NAME(step)(EO_STATE_TYPE *g, eo_real target, eo_real time_to_go, EO_SETPO
 }
 
 size_t EO_NAME(state_size)(void) { return sizeof(EO_STATE_TYPE); }
+
+int EO_NAME(get_state)(const EO_STATE_TYPE *g, eo_real *x, int n, eo_real *u) {
+    const eo_state *s;
+    int i, count;
+    if (g == NULL || n < 0 || (n > 0 && x == NULL)) return EOMOTION_ERR_ARGUMENT;
+    s = cstate_of(g);
+    if (s->magic != EO_MAGIC) return EOMOTION_ERR_INIT;
+#if EO_IS_MODEL
+    count = EOMOTION_MODEL_N;
+    for (i = 0; i < n && i < count; i++) x[i] = s->x[i];
+    if (u != NULL) *u = s->m_u;
+#else
+    count = 2;
+    for (i = 0; i < n && i < count; i++) x[i] = i == 0 ? s->y : s->v;
+    if (u != NULL) *u = s->u;
+#endif
+    return count;
+}
 
 int EO_NAME(get_info)(const EO_STATE_TYPE *g, EO_INFO *info) {
     const eo_state *s;
