@@ -233,7 +233,7 @@ class Compiled(GeneratorBase):
         self.last_qps = p.qps
         self.last_iterations = p.iterations
         self.last_setups = p.setups
-        if self._stepped is None:
+        if self._stepped is None or self._get_state is None:
             return Setpoint(p.y, p.v, p.a, STATUSES[rc], (), 0.0, p.iterations)
         n_x = self._stepped.n
         self._check(f"eomotion_{self.generator}_get_state",
