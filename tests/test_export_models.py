@@ -10,9 +10,10 @@ and their Hessians' condition numbers reach 1e7 (the jerk-limited axis' time-opt
 2.5e6, the two-mass axis' 6.5e6). Rounding of 1e-16 then moves a solution by up to the
 solver's tolerance (DAQP's primal 1e-7 on the boxes), and a cruise at v̂ or a spring's swing
 carries that on: the Python generator against itself with ``uc`` from a Cholesky instead of
-an LU solve differs by 6e-8 m/s² in a. Measured over 25 random moves each (docs/export.md):
-median 4e-14 m in y, 68 % (jerk-limited EOMPC) and 52 % (two-mass TOMPC) of the moves within
-1e-9 on y, v and a throughout, worst 3.4e-8 and 6.2e-7 m, 1.3e-5 m/s, 2.9e-3 m/s².
+an LU solve differs by 6e-8 m/s² in a. Measured (docs/export.md: ``bench_export_models.py
+--random 25``, and a review's few hundred draws): the median move within 4e-14 m in y, half to
+three quarters of the moves within 1e-9 on y, v and a throughout, the worst at 4.6e-6 m,
+9.3e-5 m/s and 1.6e-2 m/s² (fast starts cruising at v̂).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from eomotion.export import Compiled, _daqp, export
 from eomotion.generators import GeneratorSpec, Status
 from test_contract import MODELS, model_cases
 
-TOL = {"y": 2e-6, "v": 5e-5, "a": 1e-2}
+TOL = {"y": 1.5e-5, "v": 3e-4, "a": 5e-2}
 """Compiled double against the Python generator on a model [m], [m/s], [m/s²]: about three
 times the worst measured (module docstring)."""
 REL = 1e-9
@@ -175,4 +176,6 @@ def test_model_exports_refuse_what_they_cannot_do(tmp_path):
         export(spec, tmp_path / "hal", linuxcnc=True)
     with pytest.raises(ValueError, match="rigid"):
         export(GeneratorSpec("peos", MODELS["jerk"]), tmp_path / "peos")
+    with pytest.raises(ValueError, match="iteration cap"):
+        export(GeneratorSpec("eompc", MODELS["jerk"], iteration_cap=30), tmp_path / "capped")
     assert not any(tmp_path.iterdir())

@@ -64,16 +64,18 @@ static void sort_keys(const long long *keys, int count, long long *keys_s, int *
 }
 
 /* [model_qp.ModelQP.__init__]: horizon j of family 0 (time-optimal), 1 (energy) or
-   EO_APPROACH (time-optimal, at rest anywhere inside the stroke: horizon j is the longest) */
-static int mqp_setup(eo_qp *q, int j, int family) {
+   EO_APPROACH (time-optimal, at rest anywhere inside the stroke: horizon j is the longest);
+   shared_a: the rows of the same horizon and end already formed (the other objective's QP
+   of horizon j: its constraints are these), or NULL */
+static int mqp_setup(eo_qp *q, int j, int family, c_float *shared_a) {
     int m = D.n_blocks[j], K = D.samples[j], n = EO_MN;
     int free_end = family == EO_APPROACH, energy = family == 1;
     const short *b = D.blocks + D.offset[j];
     const c_float *pw = D.m_powers, *pf = D.m_prefix;
     int start[EOMOTION_N_MAX], endc[EOMOTION_N_MAX];
     int is_end_box, rows = 0, n_box, r, i, k, c, s, flag, tot, k_in, pts, n_cut;
-    int in_start[2];
-    short in_b[2];
+    int in_start[EOMOTION_N_MAX];
+    short in_b[EOMOTION_N_MAX];
     c_float col[EO_MN], sc = D.m_umax, setup_time = 0;
     c_float *pmat = NULL, *F = NULL, *L = NULL, *tmp = NULL, *tmp2 = NULL;
     long long *keys = NULL;
@@ -100,11 +102,12 @@ static int mqp_setup(eo_qp *q, int j, int family) {
     n_box = rows + (free_end ? 1 : 0);
     rows = n_box + (free_end ? n - 1 : n);
     tot = m + rows;
+    if (tot > EOMOTION_ROWS_MAX) return -1; /* (the state keeps the last solve's keys) */
     q->rows = rows;
     q->n_box = n_box;
     q->H = EO_ALLOC(sizeof(c_float) * (size_t)m * m);
     q->f = EO_ALLOC(sizeof(c_float) * (size_t)m);
-    q->A = EO_ALLOC(sizeof(c_float) * (size_t)rows * m);
+    q->A = shared_a != NULL ? shared_a : EO_ALLOC(sizeof(c_float) * (size_t)rows * m);
     q->bu = EO_ALLOC(sizeof(c_float) * (size_t)tot);
     q->bl = EO_ALLOC(sizeof(c_float) * (size_t)tot);
     q->bu0 = EO_ALLOC(sizeof(c_float) * (size_t)tot);

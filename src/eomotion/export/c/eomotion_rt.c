@@ -760,8 +760,8 @@ done:
 #endif /* !EO_IS_MODEL */
 
 #if EO_IS_MODEL
-static int mqp_setup(eo_qp *q, int j, int family);
-#define EO_SETUP(q, family, j) mqp_setup((q), (j), (family))
+static int mqp_setup(eo_qp *q, int j, int family, c_float *shared_a);
+#define EO_SETUP(q, family, j) mqp_setup((q), (j), (family), NULL)
 #else
 #define EO_SETUP(q, family, j) qp_setup((q), (j), (family), NULL)
 #endif
@@ -1291,7 +1291,7 @@ void EO_NAME(free)(EO_STATE_TYPE *g) {
     if (s->fast != NULL || s->energy != NULL) {
         int j;
         for (j = 0; j < D.n_horizons; j++) {
-            if (s->energy != NULL) qp_release(&s->energy[j], EO_IS_MODEL);
+            if (s->energy != NULL) qp_release(&s->energy[j], 0); /* (fast[j]'s rows) */
             if (s->fast != NULL) qp_release(&s->fast[j], 1);
         }
         EO_FREE(s->fast);
@@ -1343,8 +1343,8 @@ int EO_NAME(init)(EO_STATE_TYPE *g) {
         }
         for (j = 0; j < D.n_horizons; j++) {
 #if EO_IS_MODEL
-            if (mqp_setup(&s->fast[j], j, 0) < 0 ||
-                (s->energy != NULL && mqp_setup(&s->energy[j], j, 1) < 0)) {
+            if (mqp_setup(&s->fast[j], j, 0, NULL) < 0 ||
+                (s->energy != NULL && mqp_setup(&s->energy[j], j, 1, s->fast[j].A) < 0)) {
 #else
             if (qp_setup(&s->fast[j], j, 0, NULL) < 0 ||
                 (s->energy != NULL && qp_setup(&s->energy[j], j, 1, s->fast[j].A) < 0)) {
@@ -1354,7 +1354,7 @@ int EO_NAME(init)(EO_STATE_TYPE *g) {
             }
         }
 #if EO_IS_MODEL
-        if (mqp_setup(&s->approach, D.n_horizons - 1, 2) < 0) {
+        if (mqp_setup(&s->approach, D.n_horizons - 1, 2, NULL) < 0) {
             EO_NAME(free)(g);
             return EOMOTION_ERR_INIT;
         }
