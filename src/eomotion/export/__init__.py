@@ -189,9 +189,10 @@ def export(spec: GeneratorSpec, out: str | os.PathLike, *, precision: str = "dou
     target, old = _check_out(out, force)
     sources = _daqp.find_sources(daqp_src)
     gen = spec.build()
-    if not spec.axis.is_rigid and getattr(gen, "iteration_cap", None) is not None:
+    cap = getattr(gen, "iteration_cap", None)
+    if not spec.axis.is_rigid and cap is not None:
         raise InputError("spec", f": a {spec.axis.kind} model's {spec.name} exports without an "
-                         f"iteration cap, got iteration_cap = {gen.iteration_cap} (its QPs are "
+                         f"iteration cap, got iteration_cap = {cap} (its QPs are "
                          f"ill-conditioned: the C's and the Python's DAQP iterations differ by a "
                          f"few, and a capped step would decide otherwise than the Python's; "
                          f"docs/export.md)")
