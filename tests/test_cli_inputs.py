@@ -213,7 +213,8 @@ def test_kinds_are_what_the_generators_accept() -> None:
     assert kinds("tompc") == kinds("eompc") == tuple(KINDS)
     import eomotion.export  # noqa: F401  (registers compiled:DIR, as its entry point does)
 
-    assert kinds("compiled:/any") == ("rigid",)
+    # (compiled:DIR plans on its export's own model: a rigid axis', or TOMPC/EOMPC's on any)
+    assert kinds("compiled:/any") == tuple(KINDS)
     with pytest.raises(ValueError, match="generator must be one of"):
         kinds("nope")
 
