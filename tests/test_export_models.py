@@ -168,6 +168,48 @@ def test_a_model_export_in_the_loop_is_the_python_generator(built, name, key):
         assert abs(traces[0].y_ref[-1] - target) <= 1e-6
 
 
+def test_a_model_exports_raw_api_refuses_bad_calls_and_changes_nothing(built):
+    """The C API of a model's export, unwrapped (tests/test_export_contract.py's ``Raw``):
+    bad steps and resets are errors that change no byte of the state; ``get_state`` names
+    its arguments' errors, counts the model's states and gives the state the Python steps."""
+    import ctypes
+
+    from test_export_contract import Raw, _bad_resets, _bad_steps
+
+    model = MODELS["jerk"]
+    raw = Raw(built("eompc", "jerk"))
+    lib = ctypes.CDLL(str(built("eompc", "jerk") / "build" / "libeomotion_eompc.so"))
+    get_state = lib.eomotion_eompc_get_state
+    real = ctypes.c_double
+    get_state.argtypes = [ctypes.c_void_p, ctypes.POINTER(real), ctypes.c_int,
+                          ctypes.POINTER(real)]
+    get_state.restype = ctypes.c_int
+    x, u = (real * 3)(), real()
+    g = raw.state()
+    assert get_state(g, x, 3, ctypes.byref(u)) == -2  # before init
+    assert raw.init(g) == 0
+    assert get_state(None, x, 3, None) == -1 and get_state(g, None, 3, None) == -1
+    assert get_state(g, x, -1, None) == -1 and get_state(g, None, 0, None) == 3
+    py = GeneratorSpec("eompc", model).build()
+    assert raw.reset(g, -0.3, 0.8) == 0
+    py.reset(-0.3, 0.8)
+    for k in range(5):
+        raw.go(g, 1.1, 0.9 - k * 0.01)
+        sp = py.step(1.1, 0.9 - k * 0.01)
+    assert get_state(g, x, 3, ctypes.byref(u)) == 3
+    assert np.allclose(list(x), sp.state, rtol=0, atol=1e-9) and abs(u.value - sp.u) <= 1e-6
+    state = raw.snapshot(g)
+    for args in _bad_steps(model.ymax, False):
+        sp_c = raw.Point(7.0, 7.0, 7.0, 77, 77, 77)
+        assert raw.step(g, *args, ctypes.byref(sp_c)) == -1, args
+        assert raw.snapshot(g) == state, args
+    for args in _bad_resets(model.ymax, model.vmax, False):
+        assert raw.reset(g, *args) == -1, args
+        assert raw.snapshot(g) == state, args
+    raw.free(g)
+    assert get_state(g, x, 3, None) == -2
+
+
 def test_model_exports_refuse_what_they_cannot_do(tmp_path):
     spec = GeneratorSpec("eompc", MODELS["jerk"])
     with pytest.raises(ValueError, match="double precision only"):
