@@ -278,7 +278,7 @@ def _sizes(name: str, data: Any, precision: str) -> tuple[int, int]:
 
     model = (data.model_n, data.rows_max)
     return (int(_layout.state_bytes(name, data.n_max, precision, model)),
-            int(_layout.arena_bytes(name, data.n_max, precision, model)))
+            int(_layout.arena_bytes(name, data.n_max, precision)))
 
 
 # -- writing the folder: all or nothing, never over what is not ours -------------------------

@@ -17,7 +17,7 @@ def _has_qps(gen: str) -> bool:
     return info(gen).takes("blocking")
 
 
-def arena_bytes(gen: str, n_max: int, precision: str, model: tuple[int, int] = (0, 0)) -> int:
+def arena_bytes(gen: str, n_max: int, precision: str) -> int:
     """Bytes of the arena a state condensing on the target needs for its one QP (0 without).
 
     Condensing on the target is what a single-precision export does. The QP of ``n`` blocks
@@ -26,35 +26,23 @@ def arena_bytes(gen: str, n_max: int, precision: str, model: tuple[int, int] = (
     (36 540 bytes at n = 35 in single precision, on 64 bits: pointers and alignment are no
     larger on a 32-bit target), with 2 % and 1 kB to spare. Init sets the largest QP up, so a
     state that initialised never runs out; the slow test of tests/test_export.py initialises
-    exports at n = 2 … 200.
-
-    ``model``: a model's states and its QPs' most constraints ``(n_x, c)`` (``(0, 0)``: the
-    rigid axis). A model's QP of ``n`` blocks and ``c`` constraints holds its Hessian and
-    Cholesky factor (2n²), rows and DAQP's M (2(c − n)n), the bounds' maps (c(n_x + 1)), the
-    condensing's temporaries (about n² + 3n(n_x + 1)), some 14 vectors of c (reals, ints and
-    the keys) and DAQP's factors; with 10 % and 2 kB to spare.
+    exports at n = 2 … 200. (A model's MPC exports in double precision only: no arena.)
     """
     if not _has_qps(gen) or precision != "single":
         return 0
     n = int(n_max)
-    n_x, c = (int(model[0]), int(model[1]))
-    if n_x:
-        r = max(c - n, 0)
-        words = (3 * n * n + 2 * r * n + (c + r) * (n_x + 1) + 3 * n * (n_x + 1) + 14 * c
-                 + (n + 1) * (n + 2) // 2 + n * (n + 1) // 2)
-        return -(-(_REAL_BYTES[precision] * words * 110 // 100 + 2048) // 16) * 16
     words = 5 * n * n + (n + 1) * (n + 2) // 2 + n * (n + 1) // 2 + 50 * n + 100
     return -(-(_REAL_BYTES[precision] * words * 102 // 100 + 1024) // 16) * 16
 
 
 def state_bytes(gen: str, n_max: int, precision: str, model: tuple[int, int] = (0, 0)) -> int:
-    """Bytes the public state type reserves: the runtime's scalars, the QP slot, the arena
-    (``model`` as for :func:`arena_bytes`: a model's state, its last solve's keys and sense
-    bits, its approach QP)."""
+    """Bytes the public state type reserves: the runtime's scalars, the QP slot, the arena;
+    ``model``: a model's states and its QPs' most constraints ``(n_x, c)`` (``(0, 0)``: the
+    rigid axis), for its state, its last solve's keys and sense bits, its approach QP."""
     base = 1024 if _has_qps(gen) else 512  # 344 bytes on a Cortex-M4, under 1 kB on 64 bits
     if _has_qps(gen):  # the warm start's multipliers (3n), the plan and its tail (n each)
         base += _REAL_BYTES[precision] * 5 * max(int(n_max), 1) + 128  # (and their scalars)
         n_x, c = (int(model[0]), int(model[1]))
         if n_x:
             base += 8 * n_x + 9 * c + 1024
-    return -(-(base + arena_bytes(gen, n_max, precision, model)) // 16) * 16  # a multiple of 16
+    return -(-(base + arena_bytes(gen, n_max, precision)) // 16) * 16  # a multiple of 16
