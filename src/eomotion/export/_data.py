@@ -215,7 +215,7 @@ def _model_data(gen: Any, horizons: list[np.ndarray], energy: bool
     box = np.asarray(model.state_max, dtype=float)
     boxed = np.isfinite(box)
     longest = max(int(b) for h in horizons for b in h)
-    cost = np.zeros((longest, 3, n + 1, n + 1))
+    cost = np.zeros((longest if energy else 1, 3, n + 1, n + 1))  # (TOMPC: not read)
     if energy:
         from eomotion.core.power import PowerModel
 
@@ -235,6 +235,7 @@ def _model_data(gen: Any, horizons: list[np.ndarray], energy: bool
         m_share=model._load_share if model.kind == "two_mass" else 0.0,
         m_brake=model.amax / jerk if math.isfinite(jerk) else 0.0,
         m_margin=model_qp.BOX_MARGIN, _rows_max=rows_max)
+
     def ints(name: str, a: Any) -> Array:
         return Array(name, "int", tuple(int(x) for x in np.asarray(a).ravel()))
 
