@@ -294,6 +294,7 @@ def test_cli_export_prints_what_it_wrote(capsys, tmp_path, daqp_src):
     (["--generator", "ptos", "--power-model", "p.json"], "--power-model"),
     (["--generator", "ptos", "--axis", "JERK"], "--axis"),
     (["--generator", "eompc", "--axis", "JERK", "--precision", "single"], "--precision"),
+    (["--generator", "tompc", "--axis", "JERK", "--linuxcnc"], "--linuxcnc"),
     (["--generator", "eompc", "--axis", "missing.json"], "--axis"),
     (["--generator", "eompc", "--power-model", "ZERO"], "--power-model"),
     (["--generator", "eompc", "--out", "EXISTS"], "--force"),

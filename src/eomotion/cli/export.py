@@ -14,7 +14,7 @@ from eomotion.core.errors import InputError
 OPTIONS: dict[str, str] = {
     "out": "--out", "daqp_src": "--daqp-src", "precision": "--precision",
     "power": "--power-model", "tables": "--tables", "axis": "--axis", "n_max": "--n-max",
-    "setup_cap": "--setup-cap",
+    "setup_cap": "--setup-cap", "linuxcnc": "--linuxcnc",
 }
 """The library's argument names this command passes an option to, by the option's name (an
 :class:`~eomotion.core.errors.InputError` about one is said with the option)."""
