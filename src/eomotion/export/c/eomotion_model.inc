@@ -631,9 +631,9 @@ static eo_real m_inside(eo_state *s, eo_real u) {
         for (i = 0; i < EO_MN; i++) acc += D.m_sub_x[r * EO_MN + i] * s->x[i];
         c[r] = acc;
         if (eo_fabs(acc + D.m_sub_u[r] * u) > D.m_sub_box[r]) over = 1;
-        keep[r] = !D.m_sub_pos[r];
     }
     if (!over) return u;
+    for (r = 0; r < D.m_n_sub; r++) keep[r] = !D.m_sub_pos[r];
     m_interval(c, NULL, 1, &lo, &hi);
     s->has_tail = 0; /* the plan is left: replan from where the step ends */
     if (lo <= hi) return clip(u, lo, hi) ;
@@ -670,7 +670,8 @@ static eo_real m_fallback(eo_state *s, eo_real target) {
     for (i = 0; i < EO_MN; i++)
         if (D.m_rest[i] != 0 && eo_fabs(s->x[i]) > excursion) excursion = eo_fabs(s->x[i]);
     v = eo_fabs(s->x[D.m_vel]);
-    if (eo_fabs(m_rate(s->x)) > v) v = eo_fabs(m_rate(s->x));
+    room = eo_fabs(m_rate(s->x));
+    if (room > v) v = room;
     if (v > D.vmax) v = D.vmax;
     room = v * v / D.amax + v * D.m_brake;
     room += (eo_real)0.01 * D.ymax;
