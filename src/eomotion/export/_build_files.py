@@ -292,7 +292,7 @@ def readme(data: ExportData, version: str, daqp_version: str, state_bytes: int,
             "@AGREE@": ("Its setpoints equal the Python generator's (tested within 1e-9 in "
                         "double precision)." if not data.model_n else
                         "Its setpoints follow the Python generator's (the median random move "
-                        "within 4e-14 m, the worst measured 5e-6 m: its QPs' conditioning; "
+                        "within 4e-14 m, the worst measured 6e-6 m: its QPs' conditioning; "
                         "eomotion's docs/export.md)."),
             "@MODEL@": "" if not data.model_n else (
                 f"\n\nThis export plans on a model of {data.model_n} states (the record's "
