@@ -400,3 +400,31 @@ def test_mpcs_take_a_target_beyond_the_horizon_as_a_new_move(name, key, data):
             and feasible(model, x0, target, math.floor(ttg / dt + 1e-9), dt)
         assert name == "eompc" and meets and arrival <= ttg / dt + 2, \
             (name, key, arrival, k_short, ttg)
+
+
+# -- known: two random draws whose two-mass steps cross a box past crossing_bound --------------
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="known and open: a two-mass MPC's load velocity crosses its box "
+                   "between samples by more than crossing_bound (TOMPC 3.8e-5 m/s "
+                   "against 3.0e-5 on a move from rest; EOMPC 1.1e-2 m/s on a FALLBACK step); "
+                   "found by random draws of test_every_generator_keeps_its_promises_on_models "
+                   "(docs/models.md)")
+@pytest.mark.parametrize("name,y0,v0,segments", [
+    ("tompc", 0.0, 0.0, ((0.0, 0.3125, None),)),
+    ("eompc", -0.5, 0.5, ((0.02, -1.0, None), (0.0, 0.0, None))),
+], ids=["tompc-from-rest", "eompc-fallback"])
+def test_known_two_mass_crossings_stay_within_the_bound(name, y0, v0, segments):
+    from eomotion.generators.mpc.steps import crossing_bound
+
+    model = MODELS["two-mass"]
+    gen = build(name, model)
+    gen.reset(y0, v0)
+    phi, gam = _dense_maps(model, gen.dt)
+    over = np.asarray(model.state_max) + crossing_bound(model, gen.dt) + 1e-12
+    x = model.state(y0, v0)
+    for duration, target, _ttg in segments:
+        for _ in range(max(1, math.ceil(duration / gen.dt - 1e-9)) if duration else 300):
+            sp = gen.step(target, None)
+            assert np.all(np.abs(phi @ x + gam * sp.u) <= over), (name, sp.status, sp.state)
+            x = np.asarray(sp.state)
